@@ -1,0 +1,36 @@
+//! Segment dynamics of the shank–foot about the knee (SPEC §2): the exact rigid body (§2.1),
+//! the Kane form as published (§2.2), and the fixed-step RK4 that integrates either.
+//! The physics-engine leg (`crate::engine`) implements the same [`KneePlant`] interface.
+
+mod kane;
+mod kinematics;
+mod rigid;
+mod rk4;
+
+pub use kane::Kane;
+pub use kinematics::{LinkPose, LegGeometry};
+pub use rigid::RigidBody;
+pub use rk4::Rk4Plant;
+
+use crate::moments::{KneeState, MomentSet};
+
+/// Standard gravity (m/s²).
+pub const GRAVITY: f64 = 9.81;
+
+/// A model that gives the knee acceleration `θ̈` for a state and a total applied moment.
+pub trait SegmentModel: Send {
+    /// `θ̈` (rad/s²) at angle `theta` (rad), velocity `omega` (rad/s) under `moment` (Nm).
+    fn acceleration(&self, theta: f64, omega: f64, moment: f64) -> f64;
+}
+
+/// Anything that simulates one knee step by step: the RK4 references and the rapier leg.
+pub trait KneePlant {
+    /// Time, angle and velocity now (the pulsewidth field is the caller's to fill).
+    fn state(&self) -> KneeState;
+    /// Advances one step of `dt()` with the moments evaluated by the plant as it needs.
+    fn step(&mut self, moments: &MomentSet, pulsewidth_us: f64);
+    /// Step length (s).
+    fn dt(&self) -> f64;
+    /// World poses of thigh, shank and foot, for recordings.
+    fn link_poses(&self) -> [LinkPose; 3];
+}

@@ -1,0 +1,192 @@
+//! The knee joint-torque plugin: every step it reads a revolute multibody joint's angle and
+//! velocity, asks the knee moments, and applies their sum about the joint axis (SPEC §2.3).
+//! It works on any revolute multibody joint, so a larger scene can carry one per knee.
+
+use rapier3d::prelude::*;
+
+use crate::moments::{KneeState, MomentSet};
+
+/// The plugin cannot drive this joint.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PluginError {
+    #[error("multibody joint {0:?} does not exist")]
+    NoSuchJoint(MultibodyJointHandle),
+    #[error("multibody joint {0:?} is not revolute (one free angular axis)")]
+    NotRevolute(MultibodyJointHandle),
+}
+
+/// A revolute multibody joint seen as a knee: angle, velocity, and torque about its axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KneeJoint {
+    handle: MultibodyJointHandle,
+}
+
+impl KneeJoint {
+    pub fn new(world: &mut PhysicsWorld, handle: MultibodyJointHandle) -> Result<Self, PluginError> {
+        let (multibody, link_id) = world
+            .multibody_joints
+            .get_mut(handle)
+            .ok_or(PluginError::NoSuchJoint(handle))?;
+        // A fixed root counts as a free joint until the multibody reads the root body's type.
+        multibody.forward_kinematics(&world.bodies, true);
+        let joint = &multibody.link(link_id).expect("link of a live joint").joint;
+        if joint.data.locked_axes != JointAxesMask::LOCKED_REVOLUTE_AXES {
+            return Err(PluginError::NotRevolute(handle));
+        }
+        Ok(Self { handle })
+    }
+
+    pub fn handle(&self) -> MultibodyJointHandle {
+        self.handle
+    }
+
+    fn multibody<'a>(&self, world: &'a PhysicsWorld) -> (&'a Multibody, &'a MultibodyLink) {
+        let (multibody, link_id) = world.multibody_joints.get(self.handle).expect("live joint");
+        (multibody, multibody.link(link_id).expect("live link"))
+    }
+
+    /// Joint angle about its axis (rad).
+    pub fn angle(&self, world: &PhysicsWorld) -> f64 {
+        // The free angular axis of a revolute joint is its local X: coordinate 3 (SPEC §2.3).
+        self.multibody(world).1.joint().coords()[3] as f64
+    }
+
+    /// Joint angular velocity (rad/s).
+    pub fn velocity(&self, world: &PhysicsWorld) -> f64 {
+        let (multibody, link) = self.multibody(world);
+        multibody.joint_velocity(link)[0] as f64
+    }
+
+    /// Places the joint at `angle` (rad) moving at `velocity` (rad/s) and updates the bodies.
+    pub fn set_state(&self, world: &mut PhysicsWorld, angle: f64, velocity: f64) {
+        let current = self.angle(world);
+        let (multibody, link_id) = world.multibody_joints.get_mut(self.handle).expect("live joint");
+        // Offset of this joint's degree of freedom in the generalized coordinates.
+        let dof: usize = multibody.links().take(link_id).map(|l| l.joint().ndofs()).sum();
+        let mut displacement = vec![0.0; multibody.ndofs()];
+        displacement[dof] = (angle - current) as Real;
+        multibody.apply_displacements(&displacement);
+        multibody.generalized_velocity_mut()[dof] = velocity as Real;
+        multibody.forward_kinematics(&world.bodies, false);
+        multibody.update_rigid_bodies(&mut world.bodies, true);
+    }
+
+    /// The joint axis in world coordinates.
+    fn world_axis(&self, world: &PhysicsWorld) -> (Vector, RigidBodyHandle, RigidBodyHandle) {
+        let (multibody, link) = self.multibody(world);
+        let parent = multibody
+            .link(link.parent_id().expect("a revolute joint has a parent"))
+            .expect("parent link");
+        let parent_pose = parent.local_to_world();
+        let local_axis = link.joint().data.local_frame1.rotation * Vector::X;
+        (
+            parent_pose.rotation * local_axis,
+            parent.rigid_body_handle(),
+            link.rigid_body_handle(),
+        )
+    }
+
+    /// Adds `moment` (Nm) about the axis to the child link and its reaction to the parent
+    /// (a fixed parent ignores it). Call [`clear_torques`] once per step before.
+    pub fn add_moment(&self, world: &mut PhysicsWorld, moment: f64) {
+        let (axis, parent, child) = self.world_axis(world);
+        let torque = axis * moment as Real;
+        world.bodies[child].add_torque(torque, true);
+        if world.bodies[parent].is_dynamic() {
+            world.bodies[parent].add_torque(-torque, true);
+        }
+    }
+}
+
+/// Resets the user torques of every dynamic body: torques accumulate in rapier until reset.
+pub fn clear_torques(world: &mut PhysicsWorld) {
+    for (_, body) in world.bodies.iter_mut() {
+        if body.is_dynamic() {
+            body.reset_torques(false);
+        }
+    }
+}
+
+/// Where the plugin evaluates the moments: rapier holds a torque constant over the step, so
+/// evaluating it at the step's start lags by `dt/2` (first order; 0.17° after 10 s with a stiff
+/// spring). The plugin evaluates at the midpoint state predicted from the last measured
+/// acceleration instead, which makes the held torque second-order accurate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MidpointPredictor {
+    /// Knee acceleration over the last step (rad/s²).
+    alpha: f64,
+}
+
+impl MidpointPredictor {
+    /// The state half a step after `s`.
+    pub fn predict(&self, s: &KneeState, dt: f64) -> KneeState {
+        let h = dt / 2.0;
+        KneeState {
+            t: s.t + h,
+            theta: s.theta + s.omega * h + self.alpha * h * h / 2.0,
+            omega: s.omega + self.alpha * h,
+            pulsewidth_us: s.pulsewidth_us,
+        }
+    }
+
+    /// Records the step's velocity change.
+    pub fn update(&mut self, omega_before: f64, omega_after: f64, dt: f64) {
+        self.alpha = (omega_after - omega_before) / dt;
+    }
+}
+
+/// The plugin for one knee: the joint and the moments acting on it.
+pub struct KneeActuator {
+    pub joint: KneeJoint,
+    pub moments: MomentSet,
+    predictor: MidpointPredictor,
+}
+
+impl KneeActuator {
+    pub fn new(joint: KneeJoint, moments: MomentSet) -> Self {
+        Self {
+            joint,
+            moments,
+            predictor: MidpointPredictor::default(),
+        }
+    }
+
+    /// The knee's state at time `t` under pulsewidth `pw_us`.
+    pub fn state(&self, world: &PhysicsWorld, t: f64, pw_us: f64) -> KneeState {
+        KneeState {
+            t,
+            theta: self.joint.angle(world),
+            omega: self.joint.velocity(world),
+            pulsewidth_us: pw_us,
+        }
+    }
+}
+
+/// One step of a scene with any number of driven knees: reset torques, apply each knee's
+/// moment at its predicted midpoint state, step the world, advance the moments' internal
+/// state. `pulsewidths[i]` stimulates knee `i`. Returns the states at the step's start.
+pub fn step_with_knees(
+    world: &mut PhysicsWorld,
+    knees: &mut [KneeActuator],
+    t: f64,
+    pulsewidths: &[f64],
+) -> Vec<KneeState> {
+    clear_torques(world);
+    let states: Vec<KneeState> = knees
+        .iter()
+        .zip(pulsewidths)
+        .map(|(k, &pw)| k.state(world, t, pw))
+        .collect();
+    let dt = world.integration_parameters.dt as f64;
+    for (knee, s) in knees.iter().zip(&states) {
+        let mid = knee.predictor.predict(s, dt);
+        knee.joint.add_moment(world, knee.moments.total(&mid));
+    }
+    world.step();
+    for (knee, s) in knees.iter_mut().zip(&states) {
+        let omega = knee.joint.velocity(world);
+        knee.predictor.update(s.omega, omega, dt);
+        knee.moments.advance(s, dt);
+    }
+    states
+}

@@ -1,0 +1,181 @@
+//! URDF → rapier: parse the leg once, then build as many worlds as the GA needs by cloning it
+//! and overriding the inertial parameters (SPEC §2.3).
+
+use std::path::{Path, PathBuf};
+
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot, urdf_rs};
+
+use crate::subject::BodyParams;
+
+/// The knee joint's name in a leg URDF.
+pub const KNEE_JOINT: &str = "knee";
+
+/// Principal inertia given to the foot link (kg m²). SPEC §2.1 takes the foot's own inertia
+/// `If` as 0, but rapier cannot invert a zero inertia; 1e-6 changes `I_k` by ~2e-6 relative.
+pub const FOOT_OWN_INERTIA: f64 = 1e-6;
+
+/// A problem with a leg URDF; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum UrdfError {
+    #[error("{path}: cannot read URDF: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: malformed URDF: {message}")]
+    Malformed { path: PathBuf, message: String },
+    #[error("{path}: no joint named `{KNEE_JOINT}`")]
+    NoKnee { path: PathBuf },
+    #[error("{path}: joint `{joint}` is {kind}, but must be revolute")]
+    NotRevolute {
+        path: PathBuf,
+        joint: String,
+        kind: String,
+    },
+    #[error("{path}: {message}")]
+    Structure { path: PathBuf, message: String },
+}
+
+/// A parsed leg URDF: the rapier blueprint and where the thigh, shank, foot and knee are in it.
+#[derive(Clone, Debug)]
+pub struct LegModel {
+    pub path: PathBuf,
+    robot: UrdfRobot,
+    /// Index in `robot.links` of the knee's parent (thigh), child (shank) and the foot.
+    thigh: usize,
+    shank: usize,
+    foot: usize,
+    /// Index in `robot.joints` of the knee.
+    knee: usize,
+    /// Ankle position in the shank frame (m), from the URDF.
+    ankle_in_shank: [f64; 3],
+}
+
+fn loader_options() -> UrdfLoaderOptions {
+    UrdfLoaderOptions {
+        // The swinging leg needs no contacts: the mass properties come from <inertial>.
+        create_colliders_from_collision_shapes: false,
+        create_colliders_from_visual_shapes: false,
+        apply_imported_mass_props: true,
+        make_roots_fixed: true,
+        rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
+        squeeze_empty_fixed_links: false,
+        ..Default::default()
+    }
+}
+
+impl LegModel {
+    pub fn load(path: &Path) -> Result<Self, UrdfError> {
+        let text = std::fs::read_to_string(path).map_err(|source| UrdfError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_str(&text, path)
+    }
+
+    /// Parses URDF text; `path` labels errors.
+    pub fn from_str(text: &str, path: &Path) -> Result<Self, UrdfError> {
+        let err_path = || path.to_path_buf();
+        let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Malformed {
+            path: err_path(),
+            message: e.to_string(),
+        })?;
+        let knee_urdf = robot
+            .joints
+            .iter()
+            .position(|j| j.name == KNEE_JOINT)
+            .ok_or(UrdfError::NoKnee { path: err_path() })?;
+        let knee_joint = &robot.joints[knee_urdf];
+        if !matches!(
+            knee_joint.joint_type,
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous
+        ) {
+            return Err(UrdfError::NotRevolute {
+                path: err_path(),
+                joint: KNEE_JOINT.into(),
+                kind: format!("{:?}", knee_joint.joint_type).to_lowercase(),
+            });
+        }
+        let structure = |message: String| UrdfError::Structure {
+            path: err_path(),
+            message,
+        };
+        let link_index = |name: &str| {
+            robot
+                .links
+                .iter()
+                .position(|l| l.name == name)
+                .ok_or_else(|| structure(format!("link `{name}` is not defined")))
+        };
+        let thigh = link_index(&knee_joint.parent.link)?;
+        let shank = link_index(&knee_joint.child.link)?;
+        let ankle = robot
+            .joints
+            .iter()
+            .find(|j| {
+                j.parent.link == knee_joint.child.link
+                    && matches!(j.joint_type, urdf_rs::JointType::Fixed)
+            })
+            .ok_or_else(|| {
+                structure(format!(
+                    "no foot: link `{}` has no child on a fixed joint",
+                    knee_joint.child.link
+                ))
+            })?;
+        let foot = link_index(&ankle.child.link)?;
+        let ankle_in_shank = ankle.origin.xyz.0;
+        if ankle.origin.rpy.0 != [0.0; 3] {
+            return Err(structure("the ankle joint must not rotate the foot frame".into()));
+        }
+        let robot = UrdfRobot::from_robot(&robot, loader_options(), Path::new("."));
+        let knee = robot
+            .joints
+            .iter()
+            .position(|j| j.urdf_joint_index == knee_urdf)
+            .expect("the loader keeps every joint when squeezing is off");
+        Ok(Self {
+            path: path.to_path_buf(),
+            robot,
+            thigh,
+            shank,
+            foot,
+            knee,
+            ankle_in_shank,
+        })
+    }
+
+    /// Knee-to-ankle distance in the URDF (m): the `q2` this leg was drawn with.
+    pub fn shank_length(&self) -> f64 {
+        let [x, y, z] = self.ankle_in_shank;
+        (x * x + y * y + z * z).sqrt()
+    }
+
+    /// The rapier blueprint with the shank and foot inertials replaced by `body`
+    /// (SPEC §2.1: shank COM at `r1` along the shank, foot COM at `r2` along the foot).
+    /// The shank runs from the knee to the ankle; the foot's +x is "forward along the foot".
+    pub fn robot_with(&self, body: &BodyParams) -> UrdfRobot {
+        let mut robot = self.robot.clone();
+        let [ax, ay, az] = self.ankle_in_shank;
+        let q2 = self.shank_length();
+        let along = Vector::new((ax / q2) as f32, (ay / q2) as f32, (az / q2) as f32);
+        let i1 = body.i1 as f32;
+        let shank = MassProperties::new(along * body.r1 as f32, body.m1 as f32, Vector::splat(i1));
+        let foot = MassProperties::new(
+            Vector::new(body.r2 as f32, 0.0, 0.0),
+            body.m2 as f32,
+            Vector::splat(FOOT_OWN_INERTIA as f32),
+        );
+        robot.links[self.shank]
+            .body
+            .set_additional_mass_properties(shank, false);
+        robot.links[self.foot]
+            .body
+            .set_additional_mass_properties(foot, false);
+        robot
+    }
+
+    pub(crate) fn indices(&self) -> (usize, usize, usize, usize) {
+        (self.thigh, self.shank, self.foot, self.knee)
+    }
+}

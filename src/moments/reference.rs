@@ -1,0 +1,295 @@
+//! The physiological reference plant that generates the synthetic experiments (SPEC §4).
+//! It is deliberately not a fuzzy model: the identification must recover it.
+
+use std::collections::VecDeque;
+use std::f64::consts::FRAC_PI_2;
+
+use serde::{Deserialize, Serialize};
+
+use super::{KneeMoment, KneeState};
+
+type FieldError = (String, String);
+
+fn check_finite(fields: &[(&str, f64)]) -> Result<(), FieldError> {
+    for (name, v) in fields {
+        if !v.is_finite() {
+            return Err((name.to_string(), format!("must be finite, got {v}")));
+        }
+    }
+    Ok(())
+}
+
+fn check_positive(fields: &[(&str, f64)]) -> Result<(), FieldError> {
+    for (name, v) in fields {
+        if !(v.is_finite() && *v > 0.0) {
+            return Err((name.to_string(), format!("must be positive, got {v}")));
+        }
+    }
+    Ok(())
+}
+
+/// Passive viscoelasticity, Ferrarin–Pedotti exponential + Riener–Edrich end range (SPEC §4.1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PassiveReference {
+    /// `λ` (Nm/rad)
+    pub lambda_nm_per_rad: f64,
+    /// `E` (1/rad)
+    pub e_per_rad: f64,
+    /// `ω` (rad), elastic rest angle in `θk`
+    pub omega_rad: f64,
+    /// `a` (-), end-range stiffness offset
+    pub a: f64,
+    /// `b` (1/deg), end-range stiffness slope
+    pub b_per_deg: f64,
+    /// `B` (Nm·s/rad), viscous damping
+    pub viscous_nms_per_rad: f64,
+    /// `c` (Nm), smooth Coulomb friction
+    pub coulomb_nm: f64,
+    /// `ε` (rad/s), width of the Coulomb tanh
+    pub coulomb_eps_rad_s: f64,
+}
+
+impl Default for PassiveReference {
+    /// The SPEC §4.1 values.
+    fn default() -> Self {
+        Self {
+            lambda_nm_per_rad: 41.208,
+            e_per_rad: 2.024,
+            omega_rad: 2.918,
+            a: 2.22,
+            b_per_deg: 0.150,
+            viscous_nms_per_rad: 0.27,
+            coulomb_nm: 0.10,
+            coulomb_eps_rad_s: 0.05,
+        }
+    }
+}
+
+impl PassiveReference {
+    pub(crate) fn validate(&self) -> Result<(), FieldError> {
+        check_finite(&[
+            ("lambda_nm_per_rad", self.lambda_nm_per_rad),
+            ("e_per_rad", self.e_per_rad),
+            ("omega_rad", self.omega_rad),
+            ("a", self.a),
+            ("b_per_deg", self.b_per_deg),
+            ("viscous_nms_per_rad", self.viscous_nms_per_rad),
+            ("coulomb_nm", self.coulomb_nm),
+        ])?;
+        check_positive(&[("coulomb_eps_rad_s", self.coulomb_eps_rad_s)])
+    }
+
+    /// Elastic moment `−λ e^(−E θk) (θk − ω)`, `θk = θ + π/2` (SPEC §4.1, Ferrarin–Pedotti).
+    pub fn elastic(&self, theta: f64) -> f64 {
+        let theta_k = theta + FRAC_PI_2;
+        -self.lambda_nm_per_rad * (-self.e_per_rad * theta_k).exp() * (theta_k - self.omega_rad)
+    }
+
+    /// End-range moment `−exp(a − b φK)`, `φK = 90 − θ` in degrees (SPEC §4.1, Riener–Edrich).
+    pub fn end_range(&self, theta: f64) -> f64 {
+        let phi_k = 90.0 - theta.to_degrees();
+        -(self.a - self.b_per_deg * phi_k).exp()
+    }
+
+    /// Viscous moment `−B θ̇ − c tanh(θ̇/ε)` (SPEC §4.1).
+    pub fn viscous(&self, omega: f64) -> f64 {
+        -self.viscous_nms_per_rad * omega - self.coulomb_nm * (omega / self.coulomb_eps_rad_s).tanh()
+    }
+
+    /// `M_p` of SPEC §4.1.
+    pub fn total(&self, theta: f64, omega: f64) -> f64 {
+        self.elastic(theta) + self.end_range(theta) + self.viscous(omega)
+    }
+}
+
+impl KneeMoment for PassiveReference {
+    fn name(&self) -> &str {
+        "passive_reference"
+    }
+    fn moment(&self, s: &KneeState) -> f64 {
+        self.total(s.theta, s.omega)
+    }
+}
+
+/// Muscle fatigue of Riener's form (optional, off by default): fitness `f ∈ [f_min, 1]` scales the
+/// active moment; `ḟ = (f_min − f) a / T_fat + (1 − f)(1 − a) / T_rec`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fatigue {
+    pub min_fitness: f64,
+    pub fatigue_time_s: f64,
+    pub recovery_time_s: f64,
+}
+
+/// Active FES moment: Ding recruitment, delay, first-order activation, angle and velocity
+/// factors (SPEC §4.2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActiveReference {
+    /// Recruitment threshold pulsewidth (µs).
+    pub threshold_us: f64,
+    /// Recruitment scale (µs).
+    pub scale_us: f64,
+    /// `τ_a` (s)
+    pub activation_time_s: f64,
+    /// `δ` (s)
+    pub delay_s: f64,
+    /// `M_max` (Nm)
+    pub max_moment_nm: f64,
+    /// Flexion of maximal moment (deg).
+    pub optimal_flexion_deg: f64,
+    /// Width of the moment–angle Gaussian (deg).
+    pub angle_width_deg: f64,
+    /// Slope of the moment–velocity factor (s/rad).
+    pub velocity_slope_s_per_rad: f64,
+    /// Clamp of the moment–velocity factor.
+    pub velocity_factor_range: [f64; 2],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fatigue: Option<Fatigue>,
+}
+
+impl Default for ActiveReference {
+    /// The SPEC §4.2 values, fatigue off.
+    fn default() -> Self {
+        Self {
+            threshold_us: 131.4,
+            scale_us: 194.1,
+            activation_time_s: 0.30,
+            delay_s: 0.05,
+            max_moment_nm: 25.0,
+            optimal_flexion_deg: 60.0,
+            angle_width_deg: 60.0,
+            velocity_slope_s_per_rad: 0.10,
+            velocity_factor_range: [0.5, 1.2],
+            fatigue: None,
+        }
+    }
+}
+
+impl ActiveReference {
+    pub(crate) fn validate(&self) -> Result<(), FieldError> {
+        check_positive(&[
+            ("scale_us", self.scale_us),
+            ("activation_time_s", self.activation_time_s),
+            ("angle_width_deg", self.angle_width_deg),
+        ])?;
+        check_finite(&[
+            ("threshold_us", self.threshold_us),
+            ("max_moment_nm", self.max_moment_nm),
+            ("optimal_flexion_deg", self.optimal_flexion_deg),
+            ("velocity_slope_s_per_rad", self.velocity_slope_s_per_rad),
+        ])?;
+        if !(self.delay_s.is_finite() && self.delay_s >= 0.0) {
+            return Err(("delay_s".into(), format!("must be >= 0, got {}", self.delay_s)));
+        }
+        let [lo, hi] = self.velocity_factor_range;
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+            return Err((
+                "velocity_factor_range".into(),
+                format!("must be [min, max] with min <= max, got [{lo}, {hi}]"),
+            ));
+        }
+        if let Some(f) = &self.fatigue {
+            check_positive(&[
+                ("fatigue.fatigue_time_s", f.fatigue_time_s),
+                ("fatigue.recovery_time_s", f.recovery_time_s),
+            ])?;
+            if !(0.0..=1.0).contains(&f.min_fitness) {
+                return Err(("fatigue.min_fitness".into(), "must lie in [0, 1]".into()));
+            }
+        }
+        Ok(())
+    }
+
+    /// Recruitment `r(PW) = 1 − exp(−(PW − PW_thr)/PW_s)` above threshold, else 0 (SPEC §4.2, Ding).
+    pub fn recruitment(&self, pw_us: f64) -> f64 {
+        if pw_us <= self.threshold_us {
+            0.0
+        } else {
+            1.0 - (-(pw_us - self.threshold_us) / self.scale_us).exp()
+        }
+    }
+
+    /// Moment–angle factor `exp(−((φK − 60)/60)²)`, `φK = 90 − θ` in degrees (SPEC §4.2).
+    pub fn angle_factor(&self, theta: f64) -> f64 {
+        let phi_k = 90.0 - theta.to_degrees();
+        let x = (phi_k - self.optimal_flexion_deg) / self.angle_width_deg;
+        (-x * x).exp()
+    }
+
+    /// Moment–velocity factor `clamp(1 − 0.10 θ̇, 0.5, 1.2)`, `θ̇` in rad/s (SPEC §4.2).
+    pub fn velocity_factor(&self, omega: f64) -> f64 {
+        let [lo, hi] = self.velocity_factor_range;
+        (1.0 - self.velocity_slope_s_per_rad * omega).clamp(lo, hi)
+    }
+
+    /// The moment-producing plugin, activation `a = 0` and full fitness at the start.
+    pub fn plant(&self) -> ActiveReferenceMoment {
+        ActiveReferenceMoment {
+            params: *self,
+            activation: 0.0,
+            fitness: 1.0,
+            history: VecDeque::new(),
+        }
+    }
+}
+
+/// [`ActiveReference`] with its state: activation `a`, fitness and the delay line of pulsewidths.
+#[derive(Debug, Clone)]
+pub struct ActiveReferenceMoment {
+    pub params: ActiveReference,
+    activation: f64,
+    fitness: f64,
+    /// (time, pulsewidth) pairs not older than the delay.
+    history: VecDeque<(f64, f64)>,
+}
+
+impl ActiveReferenceMoment {
+    /// Current activation `a ∈ [0, 1]`.
+    pub fn activation(&self) -> f64 {
+        self.activation
+    }
+
+    /// Pulsewidth at `t − δ` from the delay line (0 before the record starts).
+    fn delayed_pulsewidth(&mut self, t: f64) -> f64 {
+        let t_delayed = t - self.params.delay_s;
+        while self.history.len() > 1 && self.history[1].0 <= t_delayed + 1e-12 {
+            self.history.pop_front();
+        }
+        match self.history.front() {
+            Some(&(t0, pw)) if t0 <= t_delayed + 1e-12 => pw,
+            _ => 0.0,
+        }
+    }
+}
+
+impl KneeMoment for ActiveReferenceMoment {
+    fn name(&self) -> &str {
+        "active_reference"
+    }
+
+    /// `M_a = M_max · a · f(φK) · g(θ̇)` (SPEC §4.2), times fitness when fatigue is on.
+    fn moment(&self, s: &KneeState) -> f64 {
+        let p = &self.params;
+        p.max_moment_nm
+            * self.activation
+            * self.fitness
+            * p.angle_factor(s.theta)
+            * p.velocity_factor(s.omega)
+    }
+
+    /// `τ_a ȧ = r(PW(t − δ)) − a`, integrated exactly for the step's constant input (SPEC §4.2).
+    fn advance(&mut self, s: &KneeState, dt: f64) {
+        self.history.push_back((s.t, s.pulsewidth_us));
+        let pw = self.delayed_pulsewidth(s.t);
+        let r = self.params.recruitment(pw);
+        let a = self.activation;
+        if let Some(f) = self.params.fatigue {
+            let df = (f.min_fitness - self.fitness) * a / f.fatigue_time_s
+                + (1.0 - self.fitness) * (1.0 - a) / f.recovery_time_s;
+            self.fitness = (self.fitness + dt * df).clamp(f.min_fitness, 1.0);
+        }
+        self.activation = r + (a - r) * (-dt / self.params.activation_time_s).exp();
+    }
+}

@@ -1,0 +1,183 @@
+//! Running a knee plant: the step loop shared by every backend, and the trajectories it yields.
+
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::dynamics::{KneePlant, LinkPose};
+use crate::moments::{KneeState, MomentSet};
+
+/// Which dynamics integrate the shank–foot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// rapier multibody from the URDF (SPEC §2.3), the mission's engine.
+    #[default]
+    Rapier,
+    /// Exact rigid body, RK4 (SPEC §2.1).
+    Rigid,
+    /// The papers' Kane equation, RK4 (SPEC §2.2).
+    Kane,
+}
+
+impl Backend {
+    pub const ALL: [Backend; 3] = [Backend::Rapier, Backend::Rigid, Backend::Kane];
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Backend::Rapier => "rapier",
+            Backend::Rigid => "rigid",
+            Backend::Kane => "kane",
+        }
+    }
+}
+
+impl FromStr for Backend {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Backend::ALL
+            .into_iter()
+            .find(|b| b.name() == s)
+            .ok_or_else(|| format!("unknown dynamics `{s}` (rapier, rigid or kane)"))
+    }
+}
+
+/// The simulation left the physical range: angle non-finite or beyond ±360°.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("simulation diverged at t = {t:.3} s (knee angle {theta_deg} deg)")]
+pub struct Diverged {
+    pub t: f64,
+    pub theta_deg: f64,
+}
+
+/// Everything a simulation produced, one entry per step boundary (`steps + 1` samples).
+#[derive(Debug, Clone, Default)]
+pub struct Trajectory {
+    pub time: Vec<f64>,
+    /// rad
+    pub theta: Vec<f64>,
+    /// rad/s
+    pub omega: Vec<f64>,
+    /// µs, as applied during the step that starts at each sample.
+    pub pulsewidth: Vec<f64>,
+    pub moment_names: Vec<String>,
+    /// `moments[k][i]`: moment `k` (Nm) at sample `i`.
+    pub moments: Vec<Vec<f64>>,
+    /// Thigh, shank and foot poses at each sample.
+    pub poses: Vec<[LinkPose; 3]>,
+}
+
+impl Trajectory {
+    /// Knee angle (deg) linearly interpolated at `times` (s); times outside the record clamp.
+    pub fn angles_deg_at(&self, times: &[f64]) -> Vec<f64> {
+        interpolate(&self.time, &self.theta, times)
+            .into_iter()
+            .map(f64::to_degrees)
+            .collect()
+    }
+}
+
+/// Linear interpolation of `(xs, ys)` at sorted `at`; `xs` is increasing.
+pub fn interpolate(xs: &[f64], ys: &[f64], at: &[f64]) -> Vec<f64> {
+    let mut j = 0;
+    at.iter()
+        .map(|&x| {
+            while j + 2 < xs.len() && xs[j + 1] < x {
+                j += 1;
+            }
+            if xs.len() < 2 || x <= xs[0] {
+                return ys[0];
+            }
+            let (x0, x1) = (xs[j], xs[j + 1]);
+            if x >= x1 {
+                return ys[j + 1];
+            }
+            let w = (x - x0) / (x1 - x0);
+            ys[j] + w * (ys[j + 1] - ys[j])
+        })
+        .collect()
+}
+
+fn check(s: &KneeState) -> Result<(), Diverged> {
+    if s.theta.is_finite() && s.omega.is_finite() && s.theta.abs() < std::f64::consts::TAU {
+        Ok(())
+    } else {
+        Err(Diverged {
+            t: s.t,
+            theta_deg: s.theta.to_degrees(),
+        })
+    }
+}
+
+/// One step: state at the step's start, plant step, moment state advanced.
+fn step(
+    plant: &mut dyn KneePlant,
+    moments: &mut MomentSet,
+    pulsewidth: &dyn Fn(f64) -> f64,
+) -> KneeState {
+    let mut s = plant.state();
+    s.pulsewidth_us = pulsewidth(s.t);
+    plant.step(moments, s.pulsewidth_us);
+    moments.advance(&s, plant.dt());
+    s
+}
+
+/// The fast path for identification: knee angle (rad) at every step boundary, and nothing else.
+pub fn simulate_angles(
+    plant: &mut dyn KneePlant,
+    moments: &mut MomentSet,
+    pulsewidth: &dyn Fn(f64) -> f64,
+    steps: usize,
+) -> Result<Vec<f64>, Diverged> {
+    let mut theta = Vec::with_capacity(steps + 1);
+    for _ in 0..steps {
+        let s = step(plant, moments, pulsewidth);
+        check(&s)?;
+        theta.push(s.theta);
+    }
+    let last = plant.state();
+    check(&last)?;
+    theta.push(last.theta);
+    Ok(theta)
+}
+
+/// The full record: angles, velocities, pulsewidth, each moment and the link poses.
+pub fn simulate(
+    plant: &mut dyn KneePlant,
+    moments: &mut MomentSet,
+    pulsewidth: &dyn Fn(f64) -> f64,
+    steps: usize,
+) -> Result<Trajectory, Diverged> {
+    let mut traj = Trajectory {
+        moment_names: moments.names(),
+        moments: vec![Vec::with_capacity(steps + 1); moments.len()],
+        ..Default::default()
+    };
+    let mut values = Vec::with_capacity(moments.len());
+    let push = |traj: &mut Trajectory, s: &KneeState, poses, values: &[f64]| {
+        traj.time.push(s.t);
+        traj.theta.push(s.theta);
+        traj.omega.push(s.omega);
+        traj.pulsewidth.push(s.pulsewidth_us);
+        traj.poses.push(poses);
+        for (column, v) in traj.moments.iter_mut().zip(values) {
+            column.push(*v);
+        }
+    };
+    for _ in 0..steps {
+        let poses = plant.link_poses();
+        let mut s = plant.state();
+        s.pulsewidth_us = pulsewidth(s.t);
+        moments.each(&s, &mut values);
+        let stepped = step(plant, moments, pulsewidth);
+        debug_assert_eq!(stepped, s);
+        check(&s)?;
+        push(&mut traj, &s, poses, &values);
+    }
+    let mut last = plant.state();
+    check(&last)?;
+    last.pulsewidth_us = pulsewidth(last.t);
+    moments.each(&last, &mut values);
+    push(&mut traj, &last, plant.link_poses(), &values);
+    Ok(traj)
+}

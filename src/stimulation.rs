@@ -1,0 +1,79 @@
+//! FES pulsewidth programmes (SPEC §4.4): piecewise constant at the 25 Hz pulse rate,
+//! 0 or 20–500 µs in 1 µs steps, as the HASOMED stimulator delivers them (002 Table I).
+
+use serde::{Deserialize, Serialize};
+
+/// Pulse rate (Hz).
+pub const PULSE_RATE_HZ: f64 = 25.0;
+/// Smallest non-zero pulsewidth the stimulator delivers (µs).
+pub const MIN_PULSEWIDTH_US: f64 = 20.0;
+/// Largest pulsewidth (µs).
+pub const MAX_PULSEWIDTH_US: f64 = 500.0;
+
+/// One pulsewidth per pulse; zero before the first and after the last pulse.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct PulseTrain {
+    pub pulsewidths_us: Vec<f64>,
+}
+
+/// What the stimulator can deliver for a requested pulsewidth: whole µs, below 20 → 0, ≤ 500.
+pub fn deliverable(pw_us: f64) -> f64 {
+    let pw = pw_us.round().clamp(0.0, MAX_PULSEWIDTH_US);
+    if pw < MIN_PULSEWIDTH_US { 0.0 } else { pw }
+}
+
+impl PulseTrain {
+    /// Samples `f(t)` at each pulse time `k / 25 Hz` over `duration_s`, made deliverable.
+    pub fn from_fn(duration_s: f64, f: impl Fn(f64) -> f64) -> Self {
+        let n = (duration_s * PULSE_RATE_HZ).round() as usize;
+        Self {
+            pulsewidths_us: (0..n)
+                .map(|k| deliverable(f(k as f64 / PULSE_RATE_HZ)))
+                .collect(),
+        }
+    }
+
+    /// The default training input (SPEC §4.4): 1 s rest, then four trapezoids peaking at
+    /// 200, 250, 300, 250 µs × `scale` (ramp up 1 s, hold 2 s, ramp down 1 s, rest 3 s).
+    pub fn default_training(scale: f64) -> Self {
+        let peaks = [200.0, 250.0, 300.0, 250.0].map(|p| p * scale);
+        let (rest0, up, hold, down, rest) = (1.0, 1.0, 2.0, 1.0, 3.0);
+        let period = up + hold + down + rest;
+        let duration = rest0 + period * peaks.len() as f64;
+        Self::from_fn(duration, |t| {
+            let t = t - rest0;
+            if t < 0.0 {
+                return 0.0;
+            }
+            let k = (t / period).floor() as usize;
+            let Some(&peak) = peaks.get(k) else {
+                return 0.0;
+            };
+            let u = t - k as f64 * period;
+            if u < up {
+                peak * u / up
+            } else if u < up + hold {
+                peak
+            } else if u < up + hold + down {
+                peak * (1.0 - (u - up - hold) / down)
+            } else {
+                0.0
+            }
+        })
+    }
+
+    /// Duration covered by the pulses (s).
+    pub fn duration(&self) -> f64 {
+        self.pulsewidths_us.len() as f64 / PULSE_RATE_HZ
+    }
+
+    /// Pulsewidth in force at time `t` (s): the last pulse's, held until the next.
+    pub fn at(&self, t: f64) -> f64 {
+        if t < 0.0 {
+            return 0.0;
+        }
+        // The small offset keeps k/25 Hz itself inside pulse k despite rounding.
+        let k = (t * PULSE_RATE_HZ + 1e-9).floor() as usize;
+        self.pulsewidths_us.get(k).copied().unwrap_or(0.0)
+    }
+}

@@ -1,0 +1,238 @@
+//! Trial files (SPEC §6): what a goniometer recorded, generated here or brought from a laboratory.
+//!
+//! ```text
+//! # protocol=pendulum
+//! time_s,knee_angle_deg[,pulsewidth_us]
+//! 0.00,70.12
+//! ```
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// A trial file that cannot be used, with the line (1-based) and the reason.
+#[derive(Debug, thiserror::Error)]
+pub enum TrialError {
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}:{line}: {reason}")]
+    Invalid {
+        path: PathBuf,
+        line: usize,
+        reason: String,
+    },
+    #[error("{path}: cannot write: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+impl TrialError {
+    /// The reason of an [`TrialError::Invalid`] (for tests and messages).
+    pub fn reason(&self) -> Option<&str> {
+        match self {
+            TrialError::Invalid { reason, .. } => Some(reason),
+            _ => None,
+        }
+    }
+
+    pub fn line(&self) -> Option<usize> {
+        match self {
+            TrialError::Invalid { line, .. } => Some(*line),
+            _ => None,
+        }
+    }
+}
+
+pub const TIME: &str = "time_s";
+pub const ANGLE: &str = "knee_angle_deg";
+pub const PULSEWIDTH: &str = "pulsewidth_us";
+
+/// A measured trial: sample times, knee angles and (FES trials) pulsewidths.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Trial {
+    /// Comment lines without the leading `#`, in file order (`key=value` lines are metadata).
+    pub comments: Vec<String>,
+    pub time_s: Vec<f64>,
+    pub knee_angle_deg: Vec<f64>,
+    pub pulsewidth_us: Option<Vec<f64>>,
+}
+
+impl Trial {
+    /// The value of metadata comment `key=value`, if present.
+    pub fn meta(&self, key: &str) -> Option<&str> {
+        self.comments.iter().find_map(|c| {
+            let (k, v) = c.split_once('=')?;
+            (k.trim() == key).then(|| v.trim())
+        })
+    }
+
+    /// Adds or replaces metadata `key=value`.
+    pub fn set_meta(&mut self, key: &str, value: impl std::fmt::Display) {
+        let line = format!("{key}={value}");
+        match self
+            .comments
+            .iter_mut()
+            .find(|c| c.split_once('=').is_some_and(|(k, _)| k.trim() == key))
+        {
+            Some(c) => *c = line,
+            None => self.comments.push(line),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.time_s.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.time_s.is_empty()
+    }
+
+    pub fn load(path: &Path) -> Result<Self, TrialError> {
+        let text = std::fs::read_to_string(path).map_err(|source| TrialError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses trial CSV; `path` labels errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, TrialError> {
+        let invalid = |line: usize, reason: String| TrialError::Invalid {
+            path: path.to_path_buf(),
+            line,
+            reason,
+        };
+        let mut trial = Trial::default();
+        // Column order of the header: indices of time, angle and (optional) pulsewidth.
+        let mut columns: Option<(usize, usize, Option<usize>, usize)> = None;
+        for (i, raw) in text.lines().enumerate() {
+            let line_no = i + 1;
+            let line = raw.trim();
+            if let Some(comment) = line.strip_prefix('#') {
+                trial.comments.push(comment.trim().to_string());
+                continue;
+            }
+            if line.is_empty() {
+                continue;
+            }
+            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+            let Some((t_col, a_col, pw_col, width)) = columns else {
+                columns = Some(parse_header(&fields).map_err(|r| invalid(line_no, r))?);
+                if let Some((_, _, Some(_), _)) = columns {
+                    trial.pulsewidth_us = Some(Vec::new());
+                }
+                continue;
+            };
+            if fields.len() != width {
+                return Err(invalid(
+                    line_no,
+                    format!("expected {width} values, found {}", fields.len()),
+                ));
+            }
+            let number = |col: usize, name: &str| -> Result<f64, TrialError> {
+                let v: f64 = fields[col].parse().map_err(|_| {
+                    invalid(line_no, format!("{name}: `{}` is not a number", fields[col]))
+                })?;
+                if v.is_finite() {
+                    Ok(v)
+                } else {
+                    Err(invalid(line_no, format!("{name}: {v} is not finite")))
+                }
+            };
+            let t = number(t_col, TIME)?;
+            if let Some(&prev) = trial.time_s.last() {
+                if t <= prev {
+                    return Err(invalid(
+                        line_no,
+                        format!("{TIME}: {t} does not increase (previous {prev})"),
+                    ));
+                }
+            }
+            let a = number(a_col, ANGLE)?;
+            if a.abs() > 180.0 {
+                return Err(invalid(line_no, format!("{ANGLE}: {a} is outside ±180°")));
+            }
+            if let Some(c) = pw_col {
+                let pw = number(c, PULSEWIDTH)?;
+                if !(0.0..=500.0).contains(&pw) {
+                    return Err(invalid(line_no, format!("{PULSEWIDTH}: {pw} is outside 0–500 µs")));
+                }
+                trial.pulsewidth_us.as_mut().expect("set with the header").push(pw);
+            }
+            trial.time_s.push(t);
+            trial.knee_angle_deg.push(a);
+        }
+        let last_line = text.lines().count().max(1);
+        if columns.is_none() {
+            return Err(invalid(last_line, format!("no header row (`{TIME},{ANGLE}`)")));
+        }
+        if trial.time_s.is_empty() {
+            return Err(invalid(last_line, "no data rows".into()));
+        }
+        Ok(trial)
+    }
+
+    /// The CSV text: comments, header, rows (time to µs, angle to 0.01°, pulsewidth to 1 µs).
+    pub fn to_csv(&self) -> String {
+        let mut out = String::with_capacity(24 * (self.len() + 4));
+        for c in &self.comments {
+            let _ = writeln!(out, "# {c}");
+        }
+        match &self.pulsewidth_us {
+            Some(_) => {
+                let _ = writeln!(out, "{TIME},{ANGLE},{PULSEWIDTH}");
+            }
+            None => {
+                let _ = writeln!(out, "{TIME},{ANGLE}");
+            }
+        }
+        for i in 0..self.len() {
+            let _ = write!(out, "{},{:.2}", fmt_time(self.time_s[i]), self.knee_angle_deg[i]);
+            if let Some(pw) = &self.pulsewidth_us {
+                let _ = write!(out, ",{:.0}", pw[i]);
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    pub fn save(&self, path: &Path) -> Result<(), TrialError> {
+        std::fs::write(path, self.to_csv()).map_err(|source| TrialError::Write {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+}
+
+/// Time with up to six decimals, trailing zeros dropped (`0.05`, `12`).
+fn fmt_time(t: f64) -> String {
+    let s = format!("{t:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s.is_empty() || s == "-" { "0".into() } else { s.into() }
+}
+
+fn parse_header(fields: &[&str]) -> Result<(usize, usize, Option<usize>, usize), String> {
+    let (mut t, mut a, mut pw) = (None, None, None);
+    for (i, name) in fields.iter().enumerate() {
+        let slot = match *name {
+            TIME => &mut t,
+            ANGLE => &mut a,
+            PULSEWIDTH => &mut pw,
+            other => {
+                return Err(format!(
+                    "unknown column `{other}` (expected {TIME}, {ANGLE} and optionally {PULSEWIDTH})"
+                ));
+            }
+        };
+        if slot.replace(i).is_some() {
+            return Err(format!("column `{name}` appears twice"));
+        }
+    }
+    let t = t.ok_or_else(|| format!("missing column `{TIME}`"))?;
+    let a = a.ok_or_else(|| format!("missing column `{ANGLE}`"))?;
+    Ok((t, a, pw, fields.len()))
+}
