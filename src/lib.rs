@@ -12,9 +12,13 @@
 //! Conventions (SPEC §1): knee angle `θ` from the hanging vertical, extension positive;
 //! moments positive when they extend; SI units inside, degrees and µs at file boundaries.
 
+pub mod bench;
+pub mod compare;
 pub mod dynamics;
 pub mod engine;
 pub mod moments;
+#[cfg(feature = "record")]
+pub mod record;
 pub mod scene;
 pub mod sim;
 pub mod stimulation;

@@ -1,1 +1,177 @@
-fn main() {}
+//! `fesknee`: the command line. Parses, calls the library, prints.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+
+use fesknee::dynamics::LegGeometry;
+use fesknee::scene::Scene;
+use fesknee::sim::{Backend, Trajectory, simulate};
+use fesknee::trial::Trial;
+
+#[derive(Parser)]
+#[command(
+    name = "fesknee",
+    version,
+    about = "Knee-joint model of people with spinal cord injury under FES",
+    long_about = "Knee-joint model of people with spinal cord injury under functional electrical \
+stimulation: a URDF leg in a rapier multibody with a knee joint-torque plugin, the papers' Kane \
+equation beside the exact rigid body, fuzzy knee moments and their genetic identification.\n\n\
+Conventions: knee angle from the hanging vertical, extension positive (deg in files); \
+moments positive when they extend the knee (Nm)."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a scene and write its knee-angle trajectory as a trial CSV.
+    Simulate {
+        /// Scene file (TOML), e.g. scenes/pendulum.toml.
+        scene: PathBuf,
+        /// Dynamics: rapier (URDF multibody), rigid (exact, RK4) or kane (paper, RK4).
+        #[arg(long, default_value = "rapier")]
+        dynamics: Backend,
+        /// Output sample rate (Hz).
+        #[arg(long, default_value_t = 100.0)]
+        rate: f64,
+        /// Trial CSV to write (time_s,knee_angle_deg); standard output if absent.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Rerun recording (.rrd) of the leg in 3D, angle, velocity and moments.
+        #[arg(long)]
+        record: Option<PathBuf>,
+    },
+    /// Run rapier, rigid and Kane on a scene and print max and RMS |Δθ| against rigid.
+    Compare {
+        scene: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Time the inner loops (build with --release for meaningful numbers).
+    Bench {
+        /// Scene to time the dynamics on.
+        #[arg(long, default_value = "scenes/pendulum.toml")]
+        scene: PathBuf,
+    },
+}
+
+fn main() -> Result<()> {
+    match Cli::parse().command {
+        Command::Simulate {
+            scene,
+            dynamics,
+            rate,
+            out,
+            record,
+        } => cmd_simulate(&scene, dynamics, rate, out.as_deref(), record.as_deref()),
+        Command::Compare { scene, json } => cmd_compare(&scene, json),
+        Command::Bench { scene } => cmd_bench(&scene),
+    }
+}
+
+fn cmd_simulate(
+    path: &Path,
+    backend: Backend,
+    rate: f64,
+    out: Option<&Path>,
+    record: Option<&Path>,
+) -> Result<()> {
+    if !(rate.is_finite() && rate > 0.0) {
+        bail!("--rate must be a positive number of Hz, got {rate}");
+    }
+    let scene = Scene::load(path)?;
+    let mut plant = scene.plant(backend)?;
+    let pw = |t: f64| scene.pulsewidth(t);
+    let traj = simulate(plant.as_mut(), &mut scene.moments(), &pw, scene.steps())
+        .with_context(|| format!("simulating {}", path.display()))?;
+    let trial = to_trial(&scene, backend, &traj, rate);
+    match out {
+        Some(p) => {
+            trial.save(p)?;
+            eprintln!("wrote {} samples to {}", trial.len(), p.display());
+        }
+        None => print!("{}", trial.to_csv()),
+    }
+    if let Some(p) = record {
+        write_recording(p, &scene, &traj, rate)?;
+        eprintln!("recorded {}", p.display());
+    }
+    Ok(())
+}
+
+/// Samples a simulated trajectory at `rate` into a trial (with pulsewidth when stimulated).
+fn to_trial(scene: &Scene, backend: Backend, traj: &Trajectory, rate: f64) -> Trial {
+    let n = (scene.file.duration_s * rate).floor() as usize + 1;
+    let times: Vec<f64> = (0..n).map(|i| i as f64 / rate).collect();
+    let mut trial = Trial {
+        knee_angle_deg: traj.angles_deg_at(&times),
+        pulsewidth_us: scene
+            .stimulation
+            .as_ref()
+            .map(|p| times.iter().map(|&t| p.at(t)).collect()),
+        time_s: times,
+        ..Default::default()
+    };
+    trial.set_meta("source", "fesknee simulate");
+    trial.set_meta("scene", scene.path.display());
+    trial.set_meta("dynamics", backend.name());
+    trial
+}
+
+#[cfg(feature = "record")]
+fn write_recording(path: &Path, scene: &Scene, traj: &Trajectory, rate: f64) -> Result<()> {
+    let rec = fesknee::record::Recorder::create(path)?;
+    rec.leg_geometry(&LegGeometry::of(&scene.subject))?;
+    rec.trajectory(traj, rate)?;
+    rec.finish()?;
+    Ok(())
+}
+
+#[cfg(not(feature = "record"))]
+fn write_recording(_: &Path, _: &Scene, _: &Trajectory, _: f64) -> Result<()> {
+    bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
+}
+
+fn cmd_compare(path: &Path, json: bool) -> Result<()> {
+    let scene = Scene::load(path)?;
+    let rows = fesknee::compare::compare(&scene)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    println!(
+        "{}: differences from the exact rigid body (RK4 at the same dt)",
+        path.display()
+    );
+    println!(
+        "{:<8} {:>9} {:>9} {:>12} {:>10}",
+        "dynamics", "dt (ms)", "substeps", "max |Δθ| °", "RMS °"
+    );
+    for r in rows {
+        println!(
+            "{:<8} {:>9.2} {:>9} {:>12.4} {:>10.4}",
+            r.backend.name(),
+            r.dt_s * 1e3,
+            r.substeps,
+            r.max_abs_deg,
+            r.rms_deg
+        );
+    }
+    Ok(())
+}
+
+fn cmd_bench(scene: &Path) -> Result<()> {
+    if cfg!(debug_assertions) {
+        eprintln!("note: debug build; use `cargo run --release -- bench` for real figures");
+    }
+    let scene = Scene::load(scene)?;
+    for t in fesknee::bench::dynamics(&scene)? {
+        println!("{:<52} {:>10.3} {}", t.what, t.value, t.unit);
+    }
+    Ok(())
+}

@@ -140,10 +140,16 @@ impl Scene {
             message,
         };
         if !(f.dt_s.is_finite() && f.dt_s > 0.0 && f.dt_s <= 0.01) {
-            return Err(invalid("dt_s", format!("must lie in (0, 0.01] s, got {}", f.dt_s)));
+            return Err(invalid(
+                "dt_s",
+                format!("must lie in (0, 0.01] s, got {}", f.dt_s),
+            ));
         }
         if !(f.duration_s.is_finite() && f.duration_s > 0.0) {
-            return Err(invalid("duration_s", format!("must be positive, got {}", f.duration_s)));
+            return Err(invalid(
+                "duration_s",
+                format!("must be positive, got {}", f.duration_s),
+            ));
         }
         if f.substeps == 0 {
             return Err(invalid("substeps", "must be at least 1".into()));
@@ -167,7 +173,13 @@ impl Scene {
     }
 
     pub fn moments(&self) -> MomentSet {
-        MomentSet::new(self.file.moments.iter().filter_map(MomentSpec::build).collect())
+        MomentSet::new(
+            self.file
+                .moments
+                .iter()
+                .filter_map(MomentSpec::build)
+                .collect(),
+        )
     }
 
     /// Pulsewidth at time `t` (0 when unstimulated).

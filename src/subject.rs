@@ -176,7 +176,10 @@ impl Subject {
         ];
         for (field, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(invalid(field, format!("must be a positive number, got {v}")));
+                return Err(invalid(
+                    field,
+                    format!("must be a positive number, got {v}"),
+                ));
             }
         }
         for (field, p) in self.inertia_params() {
@@ -201,10 +204,12 @@ impl Subject {
             }
         }
         if let Some(p) = &self.passive_reference {
-            p.validate().map_err(|(f, m)| invalid(&format!("passive_reference.{f}"), m))?;
+            p.validate()
+                .map_err(|(f, m)| invalid(&format!("passive_reference.{f}"), m))?;
         }
         if let Some(a) = &self.active_reference {
-            a.validate().map_err(|(f, m)| invalid(&format!("active_reference.{f}"), m))?;
+            a.validate()
+                .map_err(|(f, m)| invalid(&format!("active_reference.{f}"), m))?;
         }
         Ok(())
     }

@@ -135,7 +135,10 @@ impl Trial {
             }
             let number = |col: usize, name: &str| -> Result<f64, TrialError> {
                 let v: f64 = fields[col].parse().map_err(|_| {
-                    invalid(line_no, format!("{name}: `{}` is not a number", fields[col]))
+                    invalid(
+                        line_no,
+                        format!("{name}: `{}` is not a number", fields[col]),
+                    )
                 })?;
                 if v.is_finite() {
                     Ok(v)
@@ -144,13 +147,13 @@ impl Trial {
                 }
             };
             let t = number(t_col, TIME)?;
-            if let Some(&prev) = trial.time_s.last() {
-                if t <= prev {
-                    return Err(invalid(
-                        line_no,
-                        format!("{TIME}: {t} does not increase (previous {prev})"),
-                    ));
-                }
+            if let Some(&prev) = trial.time_s.last()
+                && t <= prev
+            {
+                return Err(invalid(
+                    line_no,
+                    format!("{TIME}: {t} does not increase (previous {prev})"),
+                ));
             }
             let a = number(a_col, ANGLE)?;
             if a.abs() > 180.0 {
@@ -159,16 +162,26 @@ impl Trial {
             if let Some(c) = pw_col {
                 let pw = number(c, PULSEWIDTH)?;
                 if !(0.0..=500.0).contains(&pw) {
-                    return Err(invalid(line_no, format!("{PULSEWIDTH}: {pw} is outside 0–500 µs")));
+                    return Err(invalid(
+                        line_no,
+                        format!("{PULSEWIDTH}: {pw} is outside 0–500 µs"),
+                    ));
                 }
-                trial.pulsewidth_us.as_mut().expect("set with the header").push(pw);
+                trial
+                    .pulsewidth_us
+                    .as_mut()
+                    .expect("set with the header")
+                    .push(pw);
             }
             trial.time_s.push(t);
             trial.knee_angle_deg.push(a);
         }
         let last_line = text.lines().count().max(1);
         if columns.is_none() {
-            return Err(invalid(last_line, format!("no header row (`{TIME},{ANGLE}`)")));
+            return Err(invalid(
+                last_line,
+                format!("no header row (`{TIME},{ANGLE}`)"),
+            ));
         }
         if trial.time_s.is_empty() {
             return Err(invalid(last_line, "no data rows".into()));
@@ -191,7 +204,12 @@ impl Trial {
             }
         }
         for i in 0..self.len() {
-            let _ = write!(out, "{},{:.2}", fmt_time(self.time_s[i]), self.knee_angle_deg[i]);
+            let _ = write!(
+                out,
+                "{},{:.2}",
+                fmt_time(self.time_s[i]),
+                self.knee_angle_deg[i]
+            );
             if let Some(pw) = &self.pulsewidth_us {
                 let _ = write!(out, ",{:.0}", pw[i]);
             }
@@ -212,7 +230,11 @@ impl Trial {
 fn fmt_time(t: f64) -> String {
     let s = format!("{t:.6}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s.is_empty() || s == "-" { "0".into() } else { s.into() }
+    if s.is_empty() || s == "-" {
+        "0".into()
+    } else {
+        s.into()
+    }
 }
 
 fn parse_header(fields: &[&str]) -> Result<(usize, usize, Option<usize>, usize), String> {

@@ -25,19 +25,38 @@ fn no_pw(_: f64) -> f64 {
     0.0
 }
 
-fn rapier_angles(body: &BodyParams, theta0_deg: f64, moments: impl Fn() -> MomentSet, steps: usize) -> Vec<f64> {
+fn rapier_angles(
+    body: &BodyParams,
+    theta0_deg: f64,
+    moments: impl Fn() -> MomentSet,
+    steps: usize,
+) -> Vec<f64> {
     let mut plant = EngineLeg::new(&leg(), body, theta0_deg.to_radians(), 0.0, STEPPING).unwrap();
     simulate_angles(&mut plant, &mut moments(), &no_pw, steps).unwrap()
 }
 
-fn rigid_angles(body: &BodyParams, theta0_deg: f64, moments: impl Fn() -> MomentSet, steps: usize) -> Vec<f64> {
+fn rigid_angles(
+    body: &BodyParams,
+    theta0_deg: f64,
+    moments: impl Fn() -> MomentSet,
+    steps: usize,
+) -> Vec<f64> {
     let s = subject();
-    let mut plant = Rk4Plant::new(RigidBody::new(*body), LegGeometry::of(&s), theta0_deg.to_radians(), 0.0, STEPPING.dt);
+    let mut plant = Rk4Plant::new(
+        RigidBody::new(*body),
+        LegGeometry::of(&s),
+        theta0_deg.to_radians(),
+        0.0,
+        STEPPING.dt,
+    );
     simulate_angles(&mut plant, &mut moments(), &no_pw, steps).unwrap()
 }
 
 fn max_abs_diff_deg(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs().to_degrees()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs().to_degrees())
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -69,7 +88,9 @@ fn spring_damper_plugin_matches_rigid_body_within_a_tenth_of_a_degree() {
     println!("spring-damper max |dtheta| = {d:.4} deg");
     assert!(d <= 0.1, "max |dθ| = {d}°");
     // The damper takes energy out (decay rate c / 2 I_k ≈ 0.2 /s): the swing shrinks.
-    let spread = |w: &[f64]| w.iter().cloned().fold(f64::MIN, f64::max) - w.iter().cloned().fold(f64::MAX, f64::min);
+    let spread = |w: &[f64]| {
+        w.iter().cloned().fold(f64::MIN, f64::max) - w.iter().cloned().fold(f64::MAX, f64::min)
+    };
     assert!(spread(&r[8_000..]) < 0.5 * spread(&r[..2_000]));
 }
 
@@ -98,11 +119,23 @@ fn loaded_mass_com_and_inertia_are_the_subjects() {
     let [_, shank, foot] = leg.link_masses();
     let close = |a: f64, b: f64| (a - b).abs() < 1e-6 * b.abs().max(1.0);
     assert!(close(shank.mass, 3.42), "{shank:?}");
-    assert!(close(shank.local_com[2], -0.213) && close(shank.local_com[0], 0.0), "{shank:?}");
-    assert!(shank.principal_inertia.iter().all(|&i| close(i, 0.45)), "{shank:?}");
+    assert!(
+        close(shank.local_com[2], -0.213) && close(shank.local_com[0], 0.0),
+        "{shank:?}"
+    );
+    assert!(
+        shank.principal_inertia.iter().all(|&i| close(i, 0.45)),
+        "{shank:?}"
+    );
     assert!(close(foot.mass, 1.06), "{foot:?}");
-    assert!(close(foot.local_com[0], 0.084) && close(foot.local_com[2], 0.0), "{foot:?}");
-    assert!(foot.principal_inertia.iter().all(|&i| i <= 1.1e-6), "{foot:?}");
+    assert!(
+        close(foot.local_com[0], 0.084) && close(foot.local_com[2], 0.0),
+        "{foot:?}"
+    );
+    assert!(
+        foot.principal_inertia.iter().all(|&i| i <= 1.1e-6),
+        "{foot:?}"
+    );
 }
 
 #[test]
@@ -119,7 +152,10 @@ fn subject_override_changes_the_dynamics_and_still_matches_the_rigid_body() {
     let none = MomentSet::default;
     let a = rapier_angles(&nominal, 70.0, none, 5_000);
     let b = rapier_angles(&heavy, 70.0, none, 5_000);
-    assert!(max_abs_diff_deg(&a, &b) > 5.0, "override had no visible effect");
+    assert!(
+        max_abs_diff_deg(&a, &b) > 5.0,
+        "override had no visible effect"
+    );
     let e = rigid_angles(&heavy, 70.0, none, 5_000);
     assert!(max_abs_diff_deg(&b, &e) <= 0.1);
 }
@@ -130,14 +166,29 @@ fn kane_equals_rigid_without_foot_offset_and_differs_with_it() {
     let run = |body: BodyParams, kane: bool| {
         let g = LegGeometry::of(&s);
         let mut p: Box<dyn KneePlant> = if kane {
-            Box::new(Rk4Plant::new(Kane::new(body), g, 70f64.to_radians(), 0.0, 0.001))
+            Box::new(Rk4Plant::new(
+                Kane::new(body),
+                g,
+                70f64.to_radians(),
+                0.0,
+                0.001,
+            ))
         } else {
-            Box::new(Rk4Plant::new(RigidBody::new(body), g, 70f64.to_radians(), 0.0, 0.001))
+            Box::new(Rk4Plant::new(
+                RigidBody::new(body),
+                g,
+                70f64.to_radians(),
+                0.0,
+                0.001,
+            ))
         };
         simulate_angles(p.as_mut(), &mut MomentSet::default(), &no_pw, 10_000).unwrap()
     };
     // With r2 = 0 the two equations of SPEC §2.1 and §2.2 are the same equation.
-    let no_offset = BodyParams { r2: 0.0, ..s.body() };
+    let no_offset = BodyParams {
+        r2: 0.0,
+        ..s.body()
+    };
     assert!(max_abs_diff_deg(&run(no_offset, true), &run(no_offset, false)) < 1e-9);
     let d = max_abs_diff_deg(&run(s.body(), true), &run(s.body(), false));
     println!("kane vs rigid, default subject, 10 s from 70 deg: max |dtheta| = {d:.2} deg");
@@ -149,9 +200,10 @@ fn load_err(text: &str) -> UrdfError {
 }
 
 fn with_knee(joint_type: &str, name: &str) -> String {
-    std::fs::read_to_string("urdf/leg.urdf")
-        .unwrap()
-        .replace(r#"<joint name="knee" type="revolute">"#, &format!(r#"<joint name="{name}" type="{joint_type}">"#))
+    std::fs::read_to_string("urdf/leg.urdf").unwrap().replace(
+        r#"<joint name="knee" type="revolute">"#,
+        &format!(r#"<joint name="{name}" type="{joint_type}">"#),
+    )
 }
 
 #[test]
@@ -160,19 +212,33 @@ fn urdf_errors_are_typed() {
     assert!(matches!(missing, UrdfError::Io { .. }), "{missing}");
     assert!(missing.to_string().contains("no-such-leg.urdf"));
     let malformed = load_err("<robot name=\"x\"><link name=\"a\"></robot>");
-    assert!(matches!(malformed, UrdfError::Malformed { .. }), "{malformed}");
+    assert!(
+        matches!(malformed, UrdfError::Malformed { .. }),
+        "{malformed}"
+    );
     let no_knee = load_err(&with_knee("revolute", "elbow"));
     assert!(matches!(no_knee, UrdfError::NoKnee { .. }), "{no_knee}");
     let fixed = load_err(&with_knee("fixed", "knee"));
-    assert!(matches!(fixed, UrdfError::NotRevolute { ref kind, .. } if kind == "fixed"), "{fixed}");
+    assert!(
+        matches!(fixed, UrdfError::NotRevolute { ref kind, .. } if kind == "fixed"),
+        "{fixed}"
+    );
     let prismatic = load_err(&with_knee("prismatic", "knee"));
-    assert!(matches!(prismatic, UrdfError::NotRevolute { .. }), "{prismatic}");
+    assert!(
+        matches!(prismatic, UrdfError::NotRevolute { .. }),
+        "{prismatic}"
+    );
 }
 
 #[test]
 fn subject_must_match_the_urdf_shank_length() {
-    let body = BodyParams { q2: 0.45, ..subject().body() };
-    let err = EngineLeg::new(&leg(), &body, 0.0, 0.0, STEPPING).err().unwrap();
+    let body = BodyParams {
+        q2: 0.45,
+        ..subject().body()
+    };
+    let err = EngineLeg::new(&leg(), &body, 0.0, 0.0, STEPPING)
+        .err()
+        .unwrap();
     assert!(matches!(err, UrdfError::Structure { .. }), "{err}");
     assert!(err.to_string().contains("shank_length_m"));
 }

@@ -8,7 +8,7 @@ mod rigid;
 mod rk4;
 
 pub use kane::Kane;
-pub use kinematics::{LinkPose, LegGeometry};
+pub use kinematics::{LegGeometry, LinkPose};
 pub use rigid::RigidBody;
 pub use rk4::Rk4Plant;
 

@@ -24,7 +24,14 @@ impl<M: SegmentModel> Rk4Plant<M> {
         }
     }
 
-    fn derivative(&self, moments: &MomentSet, t: f64, theta: f64, omega: f64, pw: f64) -> (f64, f64) {
+    fn derivative(
+        &self,
+        moments: &MomentSet,
+        t: f64,
+        theta: f64,
+        omega: f64,
+        pw: f64,
+    ) -> (f64, f64) {
         let s = KneeState {
             t,
             theta,
@@ -49,8 +56,20 @@ impl<M: SegmentModel> KneePlant for Rk4Plant<M> {
     fn step(&mut self, moments: &MomentSet, pw: f64) {
         let (h, t, x, v) = (self.dt, self.t, self.theta, self.omega);
         let k1 = self.derivative(moments, t, x, v, pw);
-        let k2 = self.derivative(moments, t + h / 2.0, x + h / 2.0 * k1.0, v + h / 2.0 * k1.1, pw);
-        let k3 = self.derivative(moments, t + h / 2.0, x + h / 2.0 * k2.0, v + h / 2.0 * k2.1, pw);
+        let k2 = self.derivative(
+            moments,
+            t + h / 2.0,
+            x + h / 2.0 * k1.0,
+            v + h / 2.0 * k1.1,
+            pw,
+        );
+        let k3 = self.derivative(
+            moments,
+            t + h / 2.0,
+            x + h / 2.0 * k2.0,
+            v + h / 2.0 * k2.1,
+            pw,
+        );
         let k4 = self.derivative(moments, t + h, x + h * k3.0, v + h * k3.1, pw);
         self.theta = x + h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
         self.omega = v + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);

@@ -1,7 +1,6 @@
 //! The physics-engine leg: a rapier multibody built from the URDF with the knee plugin on it.
 
 use rapier3d::prelude::*;
-use rapier3d_urdf::UrdfMultibodyOptions;
 
 use super::plugin::{KneeJoint, MidpointPredictor, clear_torques};
 use super::urdf::{LegModel, UrdfError};
@@ -46,45 +45,15 @@ impl EngineLeg {
         omega0: f64,
         stepping: Stepping,
     ) -> Result<Self, UrdfError> {
-        if (model.shank_length() - body.q2).abs() > 1e-4 {
-            return Err(UrdfError::Structure {
-                path: model.path.clone(),
-                message: format!(
-                    "the URDF ankle is {:.4} m from the knee but the subject's shank_length_m is {:.4}",
-                    model.shank_length(),
-                    body.q2
-                ),
-            });
-        }
         let mut world = PhysicsWorld {
             gravity: Vector::new(0.0, 0.0, -GRAVITY as Real),
             ..Default::default()
         };
         world.integration_parameters.dt = stepping.dt as Real;
         world.integration_parameters.num_solver_iterations = stepping.substeps.max(1);
-        let handles = model.robot_with(body).insert_using_multibody_joints(
-            &mut world.bodies,
-            &mut world.colliders,
-            &mut world.multibody_joints,
-            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-        );
-        let (thigh, shank, foot, knee) = model.indices();
-        let knee_handle = handles.joints[knee]
-            .joint
-            .expect("the knee joins two links of one multibody");
-        let (multibody, _) = world.multibody_joints.get_mut(knee_handle).expect("knee");
-        // Multibody joints start with an implicit 0.1 Nm·s/rad damping (SPEC §2.3).
-        multibody.damping_mut().fill(0.0);
-        let knee = KneeJoint::new(&mut world, knee_handle).expect("the URDF knee is revolute");
-        let links = [
-            handles.links[thigh].body,
-            handles.links[shank].body,
-            handles.links[foot].body,
-        ];
-        // Mass properties read as zero until recomputed (SPEC §2.3).
-        for &h in &links {
-            world.bodies[h].recompute_mass_properties_from_colliders(&world.colliders);
-        }
+        let leg = model.insert_into(&mut world, body, Pose::IDENTITY)?;
+        let knee = KneeJoint::new(&mut world, leg.knee).expect("the URDF knee is revolute");
+        let links = leg.links;
         knee.set_state(&mut world, theta0, omega0);
         Ok(Self {
             world,

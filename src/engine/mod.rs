@@ -7,4 +7,4 @@ mod urdf;
 
 pub use leg::{EngineLeg, LinkMass, Stepping};
 pub use plugin::{KneeActuator, KneeJoint, MidpointPredictor, PluginError, step_with_knees};
-pub use urdf::{FOOT_OWN_INERTIA, KNEE_JOINT, LegModel, UrdfError};
+pub use urdf::{FOOT_OWN_INERTIA, InsertedLeg, KNEE_JOINT, LegModel, UrdfError};

@@ -22,7 +22,10 @@ pub struct KneeJoint {
 }
 
 impl KneeJoint {
-    pub fn new(world: &mut PhysicsWorld, handle: MultibodyJointHandle) -> Result<Self, PluginError> {
+    pub fn new(
+        world: &mut PhysicsWorld,
+        handle: MultibodyJointHandle,
+    ) -> Result<Self, PluginError> {
         let (multibody, link_id) = world
             .multibody_joints
             .get_mut(handle)
@@ -60,9 +63,16 @@ impl KneeJoint {
     /// Places the joint at `angle` (rad) moving at `velocity` (rad/s) and updates the bodies.
     pub fn set_state(&self, world: &mut PhysicsWorld, angle: f64, velocity: f64) {
         let current = self.angle(world);
-        let (multibody, link_id) = world.multibody_joints.get_mut(self.handle).expect("live joint");
+        let (multibody, link_id) = world
+            .multibody_joints
+            .get_mut(self.handle)
+            .expect("live joint");
         // Offset of this joint's degree of freedom in the generalized coordinates.
-        let dof: usize = multibody.links().take(link_id).map(|l| l.joint().ndofs()).sum();
+        let dof: usize = multibody
+            .links()
+            .take(link_id)
+            .map(|l| l.joint().ndofs())
+            .sum();
         let mut displacement = vec![0.0; multibody.ndofs()];
         displacement[dof] = (angle - current) as Real;
         multibody.apply_displacements(&displacement);

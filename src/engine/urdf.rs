@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use rapier3d::prelude::*;
-use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot, urdf_rs};
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot, urdf_rs};
 
 use crate::subject::BodyParams;
 
@@ -35,6 +35,14 @@ pub enum UrdfError {
     },
     #[error("{path}: {message}")]
     Structure { path: PathBuf, message: String },
+}
+
+/// Handles of a leg inserted into a world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InsertedLeg {
+    pub knee: MultibodyJointHandle,
+    /// Thigh, shank, foot.
+    pub links: [RigidBodyHandle; 3],
 }
 
 /// A parsed leg URDF: the rapier blueprint and where the thigh, shank, foot and knee are in it.
@@ -126,7 +134,9 @@ impl LegModel {
         let foot = link_index(&ankle.child.link)?;
         let ankle_in_shank = ankle.origin.xyz.0;
         if ankle.origin.rpy.0 != [0.0; 3] {
-            return Err(structure("the ankle joint must not rotate the foot frame".into()));
+            return Err(structure(
+                "the ankle joint must not rotate the foot frame".into(),
+            ));
         }
         let robot = UrdfRobot::from_robot(&robot, loader_options(), Path::new("."));
         let knee = robot
@@ -175,7 +185,45 @@ impl LegModel {
         robot
     }
 
-    pub(crate) fn indices(&self) -> (usize, usize, usize, usize) {
-        (self.thigh, self.shank, self.foot, self.knee)
+    /// Inserts this leg with `body`'s inertials into `world`, its URDF root moved by
+    /// `placement` (e.g. the left and right leg of a larger scene). Zeroes the multibody's
+    /// default joint damping (SPEC §2.3) and makes the mass properties current.
+    /// The subject's shank length must be the URDF's.
+    pub fn insert_into(
+        &self,
+        world: &mut PhysicsWorld,
+        body: &BodyParams,
+        placement: Pose,
+    ) -> Result<InsertedLeg, UrdfError> {
+        if (self.shank_length() - body.q2).abs() > 1e-4 {
+            return Err(UrdfError::Structure {
+                path: self.path.clone(),
+                message: format!(
+                    "the URDF ankle is {:.4} m from the knee but the subject's shank_length_m is {:.4}",
+                    self.shank_length(),
+                    body.q2
+                ),
+            });
+        }
+        let mut robot = self.robot_with(body);
+        robot.append_transform(&placement);
+        let handles = robot.insert_using_multibody_joints(
+            &mut world.bodies,
+            &mut world.colliders,
+            &mut world.multibody_joints,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
+        let knee = handles.joints[self.knee]
+            .joint
+            .expect("the knee joins two links of one multibody");
+        let (multibody, _) = world.multibody_joints.get_mut(knee).expect("knee");
+        // Multibody joints start with an implicit 0.1 Nm·s/rad damping (SPEC §2.3).
+        multibody.damping_mut().fill(0.0);
+        let links = [self.thigh, self.shank, self.foot].map(|i| handles.links[i].body);
+        // Mass properties read as zero until recomputed (SPEC §2.3).
+        for &h in &links {
+            world.bodies[h].recompute_mass_properties_from_colliders(&world.colliders);
+        }
+        Ok(InsertedLeg { knee, links })
     }
 }

@@ -94,7 +94,8 @@ impl PassiveReference {
 
     /// Viscous moment `−B θ̇ − c tanh(θ̇/ε)` (SPEC §4.1).
     pub fn viscous(&self, omega: f64) -> f64 {
-        -self.viscous_nms_per_rad * omega - self.coulomb_nm * (omega / self.coulomb_eps_rad_s).tanh()
+        -self.viscous_nms_per_rad * omega
+            - self.coulomb_nm * (omega / self.coulomb_eps_rad_s).tanh()
     }
 
     /// `M_p` of SPEC §4.1.
@@ -181,7 +182,10 @@ impl ActiveReference {
             ("velocity_slope_s_per_rad", self.velocity_slope_s_per_rad),
         ])?;
         if !(self.delay_s.is_finite() && self.delay_s >= 0.0) {
-            return Err(("delay_s".into(), format!("must be >= 0, got {}", self.delay_s)));
+            return Err((
+                "delay_s".into(),
+                format!("must be >= 0, got {}", self.delay_s),
+            ));
         }
         let [lo, hi] = self.velocity_factor_range;
         if !(lo.is_finite() && hi.is_finite() && lo <= hi) {

@@ -1,0 +1,138 @@
+//! Rerun recordings (`.rrd`) for offline review: the leg in 3D and the knee's time series on a
+//! `sim_time` timeline. Entity layout:
+//!
+//! - `leg/{thigh,shank,foot}`: link transforms; `leg/*/box`: the segment boxes (static)
+//! - `knee/angle_deg`, `knee/velocity_deg_s`, `knee/pulsewidth_us`
+//! - `moments/<name>` for each knee moment and `moments/total` (Nm)
+
+use std::path::{Path, PathBuf};
+
+use re_sdk::{RecordingStream, RecordingStreamBuilder};
+use re_sdk_types::archetypes::{Boxes3D, Scalars, Transform3D};
+use re_sdk_types::components::Color;
+use re_sdk_types::datatypes::Quaternion;
+
+use crate::dynamics::{LegGeometry, LinkPose};
+use crate::sim::Trajectory;
+
+/// The timeline every series is logged on.
+pub const TIMELINE: &str = "sim_time";
+/// Names of the three link entities, in [`LinkPose`] order.
+pub const LINKS: [&str; 3] = ["leg/thigh", "leg/shank", "leg/foot"];
+
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{path}: cannot create recording: {message}")]
+    Create { path: PathBuf, message: String },
+    #[error("recording: {0}")]
+    Log(String),
+}
+
+fn log_err(e: impl std::fmt::Display) -> RecordError {
+    RecordError::Log(e.to_string())
+}
+
+/// An open recording.
+pub struct Recorder {
+    rec: RecordingStream,
+}
+
+impl Recorder {
+    /// A recording written to `path` (`.rrd`).
+    pub fn create(path: &Path) -> Result<Self, RecordError> {
+        let rec = RecordingStreamBuilder::new("fesknee")
+            .save(path)
+            .map_err(|e| RecordError::Create {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })?;
+        Ok(Self { rec })
+    }
+
+    /// A recording over an existing stream (e.g. an in-memory one in tests).
+    pub fn from_stream(rec: RecordingStream) -> Self {
+        Self { rec }
+    }
+
+    /// Logs one scalar `value` at `path` at time `t` (s).
+    pub fn scalar(&self, path: &str, t: f64, value: f64) -> Result<(), RecordError> {
+        self.rec.set_duration_secs(TIMELINE, t);
+        self.rec.log(path, &Scalars::single(value)).map_err(log_err)
+    }
+
+    /// The segment boxes in their link frames (static), after SPEC §2.1's geometry.
+    pub fn leg_geometry(&self, g: &LegGeometry) -> Result<(), RecordError> {
+        let (l1, q2, lf) = (
+            g.thigh_length as f32,
+            g.shank_length as f32,
+            g.foot_length as f32,
+        );
+        let boxes = [
+            (
+                [l1 / 2.0, 0.0, 0.0],
+                [l1, 0.12, 0.12],
+                Color::from_rgb(120, 120, 200),
+            ),
+            (
+                [0.0, 0.0, -q2 / 2.0],
+                [0.09, 0.09, q2],
+                Color::from_rgb(200, 120, 80),
+            ),
+            (
+                [lf / 2.0 - 0.02, 0.0, -0.03],
+                [lf, 0.09, 0.06],
+                Color::from_rgb(80, 160, 80),
+            ),
+        ];
+        for (link, (center, size, color)) in LINKS.iter().zip(boxes) {
+            let b = Boxes3D::from_centers_and_sizes([center], [size]).with_colors([color]);
+            self.rec
+                .log_static(format!("{link}/box"), &b)
+                .map_err(log_err)?;
+        }
+        Ok(())
+    }
+
+    /// Link transforms at time `t`.
+    pub fn poses(&self, t: f64, poses: &[LinkPose; 3]) -> Result<(), RecordError> {
+        self.rec.set_duration_secs(TIMELINE, t);
+        for (link, p) in LINKS.iter().zip(poses) {
+            let tf = Transform3D::from_translation_rotation(
+                p.translation,
+                Quaternion::from_xyzw(p.rotation_xyzw),
+            );
+            self.rec.log(*link, &tf).map_err(log_err)?;
+        }
+        Ok(())
+    }
+
+    /// A whole trajectory, thinned to at most `rate_hz` frames per second.
+    pub fn trajectory(&self, traj: &Trajectory, rate_hz: f64) -> Result<(), RecordError> {
+        let mut next = f64::NEG_INFINITY;
+        for i in 0..traj.time.len() {
+            let t = traj.time[i];
+            if t + 1e-9 < next {
+                continue;
+            }
+            next = t + 1.0 / rate_hz;
+            if let Some(p) = traj.poses.get(i) {
+                self.poses(t, p)?;
+            }
+            self.scalar("knee/angle_deg", t, traj.theta[i].to_degrees())?;
+            self.scalar("knee/velocity_deg_s", t, traj.omega[i].to_degrees())?;
+            self.scalar("knee/pulsewidth_us", t, traj.pulsewidth[i])?;
+            let mut total = 0.0;
+            for (name, column) in traj.moment_names.iter().zip(&traj.moments) {
+                self.scalar(&format!("moments/{name}"), t, column[i])?;
+                total += column[i];
+            }
+            self.scalar("moments/total", t, total)?;
+        }
+        Ok(())
+    }
+
+    /// Flushes everything to the sink.
+    pub fn finish(self) -> Result<(), RecordError> {
+        self.rec.flush_blocking().map_err(log_err)
+    }
+}

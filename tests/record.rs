@@ -1,0 +1,74 @@
+//! Recordings are real `.rrd` files that hold the leg and the knee series.
+#![cfg(feature = "record")]
+
+use std::collections::BTreeSet;
+use std::io::BufReader;
+use std::path::Path;
+
+use fesknee::dynamics::LegGeometry;
+use fesknee::moments::{MomentSet, SpringDamper};
+use fesknee::record::{LINKS, Recorder};
+use fesknee::scene::Scene;
+use fesknee::sim::{Backend, simulate};
+use re_sdk::log::{Chunk, LogMsg};
+
+/// Entity paths and the number of rows logged for each, decoded from an `.rrd` file.
+fn entities(path: &Path) -> Vec<(String, usize)> {
+    let file = BufReader::new(std::fs::File::open(path).unwrap());
+    let mut rows = std::collections::BTreeMap::new();
+    for msg in re_log_encoding::DecoderApp::decode_lazy(file) {
+        if let LogMsg::ArrowMsg(_, arrow) = msg.unwrap() {
+            let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+            *rows.entry(chunk.entity_path().to_string()).or_insert(0) += chunk.num_rows();
+        }
+    }
+    rows.into_iter().collect()
+}
+
+#[test]
+fn rrd_file_holds_the_leg_boxes_transforms_and_knee_series() {
+    let scene = Scene::load(Path::new("scenes/pendulum.toml")).unwrap();
+    let mut plant = scene.plant(Backend::Rapier).unwrap();
+    let mut moments = MomentSet::new(vec![Box::new(SpringDamper {
+        stiffness: 1.0,
+        damping: 0.2,
+        rest_angle: 0.0,
+    })]);
+    let traj = simulate(plant.as_mut(), &mut moments, &|_| 0.0, 2_000).unwrap();
+    let dir = std::env::temp_dir().join(format!("fesknee-record-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("swing.rrd");
+    let rec = Recorder::create(&path).unwrap();
+    rec.leg_geometry(&LegGeometry::of(&scene.subject)).unwrap();
+    rec.trajectory(&traj, 50.0).unwrap();
+    rec.finish().unwrap();
+
+    let found = entities(&path);
+    let names: BTreeSet<&str> = found.iter().map(|(e, _)| e.as_str()).collect();
+    for link in LINKS {
+        assert!(
+            names.contains(format!("/{link}").as_str()),
+            "{link} missing in {names:?}"
+        );
+        assert!(
+            names.contains(format!("/{link}/box").as_str()),
+            "{link}/box missing"
+        );
+    }
+    for series in [
+        "/knee/angle_deg",
+        "/knee/velocity_deg_s",
+        "/moments/spring_damper",
+        "/moments/total",
+    ] {
+        assert!(names.contains(series), "{series} missing in {names:?}");
+    }
+    // 2 s at 50 Hz: 101 frames of angle (t = 0 .. 2 s inclusive).
+    let angle_rows = found
+        .iter()
+        .find(|(e, _)| e == "/knee/angle_deg")
+        .unwrap()
+        .1;
+    assert_eq!(angle_rows, 101);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
