@@ -70,3 +70,46 @@ pub fn dynamics(scene: &Scene) -> Result<Vec<Timing>, SceneError> {
     ));
     Ok(out)
 }
+
+/// ns per evaluation of the 25-rule passive model and the 125- and 625-rule active models.
+pub fn fuzzy() -> Vec<Timing> {
+    use crate::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
+    let n = 200_000;
+    let passive = PassiveModel::regular(MfShape::Tri, 1.0 / 70.0, 1.0 / 300.0, 10.0, 0.9)
+        .moment()
+        .expect("regular model");
+    let mut out = vec![];
+    let seconds = best_of(3, || {
+        for i in 0..n {
+            let x = (i % 1000) as f64 * 0.14 - 70.0;
+            std::hint::black_box(passive.eval_deg(x, x * 3.0));
+        }
+    });
+    out.push(timing(
+        "fuzzy passive, 25 rules, 101-point centroid",
+        seconds / n as f64 * 1e9,
+        "ns/eval",
+    ));
+    for base in [RuleBase::Grid125, RuleBase::Full625] {
+        let active = ActiveModel::regular(
+            base,
+            [1.0 / 400.0, 1.0 / 70.0, 1.0 / 300.0, 20.0],
+            0.5,
+            |t| t[0],
+        )
+        .moment()
+        .expect("regular model");
+        let seconds = best_of(3, || {
+            for i in 0..n {
+                let x = (i % 1000) as f64 * 0.14 - 70.0;
+                std::hint::black_box(active.eval_units(300.0 + x, x, x * 3.0));
+            }
+        });
+        out.push(timing(
+            format!("fuzzy active, {} rules", base.rule_count()),
+            seconds / n as f64 * 1e9,
+            "ns/eval",
+        ));
+    }
+    out
+}

@@ -16,7 +16,10 @@ pub mod bench;
 pub mod compare;
 pub mod dynamics;
 pub mod engine;
+pub mod fuzzy;
+pub mod model;
 pub mod moments;
+pub mod optim;
 #[cfg(feature = "record")]
 pub mod record;
 pub mod scene;

@@ -6,6 +6,10 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
 use fesknee::dynamics::LegGeometry;
+use fesknee::fuzzy::cases::parse_cases;
+use fesknee::fuzzy::table::describe;
+use fesknee::fuzzy::{Defuzz, Fis, fis_file};
+use fesknee::model::ModelFile;
 use fesknee::scene::Scene;
 use fesknee::sim::{Backend, Trajectory, simulate};
 use fesknee::trial::Trial;
@@ -52,12 +56,51 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Fuzzy models: export to MATLAB .fis, evaluate, show the rule table.
+    Fis {
+        #[command(subcommand)]
+        command: FisCommand,
+    },
     /// Time the inner loops (build with --release for meaningful numbers).
     Bench {
         /// Scene to time the dynamics on.
         #[arg(long, default_value = "scenes/pendulum.toml")]
         scene: PathBuf,
     },
+}
+
+#[derive(Subcommand)]
+enum FisCommand {
+    /// Write a model file's fuzzy model as a MATLAB .fis (physical units: deg, deg/s, µs, Nm).
+    Export {
+        /// Model file (JSON) from `fesknee fit`.
+        model: PathBuf,
+        /// Which fuzzy model of the file.
+        #[arg(long, value_enum, default_value = "passive")]
+        part: Part,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Evaluate a .fis on a CSV of cases (header row, one column per input).
+    Eval {
+        fis: PathBuf,
+        #[arg(long)]
+        inputs: PathBuf,
+        /// Exact piecewise-linear centroid instead of MATLAB's 101 samples.
+        #[arg(long)]
+        exact: bool,
+        /// Output CSV (one column); standard output if absent.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Print a .fis: variables, terms and the rule table (as the papers' Table 5).
+    Show { fis: PathBuf },
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Part {
+    Passive,
+    Active,
 }
 
 fn main() -> Result<()> {
@@ -70,6 +113,7 @@ fn main() -> Result<()> {
             record,
         } => cmd_simulate(&scene, dynamics, rate, out.as_deref(), record.as_deref()),
         Command::Compare { scene, json } => cmd_compare(&scene, json),
+        Command::Fis { command } => cmd_fis(command),
         Command::Bench { scene } => cmd_bench(&scene),
     }
 }
@@ -165,12 +209,68 @@ fn cmd_compare(path: &Path, json: bool) -> Result<()> {
     Ok(())
 }
 
+fn read_fis(path: &Path) -> Result<Fis> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(fis_file::from_fis(&text, &path.display().to_string())?)
+}
+
+fn cmd_fis(command: FisCommand) -> Result<()> {
+    match command {
+        FisCommand::Export { model, part, out } => {
+            let file = ModelFile::load(&model)?;
+            let fis = match part {
+                Part::Passive => file
+                    .passive
+                    .with_context(|| format!("{} has no passive model", model.display()))?
+                    .physical_fis()?,
+                Part::Active => file
+                    .active
+                    .with_context(|| format!("{} has no active model", model.display()))?
+                    .physical_fis()?,
+            };
+            std::fs::write(&out, fis_file::to_fis(&fis))
+                .with_context(|| format!("writing {}", out.display()))?;
+            eprintln!("wrote {}", out.display());
+        }
+        FisCommand::Eval {
+            fis,
+            inputs,
+            exact,
+            out,
+        } => {
+            let mut system = read_fis(&fis)?;
+            if exact {
+                system = system.with_defuzz(Defuzz::Exact)?;
+            }
+            let text = std::fs::read_to_string(&inputs)
+                .with_context(|| format!("reading {}", inputs.display()))?;
+            let cases = parse_cases(&text, &inputs.display().to_string(), &system)?;
+            let mut csv = format!("{}\n", system.output().name);
+            for x in &cases {
+                csv.push_str(&format!("{}\n", system.eval(x)));
+            }
+            match out {
+                Some(p) => {
+                    std::fs::write(&p, csv).with_context(|| format!("writing {}", p.display()))?
+                }
+                None => print!("{csv}"),
+            }
+        }
+        FisCommand::Show { fis } => print!("{}", describe(&read_fis(&fis)?)),
+    }
+    Ok(())
+}
+
 fn cmd_bench(scene: &Path) -> Result<()> {
     if cfg!(debug_assertions) {
         eprintln!("note: debug build; use `cargo run --release -- bench` for real figures");
     }
     let scene = Scene::load(scene)?;
-    for t in fesknee::bench::dynamics(&scene)? {
+    for t in fesknee::bench::dynamics(&scene)?
+        .into_iter()
+        .chain(fesknee::bench::fuzzy())
+    {
         println!("{:<52} {:>10.3} {}", t.what, t.value, t.unit);
     }
     Ok(())
