@@ -113,3 +113,37 @@ pub fn fuzzy() -> Vec<Timing> {
     }
     out
 }
+
+/// GA overhead per generation: population 50, 700 bits (35 genes × 20 bits), a trivial objective.
+pub fn ga_overhead() -> Timing {
+    use crate::optim::{GaConfig, Gene, Problem, minimise};
+    struct Trivial(Vec<Gene>);
+    impl Problem for Trivial {
+        fn genes(&self) -> &[Gene] {
+            &self.0
+        }
+        fn objective(&self, x: &[f64]) -> f64 {
+            x.iter().map(|v| v * v).sum()
+        }
+    }
+    let problem = Trivial(vec![Gene::real(-1.0, 1.0); 35]);
+    let config = GaConfig {
+        generations: 200,
+        bits_per_real: 20,
+        ..Default::default()
+    };
+    let seconds = best_of(3, || {
+        let _ = minimise(
+            &problem,
+            &config,
+            &[],
+            None,
+            &mut |_: &crate::optim::GenerationStats| {},
+        );
+    });
+    timing(
+        "GA overhead, population 50, 700 bits",
+        seconds / 200.0 * 1e6,
+        "µs/generation",
+    )
+}

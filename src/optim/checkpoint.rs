@@ -1,0 +1,127 @@
+//! Checkpoint plumbing: the random generator's exact state, non-finite numbers in JSON, and
+//! atomic writes (a killed run never leaves half a checkpoint).
+
+use std::path::{Path, PathBuf};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("{path}: cannot read checkpoint: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: cannot write checkpoint: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: not a checkpoint of this run: {message}")]
+    Mismatch { path: PathBuf, message: String },
+}
+
+/// The exact position of a ChaCha8 stream.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RngState {
+    seed: String,
+    stream: u64,
+    word_pos: String,
+}
+
+impl RngState {
+    pub fn of(rng: &ChaCha8Rng) -> Self {
+        Self {
+            seed: rng.get_seed().iter().map(|b| format!("{b:02x}")).collect(),
+            stream: rng.get_stream(),
+            word_pos: rng.get_word_pos().to_string(),
+        }
+    }
+
+    pub fn restore(&self) -> Option<ChaCha8Rng> {
+        let mut seed = [0u8; 32];
+        for (i, b) in seed.iter_mut().enumerate() {
+            *b = u8::from_str_radix(self.seed.get(2 * i..2 * i + 2)?, 16).ok()?;
+        }
+        let mut rng = ChaCha8Rng::from_seed(seed);
+        rng.set_stream(self.stream);
+        rng.set_word_pos(self.word_pos.parse().ok()?);
+        Some(rng)
+    }
+}
+
+/// JSON has no ∞: non-finite numbers are stored as `null` and read back as `+∞`.
+pub mod inf_as_null {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        v.is_finite().then_some(*v).serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+    }
+
+    pub mod vec {
+        use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+        pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+            v.iter()
+                .map(|x| x.is_finite().then_some(*x))
+                .collect::<Vec<_>>()
+                .serialize(s)
+        }
+
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+            Ok(Vec::<Option<f64>>::deserialize(d)?
+                .into_iter()
+                .map(|x| x.unwrap_or(f64::INFINITY))
+                .collect())
+        }
+    }
+}
+
+/// Bits as a `0`/`1` string.
+pub fn bits_to_string(bits: &[u8]) -> String {
+    bits.iter()
+        .map(|&b| if b == 1 { '1' } else { '0' })
+        .collect()
+}
+
+pub fn string_to_bits(s: &str) -> Option<Vec<u8>> {
+    s.chars()
+        .map(|c| match c {
+            '0' => Some(0),
+            '1' => Some(1),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Writes `value` as JSON to `path` through a temporary file and a rename.
+pub fn save_json<T: Serialize>(path: &Path, value: &T) -> Result<(), CheckpointError> {
+    let tmp = path.with_extension("json.tmp");
+    let text = serde_json::to_string(value).expect("checkpoints serialise");
+    let write = |p: &Path| CheckpointError::Write {
+        path: p.to_path_buf(),
+        source: std::io::Error::other("write failed"),
+    };
+    std::fs::write(&tmp, text).map_err(|source| CheckpointError::Write {
+        path: tmp.clone(),
+        source,
+    })?;
+    std::fs::rename(&tmp, path).map_err(|_| write(path))
+}
+
+pub fn load_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, CheckpointError> {
+    let text = std::fs::read_to_string(path).map_err(|source| CheckpointError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|e| CheckpointError::Mismatch {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}

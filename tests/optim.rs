@@ -1,0 +1,337 @@
+//! The GA, MOGA and CMA-ES: toolbox operators by hand, benchmark functions, reproducibility.
+
+use fesknee::optim::encoding::bits_to_int;
+use fesknee::optim::moga::{dominates, fitness, hypervolume_2d, pareto_ranks};
+use fesknee::optim::operators::{cut_sites, ranking, sus, swap_segment};
+use fesknee::optim::{
+    CmaConfig, Encoding, GaConfig, Gene, GenerationStats, MogaConfig, MultiProblem, Problem,
+    minimise, minimise_cma, minimise_multi,
+};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn quiet(_: &GenerationStats) {}
+
+#[test]
+fn linear_ranking_by_hand() {
+    // Worst → best: 3 (0), 2 and 2 (2/3 and 4/3, averaged to 1), 1 (2).
+    assert_eq!(
+        ranking(&[3.0, 1.0, 2.0, 2.0], 2.0),
+        vec![0.0, 2.0, 1.0, 1.0]
+    );
+    // Pressure 1.5: 0.5 + p/3.
+    let r = ranking(&[3.0, 1.0, 2.0, 2.0], 1.5);
+    assert!(
+        r.iter()
+            .zip([0.5, 1.5, 1.0, 1.0])
+            .all(|(a, b)| (a - b).abs() < 1e-12),
+        "{r:?}"
+    );
+    // NaN and ∞ rank worst (and tie with each other).
+    assert_eq!(
+        ranking(&[f64::NAN, 1.0, f64::INFINITY, 0.5], 2.0),
+        vec![1.0 / 3.0, 4.0 / 3.0, 1.0 / 3.0, 2.0]
+    );
+}
+
+#[test]
+fn sus_selects_in_proportion_to_fitness() {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    for _ in 0..20 {
+        // Pointer spacing 1 over a total of 10: exactly 1, 2, 3, 4 copies whatever the offset.
+        let chosen = sus(&[1.0, 2.0, 3.0, 4.0], 10, &mut rng);
+        let counts: Vec<usize> = (0..4)
+            .map(|i| chosen.iter().filter(|&&c| c == i).count())
+            .collect();
+        assert_eq!(counts, vec![1, 2, 3, 4]);
+        // Expected 2.5 and 7.5 copies: 2 or 3, 7 or 8.
+        let chosen = sus(&[0.5, 1.5], 10, &mut rng);
+        let first = chosen.iter().filter(|&&c| c == 0).count();
+        assert!(first == 2 || first == 3, "{first}");
+        // Zero fitness is never selected.
+        assert!(
+            !sus(&[0.0, 1.0, 0.0, 1.0], 6, &mut rng)
+                .iter()
+                .any(|&c| c == 0 || c == 2)
+        );
+    }
+}
+
+#[test]
+fn two_point_crossover_swaps_the_segment_between_the_cuts() {
+    let (mut a, mut b) = (vec![0u8; 8], vec![1u8; 8]);
+    swap_segment(&mut a, &mut b, (2, 5));
+    assert_eq!(a, vec![0, 0, 1, 1, 1, 0, 0, 0]);
+    assert_eq!(b, vec![1, 1, 0, 0, 0, 1, 1, 1]);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..1000 {
+        let (x1, x2) = cut_sites(8, &mut rng);
+        assert!(1 <= x1 && x1 < x2 && x2 <= 8, "{x1} {x2}");
+    }
+}
+
+#[test]
+fn binary_and_gray_decoding_by_hand() {
+    assert_eq!(bits_to_int(&[1, 1, 0], false), 6);
+    assert_eq!(bits_to_int(&[1, 1, 0], true), 4); // Gray 110 = binary 100
+    assert_eq!(bits_to_int(&[1, 1, 1], true), 5); // Gray 111 = binary 101
+    assert_eq!(bits_to_int(&[0, 1, 0], true), 3); // Gray 010 = binary 011
+    let e = Encoding::new(
+        vec![Gene::real(-2.0, 2.0), Gene::Integer { lo: 0, hi: 4 }],
+        4,
+        false,
+    );
+    assert_eq!(e.len(), 4 + 3);
+    assert_eq!(e.decode(&[0, 0, 0, 0, 0, 0, 0]), vec![-2.0, 0.0]);
+    assert_eq!(e.decode(&[1, 1, 1, 1, 1, 1, 1]), vec![2.0, 4.0]);
+    // 0101 = 5 of 15 → −2 + 4·5/15; integer codes 0..7 map to 0 0 1 1 2 3 3 4.
+    assert!((e.decode(&[0, 1, 0, 1, 0, 1, 1])[0] - (-2.0 + 4.0 / 3.0)).abs() < 1e-12);
+    let ints: Vec<f64> = (0..8u8)
+        .map(|v| e.decode(&[0, 0, 0, 0, v >> 2 & 1, v >> 1 & 1, v & 1])[1])
+        .collect();
+    assert_eq!(ints, vec![0.0, 0.0, 1.0, 1.0, 2.0, 3.0, 3.0, 4.0]);
+    for gray in [false, true] {
+        let e = Encoding::new(
+            vec![Gene::real(-1.0, 3.0), Gene::Integer { lo: -3, hi: 9 }],
+            10,
+            gray,
+        );
+        for x in [[-1.0, -3.0], [3.0, 9.0], [0.5, 2.0]] {
+            let back = e.decode(&e.encode(&x));
+            assert!(
+                (back[0] - x[0]).abs() <= 4.0 / 1023.0 && back[1] == x[1],
+                "{back:?}"
+            );
+        }
+    }
+}
+
+struct Sphere(Vec<Gene>);
+impl Problem for Sphere {
+    fn genes(&self) -> &[Gene] {
+        &self.0
+    }
+    fn objective(&self, x: &[f64]) -> f64 {
+        x.iter().map(|v| v * v).sum()
+    }
+}
+
+struct Rastrigin(Vec<Gene>);
+impl Problem for Rastrigin {
+    fn genes(&self) -> &[Gene] {
+        &self.0
+    }
+    fn objective(&self, x: &[f64]) -> f64 {
+        10.0 * x.len() as f64
+            + x.iter()
+                .map(|v| v * v - 10.0 * (2.0 * std::f64::consts::PI * v).cos())
+                .sum::<f64>()
+    }
+}
+
+fn box10() -> Vec<Gene> {
+    vec![Gene::real(-5.12, 5.12); 10]
+}
+
+#[test]
+fn ga_solves_sphere_and_rastrigin_in_10_dimensions() {
+    // Budget: population 50, 400 generations (≈18 000 evaluations), 20 bits per variable.
+    let config = GaConfig {
+        generations: 400,
+        bits_per_real: 20,
+        mutation: 0.005,
+        seed: 3,
+        ..Default::default()
+    };
+    let sphere = minimise(&Sphere(box10()), &config, &[], None, &mut quiet).unwrap();
+    let rastrigin = minimise(&Rastrigin(box10()), &config, &[], None, &mut quiet).unwrap();
+    println!(
+        "sphere {:.2e}, rastrigin {:.3} after {} evaluations",
+        sphere.best_f, rastrigin.best_f, sphere.evaluations
+    );
+    assert!(sphere.best_f < 1e-3, "{}", sphere.best_f);
+    assert!(rastrigin.best_f < 5.0, "{}", rastrigin.best_f);
+    // Elitism: the best never gets worse.
+    assert!(
+        sphere
+            .history
+            .windows(2)
+            .all(|w| w[1].best_ever <= w[0].best_ever)
+    );
+}
+
+#[test]
+fn ga_is_bit_identical_on_one_and_two_threads() {
+    let config = GaConfig {
+        generations: 30,
+        seed: 9,
+        ..Default::default()
+    };
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| minimise(&Rastrigin(box10()), &config, &[], None, &mut quiet).unwrap())
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one, two);
+    assert_eq!(one.best_f.to_bits(), two.best_f.to_bits());
+}
+
+#[test]
+fn resume_from_checkpoint_equals_an_uninterrupted_run() {
+    let dir = std::env::temp_dir().join(format!("fesknee-ck-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("ga.json");
+    let full = GaConfig {
+        generations: 24,
+        seed: 4,
+        ..Default::default()
+    };
+    let straight = minimise(&Rastrigin(box10()), &full, &[], None, &mut quiet).unwrap();
+    // "Killed" after 10 generations, then resumed with the same settings.
+    let first = GaConfig {
+        generations: 10,
+        ..full.clone()
+    };
+    minimise(&Rastrigin(box10()), &first, &[], Some(&path), &mut quiet).unwrap();
+    let resumed = minimise(&Rastrigin(box10()), &full, &[], Some(&path), &mut quiet).unwrap();
+    assert_eq!(resumed, straight);
+    // A checkpoint of another run is refused.
+    let other = GaConfig { seed: 5, ..full };
+    assert!(minimise(&Rastrigin(box10()), &other, &[], Some(&path), &mut quiet).is_err());
+    let path = dir.join("moga.json");
+    let cfg = MogaConfig {
+        generations: 12,
+        seed: 2,
+        ..Default::default()
+    };
+    let straight = minimise_multi(&Zdt1, &cfg, &[], None, &mut quiet).unwrap();
+    minimise_multi(
+        &Zdt1,
+        &MogaConfig {
+            generations: 5,
+            ..cfg.clone()
+        },
+        &[],
+        Some(&path),
+        &mut quiet,
+    )
+    .unwrap();
+    assert_eq!(
+        minimise_multi(&Zdt1, &cfg, &[], Some(&path), &mut quiet).unwrap(),
+        straight
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Fails (NaN, ∞ or a panic) on a third of the domain.
+struct Flaky(Vec<Gene>);
+impl Problem for Flaky {
+    fn genes(&self) -> &[Gene] {
+        &self.0
+    }
+    fn objective(&self, x: &[f64]) -> f64 {
+        match x[0] {
+            v if v > 4.0 => panic!("simulated solver crash"),
+            v if v > 3.0 => f64::NAN,
+            v if v > 2.0 => f64::INFINITY,
+            _ => x.iter().map(|v| v * v).sum(),
+        }
+    }
+}
+
+#[test]
+fn failing_evaluations_rank_worst_and_do_not_poison_the_run() {
+    let prev = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let config = GaConfig {
+        generations: 100,
+        seed: 2,
+        ..Default::default()
+    };
+    let out = minimise(&Flaky(box10()), &config, &[], None, &mut quiet).unwrap();
+    std::panic::set_hook(prev);
+    assert!(out.best_f.is_finite() && out.best_f < 1.0, "{}", out.best_f);
+    assert!(out.history.iter().all(|h| h.mean.is_finite()));
+}
+
+/// ZDT1 (Zitzler, Deb & Thiele 2000), 30 variables.
+struct Zdt1;
+impl MultiProblem for Zdt1 {
+    fn genes(&self) -> &[Gene] {
+        static GENES: [Gene; 30] = [Gene::Real { lo: 0.0, hi: 1.0 }; 30];
+        &GENES
+    }
+    fn objective_count(&self) -> usize {
+        2
+    }
+    fn objectives(&self, x: &[f64]) -> Vec<f64> {
+        let g = 1.0 + 9.0 * x[1..].iter().sum::<f64>() / 29.0;
+        vec![x[0], g * (1.0 - (x[0] / g).sqrt())]
+    }
+}
+
+#[test]
+fn pareto_ranking_and_hypervolume_by_hand() {
+    assert!(dominates(&[1.0, 1.0], &[1.0, 2.0]) && !dominates(&[1.0, 2.0], &[2.0, 1.0]));
+    let objs = vec![
+        vec![1.0, 3.0],
+        vec![2.0, 2.0],
+        vec![3.0, 3.0],
+        vec![4.0, 4.0],
+    ];
+    assert_eq!(pareto_ranks(&objs), vec![1, 1, 3, 4]);
+    // Two points (1, 3), (2, 2) against (5, 5): 4·2 + 3·... = (2 − 1)·2 + (5 − 2)·3 = 11.
+    assert!((hypervolume_2d(&objs, [5.0, 5.0]) - 11.0).abs() < 1e-12);
+    // Sharing: in one rank two coincident points share, so each gets half of a lone point's.
+    let f = fitness(&[vec![0.0, 1.0], vec![0.0, 1.0], vec![1.0, 0.0]], 0.5);
+    assert!((f[0] - f[1]).abs() < 1e-12 && f[2] > 1.5 * f[0], "{f:?}");
+}
+
+#[test]
+fn moga_reaches_the_zdt1_front() {
+    // True front f2 = 1 − √f1: hypervolume to (1.1, 1.1) is 0.1 + 2/3 + 0.11 = 0.876667.
+    let truth = 0.1 + 2.0 / 3.0 + 0.11;
+    let config = MogaConfig {
+        population: 100,
+        generations: 800,
+        mutation: 1.0 / 300.0,
+        bits_per_real: 10,
+        reference: Some([1.1, 1.1]),
+        seed: 1,
+        ..Default::default()
+    };
+    let out = minimise_multi(&Zdt1, &config, &[], None, &mut quiet).unwrap();
+    let hv = out.history.last().unwrap().hypervolume.unwrap();
+    println!(
+        "ZDT1 hypervolume {hv:.4} of {truth:.4} ({} evaluations, front {})",
+        out.evaluations,
+        out.front.len()
+    );
+    assert!(hv >= 0.98 * truth, "{hv}");
+}
+
+#[test]
+fn cmaes_solves_sphere_and_is_reproducible() {
+    let config = CmaConfig {
+        max_evaluations: 6_000,
+        seed: 7,
+        ..Default::default()
+    };
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| minimise_cma(&Sphere(box10()), &config, Some(&[3.0; 10]), &mut quiet))
+    };
+    let (one, two) = (run(1), run(2));
+    println!(
+        "cmaes sphere {:.2e} after {} evaluations",
+        one.best_f, one.evaluations
+    );
+    assert!(one.best_f < 1e-8, "{}", one.best_f);
+    assert_eq!(one, two);
+}
