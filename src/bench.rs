@@ -147,3 +147,25 @@ pub fn ga_overhead() -> Timing {
         "µs/generation",
     )
 }
+
+/// Reading a one-hour 20 Hz FES trial (72 001 rows).
+pub fn trial_read() -> Timing {
+    use crate::trial::Trial;
+    let n = 72_001;
+    let trial = Trial {
+        comments: vec!["protocol=fes".into()],
+        time_s: (0..n).map(|i| i as f64 / 20.0).collect(),
+        knee_angle_deg: (0..n).map(|i| 30.0 * (i as f64 * 0.01).sin()).collect(),
+        pulsewidth_us: Some((0..n).map(|i| (i % 500) as f64).collect()),
+    };
+    let text = trial.to_csv();
+    let path = std::path::Path::new("bench.csv");
+    let seconds = best_of(3, || {
+        std::hint::black_box(Trial::parse(&text, path).expect("valid trial"));
+    });
+    timing(
+        "read a 1-hour 20 Hz trial (72 001 rows)",
+        seconds * 1e3,
+        "ms",
+    )
+}

@@ -16,6 +16,7 @@ pub mod bench;
 pub mod compare;
 pub mod dynamics;
 pub mod engine;
+pub mod experiment;
 pub mod fuzzy;
 pub mod model;
 pub mod moments;

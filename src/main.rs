@@ -6,12 +6,16 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
 use fesknee::dynamics::LegGeometry;
+use fesknee::engine::LegModel;
+use fesknee::experiment::{Fes, Goniometer, Pendulum};
 use fesknee::fuzzy::cases::parse_cases;
 use fesknee::fuzzy::table::describe;
 use fesknee::fuzzy::{Defuzz, Fis, fis_file};
 use fesknee::model::ModelFile;
 use fesknee::scene::Scene;
 use fesknee::sim::{Backend, Trajectory, simulate};
+use fesknee::stimulation::PulseTrain;
+use fesknee::subject::Subject;
 use fesknee::trial::Trial;
 
 #[derive(Parser)]
@@ -56,6 +60,11 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run a synthetic experiment on the reference plant (SPEC §4) and write the measured trial.
+    Experiment {
+        #[command(subcommand)]
+        command: ExperimentCommand,
+    },
     /// Fuzzy models: export to MATLAB .fis, evaluate, show the rule table.
     Fis {
         #[command(subcommand)]
@@ -66,6 +75,57 @@ enum Command {
         /// Scene to time the dynamics on.
         #[arg(long, default_value = "scenes/pendulum.toml")]
         scene: PathBuf,
+    },
+}
+
+/// Options every experiment shares.
+#[derive(clap::Args)]
+struct ExperimentArgs {
+    /// Truth subject with the reference plant tables (SPEC §4).
+    #[arg(long, default_value = "scenes/subjects/s1-truth.toml")]
+    subject: PathBuf,
+    /// Leg URDF.
+    #[arg(long, default_value = "urdf/leg.urdf")]
+    urdf: PathBuf,
+    /// Goniometer noise σ (deg).
+    #[arg(long, default_value_t = 1.0)]
+    noise_deg: f64,
+    /// Goniometer sampling rate (Hz).
+    #[arg(long, default_value_t = 20.0)]
+    rate: f64,
+    /// Seed of the goniometer noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Trial CSV to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Rerun recording of the experiment: 3D leg, true and measured angle, moments, activation.
+    #[arg(long)]
+    record: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum ExperimentCommand {
+    /// Pendulum test: hold at the release angle, release with zero velocity, free swing.
+    Pendulum {
+        #[command(flatten)]
+        common: ExperimentArgs,
+        #[arg(long, default_value_t = 70.0)]
+        release_deg: f64,
+        /// Record length after release (s).
+        #[arg(long, default_value_t = 12.0)]
+        duration: f64,
+    },
+    /// FES swinging-leg test from rest: the default trapezoid train × scale, or a CSV programme.
+    Fes {
+        #[command(flatten)]
+        common: ExperimentArgs,
+        /// Amplitude scale of the default training input (1.1 for the validation trial).
+        #[arg(long, default_value_t = 1.0, conflicts_with = "pulsewidth")]
+        scale: f64,
+        /// Pulsewidth programme CSV (columns time_s, pulsewidth_us).
+        #[arg(long)]
+        pulsewidth: Option<PathBuf>,
     },
 }
 
@@ -113,6 +173,7 @@ fn main() -> Result<()> {
             record,
         } => cmd_simulate(&scene, dynamics, rate, out.as_deref(), record.as_deref()),
         Command::Compare { scene, json } => cmd_compare(&scene, json),
+        Command::Experiment { command } => cmd_experiment(command),
         Command::Fis { command } => cmd_fis(command),
         Command::Bench { scene } => cmd_bench(&scene),
     }
@@ -207,6 +268,80 @@ fn cmd_compare(path: &Path, json: bool) -> Result<()> {
         );
     }
     Ok(())
+}
+
+fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
+    let (common, protocol) = match &command {
+        ExperimentCommand::Pendulum { common, .. } => (common, "pendulum"),
+        ExperimentCommand::Fes { common, .. } => (common, "fes"),
+    };
+    let subject = Subject::load(&common.subject)?;
+    let leg = LegModel::load(&common.urdf)?;
+    let goniometer = Goniometer {
+        rate_hz: common.rate,
+        noise_deg: common.noise_deg,
+        seed: common.seed,
+    };
+    let (traj, mut trial) = match &command {
+        ExperimentCommand::Pendulum {
+            release_deg,
+            duration,
+            ..
+        } => {
+            let traj = Pendulum {
+                release_deg: *release_deg,
+                duration_s: *duration,
+            }
+            .simulate(&subject, &leg)?;
+            let mut trial = goniometer.measure(&traj, false);
+            trial.set_meta("release_deg", release_deg);
+            (traj, trial)
+        }
+        ExperimentCommand::Fes {
+            scale, pulsewidth, ..
+        } => {
+            let programme = match pulsewidth {
+                Some(p) => PulseTrain::load_csv(p)?,
+                None => PulseTrain::default_training(*scale),
+            };
+            let traj = Fes { programme }.simulate(&subject, &leg)?;
+            let mut trial = goniometer.measure(&traj, true);
+            match pulsewidth {
+                Some(p) => trial.set_meta("pulsewidth_programme", p.display()),
+                None => trial.set_meta("scale", scale),
+            }
+            (traj, trial)
+        }
+    };
+    trial.comments.insert(0, format!("protocol={protocol}"));
+    trial.set_meta("subject", &subject.name);
+    trial.save(&common.out)?;
+    eprintln!("wrote {} samples to {}", trial.len(), common.out.display());
+    if let Some(p) = &common.record {
+        record_experiment(p, &subject, &traj, &trial)?;
+        eprintln!("recorded {}", p.display());
+    }
+    Ok(())
+}
+
+#[cfg(feature = "record")]
+fn record_experiment(
+    path: &Path,
+    subject: &Subject,
+    traj: &Trajectory,
+    trial: &Trial,
+) -> Result<()> {
+    let rec = fesknee::record::Recorder::create(path)?;
+    rec.leg_geometry(&LegGeometry::of(subject))?;
+    rec.trajectory(traj, 100.0)?;
+    rec.trial("measured", trial)?;
+    rec.finish()?;
+    Ok(())
+}
+
+#[cfg(not(feature = "record"))]
+fn record_experiment(_: &Path, _: &Subject, _: &Trajectory, _: &Trial) -> Result<()> {
+    bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
 }
 
 fn read_fis(path: &Path) -> Result<Fis> {

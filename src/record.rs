@@ -4,6 +4,8 @@
 //! - `leg/{thigh,shank,foot}`: link transforms; `leg/*/box`: the segment boxes (static)
 //! - `knee/angle_deg`, `knee/velocity_deg_s`, `knee/pulsewidth_us`
 //! - `moments/<name>` for each knee moment and `moments/total` (Nm)
+//! - `muscle/<name>`: internal states of the moments (activation, fitness)
+//! - `trial/<name>/angle_deg`: measured trials (goniometer samples)
 
 use std::path::{Path, PathBuf};
 
@@ -127,6 +129,24 @@ impl Recorder {
                 total += column[i];
             }
             self.scalar("moments/total", t, total)?;
+            for (name, column) in &traj.internal {
+                self.scalar(&format!("muscle/{name}"), t, column[i])?;
+            }
+        }
+        Ok(())
+    }
+
+    /// A measured trial's angles (and pulsewidths) as `trial/<name>/...` series.
+    pub fn trial(&self, name: &str, trial: &crate::trial::Trial) -> Result<(), RecordError> {
+        for (i, &t) in trial.time_s.iter().enumerate() {
+            self.scalar(
+                &format!("trial/{name}/angle_deg"),
+                t,
+                trial.knee_angle_deg[i],
+            )?;
+            if let Some(pw) = &trial.pulsewidth_us {
+                self.scalar(&format!("trial/{name}/pulsewidth_us"), t, pw[i])?;
+            }
         }
         Ok(())
     }

@@ -20,9 +20,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::dynamics::{Kane, KneePlant, LegGeometry, RigidBody, Rk4Plant};
 use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
+use crate::experiment::{ExperimentError, passive_equilibrium};
+use crate::fuzzy::FisError;
+use crate::model::{ModelError, ModelFile};
+use crate::moments::fuzzy::{ActiveModel, PassiveModel};
+use crate::moments::reference::{ActiveReference, PassiveReference};
 use crate::moments::{ConstantMoment, KneeMoment, MomentSet, SpringDamper};
 use crate::sim::Backend;
-use crate::stimulation::PulseTrain;
+use crate::stimulation::{PulseTrain, StimulationError};
 use crate::subject::{BodyParams, Subject, SubjectError};
 
 #[derive(Debug, thiserror::Error)]
@@ -44,6 +49,12 @@ pub enum SceneError {
     Subject(#[from] SubjectError),
     #[error(transparent)]
     Urdf(#[from] UrdfError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(transparent)]
+    Stimulation(#[from] StimulationError),
+    #[error("{path}: {source}")]
+    Fuzzy { path: PathBuf, source: FisError },
 }
 
 /// One knee moment of a scene.
@@ -61,24 +72,68 @@ pub enum MomentSpec {
     },
     /// A constant moment.
     Constant { moment_nm: f64 },
+    /// The subject's reference passive plant (SPEC §4.1; `[passive_reference]` of the subject).
+    PassiveReference,
+    /// The subject's reference active plant (SPEC §4.2; `[active_reference]` of the subject).
+    ActiveReference,
+    /// The fuzzy passive model of a model file (SPEC §3.2).
+    FuzzyPassive { model: PathBuf },
+    /// The fuzzy active model of a model file (SPEC §3.3).
+    FuzzyActive { model: PathBuf },
 }
 
-impl MomentSpec {
-    fn build(&self) -> Option<Box<dyn KneeMoment>> {
-        match *self {
-            MomentSpec::None => None,
-            MomentSpec::SpringDamper {
-                stiffness_nm_per_rad,
-                damping_nms_per_rad,
-                rest_angle_deg,
-            } => Some(Box::new(SpringDamper {
-                stiffness: stiffness_nm_per_rad,
-                damping: damping_nms_per_rad,
-                rest_angle: rest_angle_deg.to_radians(),
-            })),
-            MomentSpec::Constant { moment_nm } => Some(Box::new(ConstantMoment { moment_nm })),
+/// A moment with its parameters resolved from the subject and model files.
+#[derive(Debug, Clone, PartialEq)]
+enum Resolved {
+    SpringDamper(SpringDamper),
+    Constant(ConstantMoment),
+    PassiveReference(PassiveReference),
+    ActiveReference(ActiveReference),
+    FuzzyPassive(PassiveModel),
+    FuzzyActive(ActiveModel),
+}
+
+impl Resolved {
+    fn build(&self) -> Box<dyn KneeMoment> {
+        match self {
+            Resolved::SpringDamper(m) => Box::new(*m),
+            Resolved::Constant(m) => Box::new(*m),
+            Resolved::PassiveReference(m) => Box::new(*m),
+            Resolved::ActiveReference(m) => Box::new(m.plant()),
+            Resolved::FuzzyPassive(m) => {
+                Box::new(m.moment().expect("checked when the scene loaded"))
+            }
+            Resolved::FuzzyActive(m) => {
+                Box::new(m.moment().expect("checked when the scene loaded"))
+            }
         }
     }
+}
+
+/// The pulsewidth programme of a stimulated scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum StimulationSpec {
+    /// The default training input of SPEC §4.4, amplitudes × `scale`.
+    Training {
+        #[serde(default = "one")]
+        scale: f64,
+    },
+    /// A `time_s,pulsewidth_us` CSV.
+    Csv { path: PathBuf },
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Where the knee starts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum InitialAngle {
+    Degrees(f64),
+    /// `"passive_equilibrium"`: at rest where gravity and the reference passive moment balance.
+    Named(String),
 }
 
 /// The scene file as written.
@@ -87,7 +142,7 @@ impl MomentSpec {
 pub struct SceneFile {
     pub subject: PathBuf,
     pub urdf: PathBuf,
-    pub initial_angle_deg: f64,
+    pub initial_angle_deg: InitialAngle,
     #[serde(default)]
     pub initial_velocity_deg_s: f64,
     pub duration_s: f64,
@@ -95,6 +150,8 @@ pub struct SceneFile {
     pub substeps: usize,
     #[serde(default)]
     pub moments: Vec<MomentSpec>,
+    #[serde(default)]
+    pub stimulation: Option<StimulationSpec>,
 }
 
 /// A scene with its subject and parsed URDF, ready to build plants.
@@ -106,6 +163,9 @@ pub struct Scene {
     pub leg: LegModel,
     /// Pulsewidths over time; none for an unstimulated scene.
     pub stimulation: Option<PulseTrain>,
+    /// Initial knee angle (rad).
+    pub theta0: f64,
+    resolved: Vec<Resolved>,
 }
 
 impl Scene {
@@ -121,12 +181,45 @@ impl Scene {
         let dir = path.parent().unwrap_or(Path::new("."));
         let subject = Subject::load(&dir.join(&file.subject))?;
         let leg = LegModel::load(&dir.join(&file.urdf))?;
+        let invalid = |field: &str, message: String| SceneError::Invalid {
+            path: path.to_path_buf(),
+            field: field.into(),
+            message,
+        };
+        let resolved = file
+            .moments
+            .iter()
+            .filter(|m| **m != MomentSpec::None)
+            .map(|m| resolve(m, &subject, path))
+            .collect::<Result<Vec<_>, _>>()?;
+        let stimulation = match &file.stimulation {
+            None => None,
+            Some(StimulationSpec::Training { scale }) => Some(PulseTrain::default_training(*scale)),
+            Some(StimulationSpec::Csv { path }) => Some(PulseTrain::load_csv(&dir.join(path))?),
+        };
+        let theta0 = match &file.initial_angle_deg {
+            InitialAngle::Degrees(d) if d.is_finite() && d.abs() <= 180.0 => d.to_radians(),
+            InitialAngle::Named(n) if n == "passive_equilibrium" => {
+                passive_equilibrium(&subject)
+                    .map_err(|e: ExperimentError| invalid("initial_angle_deg", e.to_string()))?
+            }
+            other => {
+                return Err(invalid(
+                    "initial_angle_deg",
+                    format!(
+                        "must be degrees within ±180 or \"passive_equilibrium\", got {other:?}"
+                    ),
+                ));
+            }
+        };
         let scene = Self {
             path: path.to_path_buf(),
             file,
             subject,
             leg,
-            stimulation: None,
+            stimulation,
+            theta0,
+            resolved,
         };
         scene.validate()?;
         Ok(scene)
@@ -154,9 +247,6 @@ impl Scene {
         if f.substeps == 0 {
             return Err(invalid("substeps", "must be at least 1".into()));
         }
-        if !(f.initial_angle_deg.is_finite() && f.initial_angle_deg.abs() <= 180.0) {
-            return Err(invalid("initial_angle_deg", "must lie within ±180°".into()));
-        }
         Ok(())
     }
 
@@ -173,13 +263,7 @@ impl Scene {
     }
 
     pub fn moments(&self) -> MomentSet {
-        MomentSet::new(
-            self.file
-                .moments
-                .iter()
-                .filter_map(MomentSpec::build)
-                .collect(),
-        )
+        MomentSet::new(self.resolved.iter().map(Resolved::build).collect())
     }
 
     /// Pulsewidth at time `t` (0 when unstimulated).
@@ -194,7 +278,7 @@ impl Scene {
         body: &BodyParams,
         stepping: Stepping,
     ) -> Result<Box<dyn KneePlant>, SceneError> {
-        let theta0 = self.file.initial_angle_deg.to_radians();
+        let theta0 = self.theta0;
         let omega0 = self.file.initial_velocity_deg_s.to_radians();
         let geometry = LegGeometry::of(&self.subject);
         Ok(match backend {
@@ -220,4 +304,58 @@ impl Scene {
     pub fn plant(&self, backend: Backend) -> Result<Box<dyn KneePlant>, SceneError> {
         self.plant_with(backend, &self.subject.body(), self.stepping())
     }
+}
+
+/// Resolves a moment against the subject and the scene's folder (`scene` labels errors).
+fn resolve(m: &MomentSpec, subject: &Subject, scene: &Path) -> Result<Resolved, SceneError> {
+    let dir = scene.parent().unwrap_or(Path::new("."));
+    let invalid = |message: String| SceneError::Invalid {
+        path: scene.to_path_buf(),
+        field: "moments".into(),
+        message,
+    };
+    let missing = |table: &str| invalid(format!("the subject has no [{table}] table"));
+    let fuzzy = |p: &Path| {
+        let path = dir.join(p);
+        move |source| SceneError::Fuzzy { path, source }
+    };
+    Ok(match m {
+        MomentSpec::None => unreachable!("filtered out"),
+        MomentSpec::SpringDamper {
+            stiffness_nm_per_rad,
+            damping_nms_per_rad,
+            rest_angle_deg,
+        } => Resolved::SpringDamper(SpringDamper {
+            stiffness: *stiffness_nm_per_rad,
+            damping: *damping_nms_per_rad,
+            rest_angle: rest_angle_deg.to_radians(),
+        }),
+        MomentSpec::Constant { moment_nm } => Resolved::Constant(ConstantMoment {
+            moment_nm: *moment_nm,
+        }),
+        MomentSpec::PassiveReference => Resolved::PassiveReference(
+            subject
+                .passive_reference
+                .ok_or_else(|| missing("passive_reference"))?,
+        ),
+        MomentSpec::ActiveReference => Resolved::ActiveReference(
+            subject
+                .active_reference
+                .ok_or_else(|| missing("active_reference"))?,
+        ),
+        MomentSpec::FuzzyPassive { model } => {
+            let passive = ModelFile::load(&dir.join(model))?
+                .passive
+                .ok_or_else(|| invalid(format!("{} has no passive model", model.display())))?;
+            passive.moment().map_err(fuzzy(model))?;
+            Resolved::FuzzyPassive(passive)
+        }
+        MomentSpec::FuzzyActive { model } => {
+            let active = ModelFile::load(&dir.join(model))?
+                .active
+                .ok_or_else(|| invalid(format!("{} has no active model", model.display())))?;
+            active.moment().map_err(fuzzy(model))?;
+            Resolved::FuzzyActive(active)
+        }
+    })
 }

@@ -63,6 +63,8 @@ pub struct Trajectory {
     pub moment_names: Vec<String>,
     /// `moments[k][i]`: moment `k` (Nm) at sample `i`.
     pub moments: Vec<Vec<f64>>,
+    /// Internal states of the moments (e.g. activation) at each sample, by name.
+    pub internal: Vec<(String, Vec<f64>)>,
     /// Thigh, shank and foot poses at each sample.
     pub poses: Vec<[LinkPose; 3]>,
 }
@@ -154,30 +156,48 @@ pub fn simulate(
         ..Default::default()
     };
     let mut values = Vec::with_capacity(moments.len());
-    let push = |traj: &mut Trajectory, s: &KneeState, poses, values: &[f64]| {
+    let mut internal = Vec::new();
+    moments.internal_state(&mut internal);
+    traj.internal = internal
+        .iter()
+        .map(|(n, _)| (n.to_string(), Vec::with_capacity(steps + 1)))
+        .collect();
+    let record = |traj: &mut Trajectory,
+                  s: &KneeState,
+                  plant: &dyn KneePlant,
+                  moments: &MomentSet,
+                  values: &mut Vec<f64>,
+                  internal: &mut Vec<(&'static str, f64)>| {
         traj.time.push(s.t);
         traj.theta.push(s.theta);
         traj.omega.push(s.omega);
         traj.pulsewidth.push(s.pulsewidth_us);
-        traj.poses.push(poses);
-        for (column, v) in traj.moments.iter_mut().zip(values) {
+        traj.poses.push(plant.link_poses());
+        moments.each(s, values);
+        for (column, v) in traj.moments.iter_mut().zip(values.iter()) {
+            column.push(*v);
+        }
+        moments.internal_state(internal);
+        for ((_, column), (_, v)) in traj.internal.iter_mut().zip(internal.iter()) {
             column.push(*v);
         }
     };
     for _ in 0..steps {
-        let poses = plant.link_poses();
         let mut s = plant.state();
         s.pulsewidth_us = pulsewidth(s.t);
-        moments.each(&s, &mut values);
-        let stepped = step(plant, moments, pulsewidth);
-        debug_assert_eq!(stepped, s);
         check(&s)?;
-        push(&mut traj, &s, poses, &values);
+        record(&mut traj, &s, plant, moments, &mut values, &mut internal);
+        step(plant, moments, pulsewidth);
     }
     let mut last = plant.state();
     check(&last)?;
     last.pulsewidth_us = pulsewidth(last.t);
-    moments.each(&last, &mut values);
-    push(&mut traj, &last, plant.link_poses(), &values);
+    record(&mut traj, &last, plant, moments, &mut values, &mut internal);
     Ok(traj)
+}
+
+/// Zero-order hold: `ys` at the last `xs` not after `t` (the first value before the record).
+pub fn interpolate_step(xs: &[f64], ys: &[f64], t: f64) -> f64 {
+    let i = xs.partition_point(|&x| x <= t + 1e-12);
+    ys[i.saturating_sub(1)]
 }

@@ -1,7 +1,25 @@
 //! FES pulsewidth programmes (SPEC §4.4): piecewise constant at the 25 Hz pulse rate,
 //! 0 or 20–500 µs in 1 µs steps, as the HASOMED stimulator delivers them (002 Table I).
 
+use std::path::{Path, PathBuf};
+
 use serde::{Deserialize, Serialize};
+
+/// A pulsewidth programme file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum StimulationError {
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}:{line}: {reason}")]
+    Invalid {
+        path: PathBuf,
+        line: usize,
+        reason: String,
+    },
+}
 
 /// Pulse rate (Hz).
 pub const PULSE_RATE_HZ: f64 = 25.0;
@@ -60,6 +78,68 @@ impl PulseTrain {
                 0.0
             }
         })
+    }
+
+    /// Reads a programme from a CSV with columns `time_s` and `pulsewidth_us` (others, such as
+    /// a trial's `knee_angle_deg`, are ignored): each value holds until the next row; pulses
+    /// sample it at 25 Hz up to the last row's time.
+    pub fn load_csv(path: &Path) -> Result<Self, StimulationError> {
+        let text = std::fs::read_to_string(path).map_err(|source| StimulationError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse_csv(&text, path)
+    }
+
+    pub fn parse_csv(text: &str, path: &Path) -> Result<Self, StimulationError> {
+        let invalid = |line: usize, reason: String| StimulationError::Invalid {
+            path: path.to_path_buf(),
+            line,
+            reason,
+        };
+        let mut columns = None;
+        let (mut times, mut values) = (Vec::new(), Vec::new());
+        for (i, raw) in text.lines().enumerate() {
+            let (line, t) = (i + 1, raw.trim());
+            if t.is_empty() || t.starts_with('#') {
+                continue;
+            }
+            let fields: Vec<&str> = t.split(',').map(str::trim).collect();
+            let Some((tc, pc)) = columns else {
+                let find = |name: &str| {
+                    fields
+                        .iter()
+                        .position(|f| *f == name)
+                        .ok_or_else(|| invalid(line, format!("missing column `{name}`")))
+                };
+                columns = Some((find("time_s")?, find("pulsewidth_us")?));
+                continue;
+            };
+            let number = |c: usize, name: &str| -> Result<f64, StimulationError> {
+                match fields.get(c).map(|f| f.parse::<f64>()) {
+                    Some(Ok(v)) if v.is_finite() => Ok(v),
+                    _ => Err(invalid(line, format!("{name}: not a finite number"))),
+                }
+            };
+            let (time, pw) = (number(tc, "time_s")?, number(pc, "pulsewidth_us")?);
+            if times.last().is_some_and(|&prev| time <= prev) {
+                return Err(invalid(line, "time_s does not increase".into()));
+            }
+            if !(0.0..=MAX_PULSEWIDTH_US).contains(&pw) {
+                return Err(invalid(
+                    line,
+                    format!("pulsewidth_us: {pw} is outside 0–500 µs"),
+                ));
+            }
+            times.push(time);
+            values.push(pw);
+        }
+        let Some(&end) = times.last() else {
+            return Err(invalid(text.lines().count().max(1), "no data rows".into()));
+        };
+        Ok(Self::from_fn(end, |t| {
+            crate::sim::interpolate_step(&times, &values, t)
+        }))
     }
 
     /// Duration covered by the pulses (s).

@@ -31,6 +31,8 @@ pub trait KneeMoment: Send {
     fn moment(&self, s: &KneeState) -> f64;
     /// Advances internal state over the step of length `dt` that starts at `s`.
     fn advance(&mut self, _s: &KneeState, _dt: f64) {}
+    /// Internal state worth recording (e.g. muscle activation), as `(name, value)` pairs.
+    fn internal_state(&self, _out: &mut Vec<(&'static str, f64)>) {}
 }
 
 /// The moments acting on one knee; their sum is what the plugin applies.
@@ -69,6 +71,14 @@ impl MomentSet {
     pub fn each(&self, s: &KneeState, out: &mut Vec<f64>) {
         out.clear();
         out.extend(self.moments.iter().map(|m| m.moment(s)));
+    }
+
+    /// Every moment's internal state, in order (cleared first).
+    pub fn internal_state(&self, out: &mut Vec<(&'static str, f64)>) {
+        out.clear();
+        for m in &self.moments {
+            m.internal_state(out);
+        }
     }
 
     pub fn advance(&mut self, s: &KneeState, dt: f64) {

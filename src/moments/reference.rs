@@ -296,4 +296,11 @@ impl KneeMoment for ActiveReferenceMoment {
         }
         self.activation = r + (a - r) * (-dt / self.params.activation_time_s).exp();
     }
+
+    fn internal_state(&self, out: &mut Vec<(&'static str, f64)>) {
+        out.push(("activation", self.activation));
+        if self.params.fatigue.is_some() {
+            out.push(("fitness", self.fitness));
+        }
+    }
 }

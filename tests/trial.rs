@@ -1,0 +1,113 @@
+//! Trial files (SPEC §6): round trip, and every rejection with its line and reason.
+
+use std::path::Path;
+
+use fesknee::trial::{Trial, TrialError};
+
+fn parse(text: &str) -> Result<Trial, TrialError> {
+    Trial::parse(text, Path::new("lab.csv"))
+}
+
+fn rejects(text: &str, line: usize, reason: &str) {
+    let e = parse(text).unwrap_err();
+    assert_eq!(e.line(), Some(line), "{e}");
+    assert!(e.reason().unwrap().contains(reason), "{e}");
+    assert!(
+        e.to_string().starts_with(&format!("lab.csv:{line}:")),
+        "{e}"
+    );
+}
+
+#[test]
+fn round_trip_keeps_metadata_and_values() {
+    let text = "# protocol=fes\n# operator notes: subject relaxed\ntime_s,knee_angle_deg,pulsewidth_us\n0,5.5,0\n0.05,5.61,200\n0.1,7.25,210\n";
+    let t = parse(text).unwrap();
+    assert_eq!(t.meta("protocol"), Some("fes"));
+    assert_eq!(t.comments[1], "operator notes: subject relaxed");
+    assert_eq!(t.knee_angle_deg, vec![5.5, 5.61, 7.25]);
+    assert_eq!(t.pulsewidth_us.as_deref(), Some(&[0.0, 200.0, 210.0][..]));
+    assert_eq!(parse(&t.to_csv()).unwrap(), t);
+    assert_eq!(
+        t.to_csv(),
+        "# protocol=fes\n# operator notes: subject relaxed\ntime_s,knee_angle_deg,pulsewidth_us\n0,5.50,0\n0.05,5.61,200\n0.1,7.25,210\n"
+    );
+}
+
+#[test]
+fn columns_may_come_in_any_order_with_windows_line_ends() {
+    let t = parse("knee_angle_deg,time_s\r\n70,0\r\n69.5,0.05\r\n").unwrap();
+    assert_eq!(t.time_s, vec![0.0, 0.05]);
+    assert_eq!(t.knee_angle_deg, vec![70.0, 69.5]);
+    assert!(t.pulsewidth_us.is_none());
+}
+
+#[test]
+fn rejects_missing_and_unknown_columns() {
+    rejects("time_s\n0\n", 1, "missing column `knee_angle_deg`");
+    rejects("# c\nknee_angle_deg\n0\n", 2, "missing column `time_s`");
+    rejects(
+        "time_s,knee_angle_deg,hip_deg\n0,1,2\n",
+        1,
+        "unknown column `hip_deg`",
+    );
+    rejects("time_s,knee_angle_deg,time_s\n0,1,2\n", 1, "appears twice");
+}
+
+#[test]
+fn rejects_bad_values() {
+    rejects(
+        "time_s,knee_angle_deg\n0,1\n0.05,abc\n",
+        3,
+        "knee_angle_deg: `abc` is not a number",
+    );
+    rejects("time_s,knee_angle_deg\n0,1\n0.05,inf\n", 3, "not finite");
+    rejects("time_s,knee_angle_deg\nNaN,1\n", 2, "not finite");
+    rejects(
+        "time_s,knee_angle_deg\n0,1\n0.05\n",
+        3,
+        "expected 2 values, found 1",
+    );
+}
+
+#[test]
+fn rejects_time_that_does_not_increase() {
+    rejects(
+        "time_s,knee_angle_deg\n0,1\n0.05,2\n0.05,3\n",
+        4,
+        "does not increase",
+    );
+    rejects(
+        "time_s,knee_angle_deg\n0,1\n-0.05,2\n",
+        3,
+        "does not increase",
+    );
+}
+
+#[test]
+fn rejects_out_of_range_angles_and_pulsewidths() {
+    rejects("time_s,knee_angle_deg\n0,180.5\n", 2, "outside ±180°");
+    rejects("time_s,knee_angle_deg\n0,-181\n", 2, "outside ±180°");
+    rejects(
+        "time_s,knee_angle_deg,pulsewidth_us\n0,1,501\n",
+        2,
+        "outside 0–500 µs",
+    );
+    rejects(
+        "time_s,knee_angle_deg,pulsewidth_us\n0,1,-1\n",
+        2,
+        "outside 0–500 µs",
+    );
+}
+
+#[test]
+fn rejects_files_without_header_or_data() {
+    rejects("", 1, "no header row");
+    rejects("# only comments\n", 1, "no header row");
+    rejects("time_s,knee_angle_deg\n", 1, "no data rows");
+}
+
+#[test]
+fn missing_file_names_the_path() {
+    let e = Trial::load(Path::new("no/such/trial.csv")).unwrap_err();
+    assert!(matches!(e, TrialError::Io { .. }) && e.to_string().contains("no/such/trial.csv"));
+}
