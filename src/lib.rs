@@ -18,9 +18,11 @@ pub mod dynamics;
 pub mod engine;
 pub mod experiment;
 pub mod fuzzy;
+pub mod identify;
 pub mod model;
 pub mod moments;
 pub mod optim;
+pub mod pipeline;
 #[cfg(feature = "record")]
 pub mod record;
 pub mod scene;

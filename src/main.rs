@@ -11,7 +11,12 @@ use fesknee::experiment::{Fes, Goniometer, Pendulum};
 use fesknee::fuzzy::cases::parse_cases;
 use fesknee::fuzzy::table::describe;
 use fesknee::fuzzy::{Defuzz, Fis, fis_file};
+use fesknee::identify::stage1::{self, Optimizer, PassiveProblem, Stage1Fit, Stage1Settings};
+use fesknee::identify::validate::validate_passive;
+use fesknee::identify::{PassiveEvaluator, TrialSeries};
 use fesknee::model::ModelFile;
+use fesknee::moments::fuzzy::MfShape;
+use fesknee::optim::Progress;
 use fesknee::scene::Scene;
 use fesknee::sim::{Backend, Trajectory, simulate};
 use fesknee::stimulation::PulseTrain;
@@ -36,6 +41,27 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The main job on built-in defaults: generate the default subject's pendulum trials
+    /// (70° training, 55° validation), fit inertia and fuzzy passive model, validate, and write
+    /// trials, model, report.md and recordings to one folder.
+    Pipeline {
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Truth subject the trials are generated from.
+        #[arg(long, default_value = "scenes/subjects/s1-truth.toml")]
+        truth: PathBuf,
+        /// Subject the fit reads (nominal values, ranges).
+        #[arg(long, default_value = "scenes/subjects/s1.toml")]
+        subject: PathBuf,
+        #[arg(long, default_value = "urdf/leg.urdf")]
+        urdf: PathBuf,
+        /// CMA-ES generations (λ = 20 each).
+        #[arg(long, default_value_t = 800)]
+        generations: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// Simulate a scene and write its knee-angle trajectory as a trial CSV.
     Simulate {
         /// Scene file (TOML), e.g. scenes/pendulum.toml.
@@ -69,6 +95,27 @@ enum Command {
     Fis {
         #[command(subcommand)]
         command: FisCommand,
+    },
+    /// Identify a model from a trial (stage 1: inertia + fuzzy passive from a pendulum test).
+    Fit {
+        #[command(subcommand)]
+        command: FitCommand,
+    },
+    /// A model's MSE and largest error on a pendulum trial it was not fitted on.
+    Validate {
+        /// Model file from `fesknee fit passive`.
+        #[arg(long)]
+        model: PathBuf,
+        /// Pendulum trial CSV.
+        #[arg(long)]
+        data: PathBuf,
+        /// Subject file (segment lengths; must be the one the model was fitted with).
+        #[arg(long, default_value = "scenes/subjects/s1.toml")]
+        subject: PathBuf,
+        #[arg(long, default_value = "urdf/leg.urdf")]
+        urdf: PathBuf,
+        #[arg(long)]
+        json: bool,
     },
     /// Time the inner loops (build with --release for meaningful numbers).
     Bench {
@@ -130,6 +177,74 @@ enum ExperimentCommand {
 }
 
 #[derive(Subcommand)]
+enum FitCommand {
+    /// Stage 1: the five inertia parameters (m1, m2, I1, r1, r2 within the subject's ranges) and
+    /// the fuzzy passive model, fitted to a pendulum trial by simulating the leg per evaluation.
+    Passive(FitPassiveArgs),
+}
+
+#[derive(clap::Args)]
+struct FitPassiveArgs {
+    /// Pendulum trial CSV (time_s, knee_angle_deg).
+    #[arg(long)]
+    data: PathBuf,
+    /// Subject file with nominal values and search ranges.
+    #[arg(long, default_value = "scenes/subjects/s1.toml")]
+    subject: PathBuf,
+    #[arg(long, default_value = "urdf/leg.urdf")]
+    urdf: PathBuf,
+    /// Model file (JSON) to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Membership functions: tri (73 fuzzy genes) or gauss (58).
+    #[arg(long, value_enum, default_value = "tri")]
+    mf: Mf,
+    #[arg(long, default_value = "rapier")]
+    dynamics: Backend,
+    /// cmaes (default: CMA-ES from the regular partition) or ga (the papers' binary GA).
+    #[arg(long, value_enum, default_value = "cmaes")]
+    optimizer: OptimizerArg,
+    /// GA population (default 50) or CMA-ES λ (default 20).
+    #[arg(long)]
+    population: Option<usize>,
+    /// GA generations (default 200) or CMA-ES generations (default 800).
+    #[arg(long)]
+    generations: Option<usize>,
+    /// Simulation step (s).
+    #[arg(long, default_value_t = 0.001)]
+    dt: f64,
+    /// rapier substeps (1: 0.1° of integration error, a quarter of the cost of 4).
+    #[arg(long, default_value_t = 1)]
+    substeps: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Repeat with seeds seed..seed+N−1 and print the papers' Table 5; the best run is saved.
+    #[arg(long, default_value_t = 1)]
+    runs: u64,
+    /// GA checkpoint file: saved every generation, resumed from if it exists.
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// Rerun recording: convergence, measured vs simulated, membership functions, surface.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Mf {
+    Tri,
+    Gauss,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum OptimizerArg {
+    Cmaes,
+    Ga,
+}
+
+#[derive(Subcommand)]
 enum FisCommand {
     /// Write a model file's fuzzy model as a MATLAB .fis (physical units: deg, deg/s, µs, Nm).
     Export {
@@ -165,6 +280,14 @@ enum Part {
 
 fn main() -> Result<()> {
     match Cli::parse().command {
+        Command::Pipeline {
+            out,
+            truth,
+            subject,
+            urdf,
+            generations,
+            seed,
+        } => cmd_pipeline(out, truth, subject, urdf, generations, seed),
         Command::Simulate {
             scene,
             dynamics,
@@ -175,8 +298,57 @@ fn main() -> Result<()> {
         Command::Compare { scene, json } => cmd_compare(&scene, json),
         Command::Experiment { command } => cmd_experiment(command),
         Command::Fis { command } => cmd_fis(command),
+        Command::Fit {
+            command: FitCommand::Passive(args),
+        } => cmd_fit_passive(&args),
+        Command::Validate {
+            model,
+            data,
+            subject,
+            urdf,
+            json,
+        } => cmd_validate(&model, &data, &subject, &urdf, json),
         Command::Bench { scene } => cmd_bench(&scene),
     }
+}
+
+fn cmd_pipeline(
+    out: PathBuf,
+    truth: PathBuf,
+    subject: PathBuf,
+    urdf: PathBuf,
+    generations: usize,
+    seed: u64,
+) -> Result<()> {
+    let settings = Stage1Settings {
+        shape: MfShape::Tri,
+        dynamics: Backend::Rapier,
+        dt_s: 0.001,
+        substeps: 1,
+        optimizer: Optimizer::Cmaes,
+        seed,
+        population: 20,
+        generations,
+    };
+    let pipeline = fesknee::pipeline::Stage1Pipeline {
+        out: out.clone(),
+        truth,
+        subject,
+        urdf,
+        train_release_deg: 70.0,
+        validation_release_deg: 55.0,
+        noise_deg: 1.0,
+        settings,
+    };
+    let mut progress = Progress::new(generations, "stage 1 fit");
+    let report = pipeline.run(&mut progress)?;
+    progress.finish();
+    print!("{}", report.markdown);
+    eprintln!(
+        "wrote trials, passive.json, report.md and recordings to {}",
+        out.display()
+    );
+    Ok(())
 }
 
 fn cmd_simulate(
@@ -344,6 +516,186 @@ fn record_experiment(_: &Path, _: &Subject, _: &Trajectory, _: &Trial) -> Result
     bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
 }
 
+fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
+    let subject = Subject::load(&a.subject)?;
+    let leg = LegModel::load(&a.urdf)?;
+    let trial = Trial::load(&a.data)?;
+    let (optimizer, population, generations) = match a.optimizer {
+        OptimizerArg::Ga => (
+            Optimizer::Ga,
+            a.population.unwrap_or(50),
+            a.generations.unwrap_or(200),
+        ),
+        OptimizerArg::Cmaes => (
+            Optimizer::Cmaes,
+            a.population.unwrap_or(20),
+            a.generations.unwrap_or(800),
+        ),
+    };
+    if a.checkpoint.is_some() && optimizer != Optimizer::Ga {
+        bail!("--checkpoint is supported with --optimizer ga only");
+    }
+    if a.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    let shape = match a.mf {
+        Mf::Tri => MfShape::Tri,
+        Mf::Gauss => MfShape::Gauss,
+    };
+    let mut settings = Stage1Settings {
+        shape,
+        dynamics: a.dynamics,
+        dt_s: a.dt,
+        substeps: a.substeps,
+        optimizer,
+        seed: a.seed,
+        population,
+        generations,
+    };
+    let problem = PassiveProblem::new(
+        TrialSeries::of(&trial),
+        &subject,
+        leg,
+        shape,
+        a.dynamics,
+        settings.stepping(),
+    );
+    let mut runs = Vec::new();
+    let mut best: Option<(ModelFile, f64)> = None;
+    for seed in a.seed..a.seed + a.runs {
+        settings.seed = seed;
+        let started = std::time::Instant::now();
+        let mut progress = Progress::new(generations, &format!("fit seed {seed}"));
+        let (candidate, outcome) = stage1::fit(
+            &problem,
+            &subject,
+            &settings,
+            a.checkpoint.as_deref(),
+            &mut progress,
+        )?;
+        progress.finish();
+        let seconds = started.elapsed().as_secs_f64();
+        eprintln!(
+            "seed {seed}: MSE {:.4} deg² after {} evaluations in {seconds:.0} s ({:.1} evaluations/s)",
+            outcome.best_f,
+            outcome.evaluations,
+            outcome.evaluations as f64 / seconds
+        );
+        runs.push(stage1::RunSummary {
+            seed,
+            body: candidate.body,
+            mse: outcome.best_f,
+            evaluations: outcome.evaluations,
+        });
+        let fit = Stage1Fit {
+            settings: settings.clone(),
+            data: a.data.display().to_string(),
+            mse: outcome.best_f,
+            release_deg: candidate.release_deg,
+            evaluations: outcome.evaluations,
+            history: outcome.history,
+        };
+        if best.as_ref().is_none_or(|(_, f)| outcome.best_f < *f) {
+            if let Some(p) = &a.record {
+                let predicted = problem
+                    .evaluator
+                    .predict(&candidate.body, &candidate.passive, candidate.release_deg)
+                    .context("the best model no longer simulates")?;
+                record_fit(
+                    p,
+                    &fit.history,
+                    &problem.evaluator.trial,
+                    &predicted,
+                    &candidate.passive,
+                )?;
+            }
+            best = Some((fit.model(&subject, &candidate), outcome.best_f));
+        }
+    }
+    let (model, _) = best.expect("at least one run");
+    model.save(&a.out)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&runs)?);
+    } else {
+        if a.runs > 1 {
+            print!("{}", stage1::table5(&runs));
+        }
+        let b = model.body.expect("fitted body");
+        println!(
+            "MSE {:.4} deg²; m1 {:.4} kg, m2 {:.4} kg, I1 {:.5} kg m², r1 {:.5} m, r2 {:.5} m; I_k {:.5} kg m², m1 r1 + m2 q2 {:.5} kg m",
+            model.stage1.as_ref().map_or(f64::NAN, |s| s.mse),
+            b.m1,
+            b.m2,
+            b.i1,
+            b.r1,
+            b.r2,
+            b.knee_inertia(),
+            b.shank_lever()
+        );
+    }
+    eprintln!("wrote {}", a.out.display());
+    Ok(())
+}
+
+#[cfg(feature = "record")]
+fn record_fit(
+    path: &Path,
+    history: &[fesknee::optim::GenerationStats],
+    trial: &TrialSeries,
+    predicted: &[f64],
+    passive: &fesknee::moments::fuzzy::PassiveModel,
+) -> Result<()> {
+    let rec = fesknee::record::Recorder::create(path)?;
+    rec.stage1_fit(history, trial, predicted, passive)?;
+    rec.finish()?;
+    Ok(())
+}
+
+#[cfg(not(feature = "record"))]
+fn record_fit(
+    _: &Path,
+    _: &[fesknee::optim::GenerationStats],
+    _: &TrialSeries,
+    _: &[f64],
+    _: &fesknee::moments::fuzzy::PassiveModel,
+) -> Result<()> {
+    bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
+}
+
+fn cmd_validate(model: &Path, data: &Path, subject: &Path, urdf: &Path, json: bool) -> Result<()> {
+    let file = ModelFile::load(model)?;
+    let (Some(body), Some(passive), Some(fit)) = (&file.body, &file.passive, &file.stage1) else {
+        bail!(
+            "{} has no stage-1 fit (body, passive model and settings)",
+            model.display()
+        );
+    };
+    let subject = Subject::load(subject)?;
+    let trial = Trial::load(data)?;
+    let evaluator = PassiveEvaluator::new(
+        TrialSeries::of(&trial),
+        &subject,
+        LegModel::load(urdf)?,
+        fit.settings.dynamics,
+        fit.settings.stepping(),
+    );
+    let v = validate_passive(&evaluator, body, passive)
+        .context("the model does not simulate this trial")?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "{} on {}: MSE {:.4} deg², max error {:.3}°, release {:.2}°",
+            model.display(),
+            data.display(),
+            v.mse,
+            v.max_error_deg,
+            v.release_deg
+        );
+    }
+    Ok(())
+}
+
 fn read_fis(path: &Path) -> Result<Fis> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
@@ -402,11 +754,11 @@ fn cmd_bench(scene: &Path) -> Result<()> {
         eprintln!("note: debug build; use `cargo run --release -- bench` for real figures");
     }
     let scene = Scene::load(scene)?;
-    for t in fesknee::bench::dynamics(&scene)?
-        .into_iter()
-        .chain(fesknee::bench::fuzzy())
-    {
-        println!("{:<52} {:>10.3} {}", t.what, t.value, t.unit);
-    }
+    let print =
+        |t: &fesknee::bench::Timing| println!("{:<52} {:>10.3} {}", t.what, t.value, t.unit);
+    fesknee::bench::dynamics(&scene)?.iter().for_each(print);
+    fesknee::bench::fuzzy().iter().for_each(print);
+    print(&fesknee::bench::ga_overhead());
+    print(&fesknee::bench::trial_read());
     Ok(())
 }

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::identify::stage1::Stage1Fit;
 use crate::moments::fuzzy::{ActiveModel, PassiveModel};
 use crate::subject::BodyParams;
 
@@ -40,6 +41,9 @@ pub struct ModelFile {
     /// Fuzzy active properties (SPEC §3.3).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub active: Option<ActiveModel>,
+    /// How stage 1 produced `body` and `passive`: settings, seed, MSE, history.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stage1: Option<Stage1Fit>,
 }
 
 impl ModelFile {

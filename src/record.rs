@@ -6,11 +6,14 @@
 //! - `moments/<name>` for each knee moment and `moments/total` (Nm)
 //! - `muscle/<name>`: internal states of the moments (activation, fitness)
 //! - `trial/<name>/angle_deg`: measured trials (goniometer samples)
+//! - fits: `fit/best_mse`, `fit/mean_mse` on the `generation` timeline; `fit/measured_deg`,
+//!   `fit/simulated_deg` on `sim_time`; `fit/mf/<variable>/<term>` on the `mf_x` timeline
+//!   (x = −1…1 in 201 steps); `fit/surface`: the passive moment over (angle, velocity) as points
 
 use std::path::{Path, PathBuf};
 
 use re_sdk::{RecordingStream, RecordingStreamBuilder};
-use re_sdk_types::archetypes::{Boxes3D, Scalars, Transform3D};
+use re_sdk_types::archetypes::{Boxes3D, Points3D, Scalars, Transform3D};
 use re_sdk_types::components::Color;
 use re_sdk_types::datatypes::Quaternion;
 
@@ -147,6 +150,70 @@ impl Recorder {
             if let Some(pw) = &trial.pulsewidth_us {
                 self.scalar(&format!("trial/{name}/pulsewidth_us"), t, pw[i])?;
             }
+        }
+        Ok(())
+    }
+
+    /// A stage-1 fit: convergence, measured vs simulated angle, membership functions and the
+    /// passive-moment surface (the papers' Fig. 6, 7 and 9).
+    pub fn stage1_fit(
+        &self,
+        history: &[crate::optim::GenerationStats],
+        measured: &crate::identify::TrialSeries,
+        simulated_deg: &[f64],
+        passive: &crate::moments::fuzzy::PassiveModel,
+    ) -> Result<(), RecordError> {
+        self.rec.reset_time();
+        for h in history {
+            self.rec
+                .set_time_sequence("generation", h.generation as i64);
+            for (path, v) in [("fit/best_mse", h.best_ever), ("fit/mean_mse", h.mean)] {
+                if v.is_finite() {
+                    self.rec.log(path, &Scalars::single(v)).map_err(log_err)?;
+                }
+            }
+        }
+        self.rec.reset_time();
+        for (i, &t) in measured.time_s.iter().enumerate() {
+            self.scalar("fit/measured_deg", t, measured.angle_deg[i])?;
+            self.scalar("fit/simulated_deg", t, simulated_deg[i])?;
+        }
+        self.rec.reset_time();
+        let names = crate::moments::fuzzy::TERM_NAMES;
+        for (var, terms) in [
+            ("angle", &passive.angle_terms),
+            ("velocity", &passive.velocity_terms),
+            ("moment", &passive.moment_terms),
+        ] {
+            for k in 0..=200 {
+                let x = -1.0 + k as f64 / 100.0;
+                self.rec.set_time_sequence("mf_x", k as i64);
+                for (name, mf) in names.iter().zip(terms.iter()) {
+                    self.rec
+                        .log(format!("fit/mf/{var}/{name}"), &Scalars::single(mf.eval(x)))
+                        .map_err(log_err)?;
+                }
+            }
+        }
+        self.rec.reset_time();
+        if let Ok(m) = passive.moment() {
+            let (amax, vmax) = (1.0 / passive.s_angle, 1.0 / passive.s_velocity);
+            let mut points = Vec::new();
+            for i in 0..=40 {
+                for j in 0..=40 {
+                    let a = -amax + 2.0 * amax * i as f64 / 40.0;
+                    let v = -vmax + 2.0 * vmax * j as f64 / 40.0;
+                    // Normalised axes as in 001 Fig. 9: angle, velocity, moment / S3.
+                    points.push([
+                        (a * passive.s_angle) as f32,
+                        (v * passive.s_velocity) as f32,
+                        (m.eval_deg(a, v) / passive.s_moment) as f32,
+                    ]);
+                }
+            }
+            self.rec
+                .log_static("fit/surface", &Points3D::new(points))
+                .map_err(log_err)?;
         }
         Ok(())
     }

@@ -18,15 +18,15 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::dynamics::{Kane, KneePlant, LegGeometry, RigidBody, Rk4Plant};
-use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
+use crate::dynamics::{KneePlant, LegGeometry};
+use crate::engine::{LegModel, Stepping, UrdfError};
 use crate::experiment::{ExperimentError, passive_equilibrium};
 use crate::fuzzy::FisError;
 use crate::model::{ModelError, ModelFile};
 use crate::moments::fuzzy::{ActiveModel, PassiveModel};
 use crate::moments::reference::{ActiveReference, PassiveReference};
 use crate::moments::{ConstantMoment, KneeMoment, MomentSet, SpringDamper};
-use crate::sim::Backend;
+use crate::sim::{Backend, build_plant};
 use crate::stimulation::{PulseTrain, StimulationError};
 use crate::subject::{BodyParams, Subject, SubjectError};
 
@@ -278,26 +278,16 @@ impl Scene {
         body: &BodyParams,
         stepping: Stepping,
     ) -> Result<Box<dyn KneePlant>, SceneError> {
-        let theta0 = self.theta0;
         let omega0 = self.file.initial_velocity_deg_s.to_radians();
         let geometry = LegGeometry::of(&self.subject);
-        Ok(match backend {
-            Backend::Rapier => Box::new(EngineLeg::new(&self.leg, body, theta0, omega0, stepping)?),
-            Backend::Rigid => Box::new(Rk4Plant::new(
-                RigidBody::new(*body),
-                geometry,
-                theta0,
-                omega0,
-                stepping.dt,
-            )),
-            Backend::Kane => Box::new(Rk4Plant::new(
-                Kane::new(*body),
-                geometry,
-                theta0,
-                omega0,
-                stepping.dt,
-            )),
-        })
+        Ok(build_plant(
+            backend,
+            &self.leg,
+            body,
+            geometry,
+            (self.theta0, omega0),
+            stepping,
+        )?)
     }
 
     /// A plant of the chosen backend with the scene's subject and stepping.

@@ -4,8 +4,10 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use crate::dynamics::{KneePlant, LinkPose};
+use crate::dynamics::{Kane, KneePlant, LegGeometry, LinkPose, RigidBody, Rk4Plant};
+use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::moments::{KneeState, MomentSet};
+use crate::subject::BodyParams;
 
 /// Which dynamics integrate the shank–foot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -40,6 +42,35 @@ impl FromStr for Backend {
             .find(|b| b.name() == s)
             .ok_or_else(|| format!("unknown dynamics `{s}` (rapier, rigid or kane)"))
     }
+}
+
+/// A plant of `backend` for `body`, knee at `theta0` (rad) moving at `omega0` (rad/s). The
+/// RK4 references use `geometry` for drawing and the step `stepping.dt`.
+pub fn build_plant(
+    backend: Backend,
+    leg: &LegModel,
+    body: &BodyParams,
+    geometry: LegGeometry,
+    (theta0, omega0): (f64, f64),
+    stepping: Stepping,
+) -> Result<Box<dyn KneePlant>, UrdfError> {
+    Ok(match backend {
+        Backend::Rapier => Box::new(EngineLeg::new(leg, body, theta0, omega0, stepping)?),
+        Backend::Rigid => Box::new(Rk4Plant::new(
+            RigidBody::new(*body),
+            geometry,
+            theta0,
+            omega0,
+            stepping.dt,
+        )),
+        Backend::Kane => Box::new(Rk4Plant::new(
+            Kane::new(*body),
+            geometry,
+            theta0,
+            omega0,
+            stepping.dt,
+        )),
+    })
 }
 
 /// The simulation left the physical range: angle non-finite or beyond ±360°.

@@ -2,7 +2,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::system::sample_point;
 use super::{MAX_TERMS, SAMPLES, Variable};
 
 /// How the centroid is computed.
@@ -21,16 +20,25 @@ fn middle([lo, hi]: [f64; 2]) -> f64 {
     (lo + hi) / 2.0
 }
 
-/// MATLAB's sampled centroid; `table[j][k]` is output term `j` at sample `k`.
-pub fn sampled_centroid(range: [f64; 2], table: &[[f64; SAMPLES]], alpha: &[f64]) -> f64 {
-    let (mut num, mut den) = (0.0, 0.0);
-    for k in 0..SAMPLES {
-        let mut mu = 0.0f64;
-        for (row, &a) in table.iter().zip(alpha) {
-            mu = mu.max(a.min(row[k]));
+/// MATLAB's sampled centroid; `table[j][k]` is output term `j` at sample point `points[k]`.
+pub fn sampled_centroid(
+    range: [f64; 2],
+    points: &[f64; SAMPLES],
+    table: &[[f64; SAMPLES]],
+    alpha: &[f64],
+) -> f64 {
+    let mut agg = [0.0f64; SAMPLES];
+    for (row, &a) in table.iter().zip(alpha) {
+        if a > 0.0 {
+            for (m, &v) in agg.iter_mut().zip(row) {
+                *m = m.max(a.min(v));
+            }
         }
-        num += mu * sample_point(range, k);
-        den += mu;
+    }
+    let (mut num, mut den) = (0.0, 0.0);
+    for (&m, &y) in agg.iter().zip(points) {
+        num += m * y;
+        den += m;
     }
     if den == 0.0 { middle(range) } else { num / den }
 }

@@ -39,6 +39,8 @@ pub struct Fis {
     output: Variable,
     rules: Vec<Rule>,
     defuzz: Defuzz,
+    /// The centroid's sample points over the output range.
+    points: [f64; SAMPLES],
     /// `table[j][k]`: output term `j` at sample point `k`.
     table: Vec<[f64; SAMPLES]>,
 }
@@ -114,10 +116,11 @@ impl Fis {
                 )));
             }
         }
+        let points: [f64; SAMPLES] = std::array::from_fn(|k| sample_point(output.range, k));
         let table = output
             .terms
             .iter()
-            .map(|t| std::array::from_fn(|k| t.mf.eval(sample_point(output.range, k))))
+            .map(|t| points.map(|y| t.mf.eval(y)))
             .collect();
         Ok(Self {
             name: name.into(),
@@ -125,6 +128,7 @@ impl Fis {
             output,
             rules,
             defuzz: Defuzz::Sampled,
+            points,
             table,
         })
     }
@@ -187,7 +191,9 @@ impl Fis {
         let alpha = self.term_strengths(x);
         let alpha = &alpha[..self.output.terms.len()];
         match self.defuzz {
-            Defuzz::Sampled => sampled_centroid(self.output.range, &self.table, alpha),
+            Defuzz::Sampled => {
+                sampled_centroid(self.output.range, &self.points, &self.table, alpha)
+            }
             Defuzz::Exact => exact_centroid(&self.output, alpha),
         }
     }

@@ -1,0 +1,196 @@
+//! Stage 1 on small budgets: the problem's genes, failure handling, and recovering a known
+//! fuzzy passive model from a trial it generated.
+
+use std::path::Path;
+
+use fesknee::engine::{LegModel, Stepping};
+use fesknee::identify::stage1::{self, Candidate, Optimizer, PassiveProblem, Stage1Settings};
+use fesknee::identify::validate::validate_passive;
+use fesknee::identify::{PassiveEvaluator, TrialSeries};
+use fesknee::moments::fuzzy::{MfShape, PassiveModel};
+use fesknee::optim::{GenerationStats, Problem};
+use fesknee::sim::Backend;
+use fesknee::subject::{BodyParams, Subject};
+use fesknee::trial::Trial;
+
+fn subject() -> Subject {
+    Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap()
+}
+
+fn leg() -> LegModel {
+    LegModel::load(Path::new("urdf/leg.urdf")).unwrap()
+}
+
+const STEP: Stepping = Stepping {
+    dt: 0.002,
+    substeps: 1,
+};
+
+/// A known passive model, off the start's grid: skewed weights and terms, S3 = 6.5 Nm.
+fn known() -> PassiveModel {
+    let mut m = PassiveModel::regular(MfShape::Tri, 1.0 / 70.0, 1.0 / 300.0, 6.5, 0.8);
+    for (i, w) in m.weights.iter_mut().enumerate() {
+        *w = 0.5 + 0.4 * ((i * 7) % 5) as f64 / 4.0;
+    }
+    m.angle_terms[3] = fesknee::fuzzy::Mf::Trimf {
+        a: 0.1,
+        b: 0.45,
+        c: 1.1,
+    };
+    m
+}
+
+fn truth_body() -> BodyParams {
+    BodyParams {
+        m1: 3.5,
+        m2: 1.0,
+        i1: 0.36,
+        r1: 0.22,
+        r2: 0.085,
+        q2: 0.4256,
+    }
+}
+
+/// A noise-free 5 s, 20 Hz swing from 70° simulated by the rigid body with the known model.
+fn known_trial() -> TrialSeries {
+    let times: Vec<f64> = (0..=100).map(|i| i as f64 * 0.05).collect();
+    let placeholder = TrialSeries {
+        time_s: times.clone(),
+        angle_deg: vec![70.0; times.len()],
+    };
+    let eval = PassiveEvaluator::new(placeholder, &subject(), leg(), Backend::Rigid, STEP);
+    let angles = eval.predict(&truth_body(), &known(), 70.0).unwrap();
+    TrialSeries {
+        time_s: times,
+        angle_deg: angles,
+    }
+}
+
+#[test]
+fn genes_are_inertia_passive_and_release_angle() {
+    let s = subject();
+    let p = PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP);
+    assert_eq!(p.genes().len(), 5 + 73 + 1);
+    let g = MfShape::Gauss;
+    assert_eq!(
+        PassiveProblem::new(known_trial(), &s, leg(), g, Backend::Rigid, STEP)
+            .genes()
+            .len(),
+        5 + 58 + 1
+    );
+    // The inertia genes span the subject's ranges, the release gene ±3° around the first sample.
+    assert_eq!((p.genes()[0].lo(), p.genes()[0].hi()), (3.19, 3.65));
+    assert_eq!((p.genes()[78].lo(), p.genes()[78].hi()), (67.0, 73.0));
+    let c = Candidate {
+        body: truth_body(),
+        passive: known(),
+        release_deg: 70.0,
+    };
+    let x = p.encode(&c);
+    assert_eq!(p.decode(&x), c);
+    // The generating model reproduces its own trial exactly.
+    assert!(p.objective(&x) < 1e-20, "{}", p.objective(&x));
+}
+
+#[test]
+fn an_exploding_model_scores_worst() {
+    let s = subject();
+    let p = PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP);
+    // A passive "moment" that pushes the leg the way it moves (negative damping, 50 Nm).
+    let mut m = PassiveModel::regular(MfShape::Tri, 1.0 / 70.0, 1.0 / 300.0, 50.0, 1.0);
+    m.moment_terms.reverse();
+    let x = p.encode(&Candidate {
+        body: truth_body(),
+        passive: m,
+        release_deg: 70.0,
+    });
+    let f = p.objective(&x);
+    assert!(f.is_infinite() || f > 1e3, "{f}");
+}
+
+#[test]
+fn recovers_a_known_passive_model_on_a_small_budget() {
+    let s = subject();
+    let p = PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP);
+    let settings = Stage1Settings {
+        shape: MfShape::Tri,
+        dynamics: Backend::Rigid,
+        dt_s: STEP.dt,
+        substeps: 1,
+        optimizer: Optimizer::Cmaes,
+        seed: 1,
+        population: 20,
+        generations: 100,
+    };
+    let start = p.objective(&p.start(&s));
+    let (c, out) = stage1::fit(&p, &s, &settings, None, &mut |_: &GenerationStats| {}).unwrap();
+    println!(
+        "start MSE {start:.2}, fitted {:.4} after {} evaluations",
+        out.best_f, out.evaluations
+    );
+    // Noise-free data: 2 000 evaluations take away at least 90 % of the start's error.
+    assert!(start > 10.0);
+    assert!(out.best_f < 0.1 * start, "{}", out.best_f);
+    // The identified model predicts a swing it was not fitted on (release 55°) closely too.
+    let times: Vec<f64> = (0..=100).map(|i| i as f64 * 0.05).collect();
+    let placeholder = TrialSeries {
+        time_s: times.clone(),
+        angle_deg: vec![55.0; times.len()],
+    };
+    let eval = PassiveEvaluator::new(placeholder, &s, leg(), Backend::Rigid, STEP);
+    let truth55 = eval.predict(&truth_body(), &known(), 55.0).unwrap();
+    let eval = PassiveEvaluator::new(
+        TrialSeries {
+            time_s: times,
+            angle_deg: truth55,
+        },
+        &s,
+        leg(),
+        Backend::Rigid,
+        STEP,
+    );
+    let v = validate_passive(&eval, &c.body, &c.passive).unwrap();
+    println!(
+        "validation on 55°: MSE {:.3}, max error {:.2}°",
+        v.mse, v.max_error_deg
+    );
+    assert!(v.mse < 5.0, "{v:?}");
+}
+
+#[test]
+fn ga_at_the_papers_settings_runs_on_the_problem() {
+    let s = subject();
+    let p = PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP);
+    let settings = Stage1Settings {
+        shape: MfShape::Tri,
+        dynamics: Backend::Rigid,
+        dt_s: STEP.dt,
+        substeps: 1,
+        optimizer: Optimizer::Ga,
+        seed: 3,
+        population: 50,
+        generations: 5,
+    };
+    let (_, out) = stage1::fit(&p, &s, &settings, None, &mut |_: &GenerationStats| {}).unwrap();
+    assert_eq!(out.evaluations, 50 + 5 * 45);
+    assert!(out.best_f.is_finite());
+    assert!(
+        out.history
+            .windows(2)
+            .all(|w| w[1].best_ever <= w[0].best_ever)
+    );
+}
+
+#[test]
+fn trial_series_starts_at_zero_and_estimates_velocity() {
+    let t = Trial {
+        time_s: vec![1.0, 1.05, 1.1, 1.15],
+        knee_angle_deg: vec![10.0, 11.0, 13.0, 16.0],
+        ..Default::default()
+    };
+    let s = TrialSeries::of(&t);
+    assert_eq!(s.time_s[0], 0.0);
+    // Central differences: (13 − 10)/0.1 = 30, (16 − 11)/0.1 = 50 deg/s.
+    assert!((s.max_abs_velocity() - 50.0).abs() < 1e-9);
+    assert_eq!(s.max_abs_angle(), 16.0);
+}
