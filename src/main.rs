@@ -57,7 +57,7 @@ enum Command {
         #[arg(long, default_value = "urdf/leg.urdf")]
         urdf: PathBuf,
         /// CMA-ES generations (λ = 20 each).
-        #[arg(long, default_value_t = 800)]
+        #[arg(long, default_value_t = 1100)]
         generations: usize,
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -207,7 +207,7 @@ struct FitPassiveArgs {
     /// GA population (default 50) or CMA-ES λ (default 20).
     #[arg(long)]
     population: Option<usize>,
-    /// GA generations (default 200) or CMA-ES generations (default 800).
+    /// GA generations (default 200) or CMA-ES generations (default 1100).
     #[arg(long)]
     generations: Option<usize>,
     /// Simulation step (s).
@@ -529,7 +529,7 @@ fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
         OptimizerArg::Cmaes => (
             Optimizer::Cmaes,
             a.population.unwrap_or(20),
-            a.generations.unwrap_or(800),
+            a.generations.unwrap_or(1100),
         ),
     };
     if a.checkpoint.is_some() && optimizer != Optimizer::Ga {

@@ -90,7 +90,15 @@ pub fn bits_to_string(bits: &[u8]) -> String {
         .collect()
 }
 
-pub fn string_to_bits(s: &str) -> Option<Vec<u8>> {
+/// Chromosomes from their strings, each of length `len`; `None` if any is malformed.
+pub fn strings_to_chromosomes(strings: &[String], len: usize) -> Option<Vec<Vec<u8>>> {
+    strings
+        .iter()
+        .map(|s| string_to_bits(s).filter(|b| b.len() == len))
+        .collect()
+}
+
+fn string_to_bits(s: &str) -> Option<Vec<u8>> {
     s.chars()
         .map(|c| match c {
             '0' => Some(0),

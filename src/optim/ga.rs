@@ -11,11 +11,12 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{
-    CheckpointError, RngState, bits_to_string, inf_as_null, load_json, save_json, string_to_bits,
+    CheckpointError, RngState, bits_to_string, inf_as_null, load_json, save_json,
+    strings_to_chromosomes,
 };
 use super::encoding::{Chromosome, Encoding};
 use super::observer::{GenerationStats, Observer};
-use super::operators::{mutate, random_chromosome, ranking, reinsert, sus, xovdp};
+use super::operators::{initial_population, mutate, ranking, reinsert, sus, xovdp};
 use super::problem::{Problem, evaluate};
 
 /// GA settings; the defaults are the papers' (SPEC §3.4).
@@ -145,12 +146,7 @@ impl State {
         start: &[Vec<f64>],
     ) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-        let chroms: Vec<Chromosome> = (0..config.population)
-            .map(|i| match start.get(i) {
-                Some(x) => encoding.encode(x),
-                None => random_chromosome(encoding.len(), &mut rng),
-            })
-            .collect();
+        let chroms = initial_population(encoding, config.population, start, &mut rng);
         let objv = evaluate_all(problem, encoding, &chroms);
         let mut s = Self {
             generation: 0,
@@ -244,11 +240,7 @@ impl State {
         if ck.encoding != *encoding {
             return Err(mismatch("the problem's genes differ"));
         }
-        let chroms = ck
-            .chroms
-            .iter()
-            .map(|s| string_to_bits(s).filter(|b| b.len() == encoding.len()))
-            .collect::<Option<Vec<_>>>()
+        let chroms = strings_to_chromosomes(&ck.chroms, encoding.len())
             .ok_or_else(|| mismatch("malformed chromosome"))?;
         if chroms.len() != config.population || ck.objv.len() != chroms.len() {
             return Err(mismatch("population size differs"));

@@ -10,11 +10,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{
-    CheckpointError, RngState, bits_to_string, load_json, save_json, string_to_bits,
+    CheckpointError, RngState, bits_to_string, load_json, save_json, strings_to_chromosomes,
 };
 use super::encoding::{Chromosome, Encoding};
 use super::observer::{GenerationStats, Observer};
-use super::operators::{mutate, random_chromosome, ranking, reinsert, sus, xovdp};
+use super::operators::{initial_population, mutate, ranking, reinsert, sus, xovdp};
 use super::problem::{MultiProblem, evaluate_multi};
 
 /// MOGA settings; defaults are the papers' (000 §2.8: population 50, p_c 0.8, p_m 0.001).
@@ -292,12 +292,7 @@ pub fn minimise_multi(
         Some(path) => restore(path, load_json(path)?, config, &encoding)?,
         None => {
             let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-            let chroms: Vec<Chromosome> = (0..config.population)
-                .map(|i| match start.get(i) {
-                    Some(x) => encoding.encode(x),
-                    None => random_chromosome(encoding.len(), &mut rng),
-                })
-                .collect();
+            let chroms = initial_population(&encoding, config.population, start, &mut rng);
             let evaluated = evaluate_all(problem, &encoding, &chroms);
             let mut s = State {
                 generation: 0,
@@ -373,11 +368,7 @@ fn restore(
             "MOGA settings or genes differ (only generations may change)",
         ));
     }
-    let chroms = ck
-        .chroms
-        .iter()
-        .map(|s| string_to_bits(s).filter(|b| b.len() == encoding.len()))
-        .collect::<Option<Vec<_>>>()
+    let chroms = strings_to_chromosomes(&ck.chroms, encoding.len())
         .ok_or_else(|| mismatch("malformed chromosome"))?;
     Ok(State {
         generation: ck.generation,

@@ -3,7 +3,7 @@
 use rand::Rng;
 use rand::seq::SliceRandom;
 
-use super::encoding::Chromosome;
+use super::encoding::{Chromosome, Encoding};
 
 /// Linear ranking (`ranking.m`) for minimisation: the worst gets `2 − sp`, the best `sp`,
 /// linearly in between; equal objective values share the average; NaN and ∞ rank worst.
@@ -112,4 +112,19 @@ pub fn reinsert<T>(
 /// Uniform random bits (`crtbp.m`).
 pub fn random_chromosome(len: usize, rng: &mut impl Rng) -> Chromosome {
     (0..len).map(|_| rng.random_range(0..=1u8)).collect()
+}
+
+/// The initial population: the `start` points encoded first, random chromosomes after.
+pub fn initial_population(
+    encoding: &Encoding,
+    size: usize,
+    start: &[Vec<f64>],
+    rng: &mut impl Rng,
+) -> Vec<Chromosome> {
+    (0..size)
+        .map(|i| match start.get(i) {
+            Some(x) => encoding.encode(x),
+            None => random_chromosome(encoding.len(), rng),
+        })
+        .collect()
 }
