@@ -538,6 +538,9 @@ fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     if a.runs == 0 {
         bail!("--runs must be at least 1");
     }
+    if a.checkpoint.is_some() && a.runs > 1 {
+        bail!("--checkpoint holds one run: use it with --runs 1");
+    }
     let shape = match a.mf {
         Mf::Tri => MfShape::Tri,
         Mf::Gauss => MfShape::Gauss,

@@ -120,3 +120,142 @@ fn simulate_writes_a_trial_at_the_requested_rate() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no-such-scene.toml"));
 }
+
+#[test]
+fn fit_validate_and_export_a_passive_model_on_a_tiny_budget() {
+    // A short noisy pendulum trial, fitted with the rigid-body dynamics for speed.
+    let trial = tmp("short.csv");
+    let out = fesknee(&[
+        "experiment",
+        "pendulum",
+        "--duration",
+        "4",
+        "--seed",
+        "5",
+        "--out",
+        trial.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let model = tmp("fit.json");
+    let rrd = tmp("fit.rrd");
+    let mut args = vec![
+        "fit",
+        "passive",
+        "--data",
+        trial.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+        "--dynamics",
+        "rigid",
+        "--generations",
+        "3",
+        "--runs",
+        "2",
+        "--dt",
+        "0.002",
+    ];
+    if cfg!(feature = "record") {
+        args.extend(["--record", rrd.to_str().unwrap()]);
+    }
+    let out = fesknee(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        table.contains("| **mean** |") && table.contains("| **SD** |"),
+        "{table}"
+    );
+    let file = fesknee::model::ModelFile::load(&model).unwrap();
+    let fit = file.stage1.as_ref().unwrap();
+    assert_eq!(fit.evaluations, 1 + 3 * 20);
+    assert!(fit.mse.is_finite() && file.body.is_some());
+    #[cfg(feature = "record")]
+    assert!(std::fs::metadata(&rrd).unwrap().len() > 0);
+    let out = fesknee(&[
+        "validate",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        trial.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // On its own training trial the validation MSE is the fit's, up to the re-searched release.
+    assert!(
+        v["mse"].as_f64().unwrap() <= fit.mse + 1e-9,
+        "{v} vs {}",
+        fit.mse
+    );
+    let fis = tmp("fit.fis");
+    assert!(
+        fesknee(&[
+            "fis",
+            "export",
+            model.to_str().unwrap(),
+            "--out",
+            fis.to_str().unwrap()
+        ])
+        .status
+        .success()
+    );
+    // GA checkpoints hold one run, CMA-ES has none: both are refused clearly.
+    let out = fesknee(&[
+        "fit",
+        "passive",
+        "--data",
+        trial.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+        "--checkpoint",
+        "ck.json",
+    ]);
+    assert!(
+        !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--optimizer ga")
+    );
+}
+
+#[test]
+fn pipeline_writes_everything_to_one_folder() {
+    let dir = tmp("pipeline");
+    let out = fesknee(&[
+        "pipeline",
+        "--out",
+        dir.to_str().unwrap(),
+        "--generations",
+        "1",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in [
+        "pendulum-train.csv",
+        "pendulum-validation.csv",
+        "passive.json",
+        "report.md",
+    ] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    #[cfg(feature = "record")]
+    for f in ["fit.rrd", "pendulum-train.rrd", "pendulum-validation.rrd"] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(
+        report.contains("| validation") && report.contains("I_k"),
+        "{report}"
+    );
+}
