@@ -338,12 +338,26 @@ fn cmaes_solves_sphere_and_is_reproducible() {
 
 #[test]
 fn ga_stops_on_stall_or_target() {
-    let stall = GaConfig { generations: 500, stall_generations: Some(5), seed: 1, ..Default::default() };
+    let stall = GaConfig {
+        generations: 500,
+        stall_generations: Some(5),
+        seed: 1,
+        ..Default::default()
+    };
     let out = minimise(&Sphere(box10()), &stall, &[], None, &mut quiet).unwrap();
     assert_eq!(out.stop, fesknee::optim::StopReason::Stalled);
     let h = &out.history;
-    assert!(h[h.len() - 6..].windows(2).all(|w| w[0].best_ever == w[1].best_ever));
-    let target = GaConfig { generations: 500, target: Some(5.0), seed: 1, ..Default::default() };
+    assert!(
+        h[h.len() - 6..]
+            .windows(2)
+            .all(|w| w[0].best_ever == w[1].best_ever)
+    );
+    let target = GaConfig {
+        generations: 500,
+        target: Some(5.0),
+        seed: 1,
+        ..Default::default()
+    };
     let out = minimise(&Sphere(box10()), &target, &[], None, &mut quiet).unwrap();
     assert_eq!(out.stop, fesknee::optim::StopReason::Target);
     assert!(out.best_f <= 5.0 && out.history[out.history.len() - 2].best_ever > 5.0);
@@ -351,9 +365,17 @@ fn ga_stops_on_stall_or_target() {
 
 #[test]
 fn moga_is_bit_identical_on_one_and_two_threads() {
-    let config = MogaConfig { generations: 20, seed: 5, reference: Some([1.1, 1.1]), ..Default::default() };
+    let config = MogaConfig {
+        generations: 20,
+        seed: 5,
+        reference: Some([1.1, 1.1]),
+        ..Default::default()
+    };
     let run = |threads| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         pool.install(|| minimise_multi(&Zdt1, &config, &[], None, &mut quiet).unwrap())
     };
     assert_eq!(run(1), run(2));

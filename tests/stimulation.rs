@@ -21,7 +21,10 @@ fn default_training_input_is_four_trapezoids() {
     assert!((p.duration() - 29.0).abs() < 1e-12);
     assert_eq!(p.at(0.5), 0.0);
     // Holds: 2–4 s, 9–11 s, 16–18 s, 23–25 s at 200, 250, 300, 250 µs.
-    assert_eq!([p.at(3.0), p.at(10.0), p.at(17.0), p.at(24.0)], [200.0, 250.0, 300.0, 250.0]);
+    assert_eq!(
+        [p.at(3.0), p.at(10.0), p.at(17.0), p.at(24.0)],
+        [200.0, 250.0, 300.0, 250.0]
+    );
     // 1.5 s lies in pulse 37, delivered at 1.48 s on the first ramp: 200 · 0.48 = 96 µs.
     assert_eq!(p.at(1.5), 96.0);
     assert_eq!(p.at(6.0), 0.0);
@@ -38,9 +41,19 @@ fn programme_from_csv_holds_each_value_until_the_next_row() {
     let text = "# lab export\ntime_s,knee_angle_deg,pulsewidth_us\n0,5,0\n0.1,5,150\n0.2,6,300.4\n0.3,7,0\n";
     let p = PulseTrain::parse_csv(text, Path::new("pw.csv")).unwrap();
     // Pulses at k/25 s: 0, 0.04, 0.08 → 0; 0.12, 0.16 → 150; 0.2, 0.24, 0.28 → 300.
-    assert_eq!(p.pulsewidths_us, vec![0.0, 0.0, 0.0, 150.0, 150.0, 300.0, 300.0, 300.0]);
-    let bad = PulseTrain::parse_csv("time_s,pulsewidth_us\n0,0\n0.1,800\n", Path::new("pw.csv")).unwrap_err();
-    assert!(bad.to_string().starts_with("pw.csv:3:") && bad.to_string().contains("outside 0–500"), "{bad}");
+    assert_eq!(
+        p.pulsewidths_us,
+        vec![0.0, 0.0, 0.0, 150.0, 150.0, 300.0, 300.0, 300.0]
+    );
+    let bad = PulseTrain::parse_csv("time_s,pulsewidth_us\n0,0\n0.1,800\n", Path::new("pw.csv"))
+        .unwrap_err();
+    assert!(
+        bad.to_string().starts_with("pw.csv:3:") && bad.to_string().contains("outside 0–500"),
+        "{bad}"
+    );
     let bad = PulseTrain::parse_csv("time_s,angle\n0,0\n", Path::new("pw.csv")).unwrap_err();
-    assert!(bad.to_string().contains("missing column `pulsewidth_us`"), "{bad}");
+    assert!(
+        bad.to_string().contains("missing column `pulsewidth_us`"),
+        "{bad}"
+    );
 }
