@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
-use fesknee::dynamics::LegGeometry;
 use fesknee::engine::LegModel;
 use fesknee::experiment::{Fes, Goniometer, Pendulum};
 use fesknee::fuzzy::cases::parse_cases;
@@ -403,7 +402,7 @@ fn to_trial(scene: &Scene, backend: Backend, traj: &Trajectory, rate: f64) -> Tr
 #[cfg(feature = "record")]
 fn write_recording(path: &Path, scene: &Scene, traj: &Trajectory, rate: f64) -> Result<()> {
     let rec = fesknee::record::Recorder::create(path)?;
-    rec.leg_geometry(&LegGeometry::of(&scene.subject))?;
+    rec.leg_geometry(&fesknee::dynamics::LegGeometry::of(&scene.subject))?;
     rec.trajectory(traj, rate)?;
     rec.finish()?;
     Ok(())
@@ -504,7 +503,7 @@ fn record_experiment(
     trial: &Trial,
 ) -> Result<()> {
     let rec = fesknee::record::Recorder::create(path)?;
-    rec.leg_geometry(&LegGeometry::of(subject))?;
+    rec.leg_geometry(&fesknee::dynamics::LegGeometry::of(subject))?;
     rec.trajectory(traj, 100.0)?;
     rec.trial("measured", trial)?;
     rec.finish()?;

@@ -3,7 +3,7 @@
 //! passive model, validate, and write trials, model, report and recordings to one folder.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 
@@ -166,7 +166,7 @@ impl Stage1Pipeline {
 
 #[cfg(feature = "record")]
 fn record(
-    out: &Path,
+    out: &std::path::Path,
     truth: &Subject,
     fit: &Stage1Fit,
     trial: &TrialSeries,

@@ -142,17 +142,17 @@ fn check(s: &KneeState) -> Result<(), Diverged> {
     }
 }
 
-/// One step: state at the step's start, plant step, moment state advanced.
-fn step(
-    plant: &mut dyn KneePlant,
-    moments: &mut MomentSet,
-    pulsewidth: &dyn Fn(f64) -> f64,
-) -> KneeState {
+/// The plant's state now, with the pulsewidth in force.
+fn start_state(plant: &dyn KneePlant, pulsewidth: &dyn Fn(f64) -> f64) -> KneeState {
     let mut s = plant.state();
     s.pulsewidth_us = pulsewidth(s.t);
-    plant.step(moments, s.pulsewidth_us);
-    moments.advance(&s, plant.dt());
     s
+}
+
+/// One step from `s`: the plant steps, the moments' internal state advances.
+fn step_from(plant: &mut dyn KneePlant, moments: &mut MomentSet, s: &KneeState) {
+    plant.step(moments, s);
+    moments.advance(s, plant.dt());
 }
 
 /// The fast path for identification: knee angle (rad) at every step boundary, and nothing else.
@@ -164,9 +164,10 @@ pub fn simulate_angles(
 ) -> Result<Vec<f64>, Diverged> {
     let mut theta = Vec::with_capacity(steps + 1);
     for _ in 0..steps {
-        let s = step(plant, moments, pulsewidth);
+        let s = start_state(plant, pulsewidth);
         check(&s)?;
         theta.push(s.theta);
+        step_from(plant, moments, &s);
     }
     let last = plant.state();
     check(&last)?;
@@ -214,15 +215,13 @@ pub fn simulate(
         }
     };
     for _ in 0..steps {
-        let mut s = plant.state();
-        s.pulsewidth_us = pulsewidth(s.t);
+        let s = start_state(plant, pulsewidth);
         check(&s)?;
         record(&mut traj, &s, plant, moments, &mut values, &mut internal);
-        step(plant, moments, pulsewidth);
+        step_from(plant, moments, &s);
     }
-    let mut last = plant.state();
+    let last = start_state(plant, pulsewidth);
     check(&last)?;
-    last.pulsewidth_us = pulsewidth(last.t);
     record(&mut traj, &last, plant, moments, &mut values, &mut internal);
     Ok(traj)
 }

@@ -27,8 +27,9 @@ pub trait SegmentModel: Send {
 pub trait KneePlant {
     /// Time, angle and velocity now (the pulsewidth field is the caller's to fill).
     fn state(&self) -> KneeState;
-    /// Advances one step of `dt()` with the moments evaluated by the plant as it needs.
-    fn step(&mut self, moments: &MomentSet, pulsewidth_us: f64);
+    /// Advances one step of `dt()` from `start` (this plant's `state()` with the step's
+    /// pulsewidth), the moments evaluated as the integrator needs them.
+    fn step(&mut self, moments: &MomentSet, start: &KneeState);
     /// Step length (s).
     fn dt(&self) -> f64;
     /// World poses of thigh, shank and foot, for recordings.

@@ -53,8 +53,14 @@ impl<M: SegmentModel> KneePlant for Rk4Plant<M> {
         }
     }
 
-    fn step(&mut self, moments: &MomentSet, pw: f64) {
-        let (h, t, x, v) = (self.dt, self.t, self.theta, self.omega);
+    fn step(&mut self, moments: &MomentSet, start: &KneeState) {
+        let (h, t, x, v, pw) = (
+            self.dt,
+            start.t,
+            start.theta,
+            start.omega,
+            start.pulsewidth_us,
+        );
         let k1 = self.derivative(moments, t, x, v, pw);
         let k2 = self.derivative(
             moments,

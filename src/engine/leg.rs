@@ -100,14 +100,10 @@ impl KneePlant for EngineLeg {
 
     /// Knee plugin: reset torques, apply the moments' sum at the predicted midpoint state,
     /// step rapier.
-    fn step(&mut self, moments: &MomentSet, pulsewidth_us: f64) {
-        let s = KneeState {
-            pulsewidth_us,
-            ..self.state()
-        };
+    fn step(&mut self, moments: &MomentSet, s: &KneeState) {
         let dt = self.dt();
         clear_torques(&mut self.world);
-        let mid = self.predictor.predict(&s, dt);
+        let mid = self.predictor.predict(s, dt);
         self.knee.add_moment(&mut self.world, moments.total(&mid));
         self.world.step();
         let omega = self.knee.velocity(&self.world);
