@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{MfShape, input_scale_gene, normalise, physical, variable};
+use super::{MfShape, check_scales, input_scale_gene, normalise, physical, variable};
 use crate::fuzzy::{Clause, Connective, Fis, FisError, Mf, Rule};
 use crate::moments::{KneeMoment, KneeState};
 use crate::optim::Gene;
@@ -246,18 +246,12 @@ impl ActiveModel {
                 )));
             }
         }
-        for (name, s) in [
+        check_scales(&[
             ("s_pulsewidth", self.s_pulsewidth),
             ("s_angle", self.s_angle),
             ("s_velocity", self.s_velocity),
             ("s_moment", self.s_moment),
-        ] {
-            if !(s.is_finite() && s > 0.0) {
-                return Err(FisError::Invalid(format!(
-                    "{name} must be positive, got {s}"
-                )));
-            }
-        }
+        ])?;
         let rules = self
             .rules
             .iter()

@@ -11,7 +11,7 @@ pub use passive::{FuzzyPassive, PassiveModel, TABLE3};
 
 use serde::{Deserialize, Serialize};
 
-use crate::fuzzy::{Mf, Term, Variable};
+use crate::fuzzy::{FisError, Mf, Term, Variable};
 use crate::optim::Gene;
 
 /// The five linguistic terms of every variable.
@@ -86,6 +86,16 @@ impl MfShape {
             (MfShape::Gauss, Mf::Gaussmf { sigma, c }) => vec![c, sigma],
             (shape, mf) => panic!("a {shape:?} model holds a {} term", mf.matlab_name()),
         }
+    }
+}
+
+/// Every scaling factor is a positive number.
+fn check_scales(scales: &[(&str, f64)]) -> Result<(), FisError> {
+    match scales.iter().find(|(_, s)| !(s.is_finite() && *s > 0.0)) {
+        Some((name, s)) => Err(FisError::Invalid(format!(
+            "{name} must be positive, got {s}"
+        ))),
+        None => Ok(()),
     }
 }
 
