@@ -108,11 +108,8 @@ enum Command {
         /// Pendulum trial CSV.
         #[arg(long)]
         data: PathBuf,
-        /// Subject file (segment lengths; must be the one the model was fitted with).
-        #[arg(long, default_value = "scenes/subjects/s1.toml")]
-        subject: PathBuf,
-        #[arg(long, default_value = "urdf/leg.urdf")]
-        urdf: PathBuf,
+        #[command(flatten)]
+        leg: LegFiles,
         #[arg(long)]
         json: bool,
     },
@@ -182,16 +179,24 @@ enum FitCommand {
     Passive(FitPassiveArgs),
 }
 
+/// The subject a model is fitted for and its leg URDF.
+#[derive(clap::Args)]
+struct LegFiles {
+    /// Subject file: nominal values and search ranges (validate: the one the model was fitted with).
+    #[arg(long, default_value = "scenes/subjects/s1.toml")]
+    subject: PathBuf,
+    /// Leg URDF.
+    #[arg(long, default_value = "urdf/leg.urdf")]
+    urdf: PathBuf,
+}
+
 #[derive(clap::Args)]
 struct FitPassiveArgs {
     /// Pendulum trial CSV (time_s, knee_angle_deg).
     #[arg(long)]
     data: PathBuf,
-    /// Subject file with nominal values and search ranges.
-    #[arg(long, default_value = "scenes/subjects/s1.toml")]
-    subject: PathBuf,
-    #[arg(long, default_value = "urdf/leg.urdf")]
-    urdf: PathBuf,
+    #[command(flatten)]
+    leg: LegFiles,
     /// Model file (JSON) to write.
     #[arg(long)]
     out: PathBuf,
@@ -303,10 +308,9 @@ fn main() -> Result<()> {
         Command::Validate {
             model,
             data,
-            subject,
-            urdf,
+            leg,
             json,
-        } => cmd_validate(&model, &data, &subject, &urdf, json),
+        } => cmd_validate(&model, &data, &leg, json),
         Command::Bench { scene } => cmd_bench(&scene),
     }
 }
@@ -516,8 +520,8 @@ fn record_experiment(_: &Path, _: &Subject, _: &Trajectory, _: &Trial) -> Result
 }
 
 fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
-    let subject = Subject::load(&a.subject)?;
-    let leg = LegModel::load(&a.urdf)?;
+    let subject = Subject::load(&a.leg.subject)?;
+    let leg = LegModel::load(&a.leg.urdf)?;
     let trial = Trial::load(&a.data)?;
     let (optimizer, population, generations) = match a.optimizer {
         OptimizerArg::Ga => (
@@ -664,7 +668,7 @@ fn record_fit(
     bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
 }
 
-fn cmd_validate(model: &Path, data: &Path, subject: &Path, urdf: &Path, json: bool) -> Result<()> {
+fn cmd_validate(model: &Path, data: &Path, files: &LegFiles, json: bool) -> Result<()> {
     let file = ModelFile::load(model)?;
     let (Some(body), Some(passive), Some(fit)) = (&file.body, &file.passive, &file.stage1) else {
         bail!(
@@ -672,12 +676,12 @@ fn cmd_validate(model: &Path, data: &Path, subject: &Path, urdf: &Path, json: bo
             model.display()
         );
     };
-    let subject = Subject::load(subject)?;
+    let subject = Subject::load(&files.subject)?;
     let trial = Trial::load(data)?;
     let evaluator = PassiveEvaluator::new(
         TrialSeries::of(&trial),
         &subject,
-        LegModel::load(urdf)?,
+        LegModel::load(&files.urdf)?,
         fit.settings.dynamics,
         fit.settings.stepping(),
     );
