@@ -62,6 +62,15 @@ pub struct Fes {
     pub programme: PulseTrain,
 }
 
+/// Where the delivered programme of the FES trial at `trial` is written: `<stem>-programme.csv`
+/// in the same folder.
+pub fn programme_path(trial: &std::path::Path) -> std::path::PathBuf {
+    let stem = trial
+        .file_stem()
+        .map_or("trial".into(), |s| s.to_string_lossy());
+    trial.with_file_name(format!("{stem}-programme.csv"))
+}
+
 /// The goniometer (SPEC §4.4): sampling rate, Gaussian noise σ (seeded), 0.01° resolution.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Goniometer {
@@ -89,27 +98,15 @@ fn passive(subject: &Subject) -> Result<PassiveReference, ExperimentError> {
         })
 }
 
-/// Angle (rad) where gravity and the passive moment balance at rest: bisection of
-/// `M_g(θ) + M_p(θ, 0) = 0` on [−60°, 80°] (SPEC §2.1, §4.1).
+/// Angle (rad) where gravity and the reference passive moment balance at rest (SPEC §2.1,
+/// §4.1): the leg's rest angle nearest hanging.
 pub fn passive_equilibrium(subject: &Subject) -> Result<f64, ExperimentError> {
     let p = passive(subject)?;
-    let rigid = RigidBody::new(subject.body());
-    let f = |theta: f64| rigid.gravity_moment(theta) + p.total(theta, 0.0);
-    let (mut lo, mut hi) = ((-60f64).to_radians(), 80f64.to_radians());
-    if f(lo) * f(hi) > 0.0 {
-        return Err(ExperimentError::Invalid(
-            "no passive equilibrium between −60° and 80°".into(),
-        ));
-    }
-    for _ in 0..100 {
-        let mid = 0.5 * (lo + hi);
-        if f(lo) * f(mid) <= 0.0 {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    Ok(0.5 * (lo + hi))
+    RigidBody::new(subject.body())
+        .rest_angle(|theta| p.total(theta, 0.0), 0.0)
+        .ok_or_else(|| {
+            ExperimentError::Invalid("no passive equilibrium between −60° and 80°".into())
+        })
 }
 
 /// The reference plant's moments for `subject` (passive, plus active when stimulated).

@@ -10,11 +10,13 @@ use fesknee::experiment::{Fes, Goniometer, Pendulum};
 use fesknee::fuzzy::cases::parse_cases;
 use fesknee::fuzzy::table::describe;
 use fesknee::fuzzy::{Defuzz, Fis, fis_file};
-use fesknee::identify::stage1::{self, Optimizer, PassiveProblem, Stage1Fit, Stage1Settings};
+use fesknee::identify::stage1::{self, Optimizer, PassiveProblem, Stage1Settings};
 use fesknee::identify::validate::validate_passive;
-use fesknee::identify::{PassiveEvaluator, TrialSeries};
+use fesknee::identify::{Evaluator, TrialSeries};
 use fesknee::model::ModelFile;
+use fesknee::model::Stage2Settings;
 use fesknee::moments::fuzzy::MfShape;
+use fesknee::moments::fuzzy::RuleBase;
 use fesknee::optim::Progress;
 use fesknee::scene::Scene;
 use fesknee::sim::{Backend, Trajectory, simulate};
@@ -40,27 +42,12 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// The main job on built-in defaults: generate the default subject's pendulum trials
-    /// (70° training, 55° validation), fit inertia and fuzzy passive model, validate, and write
-    /// trials, model, report.md and recordings to one folder.
-    Pipeline {
-        /// Output folder.
-        #[arg(long, default_value = "out")]
-        out: PathBuf,
-        /// Truth subject the trials are generated from.
-        #[arg(long, default_value = "scenes/subjects/s1-truth.toml")]
-        truth: PathBuf,
-        /// Subject the fit reads (nominal values, ranges).
-        #[arg(long, default_value = "scenes/subjects/s1.toml")]
-        subject: PathBuf,
-        #[arg(long, default_value = "urdf/leg.urdf")]
-        urdf: PathBuf,
-        /// CMA-ES generations (λ = 20 each).
-        #[arg(long, default_value_t = 1100)]
-        generations: usize,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-    },
+    /// The main job on built-in defaults: generate the default subject's pendulum trials (70°
+    /// training, 55° validation) and FES trials (training, validation ×1.1), fit stage 1
+    /// (inertia, fuzzy passive) and stage 2 (fuzzy active with activation dynamics, and the
+    /// papers' static map beside it), validate both, and write trials, passive.json, the
+    /// complete model.json, report.md and recordings to one folder.
+    Pipeline(PipelineArgs),
     /// Simulate a scene and write its knee-angle trajectory as a trial CSV.
     Simulate {
         /// Scene file (TOML), e.g. scenes/pendulum.toml.
@@ -101,24 +88,72 @@ enum Command {
         command: FitCommand,
     },
     /// A model's MSE and largest error on a pendulum trial it was not fitted on.
+    /// A model's MSE and largest error on a trial it was not fitted on: a pendulum trial
+    /// (released within ±3° of the first sample), or an FES trial (a trial with a
+    /// pulsewidth_us column, or --stimulation), which a complete model simulates from its own
+    /// rest angle.
     Validate {
-        /// Model file from `fesknee fit passive`.
+        /// Model file from `fesknee fit passive` or `fesknee fit active`.
         #[arg(long)]
         model: PathBuf,
-        /// Pendulum trial CSV.
+        /// Trial CSV.
         #[arg(long)]
         data: PathBuf,
+        /// The delivered programme of an FES trial (time_s, pulsewidth_us).
+        #[arg(long)]
+        stimulation: Option<PathBuf>,
         #[command(flatten)]
         leg: LegFiles,
         #[arg(long)]
         json: bool,
     },
-    /// Time the inner loops (build with --release for meaningful numbers).
+    /// Time the inner loops and the default fit (build with --release for meaningful numbers):
+    /// µs per step of each backend, µs per rapier leg-step alone and batched, stage-1
+    /// evaluations/s, ns per fuzzy evaluation, and the default stage-1 fit's wall time.
     Bench {
-        /// Scene to time the dynamics on.
+        /// Scene to time the backends on.
         #[arg(long, default_value = "scenes/pendulum.toml")]
         scene: PathBuf,
+        /// Truth subject of the default trial (evaluations/s, fit time).
+        #[arg(long, default_value = "scenes/subjects/s1-truth.toml")]
+        truth: PathBuf,
+        #[command(flatten)]
+        leg: LegFiles,
+        /// Skip the default fit (about a minute).
+        #[arg(long)]
+        no_fit: bool,
+        /// Print the figures as JSON.
+        #[arg(long)]
+        json: bool,
     },
+}
+
+#[derive(clap::Args)]
+struct PipelineArgs {
+    /// Output folder.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Truth subject the trials are generated from.
+    #[arg(long, default_value = "scenes/subjects/s1-truth.toml")]
+    truth: PathBuf,
+    /// Subject the fit reads (nominal values, ranges).
+    #[arg(long, default_value = "scenes/subjects/s1.toml")]
+    subject: PathBuf,
+    #[arg(long, default_value = "urdf/leg.urdf")]
+    urdf: PathBuf,
+    /// Stage 1: CMA-ES generations (λ = 20 each) before the Levenberg–Marquardt polish.
+    #[arg(long, default_value_t = fesknee::identify::stage1::Optimizer::CmaesLm.default_generations())]
+    generations: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Also run the papers' stage-2 optimisers at their settings (MOGA grid125 50 × 200, GA
+    /// full625 50 × 170; several minutes each).
+    #[arg(long)]
+    papers: bool,
+    /// A smoke run with tiny budgets (seconds, not minutes): checks that everything runs and
+    /// writes; its models are not fits worth using.
+    #[arg(long)]
+    quick: bool,
 }
 
 /// Options every experiment shares.
@@ -160,6 +195,9 @@ enum ExperimentCommand {
         duration: f64,
     },
     /// FES swinging-leg test from rest: the default trapezoid train × scale, or a CSV programme.
+    /// Besides the trial (pulsewidth sampled at the goniometer's rate), the programme as
+    /// delivered, one row per pulse, goes to `<out stem>-programme.csv` next to it: give it to
+    /// `fit active --stimulation` so the fit does not see the resampled column.
     Fes {
         #[command(flatten)]
         common: ExperimentArgs,
@@ -177,6 +215,73 @@ enum FitCommand {
     /// Stage 1: the five inertia parameters (m1, m2, I1, r1, r2 within the subject's ranges) and
     /// the fuzzy passive model, fitted to a pendulum trial by simulating the leg per evaluation.
     Passive(FitPassiveArgs),
+    /// Stage 2: the fuzzy active FES moment (and activation stage), fitted to a stimulated
+    /// swinging-leg trial with the stage-1 body and passive model held; writes the complete model.
+    Active(FitActiveArgs),
+}
+
+#[derive(clap::Args)]
+struct FitActiveArgs {
+    /// FES trial CSV (time_s, knee_angle_deg, pulsewidth_us).
+    #[arg(long)]
+    data: PathBuf,
+    /// Stage-1 model file (from `fesknee fit passive`).
+    #[arg(long)]
+    model: PathBuf,
+    #[command(flatten)]
+    leg: LegFiles,
+    /// Complete model file (JSON) to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// The delivered pulsewidth programme (time_s, pulsewidth_us; each value holds until the
+    /// next row), as `experiment fes` writes it next to the trial. Default: the trial's
+    /// pulsewidth_us column, held between samples.
+    #[arg(long)]
+    stimulation: Option<PathBuf>,
+    /// Rule base: full625 (default for lm and ga) or grid125 (default for moga).
+    #[arg(long, value_enum)]
+    rules: Option<RulesArg>,
+    /// dynamic (default: delay and first-order lag before the fuzzy map, SPEC §3.6) or static
+    /// (the papers' map of the pulsewidth now).
+    #[arg(long, value_enum, default_value = "dynamic")]
+    activation: ActivationArg,
+    /// lm (default: equation-error start, then Levenberg–Marquardt), moga (the papers' MOGA,
+    /// 50 × 200, grid125, pruned) or ga (the papers' GA, 50 × 170, full625).
+    #[arg(long, value_enum, default_value = "lm")]
+    optimizer: ActiveOptimizerArg,
+    /// MOGA/GA population (default 50).
+    #[arg(long)]
+    population: Option<usize>,
+    /// MOGA/GA generations (200/170), or lm iterations at the accurate step (4).
+    #[arg(long)]
+    generations: Option<usize>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Rerun recording: convergence, measured vs simulated, pulsewidth, activation, front.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum RulesArg {
+    Grid125,
+    Full625,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ActivationArg {
+    Dynamic,
+    Static,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ActiveOptimizerArg {
+    Lm,
+    Moga,
+    Ga,
 }
 
 /// The subject a model is fitted for and its leg URDF.
@@ -205,15 +310,22 @@ struct FitPassiveArgs {
     mf: Mf,
     #[arg(long, default_value = "rapier")]
     dynamics: Backend,
-    /// cmaes (default: CMA-ES from the regular partition) or ga (the papers' binary GA).
-    #[arg(long, value_enum, default_value = "cmaes")]
+    /// cmaes-lm (default: CMA-ES from the regular partition at the coarse --search-dt, then
+    /// Levenberg–Marquardt at --dt), cmaes (CMA-ES alone at --dt) or ga (the papers' binary GA).
+    #[arg(long, value_enum, default_value = "cmaes-lm")]
     optimizer: OptimizerArg,
     /// GA population (default 50) or CMA-ES λ (default 20).
     #[arg(long)]
     population: Option<usize>,
-    /// GA generations (default 200) or CMA-ES generations (default 1100).
+    /// GA generations (default 200), CMA-ES generations (cmaes: 1100; cmaes-lm: 250).
     #[arg(long)]
     generations: Option<usize>,
+    /// cmaes-lm: step of the CMA-ES search (s; default 0.004). Every reported MSE is at --dt.
+    #[arg(long)]
+    search_dt: Option<f64>,
+    /// cmaes-lm: Levenberg–Marquardt iterations at most (default 40).
+    #[arg(long)]
+    lm_iterations: Option<usize>,
     /// Simulation step (s).
     #[arg(long, default_value_t = 0.001)]
     dt: f64,
@@ -244,6 +356,7 @@ enum Mf {
 
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum OptimizerArg {
+    CmaesLm,
     Cmaes,
     Ga,
 }
@@ -284,14 +397,7 @@ enum Part {
 
 fn main() -> Result<()> {
     match Cli::parse().command {
-        Command::Pipeline {
-            out,
-            truth,
-            subject,
-            urdf,
-            generations,
-            seed,
-        } => cmd_pipeline(out, truth, subject, urdf, generations, seed),
+        Command::Pipeline(args) => cmd_pipeline(args),
         Command::Simulate {
             scene,
             dynamics,
@@ -305,51 +411,75 @@ fn main() -> Result<()> {
         Command::Fit {
             command: FitCommand::Passive(args),
         } => cmd_fit_passive(&args),
+        Command::Fit {
+            command: FitCommand::Active(args),
+        } => cmd_fit_active(&args),
         Command::Validate {
             model,
             data,
+            stimulation,
             leg,
             json,
-        } => cmd_validate(&model, &data, &leg, json),
-        Command::Bench { scene } => cmd_bench(&scene),
+        } => cmd_validate(&model, &data, stimulation.as_deref(), &leg, json),
+        Command::Bench {
+            scene,
+            truth,
+            leg,
+            no_fit,
+            json,
+        } => cmd_bench(&scene, &truth, &leg, no_fit, json),
     }
 }
 
-fn cmd_pipeline(
-    out: PathBuf,
-    truth: PathBuf,
-    subject: PathBuf,
-    urdf: PathBuf,
-    generations: usize,
-    seed: u64,
-) -> Result<()> {
+fn cmd_pipeline(a: PipelineArgs) -> Result<()> {
+    use fesknee::identify::stage2::{ActivationMode, ActiveOptimizer};
     let settings = Stage1Settings {
-        shape: MfShape::Tri,
-        dynamics: Backend::Rapier,
-        dt_s: 0.001,
-        substeps: 1,
-        optimizer: Optimizer::Cmaes,
-        seed,
-        population: 20,
-        generations,
+        generations: a.generations,
+        ..Stage1Settings::defaults(Optimizer::CmaesLm, a.seed)
     };
-    let pipeline = fesknee::pipeline::Stage1Pipeline {
-        out: out.clone(),
-        truth,
-        subject,
-        urdf,
+    let mut settings = settings;
+    let mut active = vec![
+        Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Dynamic, a.seed),
+        Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Static, a.seed),
+    ];
+    if a.quick {
+        settings.generations = settings.generations.min(3);
+        settings.lm_iterations = 1;
+        for s in &mut active {
+            s.prior_grid = [2; 4];
+            s.search_iterations = 1;
+            s.generations = 0;
+        }
+    }
+    if a.papers {
+        for optimizer in [ActiveOptimizer::Moga, ActiveOptimizer::Ga] {
+            active.push(Stage2Settings::defaults(
+                optimizer,
+                ActivationMode::Static,
+                a.seed,
+            ));
+        }
+    }
+    let pipeline = fesknee::pipeline::Pipeline {
+        out: a.out.clone(),
+        truth: a.truth,
+        subject: a.subject,
+        urdf: a.urdf,
         train_release_deg: 70.0,
         validation_release_deg: 55.0,
+        validation_scale: 1.1,
         noise_deg: 1.0,
         settings,
+        active,
     };
-    let mut progress = Progress::new(generations, "stage 1 fit");
-    let report = pipeline.run(&mut progress)?;
-    progress.finish();
+    let report = pipeline.run(&mut |label, length| {
+        Box::new(Progress::new(length, label)) as Box<dyn fesknee::optim::Observer>
+    })?;
     print!("{}", report.markdown);
     eprintln!(
-        "wrote trials, passive.json, report.md and recordings to {}",
-        out.display()
+        "wrote trials, passive.json, model.json, report.md and recordings to {} in {:.0} s",
+        a.out.display(),
+        report.seconds
     );
     Ok(())
 }
@@ -479,8 +609,15 @@ fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
                 Some(p) => PulseTrain::load_csv(p)?,
                 None => PulseTrain::default_training(*scale),
             };
-            let traj = Fes { programme }.simulate(&subject, &leg)?;
+            let traj = Fes {
+                programme: programme.clone(),
+            }
+            .simulate(&subject, &leg)?;
+            let delivered = fesknee::experiment::programme_path(&common.out);
+            programme.save(&delivered)?;
+            eprintln!("wrote the delivered programme to {}", delivered.display());
             let mut trial = goniometer.measure(&traj, true);
+            trial.set_meta("programme", delivered.display());
             match pulsewidth {
                 Some(p) => trial.set_meta("pulsewidth_programme", p.display()),
                 None => trial.set_meta("scale", scale),
@@ -523,17 +660,10 @@ fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
     let trial = Trial::load(&a.data)?;
-    let (optimizer, population, generations) = match a.optimizer {
-        OptimizerArg::Ga => (
-            Optimizer::Ga,
-            a.population.unwrap_or(50),
-            a.generations.unwrap_or(200),
-        ),
-        OptimizerArg::Cmaes => (
-            Optimizer::Cmaes,
-            a.population.unwrap_or(20),
-            a.generations.unwrap_or(1100),
-        ),
+    let optimizer = match a.optimizer {
+        OptimizerArg::Ga => Optimizer::Ga,
+        OptimizerArg::Cmaes => Optimizer::Cmaes,
+        OptimizerArg::CmaesLm => Optimizer::CmaesLm,
     };
     if a.checkpoint.is_some() && optimizer != Optimizer::Ga {
         bail!("--checkpoint is supported with --optimizer ga only");
@@ -544,92 +674,76 @@ fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     if a.checkpoint.is_some() && a.runs > 1 {
         bail!("--checkpoint holds one run: use it with --runs 1");
     }
-    let shape = match a.mf {
+    let mut settings = Stage1Settings::defaults(optimizer, a.seed);
+    settings.shape = match a.mf {
         Mf::Tri => MfShape::Tri,
         Mf::Gauss => MfShape::Gauss,
     };
-    let mut settings = Stage1Settings {
-        shape,
-        dynamics: a.dynamics,
-        dt_s: a.dt,
-        substeps: a.substeps,
-        optimizer,
-        seed: a.seed,
-        population,
-        generations,
-    };
+    settings.dynamics = a.dynamics;
+    settings.dt_s = a.dt;
+    settings.substeps = a.substeps;
+    settings.population = a.population.unwrap_or(settings.population);
+    settings.generations = a.generations.unwrap_or(settings.generations);
+    settings.search_dt_s = a.search_dt.unwrap_or(settings.search_dt_s.max(a.dt));
+    settings.lm_iterations = a.lm_iterations.unwrap_or(settings.lm_iterations);
     let problem = PassiveProblem::new(
         TrialSeries::of(&trial),
         &subject,
         leg,
-        shape,
+        settings.shape,
         a.dynamics,
         settings.stepping(),
-    );
-    let mut runs = Vec::new();
-    let mut best: Option<(ModelFile, f64)> = None;
-    for seed in a.seed..a.seed + a.runs {
-        settings.seed = seed;
-        let started = std::time::Instant::now();
-        let mut progress = Progress::new(generations, &format!("fit seed {seed}"));
-        let (candidate, outcome) = stage1::fit(
-            &problem,
-            &subject,
-            &settings,
-            a.checkpoint.as_deref(),
-            &mut progress,
-        )?;
-        progress.finish();
-        let seconds = started.elapsed().as_secs_f64();
+    )?;
+    let mut progress = Progress::new(settings.progress_length(), "stage 1 fit");
+    let result = stage1::fit_runs(
+        &problem,
+        &subject,
+        &settings,
+        a.runs,
+        &a.data.display().to_string(),
+        a.checkpoint.as_deref(),
+        &mut progress,
+    )?;
+    progress.finish();
+    for r in &result.runs {
         eprintln!(
-            "seed {seed}: MSE {:.4} deg² after {} evaluations in {seconds:.0} s ({:.1} evaluations/s)",
-            outcome.best_f,
-            outcome.evaluations,
-            outcome.evaluations as f64 / seconds
+            "seed {}: MSE {:.4} deg² after {} evaluations in {:.1} s ({:.1} evaluations/s)",
+            r.seed,
+            r.mse,
+            r.evaluations,
+            r.seconds,
+            r.evaluations as f64 / r.seconds
         );
-        runs.push(stage1::RunSummary {
-            seed,
-            body: candidate.body,
-            mse: outcome.best_f,
-            evaluations: outcome.evaluations,
-        });
-        let fit = Stage1Fit {
-            settings: settings.clone(),
-            data: a.data.display().to_string(),
-            mse: outcome.best_f,
-            release_deg: candidate.release_deg,
-            evaluations: outcome.evaluations,
-            history: outcome.history,
-        };
-        if best.as_ref().is_none_or(|(_, f)| outcome.best_f < *f) {
-            if let Some(p) = &a.record {
-                let predicted = problem
-                    .evaluator
-                    .predict(&candidate.body, &candidate.passive, candidate.release_deg)
-                    .context("the best model no longer simulates")?;
-                record_fit(
-                    p,
-                    &fit.history,
-                    &problem.evaluator.trial,
-                    &predicted,
-                    &candidate.passive,
-                )?;
-            }
-            best = Some((fit.model(&subject, &candidate), outcome.best_f));
-        }
     }
-    let (model, _) = best.expect("at least one run");
+    let c = &result.candidate;
+    if let Some(p) = &a.record {
+        let predicted = problem
+            .evaluator
+            .predict(
+                stage1::pendulum_leg(&c.body, &c.passive, c.release_deg)
+                    .context("the best model is invalid")?,
+            )
+            .context("the best model no longer simulates")?;
+        record_fit(
+            p,
+            &result.fit.history,
+            &problem.evaluator.trial,
+            &predicted,
+            &c.passive,
+        )?;
+    }
+    let model = result.model(&subject);
     model.save(&a.out)?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&runs)?);
+        println!("{}", serde_json::to_string_pretty(&result.runs)?);
     } else {
         if a.runs > 1 {
-            print!("{}", stage1::table5(&runs));
+            print!("{}", stage1::table5(&result.runs));
         }
-        let b = model.body.expect("fitted body");
+        let b = &c.body;
         println!(
             "MSE {:.4} deg²; m1 {:.4} kg, m2 {:.4} kg, I1 {:.5} kg m², r1 {:.5} m, r2 {:.5} m; I_k {:.5} kg m², m1 r1 + m2 q2 {:.5} kg m",
-            model.stage1.as_ref().map_or(f64::NAN, |s| s.mse),
+            result.fit.mse,
             b.m1,
             b.m2,
             b.i1,
@@ -641,6 +755,114 @@ fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     }
     eprintln!("wrote {}", a.out.display());
     Ok(())
+}
+
+fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
+    use fesknee::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem};
+    let subject = Subject::load(&a.leg.subject)?;
+    let leg = LegModel::load(&a.leg.urdf)?;
+    let stage1 = ModelFile::load(&a.model)?;
+    let trial = Trial::load(&a.data)?;
+    let (programme, source) = match &a.stimulation {
+        Some(p) => (PulseTrain::load_csv(p)?, p.display().to_string()),
+        None => (
+            stage2::programme_of(&trial).with_context(|| {
+                format!(
+                    "{} has no pulsewidth_us column: give the programme with --stimulation",
+                    a.data.display()
+                )
+            })?,
+            format!("{} (pulsewidth_us column, held)", a.data.display()),
+        ),
+    };
+    let optimizer = match a.optimizer {
+        ActiveOptimizerArg::Lm => ActiveOptimizer::Lm,
+        ActiveOptimizerArg::Moga => ActiveOptimizer::Moga,
+        ActiveOptimizerArg::Ga => ActiveOptimizer::Ga,
+    };
+    let activation = match a.activation {
+        ActivationArg::Dynamic => ActivationMode::Dynamic,
+        ActivationArg::Static => ActivationMode::Static,
+    };
+    let mut settings = Stage2Settings::defaults(optimizer, activation, a.seed);
+    if let Some(r) = a.rules {
+        settings.rule_base = match r {
+            RulesArg::Grid125 => RuleBase::Grid125,
+            RulesArg::Full625 => RuleBase::Full625,
+        };
+    }
+    settings.population = a.population.unwrap_or(settings.population);
+    settings.generations = a.generations.unwrap_or(settings.generations);
+    let problem = ActiveProblem::new(
+        TrialSeries::of(&trial),
+        programme,
+        &subject,
+        leg,
+        &stage1,
+        &settings,
+    )?;
+    let started = std::time::Instant::now();
+    let mut progress = Progress::new(settings.progress_length(), "stage 2 fit");
+    let result = stage2::fit(
+        &problem,
+        &subject,
+        &settings,
+        (&a.data.display().to_string(), &source),
+        &mut progress,
+    )?;
+    progress.finish();
+    let seconds = started.elapsed().as_secs_f64();
+    let model = result.model(&stage1);
+    model.save(&a.out)?;
+    if let Some(p) = &a.record {
+        record_active_fit(p, &problem, &result)?;
+    }
+    let fit = &result.fit;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(fit)?);
+    } else {
+        let rules = result.active.rules.len();
+        print!(
+            "MSE {:.4} deg² ({} rules, {:?} activation",
+            fit.mse, rules, settings.activation
+        );
+        if let Some(act) = &result.activation {
+            print!(": τ {:.3} s, δ {:.3} s", act.time_constant_s, act.delay_s);
+        }
+        println!(
+            "); rest {:.2}°; {} evaluations in {seconds:.0} s",
+            fit.rest_deg, fit.evaluations
+        );
+        if let Some(p) = &fit.pruning {
+            println!(
+                "pruned below the mean weight {:.3}: {} → {} rules, MSE {:.4} → {:.4} deg²",
+                p.mean_weight, p.rules_before, p.rules_after, p.mse_before, p.mse_after
+            );
+        }
+    }
+    eprintln!("wrote {}", a.out.display());
+    Ok(())
+}
+
+#[cfg(feature = "record")]
+fn record_active_fit(
+    path: &Path,
+    problem: &fesknee::identify::stage2::ActiveProblem,
+    result: &fesknee::identify::stage2::Stage2Result,
+) -> Result<()> {
+    let rec = fesknee::record::Recorder::create(path)?;
+    rec.stage2_fit(problem, result)?;
+    rec.finish()?;
+    Ok(())
+}
+
+#[cfg(not(feature = "record"))]
+fn record_active_fit(
+    _: &Path,
+    _: &fesknee::identify::stage2::ActiveProblem,
+    _: &fesknee::identify::stage2::Stage2Result,
+) -> Result<()> {
+    bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
 }
 
 #[cfg(feature = "record")]
@@ -668,8 +890,44 @@ fn record_fit(
     bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
 }
 
-fn cmd_validate(model: &Path, data: &Path, files: &LegFiles, json: bool) -> Result<()> {
+fn cmd_validate(
+    model: &Path,
+    data: &Path,
+    stimulation: Option<&Path>,
+    files: &LegFiles,
+    json: bool,
+) -> Result<()> {
     let file = ModelFile::load(model)?;
+    let trial = Trial::load(data)?;
+    let programme = match stimulation {
+        Some(p) => Some(PulseTrain::load_csv(p)?),
+        None => fesknee::identify::stage2::programme_of(&trial),
+    };
+    if let Some(programme) = programme {
+        let problem = fesknee::identify::stage2::ActiveProblem::for_model(
+            TrialSeries::of(&trial),
+            programme,
+            &Subject::load(&files.subject)?,
+            LegModel::load(&files.urdf)?,
+            &file,
+        )?;
+        let (active, activation) = (file.active.as_ref().expect("checked"), file.activation);
+        let v = fesknee::identify::validate::validate_fes(&problem, active, activation.as_ref())
+            .context("the model does not simulate this trial")?;
+        if json {
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        } else {
+            println!(
+                "{} on {}: MSE {:.4} deg², max error {:.3}°, from rest at {:.2}°",
+                model.display(),
+                data.display(),
+                v.mse,
+                v.max_error_deg,
+                v.start_deg
+            );
+        }
+        return Ok(());
+    }
     let (Some(body), Some(passive), Some(fit)) = (&file.body, &file.passive, &file.stage1) else {
         bail!(
             "{} has no stage-1 fit (body, passive model and settings)",
@@ -677,14 +935,13 @@ fn cmd_validate(model: &Path, data: &Path, files: &LegFiles, json: bool) -> Resu
         );
     };
     let subject = Subject::load(&files.subject)?;
-    let trial = Trial::load(data)?;
-    let evaluator = PassiveEvaluator::new(
+    let evaluator = Evaluator::new(
         TrialSeries::of(&trial),
         &subject,
         LegModel::load(&files.urdf)?,
         fit.settings.dynamics,
         fit.settings.stepping(),
-    );
+    )?;
     let v = validate_passive(&evaluator, body, passive)
         .context("the model does not simulate this trial")?;
     if json {
@@ -696,7 +953,7 @@ fn cmd_validate(model: &Path, data: &Path, files: &LegFiles, json: bool) -> Resu
             data.display(),
             v.mse,
             v.max_error_deg,
-            v.release_deg
+            v.start_deg
         );
     }
     Ok(())
@@ -755,16 +1012,31 @@ fn cmd_fis(command: FisCommand) -> Result<()> {
     Ok(())
 }
 
-fn cmd_bench(scene: &Path) -> Result<()> {
+fn cmd_bench(scene: &Path, truth: &Path, files: &LegFiles, no_fit: bool, json: bool) -> Result<()> {
     if cfg!(debug_assertions) {
         eprintln!("note: debug build; use `cargo run --release -- bench` for real figures");
     }
     let scene = Scene::load(scene)?;
-    let print =
-        |t: &fesknee::bench::Timing| println!("{:<52} {:>10.3} {}", t.what, t.value, t.unit);
-    fesknee::bench::dynamics(&scene)?.iter().for_each(print);
-    fesknee::bench::fuzzy().iter().for_each(print);
-    print(&fesknee::bench::ga_overhead());
-    print(&fesknee::bench::trial_read());
+    let subject = Subject::load(&files.subject)?;
+    let leg = LegModel::load(&files.urdf)?;
+    let trial = fesknee::bench::default_trial(&Subject::load(truth)?, &leg)?;
+    let mut timings = fesknee::bench::dynamics(&scene)?;
+    timings.extend(fesknee::bench::leg_steps(&leg, &subject.body()));
+    timings.push(fesknee::bench::evaluations_per_second(
+        &trial, &subject, &leg,
+    )?);
+    timings.extend(fesknee::bench::fuzzy());
+    timings.push(fesknee::bench::ga_overhead());
+    timings.push(fesknee::bench::trial_read());
+    if !no_fit {
+        timings.extend(fesknee::bench::default_fit(&trial, &subject, &leg)?);
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&timings)?);
+    } else {
+        for t in &timings {
+            println!("{:<78} {:>10.3} {}", t.what, t.value, t.unit);
+        }
+    }
     Ok(())
 }

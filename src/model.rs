@@ -5,8 +5,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::identify::stage1::Stage1Fit;
-use crate::moments::fuzzy::{ActiveModel, PassiveModel};
+use crate::engine::Stepping;
+use crate::moments::activation::Activation;
+use crate::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
+use crate::sim::Backend;
 use crate::subject::BodyParams;
 
 #[derive(Debug, thiserror::Error)]
@@ -41,9 +43,16 @@ pub struct ModelFile {
     /// Fuzzy active properties (SPEC §3.3).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub active: Option<ActiveModel>,
+    /// The activation stage in front of the active model (SPEC §3.6); absent: the papers'
+    /// static model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub activation: Option<Activation>,
     /// How stage 1 produced `body` and `passive`: settings, seed, MSE, history.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stage1: Option<Stage1Fit>,
+    /// How stage 2 produced `active` and `activation`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stage2: Option<Stage2Fit>,
 }
 
 impl ModelFile {
@@ -65,4 +74,246 @@ impl ModelFile {
             source,
         })
     }
+}
+
+/// Which optimiser fits stage 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Optimizer {
+    /// The papers' binary GA (SPEC §3.4), random initial population.
+    Ga,
+    /// CMA-ES from the regular partition of SPEC §3.2 and the nominal inertia.
+    Cmaes,
+    /// The default: CMA-ES at the coarse search step, then Levenberg–Marquardt on the residuals
+    /// at the accurate step, which also gives the reported MSE.
+    #[default]
+    CmaesLm,
+}
+
+impl Optimizer {
+    /// Population (GA) or λ (CMA-ES) by default.
+    pub fn default_population(self) -> usize {
+        match self {
+            Optimizer::Ga => 50,
+            Optimizer::Cmaes | Optimizer::CmaesLm => 20,
+        }
+    }
+
+    /// Generations by default: the papers' 200 (GA); 1 100 for CMA-ES alone (22 001
+    /// evaluations reach the noise floor); 250 before the polish.
+    pub fn default_generations(self) -> usize {
+        match self {
+            Optimizer::Ga => 200,
+            Optimizer::Cmaes => 1100,
+            Optimizer::CmaesLm => 250,
+        }
+    }
+}
+
+/// Search step of `cmaes-lm` by default (s): 4× the accurate 1 ms, 4× cheaper; rapier's error at
+/// it is a fraction of a degree (`fesknee compare`), and the polish runs at `dt_s`.
+pub const SEARCH_DT_S: f64 = 0.004;
+/// Levenberg–Marquardt iterations at most, by default.
+pub const LM_ITERATIONS: usize = 40;
+
+/// Settings of a stage-1 fit, stored in the model file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stage1Settings {
+    pub shape: MfShape,
+    pub dynamics: Backend,
+    pub dt_s: f64,
+    pub substeps: usize,
+    pub optimizer: Optimizer,
+    pub seed: u64,
+    /// GA: population; CMA-ES: λ.
+    pub population: usize,
+    /// GA: generations; CMA-ES: evaluation budget ÷ λ.
+    pub generations: usize,
+    /// `cmaes-lm`: the step (s) of the CMA-ES search.
+    #[serde(default = "default_search_dt")]
+    pub search_dt_s: f64,
+    /// `cmaes-lm`: Levenberg–Marquardt iterations at most.
+    #[serde(default = "default_lm_iterations")]
+    pub lm_iterations: usize,
+}
+
+fn default_search_dt() -> f64 {
+    SEARCH_DT_S
+}
+
+fn default_lm_iterations() -> usize {
+    LM_ITERATIONS
+}
+
+impl Stage1Settings {
+    /// The defaults of `optimizer` for a fit on `dynamics`.
+    pub fn defaults(optimizer: Optimizer, seed: u64) -> Self {
+        Self {
+            shape: MfShape::Tri,
+            dynamics: Backend::Rapier,
+            dt_s: 0.001,
+            substeps: 1,
+            optimizer,
+            seed,
+            population: optimizer.default_population(),
+            generations: optimizer.default_generations(),
+            search_dt_s: SEARCH_DT_S,
+            lm_iterations: LM_ITERATIONS,
+        }
+    }
+
+    pub fn stepping(&self) -> Stepping {
+        Stepping {
+            dt: self.dt_s,
+            substeps: self.substeps,
+        }
+    }
+
+    /// Generations and iterations the progress bar counts.
+    pub fn progress_length(&self) -> usize {
+        match self.optimizer {
+            Optimizer::CmaesLm => self.generations + self.lm_iterations,
+            _ => self.generations,
+        }
+    }
+}
+
+/// The record of a fit, stored in the model file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stage1Fit {
+    pub settings: Stage1Settings,
+    /// The training trial.
+    pub data: String,
+    /// Training MSE (deg²).
+    pub mse: f64,
+    /// Identified release angle of the training trial (deg).
+    pub release_deg: f64,
+    pub evaluations: usize,
+    pub history: Vec<crate::optim::GenerationStats>,
+}
+
+/// How the active model reads the stimulation (SPEC §3.6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ActivationMode {
+    /// The default: a dead time and first-order lag in front of the fuzzy system.
+    #[default]
+    Dynamic,
+    /// The papers' static map of the pulsewidth now.
+    Static,
+}
+
+/// Which optimiser fits stage 2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ActiveOptimizer {
+    /// The default: an equation-error start from the data, then Levenberg–Marquardt on the
+    /// simulated angles (coarse step first, then the accurate one).
+    #[default]
+    Lm,
+    /// The papers' MOGA on (MSE, Σw), grid125 (000 §2.8), then pruning below the mean weight.
+    Moga,
+    /// The papers' binary GA, full625 (002).
+    Ga,
+}
+
+/// Settings of a stage-2 fit, stored in the model file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stage2Settings {
+    pub rule_base: RuleBase,
+    pub activation: ActivationMode,
+    pub optimizer: ActiveOptimizer,
+    pub seed: u64,
+    /// MOGA/GA population.
+    pub population: usize,
+    /// MOGA/GA generations; `lm`: iterations at `dt_s`.
+    pub generations: usize,
+    pub dt_s: f64,
+    pub substeps: usize,
+    /// `lm`: the coarse step (s) of the first iterations, and how many.
+    pub search_dt_s: f64,
+    pub search_iterations: usize,
+    /// `lm`: ridge weight `ρ` pulling each gene towards the equation-error start.
+    pub ridge: f64,
+    /// `lm`: points of the start's grid over the activation stage: `τ`, `δ`, recruitment
+    /// threshold and scale (each spans the subject's range).
+    pub prior_grid: [usize; 4],
+}
+
+impl Stage2Settings {
+    /// The defaults of `optimizer` (the papers' settings for `moga` and `ga`).
+    pub fn defaults(optimizer: ActiveOptimizer, activation: ActivationMode, seed: u64) -> Self {
+        let (rule_base, population, generations) = match optimizer {
+            ActiveOptimizer::Lm => (RuleBase::Full625, 0, 4),
+            ActiveOptimizer::Moga => (RuleBase::Grid125, 50, 200),
+            ActiveOptimizer::Ga => (RuleBase::Full625, 50, 170),
+        };
+        Self {
+            rule_base,
+            activation,
+            optimizer,
+            seed,
+            population,
+            generations,
+            dt_s: 0.001,
+            substeps: 1,
+            search_dt_s: 0.004,
+            search_iterations: 12,
+            ridge: 50.0,
+            prior_grid: [6, 5, 8, 6],
+        }
+    }
+
+    pub fn stepping(&self) -> Stepping {
+        Stepping {
+            dt: self.dt_s,
+            substeps: self.substeps,
+        }
+    }
+
+    /// Generations and iterations the progress bar counts.
+    pub fn progress_length(&self) -> usize {
+        match self.optimizer {
+            ActiveOptimizer::Lm => self.search_iterations + self.generations,
+            _ => self.generations,
+        }
+    }
+}
+
+/// Rules before and after deleting those below the mean weight (000 eq. 6).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pruning {
+    pub rules_before: usize,
+    pub rules_after: usize,
+    /// The mean weight `w_ave` the rules were cut at.
+    pub mean_weight: f64,
+    /// Training MSE (deg²) before and after pruning.
+    pub mse_before: f64,
+    pub mse_after: f64,
+}
+
+/// The record of a stage-2 fit, stored in the model file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stage2Fit {
+    pub settings: Stage2Settings,
+    /// The training trial.
+    pub data: String,
+    /// Where the delivered programme came from (a file, or the trial's column).
+    pub stimulation: String,
+    /// Training MSE (deg²) of the model as saved.
+    pub mse: f64,
+    /// The model's own rest angle the trial starts from (deg).
+    pub rest_deg: f64,
+    pub evaluations: usize,
+    pub history: Vec<crate::optim::GenerationStats>,
+    /// MOGA: the final Pareto front as (MSE, Σw), sorted by MSE.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub front: Vec<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pruning: Option<Pruning>,
 }

@@ -1,25 +1,30 @@
-//! The main job on built-in defaults (stage 1 of the papers' method, end to end): generate the
-//! default subject's pendulum trials (training 70°, validation 55°), fit inertia and the fuzzy
-//! passive model, validate, and write trials, model, report and recordings to one folder.
+//! The main job on built-in defaults (the papers' method, end to end): generate the default
+//! subject's pendulum trials (training 70°, validation 55°) and FES trials (training ×1.0,
+//! validation ×1.1), fit stage 1 (inertia and fuzzy passive model) and stage 2 (fuzzy active
+//! model, with the activation stage and, for comparison, the papers' static map), validate
+//! both, and write trials, models, report and recordings to one folder.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
 use crate::engine::LegModel;
-use crate::experiment::{Goniometer, Pendulum};
+use crate::experiment::{Fes, Goniometer, Pendulum, programme_path};
 use crate::identify::stage1::{self, Candidate, PassiveProblem, Stage1Fit, Stage1Settings};
-use crate::identify::validate::{Validation, validate_passive};
-use crate::identify::{PassiveEvaluator, TrialSeries};
+use crate::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem, Stage2Result};
+use crate::identify::validate::{Validation, validate_fes, validate_passive};
+use crate::identify::{Evaluator, TrialSeries};
+use crate::model::Stage2Settings;
 use crate::optim::Observer;
 use crate::sim::Trajectory;
+use crate::stimulation::PulseTrain;
 use crate::subject::{BodyParams, Subject};
 use crate::trial::Trial;
 
 /// Inputs of the pipeline.
 #[derive(Debug, Clone)]
-pub struct Stage1Pipeline {
+pub struct Pipeline {
     pub out: PathBuf,
     /// The synthetic truth the trials are generated from.
     pub truth: PathBuf,
@@ -28,17 +33,33 @@ pub struct Stage1Pipeline {
     pub urdf: PathBuf,
     pub train_release_deg: f64,
     pub validation_release_deg: f64,
+    /// Amplitude scale of the FES validation trial's programme (SPEC §4.4: 1.1).
+    pub validation_scale: f64,
     pub noise_deg: f64,
     pub settings: Stage1Settings,
+    /// Stage-2 fits to run and report, the first one being the complete model.
+    pub active: Vec<Stage2Settings>,
+}
+
+/// One stage-2 fit of the pipeline.
+#[derive(Debug, Clone)]
+pub struct ActiveReport {
+    pub settings: Stage2Settings,
+    pub result_mse: f64,
+    pub rules: usize,
+    pub validation: Validation,
+    pub seconds: f64,
+    pub file: PathBuf,
 }
 
 /// What the pipeline found.
 #[derive(Debug, Clone)]
-pub struct Stage1Report {
+pub struct PipelineReport {
     pub truth: BodyParams,
     pub fit: Stage1Fit,
     pub candidate: Candidate,
     pub validation: Validation,
+    pub active: Vec<ActiveReport>,
     pub seconds: f64,
     pub markdown: String,
 }
@@ -68,11 +89,45 @@ fn pendulum(
     Ok((traj, trial))
 }
 
-impl Stage1Pipeline {
-    pub fn run(&self, observer: &mut dyn Observer) -> Result<Stage1Report> {
+/// An FES trial of the truth subject under `programme`.
+fn fes(
+    truth: &Subject,
+    leg: &LegModel,
+    programme: PulseTrain,
+    noise_deg: f64,
+    seed: u64,
+) -> Result<(Trajectory, Trial)> {
+    let traj = Fes { programme }.simulate(truth, leg)?;
+    let mut trial = Goniometer {
+        noise_deg,
+        seed,
+        ..Default::default()
+    }
+    .measure(&traj, true);
+    trial.comments.insert(0, "protocol=fes".into());
+    trial.set_meta("subject", &truth.name);
+    Ok((traj, trial))
+}
+
+/// Writes `trial` to `out/name.csv` and, for FES, its programme next to it.
+fn save(out: &Path, name: &str, trial: &Trial, programme: Option<&PulseTrain>) -> Result<PathBuf> {
+    let path = out.join(format!("{name}.csv"));
+    trial.save(&path)?;
+    if let Some(p) = programme {
+        p.save(&programme_path(&path))?;
+    }
+    Ok(path)
+}
+
+impl Pipeline {
+    /// Runs everything; `progress(label, length)` gives each fit its observer.
+    pub fn run(
+        &self,
+        progress: &mut dyn FnMut(&str, usize) -> Box<dyn Observer>,
+    ) -> Result<PipelineReport> {
         let started = std::time::Instant::now();
-        std::fs::create_dir_all(&self.out)
-            .with_context(|| format!("creating {}", self.out.display()))?;
+        let out = &self.out;
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         let truth = Subject::load(&self.truth)?;
         let subject = Subject::load(&self.subject)?;
         let leg = LegModel::load(&self.urdf)?;
@@ -86,10 +141,30 @@ impl Stage1Pipeline {
             self.noise_deg,
             seed + 1000,
         )?;
-        let train_path = self.out.join("pendulum-train.csv");
-        train.save(&train_path)?;
-        valid.save(&self.out.join("pendulum-validation.csv"))?;
+        let programmes = [
+            PulseTrain::default_training(1.0),
+            PulseTrain::default_training(self.validation_scale),
+        ];
+        let (fes_train_traj, fes_train) = fes(
+            &truth,
+            &leg,
+            programmes[0].clone(),
+            self.noise_deg,
+            seed + 2000,
+        )?;
+        let (fes_valid_traj, fes_valid) = fes(
+            &truth,
+            &leg,
+            programmes[1].clone(),
+            self.noise_deg,
+            seed + 3000,
+        )?;
+        let train_path = save(out, "pendulum-train", &train, None)?;
+        save(out, "pendulum-validation", &valid, None)?;
+        let fes_train_path = save(out, "fes-train", &fes_train, Some(&programmes[0]))?;
+        save(out, "fes-validation", &fes_valid, Some(&programmes[1]))?;
 
+        // Stage 1.
         let stepping = self.settings.stepping();
         let problem = PassiveProblem::new(
             TrialSeries::of(&train),
@@ -98,32 +173,86 @@ impl Stage1Pipeline {
             self.settings.shape,
             self.settings.dynamics,
             stepping,
-        );
-        let (candidate, outcome) = stage1::fit(&problem, &subject, &self.settings, None, observer)?;
-        let fit = Stage1Fit {
-            settings: self.settings.clone(),
-            data: train_path.display().to_string(),
-            mse: outcome.best_f,
-            release_deg: candidate.release_deg,
-            evaluations: outcome.evaluations,
-            history: outcome.history,
-        };
-        fit.clone()
-            .model(&subject, &candidate)
-            .save(&self.out.join("passive.json"))?;
-
-        let evaluator = PassiveEvaluator::new(
+        )?;
+        let mut observer = progress("stage 1 fit", self.settings.progress_length());
+        let result = stage1::fit_runs(
+            &problem,
+            &subject,
+            &self.settings,
+            1,
+            &train_path.display().to_string(),
+            None,
+            observer.as_mut(),
+        )?;
+        drop(observer);
+        let stage1_model = result.model(&subject);
+        stage1_model.save(&out.join("passive.json"))?;
+        let (candidate, fit) = (result.candidate, result.fit);
+        let evaluator = Evaluator::new(
             TrialSeries::of(&valid),
             &subject,
-            leg,
+            leg.clone(),
             self.settings.dynamics,
             stepping,
-        );
+        )?;
         let validation = validate_passive(&evaluator, &candidate.body, &candidate.passive)
             .context("the fitted model does not simulate the validation trial")?;
+
+        // Stage 2: each requested fit, validated on the ×1.1 trial.
+        let mut active = Vec::new();
+        let mut complete: Option<(ActiveProblem, Stage2Result)> = None;
+        for (i, settings) in self.active.iter().enumerate() {
+            let t0 = std::time::Instant::now();
+            let problem = ActiveProblem::new(
+                TrialSeries::of(&fes_train),
+                programmes[0].clone(),
+                &subject,
+                leg.clone(),
+                &stage1_model,
+                settings,
+            )?;
+            let label = format!("stage 2 fit ({})", stage2_label(settings));
+            let mut observer = progress(&label, settings.progress_length());
+            let programme_file = programme_path(&fes_train_path).display().to_string();
+            let result = stage2::fit(
+                &problem,
+                &subject,
+                settings,
+                (&fes_train_path.display().to_string(), &programme_file),
+                observer.as_mut(),
+            )?;
+            drop(observer);
+            let file = out.join(if i == 0 {
+                "model.json".to_string()
+            } else {
+                format!("model-{}.json", stage2_label(settings).replace(", ", "-"))
+            });
+            result.model(&stage1_model).save(&file)?;
+            let check = ActiveProblem::new(
+                TrialSeries::of(&fes_valid),
+                programmes[1].clone(),
+                &subject,
+                leg.clone(),
+                &stage1_model,
+                settings,
+            )?;
+            let v = validate_fes(&check, &result.active, result.activation.as_ref())
+                .context("the fitted model does not simulate the FES validation trial")?;
+            active.push(ActiveReport {
+                settings: settings.clone(),
+                result_mse: result.fit.mse,
+                rules: result.active.rules.len(),
+                validation: v,
+                seconds: t0.elapsed().as_secs_f64(),
+                file,
+            });
+            if complete.is_none() {
+                complete = Some((problem, result));
+            }
+        }
         let seconds = started.elapsed().as_secs_f64();
         let truth_body = truth.body();
-        let markdown = report(
+        let mut markdown = report(
             &truth_body,
             &subject.body(),
             &fit,
@@ -131,37 +260,107 @@ impl Stage1Pipeline {
             &validation,
             seconds,
         );
-        std::fs::write(self.out.join("report.md"), &markdown)?;
+        markdown.push_str(&active_report(&active));
+        std::fs::write(out.join("report.md"), &markdown)?;
         #[cfg(feature = "record")]
         {
-            let predicted = problem
-                .evaluator
-                .predict(&candidate.body, &candidate.passive, candidate.release_deg)
-                .context("best model")?;
+            let predicted =
+                stage1::pendulum_leg(&candidate.body, &candidate.passive, candidate.release_deg)
+                    .and_then(|leg| problem.evaluator.predict(leg))
+                    .context("best model")?;
             record(
-                &self.out,
+                out,
                 &truth,
                 &fit,
                 &problem.evaluator.trial,
                 &predicted,
                 &candidate,
                 [
-                    (&train_traj, &train, "train"),
-                    (&valid_traj, &valid, "validation"),
+                    (&train_traj, &train, "pendulum-train"),
+                    (&valid_traj, &valid, "pendulum-validation"),
+                    (&fes_train_traj, &fes_train, "fes-train"),
+                    (&fes_valid_traj, &fes_valid, "fes-validation"),
                 ],
+                complete.as_ref(),
             )?;
         }
         #[cfg(not(feature = "record"))]
-        let _ = (&train_traj, &valid_traj);
-        Ok(Stage1Report {
+        let _ = (
+            &train_traj,
+            &valid_traj,
+            &fes_train_traj,
+            &fes_valid_traj,
+            &complete,
+        );
+        Ok(PipelineReport {
             truth: truth_body,
             fit,
             candidate,
             validation,
+            active,
             seconds,
             markdown,
         })
     }
+}
+
+/// A short name of a stage-2 configuration, e.g. `dynamic, full625, lm`.
+pub fn stage2_label(s: &Stage2Settings) -> String {
+    let activation = match s.activation {
+        ActivationMode::Dynamic => "dynamic",
+        ActivationMode::Static => "static",
+    };
+    let optimizer = match s.optimizer {
+        ActiveOptimizer::Lm => "lm",
+        ActiveOptimizer::Moga => "moga",
+        ActiveOptimizer::Ga => "ga",
+    };
+    let rules = match s.rule_base {
+        crate::moments::fuzzy::RuleBase::Grid125 => "grid125",
+        crate::moments::fuzzy::RuleBase::Full625 => "full625",
+    };
+    format!("{activation}, {rules}, {optimizer}")
+}
+
+/// Stage 2's table: every fit's training and validation MSE, rules and time.
+fn active_report(rows: &[ActiveReport]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "\n# Stage 2: the active FES moment from a stimulated swinging-leg test\n"
+    );
+    let _ = writeln!(
+        s,
+        "Training: the default programme (SPEC §4.4, peaks 200/250/300/250 µs); validation: the same ×1.1. The leg starts at the model's own rest angle. The first row is the complete model (`model.json`).\n"
+    );
+    let _ = writeln!(
+        s,
+        "| fit | training MSE (deg²) | validation MSE (deg²) | max error (°) | rules | time (s) | file |\n|---|---|---|---|---|---|---|"
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {:.4} | {:.4} | {:.2} | {} | {:.0} | {} |",
+            stage2_label(&r.settings),
+            r.result_mse,
+            r.validation.mse,
+            r.validation.max_error_deg,
+            r.rules,
+            r.seconds,
+            r.file
+                .file_name()
+                .map_or(String::new(), |f| f.to_string_lossy().into_owned())
+        );
+    }
+    let _ = writeln!(
+        s,
+        "| papers: MOGA grid125 (000) | 1.88 | 3.25 | | 125 → 55 | | |\n| papers: GA full625 (002) | 2.5 | | | 625 | | |\n"
+    );
+    let _ = writeln!(
+        s,
+        "The papers' active model is static in the pulsewidth; the reference muscle answers through a 0.3 s activation and a 50 ms delay (SPEC §3.6, §4.2), which a static map can only partly absorb through its velocity input."
+    );
+    s
 }
 
 #[cfg(feature = "record")]
@@ -172,14 +371,20 @@ fn record(
     trial: &TrialSeries,
     predicted: &[f64],
     c: &Candidate,
-    experiments: [(&Trajectory, &Trial, &str); 2],
+    experiments: [(&Trajectory, &Trial, &str); 4],
+    complete: Option<&(ActiveProblem, Stage2Result)>,
 ) -> Result<()> {
     use crate::record::Recorder;
     let rec = Recorder::create(&out.join("fit.rrd"))?;
     rec.stage1_fit(&fit.history, trial, predicted, &c.passive)?;
     rec.finish()?;
+    if let Some((problem, result)) = complete {
+        let rec = Recorder::create(&out.join("fit-active.rrd"))?;
+        rec.stage2_fit(problem, result)?;
+        rec.finish()?;
+    }
     for (traj, trial, name) in experiments {
-        let rec = Recorder::create(&out.join(format!("pendulum-{name}.rrd")))?;
+        let rec = Recorder::create(&out.join(format!("{name}.rrd")))?;
         rec.leg_geometry(&crate::dynamics::LegGeometry::of(truth))?;
         rec.trajectory(traj, 100.0)?;
         rec.trial("measured", trial)?;
@@ -188,7 +393,7 @@ fn record(
     Ok(())
 }
 
-/// The markdown report: truth vs identified, the identifiable combinations, MSEs.
+/// The markdown report of stage 1: truth vs identified, the identifiable combinations, MSEs.
 fn report(
     truth: &BodyParams,
     nominal: &BodyParams,
@@ -227,7 +432,7 @@ fn report(
     let _ = writeln!(
         s,
         "| validation (release {:.2}°) | {:.4} (max error {:.2}°) |",
-        v.release_deg, v.mse, v.max_error_deg
+        v.start_deg, v.mse, v.max_error_deg
     );
     let _ = writeln!(s, "| papers (000 §3.1) | 1.87 |\n");
     let _ = writeln!(

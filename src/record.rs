@@ -218,6 +218,92 @@ impl Recorder {
         Ok(())
     }
 
+    /// A stage-2 fit: convergence, measured vs simulated angle, the whole simulated trial (leg,
+    /// pulsewidth, activation, moments), the Pareto front (MOGA) and slices of the active
+    /// moment surface (002 Fig. 13–15: over pulsewidth × angle at rest, pulsewidth × velocity
+    /// at 30°, angle × velocity at 300 µs).
+    pub fn stage2_fit(
+        &self,
+        problem: &crate::identify::stage2::ActiveProblem,
+        result: &crate::identify::stage2::Stage2Result,
+    ) -> Result<(), RecordError> {
+        self.rec.reset_time();
+        for h in &result.fit.history {
+            self.rec
+                .set_time_sequence("generation", h.generation as i64);
+            for (path, v) in [("fit/best_mse", h.best_ever), ("fit/mean_mse", h.mean)] {
+                if v.is_finite() {
+                    self.rec.log(path, &Scalars::single(v)).map_err(log_err)?;
+                }
+            }
+        }
+        self.rec.reset_time();
+        let activation = result.activation.as_ref();
+        if let Some(traj) = problem.trajectory(&result.active, activation) {
+            self.leg_geometry(&problem.evaluator.geometry)?;
+            self.trajectory(&traj, 50.0)?;
+        }
+        if let Some(simulated) = problem.predict(&result.active, activation) {
+            let trial = &problem.evaluator.trial;
+            for (i, &t) in trial.time_s.iter().enumerate() {
+                self.scalar("fit/measured_deg", t, trial.angle_deg[i])?;
+                self.scalar("fit/simulated_deg", t, simulated[i])?;
+            }
+        }
+        self.rec.reset_time();
+        if !result.fit.front.is_empty() {
+            let points: Vec<[f32; 3]> = result
+                .fit
+                .front
+                .iter()
+                .map(|&[mse, w]| [mse as f32, w as f32, 0.0])
+                .collect();
+            self.rec
+                .log_static("fit/pareto_front", &Points3D::new(points))
+                .map_err(log_err)?;
+        }
+        if let Ok(m) = result.active.moment() {
+            let a = &result.active;
+            let (pw_max, angle_max, vel_max) =
+                (1.0 / a.s_pulsewidth, 1.0 / a.s_angle, 1.0 / a.s_velocity);
+            let grid = |f: &dyn Fn(f64, f64) -> [f64; 3]| -> Vec<[f32; 3]> {
+                (0..=30)
+                    .flat_map(|i| (0..=30).map(move |j| (i as f64 / 30.0, j as f64 / 30.0)))
+                    .map(|(u, v)| f(u, v).map(|c| c as f32))
+                    .collect()
+            };
+            let slices: [(&str, Vec<[f32; 3]>); 3] = [
+                (
+                    "fit/active_surface/pulsewidth_angle",
+                    grid(&|u, v| {
+                        let (pw, th) = (u * pw_max, v * angle_max);
+                        [pw, th, m.eval_units(pw, th, 0.0)]
+                    }),
+                ),
+                (
+                    "fit/active_surface/pulsewidth_velocity",
+                    grid(&|u, v| {
+                        let (pw, w) = (u * pw_max, (2.0 * v - 1.0) * vel_max);
+                        [pw, w, m.eval_units(pw, 30.0, w)]
+                    }),
+                ),
+                (
+                    "fit/active_surface/angle_velocity",
+                    grid(&|u, v| {
+                        let (th, w) = (u * angle_max, (2.0 * v - 1.0) * vel_max);
+                        [th, w, m.eval_units(300.0, th, w)]
+                    }),
+                ),
+            ];
+            for (path, points) in slices {
+                self.rec
+                    .log_static(path, &Points3D::new(points))
+                    .map_err(log_err)?;
+            }
+        }
+        Ok(())
+    }
+
     /// Flushes everything to the sink.
     pub fn finish(self) -> Result<(), RecordError> {
         self.rec.flush_blocking().map_err(log_err)

@@ -23,6 +23,7 @@ use crate::engine::{LegModel, Stepping, UrdfError};
 use crate::experiment::{ExperimentError, passive_equilibrium};
 use crate::fuzzy::FisError;
 use crate::model::{ModelError, ModelFile};
+use crate::moments::activation::Activation;
 use crate::moments::fuzzy::{ActiveModel, PassiveModel};
 use crate::moments::reference::{ActiveReference, PassiveReference};
 use crate::moments::{ConstantMoment, KneeMoment, MomentSet, SpringDamper};
@@ -90,7 +91,7 @@ enum Resolved {
     PassiveReference(PassiveReference),
     ActiveReference(ActiveReference),
     FuzzyPassive(PassiveModel),
-    FuzzyActive(ActiveModel),
+    FuzzyActive(ActiveModel, Option<Activation>),
 }
 
 impl Resolved {
@@ -103,9 +104,10 @@ impl Resolved {
             Resolved::FuzzyPassive(m) => {
                 Box::new(m.moment().expect("checked when the scene loaded"))
             }
-            Resolved::FuzzyActive(m) => {
-                Box::new(m.moment().expect("checked when the scene loaded"))
-            }
+            Resolved::FuzzyActive(m, a) => Box::new(
+                m.knee_moment(a.as_ref())
+                    .expect("checked when the scene loaded"),
+            ),
         }
     }
 }
@@ -341,11 +343,14 @@ fn resolve(m: &MomentSpec, subject: &Subject, scene: &Path) -> Result<Resolved, 
             Resolved::FuzzyPassive(passive)
         }
         MomentSpec::FuzzyActive { model } => {
-            let active = ModelFile::load(&dir.join(model))?
+            let file = ModelFile::load(&dir.join(model))?;
+            let active = file
                 .active
                 .ok_or_else(|| invalid(format!("{} has no active model", model.display())))?;
-            active.moment().map_err(fuzzy(model))?;
-            Resolved::FuzzyActive(active)
+            active
+                .knee_moment(file.activation.as_ref())
+                .map_err(fuzzy(model))?;
+            Resolved::FuzzyActive(active, file.activation)
         }
     })
 }

@@ -13,6 +13,11 @@ pub enum StimulationError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error("{path}: cannot write: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}:{line}: {reason}")]
     Invalid {
         path: PathBuf,
@@ -134,12 +139,39 @@ impl PulseTrain {
             times.push(time);
             values.push(pw);
         }
-        let Some(&end) = times.last() else {
+        if times.is_empty() {
             return Err(invalid(text.lines().count().max(1), "no data rows".into()));
-        };
-        Ok(Self::from_fn(end, |t| {
-            crate::sim::interpolate_step(&times, &values, t)
-        }))
+        }
+        Ok(Self::hold(&times, &values))
+    }
+
+    /// The programme of samples `values` at increasing `times` (s), each held until the next
+    /// (zero-order hold), sampled at the pulses up to the last time; e.g. a trial's 20 Hz
+    /// pulsewidth column.
+    pub fn hold(times: &[f64], values: &[f64]) -> Self {
+        let end = times.last().copied().unwrap_or(0.0);
+        Self::from_fn(end, |t| crate::sim::interpolate_step(times, values, t))
+    }
+
+    /// The programme as CSV (`time_s,pulsewidth_us`, one row per pulse), the format
+    /// [`PulseTrain::load_csv`] reads back exactly.
+    pub fn to_csv(&self) -> String {
+        let mut s = String::from(
+            "# fesknee pulsewidth programme, one row per pulse (25 Hz)\ntime_s,pulsewidth_us\n",
+        );
+        for (k, pw) in self.pulsewidths_us.iter().enumerate() {
+            s.push_str(&format!("{},{pw}\n", k as f64 / PULSE_RATE_HZ));
+        }
+        // The last pulse holds for one period: a closing row keeps the duration on reading.
+        s.push_str(&format!("{},0\n", self.duration()));
+        s
+    }
+
+    pub fn save(&self, path: &Path) -> Result<(), StimulationError> {
+        std::fs::write(path, self.to_csv()).map_err(|source| StimulationError::Write {
+            path: path.to_path_buf(),
+            source,
+        })
     }
 
     /// Duration covered by the pulses (s).

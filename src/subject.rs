@@ -79,6 +79,68 @@ pub struct Subject {
     /// Reference active plant (SPEC §4.2); only the synthetic truth subject carries it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub active_reference: Option<ActiveReference>,
+    /// Nominal values and search ranges of the activation stage (SPEC §3.6, §5); the
+    /// defaults of [`ActivationRanges::default`] when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub activation: Option<ActivationRanges>,
+}
+
+/// The optional `[activation]` table (SPEC §5): the activation stage's `τ`, `δ` and, for the
+/// recruitment in front of the lag, threshold and scale.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActivationRanges {
+    #[serde(default = "default_time_constant")]
+    pub time_constant_s: Param,
+    #[serde(default = "default_delay")]
+    pub delay_s: Param,
+    #[serde(default = "default_threshold")]
+    pub threshold_us: Param,
+    #[serde(default = "default_scale")]
+    pub scale_us: Param,
+}
+
+/// SPEC §5: `τ` 0.30 s in [0.05, 0.60] (Ding 2007, SPEC §4.2).
+fn default_time_constant() -> Param {
+    Param {
+        value: 0.30,
+        range: [0.05, 0.60],
+    }
+}
+
+/// SPEC §5: `δ` 0.05 s in [0, 0.12].
+fn default_delay() -> Param {
+    Param {
+        value: 0.05,
+        range: [0.0, 0.12],
+    }
+}
+
+/// Recruitment threshold (lit.: quadriceps thresholds of 100–200 µs at 40 mA; Ding 2007).
+fn default_threshold() -> Param {
+    Param {
+        value: 130.0,
+        range: [20.0, 300.0],
+    }
+}
+
+/// Recruitment scale: from nearly linear to saturating within the 500 µs range.
+fn default_scale() -> Param {
+    Param {
+        value: 200.0,
+        range: [50.0, 1000.0],
+    }
+}
+
+impl Default for ActivationRanges {
+    fn default() -> Self {
+        Self {
+            time_constant_s: default_time_constant(),
+            delay_s: default_delay(),
+            threshold_us: default_threshold(),
+            scale_us: default_scale(),
+        }
+    }
 }
 
 /// The five inertia parameters of SPEC §2.1 plus the shank length: everything the segment
@@ -149,6 +211,11 @@ impl Subject {
         }
     }
 
+    /// The activation stage's ranges: the file's `[activation]` table or the defaults.
+    pub fn activation_ranges(&self) -> ActivationRanges {
+        self.activation.unwrap_or_default()
+    }
+
     /// The inertia parameters in GA order (m1, m2, I1, r1, r2) with their field names.
     pub fn inertia_params(&self) -> [(&'static str, Param); 5] {
         let i = &self.inertia;
@@ -201,6 +268,30 @@ impl Subject {
                     field,
                     format!("value {} lies outside its range [{lo}, {hi}]", p.value),
                 ));
+            }
+        }
+        if let Some(a) = &self.activation {
+            let positive = |p: Param| (p, "0 < min", 0.0 < p.range[0]);
+            let non_negative = |p: Param| (p, "0 <= min", 0.0 <= p.range[0]);
+            for (field, (p, rule, lo_ok)) in [
+                ("activation.time_constant_s", positive(a.time_constant_s)),
+                ("activation.delay_s", non_negative(a.delay_s)),
+                ("activation.threshold_us", non_negative(a.threshold_us)),
+                ("activation.scale_us", positive(a.scale_us)),
+            ] {
+                let [lo, hi] = p.range;
+                if !(lo_ok && hi.is_finite() && lo <= hi) {
+                    return Err(invalid(
+                        field,
+                        format!("range must be [min, max] with {rule} <= max, got [{lo}, {hi}]"),
+                    ));
+                }
+                if !(p.value >= lo && p.value <= hi) {
+                    return Err(invalid(
+                        field,
+                        format!("value {} lies outside its range [{lo}, {hi}]", p.value),
+                    ));
+                }
             }
         }
         if let Some(p) = &self.passive_reference {

@@ -151,6 +151,8 @@ fn fit_validate_and_export_a_passive_model_on_a_tiny_budget() {
         model.to_str().unwrap(),
         "--dynamics",
         "rigid",
+        "--optimizer",
+        "cmaes",
         "--generations",
         "3",
         "--runs",
@@ -229,13 +231,7 @@ fn fit_validate_and_export_a_passive_model_on_a_tiny_budget() {
 #[test]
 fn pipeline_writes_everything_to_one_folder() {
     let dir = tmp("pipeline");
-    let out = fesknee(&[
-        "pipeline",
-        "--out",
-        dir.to_str().unwrap(),
-        "--generations",
-        "1",
-    ]);
+    let out = fesknee(&["pipeline", "--out", dir.to_str().unwrap(), "--quick"]);
     assert!(
         out.status.success(),
         "{}",
@@ -244,18 +240,35 @@ fn pipeline_writes_everything_to_one_folder() {
     for f in [
         "pendulum-train.csv",
         "pendulum-validation.csv",
+        "fes-train.csv",
+        "fes-train-programme.csv",
+        "fes-validation.csv",
+        "fes-validation-programme.csv",
         "passive.json",
+        "model.json",
         "report.md",
     ] {
         assert!(dir.join(f).exists(), "{f}");
     }
     #[cfg(feature = "record")]
-    for f in ["fit.rrd", "pendulum-train.rrd", "pendulum-validation.rrd"] {
+    for f in [
+        "fit.rrd",
+        "fit-active.rrd",
+        "pendulum-train.rrd",
+        "pendulum-validation.rrd",
+        "fes-train.rrd",
+        "fes-validation.rrd",
+    ] {
         assert!(dir.join(f).exists(), "{f}");
     }
+    // The complete model carries all four parts, each fit's record and a finite MSE.
+    let model = fesknee::model::ModelFile::load(&dir.join("model.json")).unwrap();
+    assert!(model.body.is_some() && model.passive.is_some() && model.active.is_some());
+    assert!(model.activation.is_some());
+    assert!(model.stage2.as_ref().is_some_and(|f| f.mse.is_finite()));
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(
-        report.contains("| validation") && report.contains("I_k"),
+        report.contains("| validation") && report.contains("I_k") && report.contains("Stage 2"),
         "{report}"
     );
 }

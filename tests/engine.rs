@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use fesknee::dynamics::{Kane, KneePlant, LegGeometry, RigidBody, Rk4Plant};
-use fesknee::engine::{EngineLeg, FOOT_OWN_INERTIA, LegModel, Stepping, UrdfError};
+use fesknee::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use fesknee::moments::{ConstantMoment, MomentSet, SpringDamper};
 use fesknee::sim::simulate_angles;
 use fesknee::subject::{BodyParams, Subject};
@@ -105,8 +105,8 @@ fn zero_gravity_constant_torque_gives_tau_over_knee_inertia() {
     simulate_angles(&mut leg, &mut m, &no_pw, steps).unwrap();
     let t = steps as f64 * STEPPING.dt;
     let alpha = leg.state().omega / t;
-    // I_k of SPEC §2.1, plus the foot's tiny own inertia the engine must carry.
-    let expected = tau / (body.knee_inertia() + FOOT_OWN_INERTIA);
+    // I_k of SPEC §2.1 (the foot's own inertia is 0).
+    let expected = tau / body.knee_inertia();
     let rel = (alpha - expected).abs() / expected;
     println!("zero-g: alpha = {alpha:.6}, tau/I_k = {expected:.6}, rel = {rel:.2e}");
     assert!(rel < 1e-4, "relative error {rel}");
@@ -114,27 +114,26 @@ fn zero_gravity_constant_torque_gives_tau_over_knee_inertia() {
 
 #[test]
 fn loaded_mass_com_and_inertia_are_the_subjects() {
-    let body = subject().body();
-    let leg = EngineLeg::new(&leg(), &body, 0.3, 0.0, STEPPING).unwrap();
-    let [_, shank, foot] = leg.link_masses();
-    let close = |a: f64, b: f64| (a - b).abs() < 1e-6 * b.abs().max(1.0);
-    assert!(close(shank.mass, 3.42), "{shank:?}");
+    // The engine carries the shank–foot as one body: mass m1 + m2, COM at the mass-weighted
+    // mean of the shank COM (0, 0, −r1) and the foot COM (r2, 0, −q2), and about the knee axis
+    // (y through the origin) the inertia I_k of SPEC §2.1, all by hand.
+    let b = subject().body();
+    let leg = EngineLeg::new(&leg(), &b, 0.3, 0.0, STEPPING).unwrap();
+    let [_, shank] = leg.link_masses();
+    // rapier holds mass properties in f32: a few parts in a million.
+    let close = |a: f64, e: f64| (a - e).abs() < 1e-5 * e.abs().max(1.0);
+    let m = b.m1 + b.m2;
+    assert!(close(shank.mass, 3.42 + 1.06), "{shank:?}");
+    let com = [b.m2 * b.r2 / m, 0.0, -(b.m1 * b.r1 + b.m2 * b.q2) / m];
+    for (got, want) in shank.local_com.iter().zip(com) {
+        assert!(close(*got, want), "{shank:?} vs {com:?}");
+    }
+    let [cx, _, cz] = shank.local_com;
+    let about_knee = shank.inertia[1][1] + shank.mass * (cx * cx + cz * cz);
     assert!(
-        close(shank.local_com[2], -0.213) && close(shank.local_com[0], 0.0),
-        "{shank:?}"
-    );
-    assert!(
-        shank.principal_inertia.iter().all(|&i| close(i, 0.45)),
-        "{shank:?}"
-    );
-    assert!(close(foot.mass, 1.06), "{foot:?}");
-    assert!(
-        close(foot.local_com[0], 0.084) && close(foot.local_com[2], 0.0),
-        "{foot:?}"
-    );
-    assert!(
-        foot.principal_inertia.iter().all(|&i| i <= 1.1e-6),
-        "{foot:?}"
+        close(about_knee, b.knee_inertia()),
+        "{about_knee} vs I_k {}",
+        b.knee_inertia()
     );
 }
 

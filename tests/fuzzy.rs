@@ -513,3 +513,48 @@ fn malformed_fis_files_name_the_line() {
         }
     }
 }
+
+#[test]
+fn compiled_rule_tables_agree_with_the_rule_by_rule_evaluation() {
+    // Grid rule bases (every clause names a term) take the compiled path; the generic one is
+    // the reference. Random knee models of each structure, random inputs, including inputs
+    // where no term of an input fires.
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut checked = 0;
+    for base in [None, Some(RuleBase::Grid125), Some(RuleBase::Full625)] {
+        for _ in 0..20 {
+            let fis = match base {
+                None => {
+                    let genes = PassiveModel::genes(MfShape::Tri, 70.0, 300.0);
+                    let g: Vec<f64> = genes
+                        .iter()
+                        .map(|b| rng.random_range(b.lo()..=b.hi()))
+                        .collect();
+                    PassiveModel::from_genes(MfShape::Tri, &g).fis().unwrap()
+                }
+                Some(base) => {
+                    let genes = ActiveModel::genes(base, 400.0, 70.0, 300.0);
+                    let g: Vec<f64> = genes
+                        .iter()
+                        .map(|b| b.clamp(rng.random_range(b.lo()..=b.hi())))
+                        .collect();
+                    ActiveModel::from_genes(base, &g).fis().unwrap()
+                }
+            };
+            assert!(fis.is_compiled());
+            for _ in 0..200 {
+                let x: Vec<f64> = (0..fis.inputs().len())
+                    .map(|_| rng.random_range(-1.2..1.2))
+                    .collect();
+                let (a, b) = (fis.eval(&x), fis.eval_generic(&x));
+                assert!((a - b).abs() <= 1e-12, "{a} vs {b} at {x:?}");
+                assert_eq!(fis.term_strengths(&x), fis.term_strengths_generic(&x));
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 3 * 20 * 200);
+    // A rule with a "don't care" clause keeps the generic path.
+    let fis = two_input([Clause::Is(0), Clause::Any], Connective::And);
+    assert!(!fis.is_compiled());
+}

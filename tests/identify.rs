@@ -6,9 +6,9 @@ use std::path::Path;
 use fesknee::engine::{LegModel, Stepping};
 use fesknee::identify::stage1::{self, Candidate, Optimizer, PassiveProblem, Stage1Settings};
 use fesknee::identify::validate::validate_passive;
-use fesknee::identify::{PassiveEvaluator, TrialSeries};
+use fesknee::identify::{Evaluator, TrialSeries};
 use fesknee::moments::fuzzy::{MfShape, PassiveModel};
-use fesknee::optim::{GenerationStats, Problem};
+use fesknee::optim::{GenerationStats, LeastSquares};
 use fesknee::sim::Backend;
 use fesknee::subject::{BodyParams, Subject};
 use fesknee::trial::Trial;
@@ -58,8 +58,10 @@ fn known_trial() -> TrialSeries {
         time_s: times.clone(),
         angle_deg: vec![70.0; times.len()],
     };
-    let eval = PassiveEvaluator::new(placeholder, &subject(), leg(), Backend::Rigid, STEP);
-    let angles = eval.predict(&truth_body(), &known(), 70.0).unwrap();
+    let eval = Evaluator::new(placeholder, &subject(), leg(), Backend::Rigid, STEP).unwrap();
+    let angles = eval
+        .predict(stage1::pendulum_leg(&truth_body(), &known(), 70.0).unwrap())
+        .unwrap();
     TrialSeries {
         time_s: times,
         angle_deg: angles,
@@ -69,11 +71,13 @@ fn known_trial() -> TrialSeries {
 #[test]
 fn genes_are_inertia_passive_and_release_angle() {
     let s = subject();
-    let p = PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP);
+    let p =
+        PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP).unwrap();
     assert_eq!(p.genes().len(), 5 + 73 + 1);
     let g = MfShape::Gauss;
     assert_eq!(
         PassiveProblem::new(known_trial(), &s, leg(), g, Backend::Rigid, STEP)
+            .unwrap()
             .genes()
             .len(),
         5 + 58 + 1
@@ -89,13 +93,14 @@ fn genes_are_inertia_passive_and_release_angle() {
     let x = p.encode(&c);
     assert_eq!(p.decode(&x), c);
     // The generating model reproduces its own trial exactly.
-    assert!(p.objective(&x) < 1e-20, "{}", p.objective(&x));
+    assert!(p.mse(&x) < 1e-20, "{}", p.mse(&x));
 }
 
 #[test]
 fn an_exploding_model_scores_worst() {
     let s = subject();
-    let p = PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP);
+    let p =
+        PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP).unwrap();
     // A passive "moment" that pushes the leg the way it moves (negative damping, 50 Nm).
     let mut m = PassiveModel::regular(MfShape::Tri, 1.0 / 70.0, 1.0 / 300.0, 50.0, 1.0);
     m.moment_terms.reverse();
@@ -104,31 +109,31 @@ fn an_exploding_model_scores_worst() {
         passive: m,
         release_deg: 70.0,
     });
-    let f = p.objective(&x);
+    let f = p.mse(&x);
     assert!(f.is_infinite() || f > 1e3, "{f}");
 }
 
 #[test]
 fn recovers_a_known_passive_model_on_a_small_budget() {
     let s = subject();
-    let p = PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP);
+    let p =
+        PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP).unwrap();
+    // The default optimiser on a small budget: 50 CMA-ES generations and the polish.
     let settings = Stage1Settings {
-        shape: MfShape::Tri,
         dynamics: Backend::Rigid,
         dt_s: STEP.dt,
-        substeps: 1,
-        optimizer: Optimizer::Cmaes,
-        seed: 1,
-        population: 20,
-        generations: 100,
+        search_dt_s: STEP.dt,
+        generations: 50,
+        lm_iterations: 15,
+        ..Stage1Settings::defaults(Optimizer::CmaesLm, 1)
     };
-    let start = p.objective(&p.start(&s));
+    let start = p.mse(&p.start(&s));
     let (c, out) = stage1::fit(&p, &s, &settings, None, &mut |_: &GenerationStats| {}).unwrap();
     println!(
         "start MSE {start:.2}, fitted {:.4} after {} evaluations",
         out.best_f, out.evaluations
     );
-    // Noise-free data: 2 000 evaluations take away at least 90 % of the start's error.
+    // Noise-free data: about 2 000 evaluations take away at least 90 % of the start's error.
     assert!(start > 10.0);
     assert!(out.best_f < 0.1 * start, "{}", out.best_f);
     // The identified model predicts a swing it was not fitted on (release 55°) closely too.
@@ -137,9 +142,11 @@ fn recovers_a_known_passive_model_on_a_small_budget() {
         time_s: times.clone(),
         angle_deg: vec![55.0; times.len()],
     };
-    let eval = PassiveEvaluator::new(placeholder, &s, leg(), Backend::Rigid, STEP);
-    let truth55 = eval.predict(&truth_body(), &known(), 55.0).unwrap();
-    let eval = PassiveEvaluator::new(
+    let eval = Evaluator::new(placeholder, &s, leg(), Backend::Rigid, STEP).unwrap();
+    let truth55 = eval
+        .predict(stage1::pendulum_leg(&truth_body(), &known(), 55.0).unwrap())
+        .unwrap();
+    let eval = Evaluator::new(
         TrialSeries {
             time_s: times,
             angle_deg: truth55,
@@ -148,7 +155,8 @@ fn recovers_a_known_passive_model_on_a_small_budget() {
         leg(),
         Backend::Rigid,
         STEP,
-    );
+    )
+    .unwrap();
     let v = validate_passive(&eval, &c.body, &c.passive).unwrap();
     println!(
         "validation on 55°: MSE {:.3}, max error {:.2}°",
@@ -160,16 +168,14 @@ fn recovers_a_known_passive_model_on_a_small_budget() {
 #[test]
 fn ga_at_the_papers_settings_runs_on_the_problem() {
     let s = subject();
-    let p = PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP);
+    let p =
+        PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP).unwrap();
     let settings = Stage1Settings {
-        shape: MfShape::Tri,
         dynamics: Backend::Rigid,
         dt_s: STEP.dt,
-        substeps: 1,
-        optimizer: Optimizer::Ga,
-        seed: 3,
         population: 50,
         generations: 5,
+        ..Stage1Settings::defaults(Optimizer::Ga, 3)
     };
     let (_, out) = stage1::fit(&p, &s, &settings, None, &mut |_: &GenerationStats| {}).unwrap();
     assert_eq!(out.evaluations, 50 + 5 * 45);
@@ -193,4 +199,73 @@ fn trial_series_starts_at_zero_and_estimates_velocity() {
     // Central differences: (13 − 10)/0.1 = 30, (16 − 11)/0.1 = 50 deg/s.
     assert!((s.max_abs_velocity() - 50.0).abs() < 1e-9);
     assert_eq!(s.max_abs_angle(), 16.0);
+}
+
+/// A moment that turns NaN after `t_fail` (s): a candidate that fails mid-trial.
+struct FailsAt(f64);
+
+impl fesknee::moments::KneeMoment for FailsAt {
+    fn name(&self) -> &str {
+        "fails"
+    }
+    fn moment(&self, s: &fesknee::moments::KneeState) -> f64 {
+        if s.t > self.0 {
+            f64::NAN
+        } else {
+            -2.0 * s.theta
+        }
+    }
+}
+
+#[test]
+fn batched_rapier_legs_equal_legs_alone_bit_for_bit_on_one_or_two_threads() {
+    let s = subject();
+    let times: Vec<f64> = (0..=60).map(|i| i as f64 * 0.05).collect();
+    let trial = TrialSeries {
+        angle_deg: vec![0.0; times.len()],
+        time_s: times,
+    };
+    let step = Stepping {
+        dt: 0.001,
+        substeps: 1,
+    };
+    let eval = Evaluator::new(trial, &s, leg(), Backend::Rapier, step).unwrap();
+    // Ten different legs (bodies, models, release angles), the fourth failing at 1 s.
+    let legs = || -> Vec<fesknee::engine::LegSetup> {
+        (0..10)
+            .map(|i| {
+                let body = BodyParams {
+                    m1: 3.3 + 0.03 * i as f64,
+                    i1: 0.33 + 0.01 * i as f64,
+                    ..truth_body()
+                };
+                let mut model = known();
+                model.s_moment = 3.0 + i as f64;
+                let mut leg = stage1::pendulum_leg(&body, &model, 40.0 + 3.0 * i as f64).unwrap();
+                if i == 3 {
+                    leg.moments = fesknee::moments::MomentSet::new(vec![Box::new(FailsAt(1.0))]);
+                }
+                leg
+            })
+            .collect()
+    };
+    let alone: Vec<Option<Vec<f64>>> = legs().into_iter().map(|l| eval.predict(l)).collect();
+    assert!(alone[3].is_none(), "the failing leg fails");
+    assert_eq!(alone.iter().filter(|p| p.is_some()).count(), 9);
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let batched = pool.install(|| eval.predict_all(legs()));
+        for (b, a) in batched.iter().zip(&alone) {
+            match (b, a) {
+                (Some(b), Some(a)) => {
+                    assert!(b.iter().zip(a).all(|(x, y)| x.to_bits() == y.to_bits()))
+                }
+                (None, None) => {}
+                _ => panic!("batched and alone disagree on failure"),
+            }
+        }
+    }
 }

@@ -380,3 +380,84 @@ fn moga_is_bit_identical_on_one_and_two_threads() {
     };
     assert_eq!(run(1), run(2));
 }
+
+/// Residuals of `y = a e^(b t) + c` at 30 points: a nonlinear least-squares problem whose
+/// solution is known (noise-free data from a = 2, b = −1.3, c = 0.5).
+struct Exponential(Vec<Gene>);
+
+impl fesknee::optim::LeastSquares for Exponential {
+    fn genes(&self) -> &[Gene] {
+        &self.0
+    }
+    fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        xs.iter()
+            .map(|x| {
+                Some(
+                    (0..30)
+                        .map(|i| {
+                            let t = i as f64 * 0.1;
+                            x[0] * (x[1] * t).exp() + x[2] - (2.0 * (-1.3 * t).exp() + 0.5)
+                        })
+                        .collect(),
+                )
+            })
+            .collect()
+    }
+}
+
+#[test]
+fn levenberg_marquardt_solves_a_nonlinear_fit_and_reports_each_iteration() {
+    let problem = Exponential(vec![
+        Gene::real(0.0, 5.0),
+        Gene::real(-3.0, 0.0),
+        Gene::real(-1.0, 1.0),
+    ]);
+    let mut seen = Vec::new();
+    let config = fesknee::optim::LmConfig {
+        max_iterations: 60,
+        tolerance: 1e-12,
+        ..Default::default()
+    };
+    let out = fesknee::optim::polish(
+        &problem,
+        &config,
+        &[1.0, -0.5, 0.0],
+        (7, 100),
+        &mut |s: &GenerationStats| seen.push((s.generation, s.best)),
+    );
+    println!("LM: {:?} after {} evaluations", out.best_x, out.evaluations);
+    for (got, want) in out.best_x.iter().zip([2.0, -1.3, 0.5]) {
+        assert!((got - want).abs() < 1e-4, "{:?}", out.best_x);
+    }
+    assert!(out.best_f < 1e-10, "{}", out.best_f);
+    // Generations continue the given count; the objective never rises between iterations.
+    assert_eq!(seen.first().map(|s| s.0), Some(8));
+    assert!(seen.windows(2).all(|w| w[1].1 <= w[0].1));
+    assert!(out.evaluations > 100);
+}
+
+#[test]
+fn anchored_problems_hold_frozen_genes_and_add_the_ridge() {
+    use fesknee::optim::{Anchored, LeastSquares};
+    let problem = Exponential(vec![
+        Gene::real(0.0, 5.0),
+        Gene::real(-3.0, 0.0),
+        Gene::real(-1.0, 1.0),
+    ]);
+    let prior = vec![1.0, -1.0, 0.5];
+    let anchored = Anchored::new(&problem, prior.clone(), &[true, true, false], 4.0);
+    // The frozen gene's bounds collapse onto the prior.
+    assert_eq!(
+        (anchored.genes()[2].lo(), anchored.genes()[2].hi()),
+        (0.5, 0.5)
+    );
+    // Two ridge residuals 2 (x − prior)/(hi − lo) after the 30 data residuals.
+    let r = anchored
+        .residuals(&[vec![2.0, -1.6, 0.5]])
+        .pop()
+        .flatten()
+        .unwrap();
+    assert_eq!(r.len(), 32);
+    assert!((r[30] - 2.0 * 1.0 / 5.0).abs() < 1e-12);
+    assert!((r[31] - 2.0 * -0.6 / 3.0).abs() < 1e-12);
+}

@@ -43,11 +43,11 @@ fn two_legs_in_one_scene_each_follow_their_own_knee_moment() {
         .collect();
     let steps = 300;
     for i in 0..steps {
-        step_with_knees(&mut w, &mut knees, i as f64 * 0.001, &[0.0, 0.0]);
+        step_with_knees(&mut w, &mut knees, i as f64 * 0.001, &[0.0, 0.0]).unwrap();
     }
     let t = steps as f64 * 0.001;
     for (knee, tau) in knees.iter().zip(torques) {
-        let alpha = knee.joint.velocity(&w) / t;
+        let alpha = knee.drive.joint.velocity(&w) / t;
         let expected = tau / body.knee_inertia();
         assert!(
             (alpha - expected).abs() < 1e-3 * expected.abs(),
@@ -98,7 +98,7 @@ fn knee_on_a_swinging_thigh_applies_the_reaction_and_conserves_angular_momentum(
     )];
     let steps = 400;
     for i in 0..steps {
-        step_with_knees(&mut w, &mut knees, i as f64 * 0.0005, &[0.0]);
+        step_with_knees(&mut w, &mut knees, i as f64 * 0.0005, &[0.0]).unwrap();
     }
     // No external moment about the hip axis (zero gravity, frictionless hip): the knee moment
     // is internal, so the angular momentum about the hip stays zero, while the knee turns.
@@ -108,14 +108,21 @@ fn knee_on_a_swinging_thigh_applies_the_reaction_and_conserves_angular_momentum(
         .iter()
         .map(|&h| {
             let rb = &w.bodies[h];
-            let spin =
-                rb.mass_properties().local_mprops.principal_inertia().x * rb.angvel().dot(axis);
+            // axisᵀ R I Rᵀ ω with the body's full inertia tensor (the shank–foot's is not
+            // isotropic).
+            let local = rb
+                .mass_properties()
+                .local_mprops
+                .reconstruct_inertia_matrix();
+            let rot = rb.rotation();
+            let w_local = rot.inverse() * rb.angvel();
+            let spin = (rot * (local * w_local)).dot(axis);
             let orbit = rb.mass() * rb.center_of_mass().cross(rb.linvel()).dot(axis);
             spin + orbit
         })
         .sum();
     let impulse = tau as f32 * steps as f32 * 0.0005;
-    assert!(knees[0].joint.velocity(&w) > 0.5, "the knee extends");
+    assert!(knees[0].drive.joint.velocity(&w) > 0.5, "the knee extends");
     assert!(
         momentum.abs() < 2e-3 * impulse,
         "L = {momentum}, knee impulse {impulse}"

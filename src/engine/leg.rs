@@ -2,7 +2,7 @@
 
 use rapier3d::prelude::*;
 
-use super::plugin::{KneeJoint, MidpointPredictor, clear_torques};
+use super::plugin::{KneeDrive, KneeJoint, clear_torques};
 use super::urdf::{LegModel, UrdfError};
 use crate::dynamics::{GRAVITY, KneePlant, LinkPose};
 use crate::moments::{KneeState, MomentSet};
@@ -15,23 +15,37 @@ pub struct Stepping {
     pub substeps: usize,
 }
 
+impl Stepping {
+    /// An empty rapier world with this stepping and gravity along −z.
+    pub fn world(&self) -> PhysicsWorld {
+        let mut world = PhysicsWorld {
+            gravity: Vector::new(0.0, 0.0, -GRAVITY as Real),
+            ..Default::default()
+        };
+        world.integration_parameters.dt = self.dt as Real;
+        world.integration_parameters.num_solver_iterations = self.substeps.max(1);
+        world
+    }
+}
+
 /// Mass properties of one link as rapier holds them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinkMass {
     pub mass: f64,
     /// Centre of mass in the link frame (m).
     pub local_com: [f64; 3],
-    /// Principal inertia about the COM (kg m²).
-    pub principal_inertia: [f64; 3],
+    /// Inertia tensor about the COM in the link frame (kg m², symmetric).
+    pub inertia: [[f64; 3]; 3],
 }
 
 /// The URDF leg in a rapier world, knee driven by the plugin.
 pub struct EngineLeg {
     world: PhysicsWorld,
-    knee: KneeJoint,
-    /// Thigh, shank, foot.
-    links: [RigidBodyHandle; 3],
-    predictor: MidpointPredictor,
+    knee: KneeDrive,
+    /// Thigh and shank–foot.
+    links: [RigidBodyHandle; 2],
+    /// The foot's frame in the shank's (m).
+    ankle: Vector,
     t: f64,
 }
 
@@ -45,21 +59,16 @@ impl EngineLeg {
         omega0: f64,
         stepping: Stepping,
     ) -> Result<Self, UrdfError> {
-        let mut world = PhysicsWorld {
-            gravity: Vector::new(0.0, 0.0, -GRAVITY as Real),
-            ..Default::default()
-        };
-        world.integration_parameters.dt = stepping.dt as Real;
-        world.integration_parameters.num_solver_iterations = stepping.substeps.max(1);
+        let mut world = stepping.world();
         let leg = model.insert_into(&mut world, body, Pose::IDENTITY)?;
         let knee = KneeJoint::new(&mut world, leg.knee).expect("the URDF knee is revolute");
-        let links = leg.links;
         knee.set_state(&mut world, theta0, omega0);
+        let [x, y, z] = model.ankle_in_shank();
         Ok(Self {
             world,
-            knee,
-            links,
-            predictor: MidpointPredictor::default(),
+            knee: KneeDrive::new(knee),
+            links: leg.links,
+            ankle: Vector::new(x as Real, y as Real, z as Real),
             t: 0.0,
         })
     }
@@ -73,16 +82,17 @@ impl EngineLeg {
         &self.world
     }
 
-    /// Mass properties of thigh, shank and foot as loaded into rapier.
-    pub fn link_masses(&self) -> [LinkMass; 3] {
+    /// Mass properties of the thigh and the shank–foot as loaded into rapier.
+    pub fn link_masses(&self) -> [LinkMass; 2] {
         self.links.map(|h| {
             let p = self.world.bodies[h].mass_properties().local_mprops;
             let com = p.local_com;
-            let inertia = p.principal_inertia();
+            let m = p.reconstruct_inertia_matrix();
             LinkMass {
                 mass: p.mass() as f64,
                 local_com: [com.x as f64, com.y as f64, com.z as f64],
-                principal_inertia: [inertia.x as f64, inertia.y as f64, inertia.z as f64],
+                inertia: [m.x_axis, m.y_axis, m.z_axis]
+                    .map(|c| [c.x as f64, c.y as f64, c.z as f64]),
             }
         })
     }
@@ -92,8 +102,8 @@ impl KneePlant for EngineLeg {
     fn state(&self) -> KneeState {
         KneeState {
             t: self.t,
-            theta: self.knee.angle(&self.world),
-            omega: self.knee.velocity(&self.world),
+            theta: self.knee.joint.angle(&self.world),
+            omega: self.knee.joint.velocity(&self.world),
             pulsewidth_us: 0.0,
         }
     }
@@ -101,14 +111,11 @@ impl KneePlant for EngineLeg {
     /// Knee plugin: reset torques, apply the moments' sum at the predicted midpoint state,
     /// step rapier.
     fn step(&mut self, moments: &MomentSet, s: &KneeState) {
-        let dt = self.dt();
         clear_torques(&mut self.world);
-        let mid = self.predictor.predict(s, dt);
-        self.knee.add_moment(&mut self.world, moments.total(&mid));
+        self.knee.apply(&mut self.world, moments, s);
         self.world.step();
-        let omega = self.knee.velocity(&self.world);
-        self.predictor.update(s.omega, omega, dt);
-        self.t += dt;
+        self.knee.settle(&self.world, s);
+        self.t += self.dt();
     }
 
     fn dt(&self) -> f64 {
@@ -116,13 +123,15 @@ impl KneePlant for EngineLeg {
     }
 
     fn link_poses(&self) -> [LinkPose; 3] {
-        self.links.map(|h| {
-            let p = self.world.bodies[h].position();
+        let pose = |p: &Pose| {
             let (t, r) = (p.translation, p.rotation);
             LinkPose {
                 translation: [t.x, t.y, t.z],
                 rotation_xyzw: [r.x, r.y, r.z, r.w],
             }
-        })
+        };
+        let [thigh, shank] = self.links.map(|h| *self.world.bodies[h].position());
+        let foot = shank * Pose::from_translation(self.ankle);
+        [pose(&thigh), pose(&shank), pose(&foot)]
     }
 }

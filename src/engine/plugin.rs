@@ -13,6 +13,8 @@ pub enum PluginError {
     NoSuchJoint(MultibodyJointHandle),
     #[error("multibody joint {0:?} is not revolute (one free angular axis)")]
     NotRevolute(MultibodyJointHandle),
+    #[error("{knees} knees but {pulsewidths} pulsewidths: one pulsewidth per knee")]
+    Inputs { knees: usize, pulsewidths: usize },
 }
 
 /// A revolute multibody joint seen as a knee: angle, velocity, and torque about its axis.
@@ -145,18 +147,18 @@ impl MidpointPredictor {
     }
 }
 
-/// The plugin for one knee: the joint and the moments acting on it.
-pub struct KneeActuator {
+/// The plugin's per-knee state: the joint and its midpoint predictor. Every driven knee steps
+/// through these two calls, whoever owns the moments (a single leg, a batch, a scene).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KneeDrive {
     pub joint: KneeJoint,
-    pub moments: MomentSet,
     predictor: MidpointPredictor,
 }
 
-impl KneeActuator {
-    pub fn new(joint: KneeJoint, moments: MomentSet) -> Self {
+impl KneeDrive {
+    pub fn new(joint: KneeJoint) -> Self {
         Self {
             joint,
-            moments,
             predictor: MidpointPredictor::default(),
         }
     }
@@ -170,33 +172,99 @@ impl KneeActuator {
             pulsewidth_us: pw_us,
         }
     }
+
+    /// Before the world steps: adds the moments' sum at the step's predicted midpoint state and
+    /// returns it (Nm). User torques must have been cleared once this step ([`clear_torques`]).
+    pub fn apply(&self, world: &mut PhysicsWorld, moments: &MomentSet, s: &KneeState) -> f64 {
+        let dt = world.integration_parameters.dt as f64;
+        let moment = moments.total(&self.predictor.predict(s, dt));
+        if moment.is_finite() {
+            self.joint.add_moment(world, moment);
+        }
+        moment
+    }
+
+    /// After the world stepped from `s`: records the step's acceleration for the next prediction.
+    pub fn settle(&mut self, world: &PhysicsWorld, s: &KneeState) {
+        let dt = world.integration_parameters.dt as f64;
+        let omega = self.joint.velocity(world);
+        self.predictor.update(s.omega, omega, dt);
+    }
 }
 
-/// One step of a scene with any number of driven knees: reset torques, apply each knee's
+/// The plugin for one knee: the joint and the moments acting on it.
+pub struct KneeActuator {
+    pub drive: KneeDrive,
+    pub moments: MomentSet,
+    /// Set once the knee's state or moment stopped being finite; it gets no torque after.
+    pub failed: bool,
+}
+
+impl KneeActuator {
+    pub fn new(joint: KneeJoint, moments: MomentSet) -> Self {
+        Self {
+            drive: KneeDrive::new(joint),
+            moments,
+            failed: false,
+        }
+    }
+
+    /// The knee's state at time `t` under pulsewidth `pw_us`.
+    pub fn state(&self, world: &PhysicsWorld, t: f64, pw_us: f64) -> KneeState {
+        self.drive.state(world, t, pw_us)
+    }
+}
+
+/// One step of a scene with any number of driven knees: reset torques once, apply each knee's
 /// moment at its predicted midpoint state, step the world, advance the moments' internal
-/// state. `pulsewidths[i]` stimulates knee `i`. Returns the states at the step's start.
+/// state. `pulsewidths[i]` stimulates knee `i`; `states` receives the states at the step's
+/// start (reused, so a loop allocates nothing). A knee whose state or moment stops being
+/// finite is marked [`KneeActuator::failed`] and gets no torque from then on; the others go on.
+pub fn step_knees(
+    world: &mut PhysicsWorld,
+    knees: &mut [KneeActuator],
+    t: f64,
+    pulsewidths: &[f64],
+    states: &mut Vec<KneeState>,
+) -> Result<(), PluginError> {
+    if pulsewidths.len() != knees.len() {
+        return Err(PluginError::Inputs {
+            knees: knees.len(),
+            pulsewidths: pulsewidths.len(),
+        });
+    }
+    clear_torques(world);
+    states.clear();
+    states.extend(
+        knees
+            .iter()
+            .zip(pulsewidths)
+            .map(|(k, &pw)| k.state(world, t, pw)),
+    );
+    for (knee, s) in knees.iter_mut().zip(states.iter()) {
+        let finite = s.theta.is_finite() && s.omega.is_finite();
+        knee.failed =
+            knee.failed || !finite || !knee.drive.apply(world, &knee.moments, s).is_finite();
+    }
+    world.step();
+    let dt = world.integration_parameters.dt as f64;
+    for (knee, s) in knees.iter_mut().zip(states.iter()) {
+        if !knee.failed {
+            knee.drive.settle(world, s);
+            knee.moments.advance(s, dt);
+        }
+    }
+    Ok(())
+}
+
+/// [`step_knees`] returning the states at the step's start.
 pub fn step_with_knees(
     world: &mut PhysicsWorld,
     knees: &mut [KneeActuator],
     t: f64,
     pulsewidths: &[f64],
-) -> Vec<KneeState> {
-    clear_torques(world);
-    let states: Vec<KneeState> = knees
-        .iter()
-        .zip(pulsewidths)
-        .map(|(k, &pw)| k.state(world, t, pw))
-        .collect();
-    let dt = world.integration_parameters.dt as f64;
-    for (knee, s) in knees.iter().zip(&states) {
-        let mid = knee.predictor.predict(s, dt);
-        knee.joint.add_moment(world, knee.moments.total(&mid));
-    }
-    world.step();
-    for (knee, s) in knees.iter_mut().zip(&states) {
-        let omega = knee.joint.velocity(world);
-        knee.predictor.update(s.omega, omega, dt);
-        knee.moments.advance(s, dt);
-    }
-    states
+) -> Result<Vec<KneeState>, PluginError> {
+    let mut states = Vec::with_capacity(knees.len());
+    step_knees(world, knees, t, pulsewidths, &mut states)?;
+    Ok(states)
 }

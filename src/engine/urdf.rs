@@ -11,10 +11,6 @@ use crate::subject::BodyParams;
 /// The knee joint's name in a leg URDF.
 pub const KNEE_JOINT: &str = "knee";
 
-/// Principal inertia given to the foot link (kg m²). SPEC §2.1 takes the foot's own inertia
-/// `If` as 0, but rapier cannot invert a zero inertia; 1e-6 changes `I_k` by ~2e-6 relative.
-pub const FOOT_OWN_INERTIA: f64 = 1e-6;
-
 /// A problem with a leg URDF; every variant names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum UrdfError {
@@ -41,8 +37,8 @@ pub enum UrdfError {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InsertedLeg {
     pub knee: MultibodyJointHandle,
-    /// Thigh, shank, foot.
-    pub links: [RigidBodyHandle; 3],
+    /// Thigh and shank–foot (the foot is fixed to the shank: one rigid body, SPEC §2.1).
+    pub links: [RigidBodyHandle; 2],
 }
 
 /// A parsed leg URDF: the rapier blueprint and where the thigh, shank, foot and knee are in it.
@@ -50,10 +46,9 @@ pub struct InsertedLeg {
 pub struct LegModel {
     pub path: PathBuf,
     robot: UrdfRobot,
-    /// Index in `robot.links` of the knee's parent (thigh), child (shank) and the foot.
+    /// Index in `robot.links` of the knee's parent (thigh) and child (shank–foot).
     thigh: usize,
     shank: usize,
-    foot: usize,
     /// Index in `robot.joints` of the knee.
     knee: usize,
     /// Ankle position in the shank frame (m), from the URDF.
@@ -138,7 +133,27 @@ impl LegModel {
                 "the ankle joint must not rotate the foot frame".into(),
             ));
         }
-        let robot = UrdfRobot::from_robot(&robot, loader_options(), Path::new("."));
+        if robot
+            .joints
+            .iter()
+            .any(|j| j.parent.link == ankle.child.link)
+        {
+            return Err(structure(format!(
+                "the foot `{}` must be the leg's last link",
+                ankle.child.link
+            )));
+        }
+        let mut robot = UrdfRobot::from_robot(&robot, loader_options(), Path::new("."));
+        // The foot is fixed to the shank (SPEC §2.1), so the engine carries the shank–foot as
+        // one rigid body (`robot_with` gives it both inertials): a multibody link less makes a
+        // step about a third cheaper, and the foot's own inertia may be exactly 0.
+        robot.joints.retain(|j| j.link2 != foot);
+        robot.links.remove(foot);
+        let after_foot = |i: usize| if i > foot { i - 1 } else { i };
+        for j in &mut robot.joints {
+            j.link1 = after_foot(j.link1);
+            j.link2 = after_foot(j.link2);
+        }
         let knee = robot
             .joints
             .iter()
@@ -147,12 +162,16 @@ impl LegModel {
         Ok(Self {
             path: path.to_path_buf(),
             robot,
-            thigh,
-            shank,
-            foot,
+            thigh: after_foot(thigh),
+            shank: after_foot(shank),
             knee,
             ankle_in_shank,
         })
+    }
+
+    /// Ankle position in the shank frame (m): where the foot's frame sits on the shank.
+    pub fn ankle_in_shank(&self) -> [f64; 3] {
+        self.ankle_in_shank
     }
 
     /// Knee-to-ankle distance in the URDF (m): the `q2` this leg was drawn with.
@@ -161,27 +180,29 @@ impl LegModel {
         (x * x + y * y + z * z).sqrt()
     }
 
-    /// The rapier blueprint with the shank and foot inertials replaced by `body`
-    /// (SPEC §2.1: shank COM at `r1` along the shank, foot COM at `r2` along the foot).
-    /// The shank runs from the knee to the ankle; the foot's +x is "forward along the foot".
+    /// The rapier blueprint with the shank–foot's inertials from `body` (SPEC §2.1): shank
+    /// mass `m1` at `r1` along the shank with inertia `I1` about its COM, plus the foot's point
+    /// mass `m2` at the ankle and `r2` along the foot (own inertia `If` = 0). The shank runs
+    /// from the knee to the ankle; the foot's +x is "forward along the foot".
     pub fn robot_with(&self, body: &BodyParams) -> UrdfRobot {
         let mut robot = self.robot.clone();
         let [ax, ay, az] = self.ankle_in_shank;
         let q2 = self.shank_length();
         let along = Vector::new((ax / q2) as f32, (ay / q2) as f32, (az / q2) as f32);
-        let i1 = body.i1 as f32;
-        let shank = MassProperties::new(along * body.r1 as f32, body.m1 as f32, Vector::splat(i1));
+        let ankle = Vector::new(ax as f32, ay as f32, az as f32);
+        let shank = MassProperties::new(
+            along * body.r1 as f32,
+            body.m1 as f32,
+            Vector::splat(body.i1 as f32),
+        );
         let foot = MassProperties::new(
-            Vector::new(body.r2 as f32, 0.0, 0.0),
+            ankle + Vector::new(body.r2 as f32, 0.0, 0.0),
             body.m2 as f32,
-            Vector::splat(FOOT_OWN_INERTIA as f32),
+            Vector::ZERO,
         );
         robot.links[self.shank]
             .body
-            .set_additional_mass_properties(shank, false);
-        robot.links[self.foot]
-            .body
-            .set_additional_mass_properties(foot, false);
+            .set_additional_mass_properties(shank + foot, false);
         robot
     }
 
@@ -219,7 +240,7 @@ impl LegModel {
         let (multibody, _) = world.multibody_joints.get_mut(knee).expect("knee");
         // Multibody joints start with an implicit 0.1 Nm·s/rad damping (SPEC §2.3).
         multibody.damping_mut().fill(0.0);
-        let links = [self.thigh, self.shank, self.foot].map(|i| handles.links[i].body);
+        let links = [self.thigh, self.shank].map(|i| handles.links[i].body);
         // Mass properties read as zero until recomputed (SPEC §2.3).
         for &h in &links {
             world.bodies[h].recompute_mass_properties_from_colliders(&world.colliders);

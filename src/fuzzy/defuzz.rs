@@ -20,26 +20,56 @@ fn middle([lo, hi]: [f64; 2]) -> f64 {
     (lo + hi) / 2.0
 }
 
-/// MATLAB's sampled centroid; `table[j][k]` is output term `j` at sample point `points[k]`.
+/// MATLAB's sampled centroid; `table[j][k]` is output term `j` at sample point `points[k]`,
+/// zero outside `support[j]`. Only the firing terms' supports are visited, and the sums run over
+/// four interleaved partial sums (a fixed order, so results are reproducible).
 pub fn sampled_centroid(
     range: [f64; 2],
     points: &[f64; SAMPLES],
     table: &[[f64; SAMPLES]],
+    support: &[(usize, usize)],
     alpha: &[f64],
 ) -> f64 {
-    let mut agg = [0.0f64; SAMPLES];
-    for (row, &a) in table.iter().zip(alpha) {
-        if a > 0.0 {
-            for (m, &v) in agg.iter_mut().zip(row) {
-                *m = m.max(a.min(v));
-            }
+    let mut firing = [(0usize, 0.0f64); MAX_TERMS];
+    let mut n = 0;
+    let (mut first, mut last) = (SAMPLES, 0);
+    for (j, (&(lo, hi), &a)) in support.iter().zip(alpha).enumerate() {
+        if a > 0.0 && lo < hi {
+            firing[n] = (j, a);
+            n += 1;
+            first = first.min(lo);
+            last = last.max(hi);
         }
     }
-    let (mut num, mut den) = (0.0, 0.0);
-    for (&m, &y) in agg.iter().zip(points) {
-        num += m * y;
-        den += m;
+    if n == 0 {
+        return middle(range);
     }
+    // The aggregate over the firing terms' supports only. Plain comparisons (α and the table
+    // are finite: no NaN handling needed) vectorise.
+    let mut agg = [0.0f64; SAMPLES];
+    for &(j, a) in &firing[..n] {
+        let (lo, hi) = support[j];
+        for (m, &v) in agg[lo..hi].iter_mut().zip(&table[j][lo..hi]) {
+            let clipped = if v < a { v } else { a };
+            *m = if clipped > *m { clipped } else { *m };
+        }
+    }
+    let (agg, ys) = (&agg[first..last], &points[first..last]);
+    let (mut num, mut den) = ([0.0f64; 4], [0.0f64; 4]);
+    let mut chunks = agg.chunks_exact(4).zip(ys.chunks_exact(4));
+    for (m, y) in &mut chunks {
+        for l in 0..4 {
+            num[l] += m[l] * y[l];
+            den[l] += m[l];
+        }
+    }
+    let tail = agg.len() - agg.len() % 4;
+    for (l, (&m, &y)) in agg[tail..].iter().zip(&ys[tail..]).enumerate() {
+        num[l] += m * y;
+        den[l] += m;
+    }
+    let num = (num[0] + num[1]) + (num[2] + num[3]);
+    let den = (den[0] + den[1]) + (den[2] + den[3]);
     if den == 0.0 { middle(range) } else { num / den }
 }
 

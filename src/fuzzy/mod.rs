@@ -4,6 +4,7 @@
 //! import/export ([`fis_file`]).
 
 pub mod cases;
+mod compiled;
 pub mod defuzz;
 pub mod fis_file;
 pub mod rules;

@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::compiled::Compiled;
 use super::defuzz::{Defuzz, exact_centroid, sampled_centroid};
 use super::{Clause, MAX_INPUTS, MAX_TERMS, Mf, Rule, SAMPLES};
 
@@ -43,6 +44,10 @@ pub struct Fis {
     points: [f64; SAMPLES],
     /// `table[j][k]`: output term `j` at sample point `k`.
     table: Vec<[f64; SAMPLES]>,
+    /// Sample points `lo..hi` outside which output term `j` is zero.
+    support: Vec<(usize, usize)>,
+    /// The rules as flat tables, when every rule names one term of every input.
+    compiled: Option<Compiled>,
 }
 
 fn invalid(message: String) -> FisError {
@@ -117,11 +122,20 @@ impl Fis {
             }
         }
         let points: [f64; SAMPLES] = std::array::from_fn(|k| sample_point(output.range, k));
-        let table = output
+        let table: Vec<[f64; SAMPLES]> = output
             .terms
             .iter()
             .map(|t| points.map(|y| t.mf.eval(y)))
             .collect();
+        let support = table
+            .iter()
+            .map(|row| {
+                let lo = row.iter().position(|&v| v > 0.0).unwrap_or(0);
+                let hi = row.iter().rposition(|&v| v > 0.0).map_or(0, |k| k + 1);
+                (lo, hi.max(lo))
+            })
+            .collect();
+        let compiled = Compiled::new(&inputs, output.terms.len(), &rules);
         Ok(Self {
             name: name.into(),
             inputs,
@@ -130,6 +144,8 @@ impl Fis {
             defuzz: Defuzz::Sampled,
             points,
             table,
+            support,
+            compiled,
         })
     }
 
@@ -170,6 +186,28 @@ impl Fis {
     /// SPEC §3.1; it leaves max-of-min aggregation unchanged). `x.len()` must equal the
     /// number of inputs. Inputs outside their range are evaluated as given (MATLAB warns only).
     pub fn term_strengths(&self, x: &[f64]) -> [f64; MAX_TERMS] {
+        match &self.compiled {
+            Some(c) => {
+                assert_eq!(x.len(), self.inputs.len(), "one value per input");
+                c.strengths(x)
+            }
+            None => self.rule_by_rule(&self.memberships(x)),
+        }
+    }
+
+    /// [`Fis::term_strengths`] rule by rule, without the compiled tables: the reference the
+    /// compiled path is tested against.
+    pub fn term_strengths_generic(&self, x: &[f64]) -> [f64; MAX_TERMS] {
+        self.rule_by_rule(&self.memberships(x))
+    }
+
+    /// Whether evaluation uses the compiled tables (every rule names one term of every input).
+    pub fn is_compiled(&self) -> bool {
+        self.compiled.is_some()
+    }
+
+    /// `mu[input][term]` at `x`.
+    fn memberships(&self, x: &[f64]) -> [[f64; MAX_TERMS]; MAX_INPUTS] {
         assert_eq!(x.len(), self.inputs.len(), "one value per input");
         let mut mu = [[0.0; MAX_TERMS]; MAX_INPUTS];
         for ((row, v), &xi) in mu.iter_mut().zip(&self.inputs).zip(x) {
@@ -177,9 +215,13 @@ impl Fis {
                 *m = t.mf.eval(xi);
             }
         }
+        mu
+    }
+
+    fn rule_by_rule(&self, mu: &[[f64; MAX_TERMS]; MAX_INPUTS]) -> [f64; MAX_TERMS] {
         let mut alpha = [0.0f64; MAX_TERMS];
         for rule in &self.rules {
-            let w = rule.firing(&mu);
+            let w = rule.firing(mu);
             let a = &mut alpha[rule.consequent];
             *a = a.max(w);
         }
@@ -188,12 +230,26 @@ impl Fis {
 
     /// Crisp output for crisp inputs (min/max/min/max/centroid, SPEC §3.1). Allocates nothing.
     pub fn eval(&self, x: &[f64]) -> f64 {
-        let alpha = self.term_strengths(x);
+        self.defuzzify(&self.term_strengths(x))
+    }
+
+    /// [`Fis::eval`] rule by rule (see [`Fis::term_strengths_generic`]).
+    pub fn eval_generic(&self, x: &[f64]) -> f64 {
+        self.defuzzify(&self.term_strengths_generic(x))
+    }
+
+    /// The crisp output of the output terms' firing strengths `alpha` (clip, aggregate,
+    /// defuzzify).
+    pub fn defuzzify(&self, alpha: &[f64; MAX_TERMS]) -> f64 {
         let alpha = &alpha[..self.output.terms.len()];
         match self.defuzz {
-            Defuzz::Sampled => {
-                sampled_centroid(self.output.range, &self.points, &self.table, alpha)
-            }
+            Defuzz::Sampled => sampled_centroid(
+                self.output.range,
+                &self.points,
+                &self.table,
+                &self.support,
+                alpha,
+            ),
             Defuzz::Exact => exact_centroid(&self.output, alpha),
         }
     }

@@ -1,15 +1,14 @@
 //! The identification stages of the papers' method (000 §2.2): stage 1 fits the inertia and
 //! the fuzzy passive model to a pendulum trial; validation measures a model on another trial.
 
+pub mod evaluate;
+pub mod prior;
 pub mod stage1;
+pub mod stage2;
 pub mod validate;
 
-use crate::dynamics::LegGeometry;
-use crate::engine::{LegModel, Stepping};
-use crate::moments::MomentSet;
-use crate::moments::fuzzy::PassiveModel;
-use crate::sim::{Backend, build_plant, simulate_angles};
-use crate::subject::{BodyParams, Subject};
+pub use evaluate::Evaluator;
+
 use crate::trial::Trial;
 
 /// The measured samples a fit compares against.
@@ -51,79 +50,4 @@ pub fn mse(measured: &[f64], predicted: &[f64]) -> f64 {
         .map(|(m, p)| (m - p) * (m - p))
         .sum::<f64>()
         / n
-}
-
-/// Simulates the pendulum trial for a body and passive model: the objective of stage 1.
-pub struct PassiveEvaluator {
-    pub trial: TrialSeries,
-    pub leg: LegModel,
-    pub geometry: LegGeometry,
-    pub dynamics: Backend,
-    pub stepping: Stepping,
-}
-
-impl PassiveEvaluator {
-    pub fn new(
-        trial: TrialSeries,
-        subject: &Subject,
-        leg: LegModel,
-        dynamics: Backend,
-        stepping: Stepping,
-    ) -> Self {
-        Self {
-            trial,
-            leg,
-            geometry: LegGeometry::of(subject),
-            dynamics,
-            stepping,
-        }
-    }
-
-    /// Simulated angles (deg) at the trial's sample times, released at rest from
-    /// `release_deg`; `None` if the model is invalid or the simulation diverges.
-    pub fn predict(
-        &self,
-        body: &BodyParams,
-        passive: &PassiveModel,
-        release_deg: f64,
-    ) -> Option<Vec<f64>> {
-        let moment = passive.moment().ok()?;
-        let mut plant = build_plant(
-            self.dynamics,
-            &self.leg,
-            body,
-            self.geometry,
-            (release_deg.to_radians(), 0.0),
-            self.stepping,
-        )
-        .ok()?;
-        let dt = self.stepping.dt;
-        let t_end = *self.trial.time_s.last()?;
-        let steps = (t_end / dt).ceil() as usize + 1;
-        let theta = simulate_angles(
-            plant.as_mut(),
-            &mut MomentSet::new(vec![Box::new(moment)]),
-            &|_| 0.0,
-            steps,
-        )
-        .ok()?;
-        Some(
-            self.trial
-                .time_s
-                .iter()
-                .map(|&t| {
-                    let u = t / dt;
-                    let i = (u.floor() as usize).min(theta.len() - 2);
-                    let w = u - i as f64;
-                    ((1.0 - w) * theta[i] + w * theta[i + 1]).to_degrees()
-                })
-                .collect(),
-        )
-    }
-
-    /// MSE (deg²) of the prediction; `+∞` when it fails.
-    pub fn mse(&self, body: &BodyParams, passive: &PassiveModel, release_deg: f64) -> f64 {
-        self.predict(body, passive, release_deg)
-            .map_or(f64::INFINITY, |p| mse(&self.trial.angle_deg, &p))
-    }
 }

@@ -3,12 +3,17 @@
 //! evaluation. Objective: MSE (deg²) between measured and simulated angles at the trial's
 //! sample times (001 eq. 5).
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
-use super::{PassiveEvaluator, TrialSeries};
-use crate::engine::{LegModel, Stepping};
+use super::{Evaluator, TrialSeries};
+use crate::engine::{LegModel, LegSetup, Stepping, UrdfError};
+use crate::model::ModelFile;
+pub use crate::model::{LM_ITERATIONS, Optimizer, SEARCH_DT_S, Stage1Fit, Stage1Settings};
+use crate::moments::MomentSet;
 use crate::moments::fuzzy::{MfShape, PassiveModel};
-use crate::optim::{CmaConfig, GaConfig, Gene, Outcome, Problem};
+use crate::optim::{
+    CmaConfig, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, Outcome, Problem, polish,
+};
 use crate::sim::Backend;
 use crate::subject::{BodyParams, Subject};
 
@@ -19,45 +24,25 @@ pub const RELEASE_WINDOW_DEG: f64 = 3.0;
 /// Output scales (Nm) tried for the start, spanning SPEC §5's range [1, 50].
 pub const S3_CANDIDATES: [f64; 9] = [1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 20.0, 35.0, 50.0];
 
-/// Which optimiser fits stage 1.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum Optimizer {
-    /// The papers' binary GA (SPEC §3.4), random initial population.
-    Ga,
-    /// CMA-ES from the regular partition of SPEC §3.2 and the nominal inertia (the default).
-    #[default]
-    Cmaes,
-}
-
-/// Settings of a stage-1 fit, stored in the model file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Stage1Settings {
-    pub shape: MfShape,
-    pub dynamics: Backend,
-    pub dt_s: f64,
-    pub substeps: usize,
-    pub optimizer: Optimizer,
-    pub seed: u64,
-    /// GA: population; CMA-ES: λ.
-    pub population: usize,
-    /// GA: generations; CMA-ES: evaluation budget ÷ λ.
-    pub generations: usize,
-}
-
-impl Stage1Settings {
-    pub fn stepping(&self) -> Stepping {
-        Stepping {
-            dt: self.dt_s,
-            substeps: self.substeps,
-        }
-    }
+/// The leg of a pendulum test: released at rest from `release_deg`, the passive model as its
+/// only moment; `None` if the model is invalid.
+pub fn pendulum_leg(
+    body: &BodyParams,
+    passive: &PassiveModel,
+    release_deg: f64,
+) -> Option<LegSetup> {
+    Some(LegSetup {
+        body: *body,
+        moments: MomentSet::new(vec![Box::new(passive.moment().ok()?)]),
+        theta0: release_deg.to_radians(),
+        omega0: 0.0,
+    })
 }
 
 /// The identification problem: genes = [m1, m2, I1, r1, r2] ++ passive genes ++ [θ0 (deg)].
+#[derive(Clone)]
 pub struct PassiveProblem {
-    pub evaluator: PassiveEvaluator,
+    pub evaluator: Evaluator,
     pub shape: MfShape,
     genes: Vec<Gene>,
     q2: f64,
@@ -79,7 +64,7 @@ impl PassiveProblem {
         shape: MfShape,
         dynamics: Backend,
         stepping: Stepping,
-    ) -> Self {
+    ) -> Result<Self, UrdfError> {
         let mut genes: Vec<Gene> = subject
             .inertia_params()
             .iter()
@@ -92,12 +77,25 @@ impl PassiveProblem {
         ));
         let a0 = trial.angle_deg[0];
         genes.push(Gene::real(a0 - RELEASE_WINDOW_DEG, a0 + RELEASE_WINDOW_DEG));
-        Self {
-            evaluator: PassiveEvaluator::new(trial, subject, leg, dynamics, stepping),
+        Ok(Self {
+            evaluator: Evaluator::new(trial, subject, leg, dynamics, stepping)?,
             shape,
             genes,
             q2: subject.segments.shank_length_m,
+        })
+    }
+
+    /// The same problem simulated at another stepping.
+    pub fn with_stepping(&self, stepping: Stepping) -> Self {
+        Self {
+            evaluator: self.evaluator.with_stepping(stepping),
+            ..self.clone()
         }
+    }
+
+    /// MSE (deg²) of one gene vector.
+    pub fn mse(&self, x: &[f64]) -> f64 {
+        MeanSquare(self).objective(x)
     }
 
     pub fn decode(&self, x: &[f64]) -> Candidate {
@@ -142,51 +140,29 @@ impl PassiveProblem {
                 release_deg: t.angle_deg[0],
             })
         };
-        let best = S3_CANDIDATES
-            .iter()
-            .map(|&s3| (s3, self.objective(&with(s3))))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
+        let xs: Vec<Vec<f64>> = S3_CANDIDATES.iter().map(|&s3| with(s3)).collect();
+        let fs = MeanSquare(self).objectives(&xs);
+        let best = (0..xs.len())
+            .min_by(|&a, &b| fs[a].total_cmp(&fs[b]))
             .expect("candidates");
-        with(best.0)
+        xs[best].clone()
     }
 }
 
-impl Problem for PassiveProblem {
+impl LeastSquares for PassiveProblem {
     fn genes(&self) -> &[Gene] {
         &self.genes
     }
 
-    fn objective(&self, x: &[f64]) -> f64 {
-        let c = self.decode(x);
-        self.evaluator.mse(&c.body, &c.passive, c.release_deg)
-    }
-}
-
-/// The record of a fit, stored in the model file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Stage1Fit {
-    pub settings: Stage1Settings,
-    /// The training trial.
-    pub data: String,
-    /// Training MSE (deg²).
-    pub mse: f64,
-    /// Identified release angle of the training trial (deg).
-    pub release_deg: f64,
-    pub evaluations: usize,
-    pub history: Vec<crate::optim::GenerationStats>,
-}
-
-impl Stage1Fit {
-    /// The model file of a fit.
-    pub fn model(self, subject: &Subject, c: &Candidate) -> crate::model::ModelFile {
-        crate::model::ModelFile {
-            subject: subject.name.clone(),
-            body: Some(c.body),
-            passive: Some(c.passive.clone()),
-            active: None,
-            stage1: Some(self),
-        }
+    fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        self.evaluator.residuals_all(
+            xs.iter()
+                .map(|x| {
+                    let c = self.decode(x);
+                    pendulum_leg(&c.body, &c.passive, c.release_deg)
+                })
+                .collect(),
+        )
     }
 }
 
@@ -198,6 +174,12 @@ pub fn fit(
     checkpoint: Option<&std::path::Path>,
     observer: &mut dyn crate::optim::Observer,
 ) -> Result<(Candidate, Outcome), crate::optim::checkpoint::CheckpointError> {
+    let cma = CmaConfig {
+        population: Some(settings.population),
+        max_evaluations: settings.population * settings.generations + 1,
+        seed: settings.seed,
+        ..Default::default()
+    };
     let outcome = match settings.optimizer {
         Optimizer::Ga => {
             let config = GaConfig {
@@ -206,19 +188,53 @@ pub fn fit(
                 seed: settings.seed,
                 ..Default::default()
             };
-            crate::optim::minimise(problem, &config, &[], checkpoint, observer)?
+            crate::optim::minimise(&MeanSquare(problem), &config, &[], checkpoint, observer)?
         }
-        Optimizer::Cmaes => {
-            let config = CmaConfig {
-                population: Some(settings.population),
-                max_evaluations: settings.population * settings.generations + 1,
-                seed: settings.seed,
+        Optimizer::Cmaes => crate::optim::minimise_cma(
+            &MeanSquare(problem),
+            &cma,
+            Some(&problem.start(subject)),
+            observer,
+        ),
+        Optimizer::CmaesLm => {
+            let search = problem.with_stepping(Stepping {
+                dt: settings.search_dt_s,
+                substeps: settings.substeps,
+            });
+            let global = crate::optim::minimise_cma(
+                &MeanSquare(&search),
+                &cma,
+                Some(&search.start(subject)),
+                observer,
+            );
+            let config = LmConfig {
+                max_iterations: settings.lm_iterations,
                 ..Default::default()
             };
-            crate::optim::minimise_cma(problem, &config, Some(&problem.start(subject)), observer)
+            let local = polish(
+                problem,
+                &config,
+                &global.best_x,
+                (global.generations, global.evaluations),
+                observer,
+            );
+            let mut history = global.history;
+            history.extend(local.history);
+            Outcome { history, ..local }
         }
     };
     Ok((problem.decode(&outcome.best_x), outcome))
+}
+
+/// The model file of a stage-1 fit.
+pub fn model_file(subject: &Subject, c: &Candidate, fit: Stage1Fit) -> ModelFile {
+    ModelFile {
+        subject: subject.name.clone(),
+        body: Some(c.body),
+        passive: Some(c.passive.clone()),
+        stage1: Some(fit),
+        ..Default::default()
+    }
 }
 
 /// One run of a repeatability study (000 §3.1: the papers repeat the fit five times).
@@ -228,6 +244,68 @@ pub struct RunSummary {
     pub body: BodyParams,
     pub mse: f64,
     pub evaluations: usize,
+    /// Wall time of the run (s).
+    pub seconds: f64,
+}
+
+/// The best of several runs and a summary of each.
+pub struct Stage1Result {
+    pub candidate: Candidate,
+    pub fit: Stage1Fit,
+    pub runs: Vec<RunSummary>,
+}
+
+impl Stage1Result {
+    pub fn model(&self, subject: &Subject) -> ModelFile {
+        model_file(subject, &self.candidate, self.fit.clone())
+    }
+}
+
+/// Fits `runs` times with seeds `settings.seed`, `seed + 1`, … and keeps the best run (the
+/// papers repeat the fit five times, 000 §3.1). `data` names the training trial in the record.
+pub fn fit_runs(
+    problem: &PassiveProblem,
+    subject: &Subject,
+    settings: &Stage1Settings,
+    runs: u64,
+    data: &str,
+    checkpoint: Option<&std::path::Path>,
+    observer: &mut dyn crate::optim::Observer,
+) -> Result<Stage1Result, crate::optim::checkpoint::CheckpointError> {
+    let mut summaries = Vec::new();
+    let mut best: Option<(Candidate, Stage1Fit)> = None;
+    for seed in settings.seed..settings.seed + runs.max(1) {
+        let settings = Stage1Settings {
+            seed,
+            ..settings.clone()
+        };
+        let started = std::time::Instant::now();
+        let (candidate, outcome) = fit(problem, subject, &settings, checkpoint, observer)?;
+        summaries.push(RunSummary {
+            seed,
+            body: candidate.body,
+            mse: outcome.best_f,
+            evaluations: outcome.evaluations,
+            seconds: started.elapsed().as_secs_f64(),
+        });
+        if best.as_ref().is_none_or(|(_, f)| outcome.best_f < f.mse) {
+            let fit = Stage1Fit {
+                settings,
+                data: data.to_string(),
+                mse: outcome.best_f,
+                release_deg: candidate.release_deg,
+                evaluations: outcome.evaluations,
+                history: outcome.history,
+            };
+            best = Some((candidate, fit));
+        }
+    }
+    let (candidate, fit) = best.expect("at least one run");
+    Ok(Stage1Result {
+        candidate,
+        fit,
+        runs: summaries,
+    })
 }
 
 /// Mean and sample standard deviation.

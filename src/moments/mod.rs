@@ -3,6 +3,7 @@
 //!
 //! Sign convention (SPEC §1): a positive moment extends the knee (increases `θ`).
 
+pub mod activation;
 pub mod fuzzy;
 pub mod reference;
 mod simple;

@@ -1,11 +1,11 @@
 //! The physiological reference plant that generates the synthetic experiments (SPEC §4).
 //! It is deliberately not a fuzzy model: the identification must recover it.
 
-use std::collections::VecDeque;
 use std::f64::consts::FRAC_PI_2;
 
 use serde::{Deserialize, Serialize};
 
+use super::activation::DelayedLag;
 use super::{KneeMoment, KneeState};
 
 type FieldError = (String, String);
@@ -208,11 +208,7 @@ impl ActiveReference {
 
     /// Recruitment `r(PW) = 1 − exp(−(PW − PW_thr)/PW_s)` above threshold, else 0 (SPEC §4.2, Ding).
     pub fn recruitment(&self, pw_us: f64) -> f64 {
-        if pw_us <= self.threshold_us {
-            0.0
-        } else {
-            1.0 - (-(pw_us - self.threshold_us) / self.scale_us).exp()
-        }
+        super::activation::recruitment(pw_us, self.threshold_us, self.scale_us)
     }
 
     /// Moment–angle factor `exp(−((φK − 60)/60)²)`, `φK = 90 − θ` in degrees (SPEC §4.2).
@@ -232,39 +228,25 @@ impl ActiveReference {
     pub fn plant(&self) -> ActiveReferenceMoment {
         ActiveReferenceMoment {
             params: *self,
-            activation: 0.0,
+            lag: DelayedLag::new(self.activation_time_s, self.delay_s),
             fitness: 1.0,
-            history: VecDeque::new(),
         }
     }
 }
 
-/// [`ActiveReference`] with its state: activation `a`, fitness and the delay line of pulsewidths.
+/// [`ActiveReference`] with its state: activation `a` (the delayed lag of the recruitment)
+/// and fitness.
 #[derive(Debug, Clone)]
 pub struct ActiveReferenceMoment {
     pub params: ActiveReference,
-    activation: f64,
+    lag: DelayedLag,
     fitness: f64,
-    /// (time, pulsewidth) pairs not older than the delay.
-    history: VecDeque<(f64, f64)>,
 }
 
 impl ActiveReferenceMoment {
     /// Current activation `a ∈ [0, 1]`.
     pub fn activation(&self) -> f64 {
-        self.activation
-    }
-
-    /// Pulsewidth at `t − δ` from the delay line (0 before the record starts).
-    fn delayed_pulsewidth(&mut self, t: f64) -> f64 {
-        let t_delayed = t - self.params.delay_s;
-        while self.history.len() > 1 && self.history[1].0 <= t_delayed + 1e-12 {
-            self.history.pop_front();
-        }
-        match self.history.front() {
-            Some(&(t0, pw)) if t0 <= t_delayed + 1e-12 => pw,
-            _ => 0.0,
-        }
+        self.lag.value()
     }
 }
 
@@ -277,28 +259,27 @@ impl KneeMoment for ActiveReferenceMoment {
     fn moment(&self, s: &KneeState) -> f64 {
         let p = &self.params;
         p.max_moment_nm
-            * self.activation
+            * self.activation()
             * self.fitness
             * p.angle_factor(s.theta)
             * p.velocity_factor(s.omega)
     }
 
-    /// `τ_a ȧ = r(PW(t − δ)) − a`, integrated exactly for the step's constant input (SPEC §4.2).
+    /// `τ_a ȧ = r(PW(t − δ)) − a`, integrated exactly for the step's piecewise-constant input
+    /// (SPEC §4.2; `r` is memoryless, so delaying the recruitment is delaying the pulsewidth).
     fn advance(&mut self, s: &KneeState, dt: f64) {
-        self.history.push_back((s.t, s.pulsewidth_us));
-        let pw = self.delayed_pulsewidth(s.t);
-        let r = self.params.recruitment(pw);
-        let a = self.activation;
+        let a = self.activation();
         if let Some(f) = self.params.fatigue {
             let df = (f.min_fitness - self.fitness) * a / f.fatigue_time_s
                 + (1.0 - self.fitness) * (1.0 - a) / f.recovery_time_s;
             self.fitness = (self.fitness + dt * df).clamp(f.min_fitness, 1.0);
         }
-        self.activation = r + (a - r) * (-dt / self.params.activation_time_s).exp();
+        self.lag
+            .advance(s.t, self.params.recruitment(s.pulsewidth_us), dt);
     }
 
     fn internal_state(&self, out: &mut Vec<(&'static str, f64)>) {
-        out.push(("activation", self.activation));
+        out.push(("activation", self.activation()));
         if self.params.fatigue.is_some() {
             out.push(("fitness", self.fitness));
         }

@@ -10,12 +10,11 @@ use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::ga::{Outcome, StopReason};
 use super::observer::{GenerationStats, Observer};
-use super::problem::{Problem, evaluate};
+use super::problem::{Problem, evaluate, evaluate_all};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -118,10 +117,8 @@ pub fn minimise_cma(
                 (&mean + sigma * (&bd * z)).map(mirror)
             })
             .collect();
-        let fs: Vec<f64> = samples
-            .par_iter()
-            .map(|u| evaluate(problem, &decode(u)))
-            .collect();
+        let xs: Vec<Vec<f64>> = samples.iter().map(&decode).collect();
+        let fs = evaluate_all(problem, &xs);
         evaluations += lambda;
         let mut order: Vec<usize> = (0..lambda).collect();
         order.sort_by(|&a, &b| fs[a].total_cmp(&fs[b]));

@@ -7,7 +7,6 @@ use std::path::Path;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{
@@ -17,7 +16,7 @@ use super::checkpoint::{
 use super::encoding::{Chromosome, Encoding};
 use super::observer::{GenerationStats, Observer};
 use super::operators::{initial_population, mutate, ranking, reinsert, sus, xovdp};
-use super::problem::{Problem, evaluate};
+use super::problem::{Problem, evaluate_all};
 
 /// GA settings; the defaults are the papers' (SPEC §3.4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -118,12 +117,10 @@ struct Checkpoint {
     history: Vec<GenerationStats>,
 }
 
-/// Objective values of chromosomes, evaluated in parallel (order preserved).
-fn evaluate_all(problem: &dyn Problem, encoding: &Encoding, chroms: &[Chromosome]) -> Vec<f64> {
-    chroms
-        .par_iter()
-        .map(|c| evaluate(problem, &encoding.decode(c)))
-        .collect()
+/// Objective values of chromosomes, evaluated as one batch (order preserved).
+fn evaluate_chroms(problem: &dyn Problem, encoding: &Encoding, chroms: &[Chromosome]) -> Vec<f64> {
+    let xs: Vec<Vec<f64>> = chroms.iter().map(|c| encoding.decode(c)).collect();
+    evaluate_all(problem, &xs)
 }
 
 struct State {
@@ -147,7 +144,7 @@ impl State {
     ) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let chroms = initial_population(encoding, config.population, start, &mut rng);
-        let objv = evaluate_all(problem, encoding, &chroms);
+        let objv = evaluate_chroms(problem, encoding, &chroms);
         let mut s = Self {
             generation: 0,
             evaluations: chroms.len(),
@@ -193,7 +190,7 @@ impl State {
             selected.iter().map(|&i| self.chroms[i].clone()).collect();
         xovdp(&mut children, config.crossover, &mut self.rng);
         mutate(&mut children, config.mutation, &mut self.rng);
-        let child_objv = evaluate_all(problem, encoding, &children);
+        let child_objv = evaluate_chroms(problem, encoding, &children);
         self.evaluations += children.len();
         let key = self.objv.clone();
         reinsert(&mut self.chroms, &mut self.objv, &key, children, child_objv);

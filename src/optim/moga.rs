@@ -6,7 +6,6 @@ use std::path::Path;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{
@@ -15,7 +14,7 @@ use super::checkpoint::{
 use super::encoding::{Chromosome, Encoding};
 use super::observer::{GenerationStats, Observer};
 use super::operators::{initial_population, mutate, ranking, reinsert, sus, xovdp};
-use super::problem::{MultiProblem, evaluate_multi};
+use super::problem::{MultiProblem, evaluate_multi_all};
 
 /// MOGA settings; defaults are the papers' (000 §2.8: population 50, p_c 0.8, p_m 0.001).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -217,14 +216,9 @@ fn evaluate_all(
     encoding: &Encoding,
     chroms: &[Chromosome],
 ) -> Vec<(Vec<f64>, Vec<f64>)> {
-    chroms
-        .par_iter()
-        .map(|c| {
-            let x = encoding.decode(c);
-            let f = evaluate_multi(problem, &x);
-            (x, f)
-        })
-        .collect()
+    let xs: Vec<Vec<f64>> = chroms.iter().map(|c| encoding.decode(c)).collect();
+    let fs = evaluate_multi_all(problem, &xs);
+    xs.into_iter().zip(fs).collect()
 }
 
 impl State {

@@ -95,6 +95,12 @@ impl Progress {
     }
 }
 
+impl Drop for Progress {
+    fn drop(&mut self) {
+        self.bar.finish_and_clear();
+    }
+}
+
 impl Observer for Progress {
     fn observe(&mut self, s: &GenerationStats) {
         let rate = s.evaluations as f64 / self.started.elapsed().as_secs_f64().max(1e-9);

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{MfShape, check_scales, input_scale_gene, normalise, physical, variable};
 use crate::fuzzy::{Clause, Connective, Fis, FisError, Mf, Rule};
+use crate::moments::activation::{Activation, DelayedLag};
 use crate::moments::{KneeMoment, KneeState};
 use crate::optim::Gene;
 
@@ -292,7 +293,8 @@ impl ActiveModel {
         )
     }
 
-    /// The knee moment `M_a = S4 · FIS(clamp(S_pw PW), clamp(S_θ θ), clamp(S_θ̇ θ̇))`.
+    /// The papers' static knee moment `M_a = S4 · FIS(clamp(S_pw PW), clamp(S_θ θ),
+    /// clamp(S_θ̇ θ̇))` (000 §2.8).
     pub fn moment(&self) -> Result<FuzzyActive, FisError> {
         Ok(FuzzyActive {
             fis: self.fis()?,
@@ -302,7 +304,26 @@ impl ActiveModel {
                 self.s_velocity,
                 self.s_moment,
             ],
+            stage: None,
         })
+    }
+
+    /// The moment behind the activation stage of SPEC §3.6: the fuzzy system's first input is
+    /// the activation `a`, `τ ȧ = r(PW(t − δ)) − a`, instead of `PW`.
+    pub fn activated(&self, activation: &Activation) -> Result<FuzzyActive, FisError> {
+        activation.validate().map_err(FisError::Invalid)?;
+        Ok(FuzzyActive {
+            stage: Some((*activation, activation.lag())),
+            ..self.moment()?
+        })
+    }
+
+    /// [`ActiveModel::activated`] or, without an activation stage, [`ActiveModel::moment`].
+    pub fn knee_moment(&self, activation: Option<&Activation>) -> Result<FuzzyActive, FisError> {
+        match activation {
+            Some(a) => self.activated(a),
+            None => self.moment(),
+        }
     }
 }
 
@@ -311,10 +332,13 @@ impl ActiveModel {
 pub struct FuzzyActive {
     fis: Fis,
     s: [f64; 4],
+    /// The activation stage (SPEC §3.6); `None`: the papers' static model.
+    stage: Option<(Activation, DelayedLag)>,
 }
 
 impl FuzzyActive {
-    /// Active moment (Nm) at pulsewidth (µs), angle (deg) and velocity (deg/s).
+    /// Active moment (Nm) at pulsewidth (µs; behind an activation stage: the activation),
+    /// angle (deg) and velocity (deg/s).
     pub fn eval_units(&self, pw_us: f64, angle_deg: f64, velocity_deg_s: f64) -> f64 {
         let x = [
             normalise(self.s[0], pw_us),
@@ -329,7 +353,26 @@ impl KneeMoment for FuzzyActive {
     fn name(&self) -> &str {
         "fuzzy_active"
     }
+    /// Behind an activation stage, no activation is no moment: a muscle with no fibre recruited
+    /// produces no force, whatever the fuzzy map says there.
     fn moment(&self, s: &KneeState) -> f64 {
-        self.eval_units(s.pulsewidth_us, s.theta.to_degrees(), s.omega.to_degrees())
+        let input = match &self.stage {
+            Some((_, lag)) if lag.value() <= 0.0 => return 0.0,
+            Some((_, lag)) => lag.value(),
+            None => s.pulsewidth_us,
+        };
+        self.eval_units(input, s.theta.to_degrees(), s.omega.to_degrees())
+    }
+
+    fn advance(&mut self, s: &KneeState, dt: f64) {
+        if let Some((a, lag)) = &mut self.stage {
+            lag.advance(s.t, a.recruitment(s.pulsewidth_us), dt);
+        }
+    }
+
+    fn internal_state(&self, out: &mut Vec<(&'static str, f64)>) {
+        if let Some((_, lag)) = &self.stage {
+            out.push(("activation", lag.value()));
+        }
     }
 }

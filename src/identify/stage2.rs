@@ -1,0 +1,717 @@
+//! Stage 2 (000 §2.8, 002 §II.C; SPEC §3.3, §3.6): the fuzzy active FES moment, fitted to a
+//! stimulated swinging-leg trial with the stage-1 body and passive model held. The leg starts
+//! at rest at the model's own passive equilibrium and is driven by the pulsewidth programme
+//! that was delivered; the objective is the MSE (deg²) between measured and simulated angles.
+//!
+//! Genes: the active model's (439 grid125 / 689 full625, SPEC §3.3) and, with the activation
+//! stage (SPEC §3.6), `τ`, `δ`, the recruitment threshold and scale within the subject's
+//! `[activation]` ranges.
+
+use super::prior::{self, NodeGrid};
+use super::{Evaluator, TrialSeries};
+use crate::dynamics::RigidBody;
+use crate::engine::{LegModel, LegSetup, Stepping, UrdfError};
+use crate::fuzzy::{Connective, Mf};
+use crate::model::ModelFile;
+pub use crate::model::{ActivationMode, ActiveOptimizer, Pruning, Stage2Fit, Stage2Settings};
+use crate::moments::MomentSet;
+use crate::moments::activation::Activation;
+use crate::moments::fuzzy::{ActiveModel, PassiveModel, RuleBase};
+use crate::optim::problem::mean_square;
+use crate::optim::{
+    Anchored, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, MogaConfig, MultiProblem,
+    Observer, Outcome, Problem, polish,
+};
+use crate::stimulation::PulseTrain;
+use crate::subject::{BodyParams, Subject};
+use rayon::prelude::*;
+
+/// What keeps a stage-2 fit from starting.
+#[derive(Debug, thiserror::Error)]
+pub enum Stage2Error {
+    #[error("{0} has no stage-1 body and passive model: run `fesknee fit passive` first")]
+    NoStage1(String),
+    #[error(
+        "the stage-1 model has no rest angle between −60° and 80° (gravity and its passive moment never balance)"
+    )]
+    NoRest,
+    #[error("the stage-1 passive model is invalid: {0}")]
+    Passive(#[from] crate::fuzzy::FisError),
+    #[error(transparent)]
+    Urdf(#[from] UrdfError),
+    #[error("{0} has no active model: run `fesknee fit active` first")]
+    NoActive(String),
+    #[error("the trial is not stimulated: no pulsewidth above 0 µs in the programme")]
+    Unstimulated,
+    #[error(transparent)]
+    Checkpoint(#[from] crate::optim::checkpoint::CheckpointError),
+}
+
+/// The stage-2 identification problem.
+#[derive(Clone)]
+pub struct ActiveProblem {
+    pub evaluator: Evaluator,
+    pub body: BodyParams,
+    pub passive: PassiveModel,
+    /// The model's rest angle, where the trial starts (rad).
+    pub rest: f64,
+    pub rule_base: RuleBase,
+    pub activation: ActivationMode,
+    pub programme: PulseTrain,
+    genes: Vec<Gene>,
+}
+
+/// Nominal pulsewidth range the active model's input covers (µs, SPEC §4.4: 0–500).
+const PULSEWIDTH_RANGE_US: f64 = 500.0;
+/// Angle range the prior's angle terms span (deg): from hanging a little flexed to horizontal.
+const ANGLE_RANGE_DEG: [f64; 2] = [-10.0, 90.0];
+
+impl ActiveProblem {
+    /// The problem of fitting `model`'s active part (body and passive from stage 1) to `trial`
+    /// driven by `programme`.
+    pub fn new(
+        trial: TrialSeries,
+        programme: PulseTrain,
+        subject: &Subject,
+        leg: LegModel,
+        model: &ModelFile,
+        settings: &Stage2Settings,
+    ) -> Result<Self, Stage2Error> {
+        let (Some(body), Some(passive)) = (model.body, model.passive.clone()) else {
+            return Err(Stage2Error::NoStage1(model.subject.clone()));
+        };
+        if programme.pulsewidths_us.iter().all(|&p| p <= 0.0) {
+            return Err(Stage2Error::Unstimulated);
+        }
+        let moment = passive.moment()?;
+        let near = trial.angle_deg[0].to_radians();
+        let rest = RigidBody::new(body)
+            .rest_angle(|theta| moment.eval_deg(theta.to_degrees(), 0.0), near)
+            .ok_or(Stage2Error::NoRest)?;
+        let max_pw = programme
+            .pulsewidths_us
+            .iter()
+            .fold(0.0f64, |m, &p| m.max(p));
+        let mut genes = ActiveModel::genes(
+            settings.rule_base,
+            max_pw,
+            trial.max_abs_angle(),
+            trial.max_abs_velocity(),
+        );
+        if settings.activation == ActivationMode::Dynamic {
+            let r = subject.activation_ranges();
+            // The fuzzy system reads the activation a ∈ [0, 1], not the pulsewidth.
+            let n = settings.rule_base.gene_count();
+            genes[n - 4] = Gene::real(0.5, 2.0);
+            for p in [r.time_constant_s, r.delay_s, r.threshold_us, r.scale_us] {
+                genes.push(Gene::real(p.range[0], p.range[1]));
+            }
+        }
+        let evaluator =
+            Evaluator::new(trial, subject, leg, settings_backend(), settings.stepping())?
+                .with_stimulation(Some(programme.clone()));
+        Ok(Self {
+            evaluator,
+            body,
+            passive,
+            rest,
+            rule_base: settings.rule_base,
+            activation: settings.activation,
+            programme,
+            genes,
+        })
+    }
+
+    /// The FES trial of a complete model (to validate or simulate it), with the settings the
+    /// model was fitted with, or the defaults that match its parts.
+    pub fn for_model(
+        trial: TrialSeries,
+        programme: PulseTrain,
+        subject: &Subject,
+        leg: LegModel,
+        model: &ModelFile,
+    ) -> Result<Self, Stage2Error> {
+        let active = model
+            .active
+            .as_ref()
+            .ok_or_else(|| Stage2Error::NoActive(model.subject.clone()))?;
+        let settings = match &model.stage2 {
+            Some(fit) => fit.settings.clone(),
+            None => {
+                let mode = if model.activation.is_some() {
+                    ActivationMode::Dynamic
+                } else {
+                    ActivationMode::Static
+                };
+                Stage2Settings {
+                    rule_base: active.rule_base,
+                    ..Stage2Settings::defaults(ActiveOptimizer::Lm, mode, 1)
+                }
+            }
+        };
+        Self::new(trial, programme, subject, leg, model, &settings)
+    }
+
+    /// The same problem simulated at another stepping.
+    pub fn with_stepping(&self, stepping: Stepping) -> Self {
+        Self {
+            evaluator: self.evaluator.with_stepping(stepping),
+            ..self.clone()
+        }
+    }
+
+    /// The active model and activation stage of a gene vector.
+    pub fn decode(&self, x: &[f64]) -> (ActiveModel, Option<Activation>) {
+        let n = self.rule_base.gene_count();
+        let activation = (self.activation == ActivationMode::Dynamic).then(|| Activation {
+            time_constant_s: x[n],
+            delay_s: x[n + 1],
+            threshold_us: x[n + 2],
+            scale_us: x[n + 3],
+        });
+        (ActiveModel::from_genes(self.rule_base, &x[..n]), activation)
+    }
+
+    pub fn encode(&self, active: &ActiveModel, activation: Option<&Activation>) -> Vec<f64> {
+        let mut x = active.to_genes();
+        if let Some(a) = activation.filter(|_| self.activation == ActivationMode::Dynamic) {
+            x.extend([a.time_constant_s, a.delay_s, a.threshold_us, a.scale_us]);
+        }
+        x
+    }
+
+    /// The leg of the FES trial for a model: at the model's rest angle, passive and active
+    /// moments; `None` if the active model is invalid.
+    pub fn leg(&self, active: &ActiveModel, activation: Option<&Activation>) -> Option<LegSetup> {
+        Some(LegSetup {
+            body: self.body,
+            moments: MomentSet::new(vec![
+                Box::new(self.passive.moment().ok()?),
+                Box::new(active.knee_moment(activation).ok()?),
+            ]),
+            theta0: self.rest,
+            omega0: 0.0,
+        })
+    }
+
+    /// Simulated angles (deg) at the trial's times.
+    pub fn predict(
+        &self,
+        active: &ActiveModel,
+        activation: Option<&Activation>,
+    ) -> Option<Vec<f64>> {
+        self.evaluator.predict(self.leg(active, activation)?)
+    }
+
+    /// The full trajectory of a model on the trial (angles, moments, activation, link poses),
+    /// for recordings.
+    pub fn trajectory(
+        &self,
+        active: &ActiveModel,
+        activation: Option<&Activation>,
+    ) -> Option<crate::sim::Trajectory> {
+        let leg = self.leg(active, activation)?;
+        let mut plant = crate::engine::EngineLeg::new(
+            &self.evaluator.leg,
+            &leg.body,
+            leg.theta0,
+            0.0,
+            self.evaluator.stepping,
+        )
+        .ok()?;
+        let mut moments = leg.moments;
+        let t_end = self.evaluator.trial.time_s.last().copied().unwrap_or(0.0);
+        let steps = (t_end / self.evaluator.stepping.dt).ceil() as usize;
+        let pw = |t: f64| self.programme.at(t);
+        crate::sim::simulate(&mut plant, &mut moments, &pw, steps).ok()
+    }
+
+    /// Training MSE (deg²) of a model.
+    pub fn mse(&self, active: &ActiveModel, activation: Option<&Activation>) -> f64 {
+        let r = self
+            .evaluator
+            .residuals_all(vec![self.leg(active, activation)]);
+        mean_square(r[0].as_deref())
+    }
+
+    /// The equation-error start (see [`prior`]): membership functions at a physiological
+    /// partition, the activation stage from a grid over the subject's ranges, and rules that
+    /// reproduce `a_j · F` at every node, `F` the smooth angle–velocity map fitted to the moment
+    /// the data needed. The static model gets the same form with `a = r(PW)`, no lag.
+    pub fn prior_candidates(
+        &self,
+        subject: &Subject,
+        (smoothness, flatness): (f64, f64),
+        [n_tau, n_delay, n_threshold, n_scale]: [usize; 4],
+    ) -> Vec<Vec<f64>> {
+        let trial = &self.evaluator.trial;
+        let d = prior::derivatives(trial);
+        let passive = self.passive.moment().expect("checked in new");
+        let needed = prior::required_moment(&self.body, &passive, &d);
+        let n = self.rule_base.gene_count();
+        let bound = |i: usize, v: f64| self.genes[i].clamp(v);
+        let dynamic = self.activation == ActivationMode::Dynamic;
+        // The first input spans the activation [0, 1], or the pulsewidths 0–500 µs.
+        let s_input = bound(
+            n - 4,
+            if dynamic {
+                1.0
+            } else {
+                1.0 / PULSEWIDTH_RANGE_US
+            },
+        );
+        let s_angle = bound(n - 3, 1.0 / ANGLE_RANGE_DEG[1]);
+        let s_velocity = bound(n - 2, 0.8 / trial.max_abs_velocity());
+        let spaced = |lo: f64, hi: f64| -> Vec<f64> {
+            (0..5).map(|j| lo + (hi - lo) * j as f64 / 4.0).collect()
+        };
+        let grid = NodeGrid {
+            nodes: [
+                spaced(s_angle * ANGLE_RANGE_DEG[0], s_angle * ANGLE_RANGE_DEG[1]),
+                spaced(-1.0, 1.0),
+            ],
+        };
+        let x: Vec<[f64; 2]> = d
+            .iter()
+            .map(|&[theta, omega, _]| {
+                [
+                    (s_angle * theta.to_degrees()).clamp(-1.0, 1.0),
+                    (s_velocity * omega.to_degrees()).clamp(-1.0, 1.0),
+                ]
+            })
+            .collect();
+        let r = subject.activation_ranges();
+        let span = |p: crate::subject::Param, k: usize| -> Vec<f64> {
+            (0..k)
+                .map(|i| p.range[0] + (p.range[1] - p.range[0]) * i as f64 / (k - 1).max(1) as f64)
+                .collect()
+        };
+        let lags: Vec<(f64, f64)> = if dynamic {
+            span(r.time_constant_s, n_tau)
+                .into_iter()
+                .flat_map(|t| span(r.delay_s, n_delay).into_iter().map(move |d| (t, d)))
+                .collect()
+        } else {
+            vec![(0.0, 0.0)]
+        };
+        let recruitments: Vec<(f64, f64)> = span(r.threshold_us, n_threshold)
+            .into_iter()
+            .flat_map(|t| span(r.scale_us, n_scale).into_iter().map(move |s| (t, s)))
+            .collect();
+        // The output range: the moments the data needed (their 99th percentile of |M|).
+        let peak = {
+            let mut m: Vec<f64> = needed.iter().map(|v| v.abs()).collect();
+            m.sort_by(f64::total_cmp);
+            m[(m.len() * 99 / 100).min(m.len() - 1)]
+        };
+        let per_node = trial.time_s.len() as f64 / 25.0;
+        let weights = (smoothness * per_node, flatness * per_node);
+        let stages: Vec<((f64, f64), (f64, f64))> = lags
+            .iter()
+            .flat_map(|&lag| recruitments.iter().map(move |&rec| (lag, rec)))
+            .collect();
+        stages
+            .into_par_iter()
+            .map(|((tau, delay), (threshold, scale))| {
+                let stage = Activation {
+                    time_constant_s: tau,
+                    delay_s: delay,
+                    threshold_us: threshold,
+                    scale_us: scale,
+                };
+                let gain = if dynamic {
+                    prior::activation_at(&self.programme, &trial.time_s, &stage, 0.001)
+                } else {
+                    trial
+                        .time_s
+                        .iter()
+                        .map(|&t| stage.recruitment(self.programme.at(t)))
+                        .collect()
+                };
+                let (f, _) = grid.fit(&x, &gain, &needed, weights);
+                self.prior_model(
+                    dynamic,
+                    stage,
+                    &f,
+                    (s_input, s_angle, s_velocity, peak),
+                    &grid,
+                )
+            })
+            .collect()
+    }
+
+    /// The fuzzy model whose node (j, k) gives `a_j · F_k`.
+    pub fn prior_model(
+        &self,
+        dynamic: bool,
+        stage: Activation,
+        f: &[f64],
+        (s_input, s_angle, s_velocity, peak): (f64, f64, f64, f64),
+        grid: &NodeGrid,
+    ) -> Vec<f64> {
+        let n = self.rule_base.gene_count();
+        let bound = |i: usize, v: f64| self.genes[i].clamp(v);
+        let input_nodes: Vec<f64> = (0..5).map(|j| j as f64 / 4.0).collect();
+        // Node value of input node j: a_j · F, a_j the activation (dynamic) or r(PW_j).
+        let gain_at = |j: usize| {
+            if dynamic {
+                input_nodes[j]
+            } else {
+                stage.recruitment(input_nodes[j] / s_input)
+            }
+        };
+        let s_moment = bound(n - 1, peak / 0.75);
+        let tri = |c: &[f64]| -> Vec<Mf> {
+            let w = c[1] - c[0];
+            c.iter()
+                .map(|&b| Mf::Trimf {
+                    a: b - w,
+                    b,
+                    c: b + w,
+                })
+                .collect()
+        };
+        let mut model = ActiveModel::regular(
+            self.rule_base,
+            [s_input, s_angle, s_velocity, s_moment],
+            1.0,
+            |_| 2,
+        );
+        model.pulsewidth_terms = tri(&input_nodes);
+        model.angle_terms = tri(&grid.nodes[0]);
+        model.velocity_terms = tri(&grid.nodes[1]);
+        let output = model.fis().expect("a regular model");
+        for j in 0..5 {
+            for (k, &v) in f.iter().enumerate() {
+                let cell = j * 25 + k;
+                let target = (gain_at(j) * v / s_moment).clamp(-0.8, 0.8);
+                let weights = cell_weights(&output, target);
+                match self.rule_base {
+                    RuleBase::Full625 => {
+                        for (c, w) in weights.iter().enumerate() {
+                            model.rules[cell * 5 + c].weight = *w;
+                        }
+                    }
+                    RuleBase::Grid125 => {
+                        let (c, w) = weights
+                            .iter()
+                            .enumerate()
+                            .max_by(|a, b| a.1.total_cmp(b.1))
+                            .expect("five terms");
+                        model.rules[cell].consequent = c;
+                        model.rules[cell].weight = *w;
+                        model.rules[cell].connective = Connective::And;
+                    }
+                }
+            }
+        }
+        let x = self.encode(&model, dynamic.then_some(&stage));
+        x.iter()
+            .zip(&self.genes)
+            .map(|(&v, g)| g.clamp(v))
+            .collect()
+    }
+
+    /// The start of the fit: of the equation-error candidates (one per activation stage of
+    /// the grid), the one whose simulated trial (on `search`, a coarse stepping of this
+    /// problem) fits best. The equation error alone cannot tell recruitment from the angle
+    /// dependence along the trial; the simulated swing can.
+    pub fn prior(
+        &self,
+        subject: &Subject,
+        regularisation: (f64, f64),
+        grid: [usize; 4],
+        search: &ActiveProblem,
+    ) -> Vec<f64> {
+        let candidates = self.prior_candidates(subject, regularisation, grid);
+        let scores = MeanSquare(search).objectives(&candidates);
+        let best = (0..candidates.len())
+            .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
+            .expect("at least one candidate");
+        candidates[best].clone()
+    }
+
+    /// Genes the data can move from the prior: scales, activation, membership functions, and
+    /// the rules of every antecedent cell the prior fires on some sample, except the cells of
+    /// zero activation (dynamic), which stay at zero moment.
+    pub fn visited(&self, x: &[f64]) -> Vec<bool> {
+        let (model, activation) = self.decode(x);
+        let trial = &self.evaluator.trial;
+        let d = prior::derivatives(trial);
+        let u: Vec<f64> = match &activation {
+            Some(a) => prior::activation_at(&self.programme, &trial.time_s, a, 0.001),
+            None => trial.time_s.iter().map(|&t| self.programme.at(t)).collect(),
+        };
+        let mut cells = [false; 125];
+        let terms = [
+            &model.pulsewidth_terms,
+            &model.angle_terms,
+            &model.velocity_terms,
+        ];
+        let scales = [model.s_pulsewidth, model.s_angle, model.s_velocity];
+        for (&u, &[theta, omega, _]) in u.iter().zip(&d) {
+            let x = [u, theta.to_degrees(), omega.to_degrees()];
+            let firing: Vec<Vec<usize>> = (0..3)
+                .map(|i| {
+                    let xn = (scales[i] * x[i]).clamp(-1.0, 1.0);
+                    (0..5).filter(|&t| terms[i][t].eval(xn) > 0.0).collect()
+                })
+                .collect();
+            for &a in &firing[0] {
+                for &b in &firing[1] {
+                    for &c in &firing[2] {
+                        cells[a * 25 + b * 5 + c] = true;
+                    }
+                }
+            }
+        }
+        let n = self.rule_base.gene_count();
+        (0..self.genes.len())
+            .map(|i| {
+                if i < 60 || i >= n - 4 {
+                    return true;
+                }
+                let r = i - 60;
+                let cell = match self.rule_base {
+                    RuleBase::Full625 => r / 5,
+                    RuleBase::Grid125 => r / 3,
+                };
+                let resting = self.activation == ActivationMode::Dynamic && cell < 25;
+                // grid125: consequent and connective stay (integers); the weight may move.
+                let movable = self.rule_base == RuleBase::Full625 || r % 3 == 2;
+                movable && cells[cell] && !resting
+            })
+            .collect()
+    }
+}
+
+/// The backend of stage 2: the rapier scene (the fit's answer comes from the engine).
+fn settings_backend() -> crate::sim::Backend {
+    crate::sim::Backend::Rapier
+}
+
+/// Weights of the five consequents of one cell whose output (centroid, where only that cell
+/// fires) is `target` ∈ [−0.8, 0.8]: the two consequent terms around it, blended.
+fn cell_weights(output: &crate::fuzzy::Fis, target: f64) -> [f64; 5] {
+    let centroid = |w: &[f64; 5]| {
+        let mut alpha = [0.0; crate::fuzzy::MAX_TERMS];
+        alpha[..5].copy_from_slice(w);
+        output.defuzzify(&alpha)
+    };
+    // Along the path e0 → e0+e1 → e1 → e1+e2 → … the centroid increases; parametrise it
+    // by s ∈ [0, 8] and bisect.
+    let at = |s: f64| -> [f64; 5] {
+        let j = ((s / 2.0).floor() as usize).min(3);
+        let f = s - 2.0 * j as f64;
+        let mut w = [0.0; 5];
+        if f <= 1.0 {
+            w[j] = 1.0;
+            w[j + 1] = f;
+        } else {
+            w[j] = 2.0 - f;
+            w[j + 1] = 1.0;
+        }
+        w
+    };
+    let (mut lo, mut hi) = (0.0, 8.0);
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if centroid(&at(mid)) < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    at(0.5 * (lo + hi))
+}
+
+impl LeastSquares for ActiveProblem {
+    fn genes(&self) -> &[Gene] {
+        &self.genes
+    }
+
+    fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        self.evaluator.residuals_all(
+            xs.iter()
+                .map(|x| {
+                    let (active, activation) = self.decode(x);
+                    self.leg(&active, activation.as_ref())
+                })
+                .collect(),
+        )
+    }
+}
+
+/// The papers' two objectives (000 §2.8): MSE and the sum of the rule weights.
+impl MultiProblem for ActiveProblem {
+    fn genes(&self) -> &[Gene] {
+        &self.genes
+    }
+
+    fn objective_count(&self) -> usize {
+        2
+    }
+
+    fn objectives(&self, x: &[f64]) -> Vec<f64> {
+        self.objectives_all(&[x.to_vec()]).pop().unwrap_or_default()
+    }
+
+    fn objectives_all(&self, xs: &[Vec<f64>]) -> Vec<Vec<f64>> {
+        self.residuals(xs)
+            .iter()
+            .zip(xs)
+            .map(|(r, x)| vec![mean_square(r.as_deref()), self.decode(x).0.weight_sum()])
+            .collect()
+    }
+}
+
+/// A finished stage-2 fit.
+pub struct Stage2Result {
+    pub active: ActiveModel,
+    pub activation: Option<Activation>,
+    pub fit: Stage2Fit,
+}
+
+impl Stage2Result {
+    /// The complete model: `stage1`'s body and passive part with this active part.
+    pub fn model(&self, stage1: &ModelFile) -> ModelFile {
+        ModelFile {
+            active: Some(self.active.clone()),
+            activation: self.activation,
+            stage2: Some(self.fit.clone()),
+            ..stage1.clone()
+        }
+    }
+}
+
+/// Smoothness and flatness of the equation-error map, relative to the data's weight per node.
+pub const PRIOR_SMOOTHNESS: (f64, f64) = (0.5, 0.05);
+
+/// Runs the chosen optimiser. `data` and `stimulation` name the sources in the record.
+pub fn fit(
+    problem: &ActiveProblem,
+    subject: &Subject,
+    settings: &Stage2Settings,
+    (data, stimulation): (&str, &str),
+    observer: &mut dyn Observer,
+) -> Result<Stage2Result, Stage2Error> {
+    let mut front = Vec::new();
+    let mut pruning = None;
+    let outcome = match settings.optimizer {
+        ActiveOptimizer::Lm => {
+            let search = problem.with_stepping(Stepping {
+                dt: settings.search_dt_s,
+                substeps: settings.substeps,
+            });
+            let start = problem.prior(subject, PRIOR_SMOOTHNESS, settings.prior_grid, &search);
+            let free = problem.visited(&start);
+            let config = |iterations| LmConfig {
+                max_iterations: iterations,
+                ..Default::default()
+            };
+            let coarse = polish(
+                &Anchored::new(&search, start.clone(), &free, settings.ridge),
+                &config(settings.search_iterations),
+                &start,
+                (0, 0),
+                observer,
+            );
+            let fine = polish(
+                &Anchored::new(problem, start.clone(), &free, settings.ridge),
+                &config(settings.generations),
+                &coarse.best_x,
+                (coarse.generations, coarse.evaluations),
+                observer,
+            );
+            let mut history = coarse.history;
+            history.extend(fine.history.iter().cloned());
+            Outcome { history, ..fine }
+        }
+        ActiveOptimizer::Ga => {
+            let config = GaConfig {
+                population: settings.population,
+                generations: settings.generations,
+                seed: settings.seed,
+                ..Default::default()
+            };
+            crate::optim::minimise(&MeanSquare(problem), &config, &[], None, observer)?
+        }
+        ActiveOptimizer::Moga => {
+            let config = MogaConfig {
+                population: settings.population,
+                generations: settings.generations,
+                seed: settings.seed,
+                ..Default::default()
+            };
+            let out = crate::optim::minimise_multi(problem, &config, &[], None, observer)?;
+            front = out.front.iter().map(|e| [e.f[0], e.f[1]]).collect();
+            let chosen = choose_from_front(
+                &out.front
+                    .iter()
+                    .map(|e| (e.f[0], e.f[1]))
+                    .collect::<Vec<_>>(),
+            );
+            let best = &out.front[chosen];
+            Outcome {
+                best_x: best.x.clone(),
+                best_f: best.f[0],
+                generations: out.generations,
+                evaluations: out.evaluations,
+                history: out.history,
+                stop: crate::optim::StopReason::Generations,
+            }
+        }
+    };
+    let (mut active, activation) = problem.decode(&outcome.best_x);
+    let mut mse = problem.mse(&active, activation.as_ref());
+    if settings.optimizer == ActiveOptimizer::Moga {
+        let rules_before = active.rules.len();
+        let mean_weight = active.prune();
+        let mse_after = problem.mse(&active, activation.as_ref());
+        pruning = Some(Pruning {
+            rules_before,
+            rules_after: active.rules.len(),
+            mean_weight,
+            mse_before: mse,
+            mse_after,
+        });
+        mse = mse_after;
+    }
+    Ok(Stage2Result {
+        active,
+        activation,
+        fit: Stage2Fit {
+            settings: settings.clone(),
+            data: data.to_string(),
+            stimulation: stimulation.to_string(),
+            mse,
+            rest_deg: problem.rest.to_degrees(),
+            evaluations: outcome.evaluations,
+            history: outcome.history,
+            front,
+            pruning,
+        },
+    })
+}
+
+/// Within this fraction of the front's best MSE, the sparsest solution is chosen.
+pub const FRONT_TOLERANCE: f64 = 0.10;
+
+/// The solution taken from a Pareto front of (MSE, Σw): the smallest Σw among those whose MSE
+/// is within [`FRONT_TOLERANCE`] of the best (a sparse rule base that fits nearly as well).
+pub fn choose_from_front(front: &[(f64, f64)]) -> usize {
+    let best = front.iter().map(|f| f.0).fold(f64::INFINITY, f64::min);
+    (0..front.len())
+        .filter(|&i| front[i].0 <= best * (1.0 + FRONT_TOLERANCE))
+        .min_by(|&a, &b| front[a].1.total_cmp(&front[b].1))
+        .unwrap_or(0)
+}
+
+/// The pulsewidth programme of a trial: its `pulsewidth_us` column held between samples
+/// (zero-order), times from the first sample; `None` for a trial without the column.
+pub fn programme_of(trial: &crate::trial::Trial) -> Option<PulseTrain> {
+    let pw = trial.pulsewidth_us.as_ref()?;
+    let t0 = trial.time_s.first().copied().unwrap_or(0.0);
+    let times: Vec<f64> = trial.time_s.iter().map(|t| t - t0).collect();
+    Some(PulseTrain::hold(&times, pw))
+}

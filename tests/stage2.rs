@@ -1,0 +1,246 @@
+//! Stage 2: the FES trial's start at the model's own rest angle, no active moment without
+//! recruitment, recovering a known active model, and the papers' MOGA front and pruning.
+
+use std::path::Path;
+
+use fesknee::dynamics::RigidBody;
+use fesknee::engine::LegModel;
+use fesknee::experiment::Fes;
+use fesknee::identify::TrialSeries;
+use fesknee::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem};
+use fesknee::model::{ModelFile, Stage2Settings};
+use fesknee::moments::fuzzy::{MfShape, PassiveModel, RuleBase};
+use fesknee::optim::GenerationStats;
+use fesknee::optim::moga::dominates;
+use fesknee::stimulation::PulseTrain;
+use fesknee::subject::{BodyParams, Subject};
+
+fn subject() -> Subject {
+    Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap()
+}
+
+fn leg() -> LegModel {
+    LegModel::load(Path::new("urdf/leg.urdf")).unwrap()
+}
+
+fn body() -> BodyParams {
+    Subject::load(Path::new("scenes/subjects/s1-truth.toml"))
+        .unwrap()
+        .body()
+}
+
+/// A stage-1 model: the true body and a regular fuzzy passive model (3 Nm).
+fn stage1() -> ModelFile {
+    ModelFile {
+        subject: "S1".into(),
+        body: Some(body()),
+        passive: Some(PassiveModel::regular(
+            MfShape::Tri,
+            1.0 / 70.0,
+            1.0 / 300.0,
+            3.0,
+            0.9,
+        )),
+        ..Default::default()
+    }
+}
+
+/// One 3 s burst at `pw` µs after 1 s of rest, 8 s in all.
+fn burst(pw: f64) -> PulseTrain {
+    PulseTrain::from_fn(8.0, |t| if (1.0..4.0).contains(&t) { pw } else { 0.0 })
+}
+
+/// A placeholder trial at 20 Hz (only its times and first sample matter).
+fn times(duration: f64) -> TrialSeries {
+    let time_s: Vec<f64> = (0..=(duration * 20.0) as usize)
+        .map(|i| i as f64 / 20.0)
+        .collect();
+    TrialSeries {
+        angle_deg: vec![5.0; time_s.len()],
+        time_s,
+    }
+}
+
+/// Fast settings for debug-built tests: a 4 ms step throughout.
+fn settings(optimizer: ActiveOptimizer, activation: ActivationMode) -> Stage2Settings {
+    Stage2Settings {
+        dt_s: 0.004,
+        search_dt_s: 0.004,
+        ..Stage2Settings::defaults(optimizer, activation, 1)
+    }
+}
+
+#[test]
+fn the_fes_trial_starts_where_gravity_and_the_passive_moment_balance() {
+    let model = stage1();
+    let s = settings(ActiveOptimizer::Lm, ActivationMode::Dynamic);
+    let p = ActiveProblem::new(times(8.0), burst(250.0), &subject(), leg(), &model, &s).unwrap();
+    let passive = model.passive.unwrap().moment().unwrap();
+    let rigid = RigidBody::new(body());
+    let net = |theta: f64| rigid.gravity_moment(theta) + passive.eval_deg(theta.to_degrees(), 0.0);
+    // M_g(θ) + M_p(θ, 0) = 0 at the start (SPEC §2.1), and it is stable: the net moment
+    // pushes back on either side.
+    assert!(net(p.rest).abs() < 1e-9, "net moment {} Nm", net(p.rest));
+    assert!(net(p.rest - 0.02) > 0.0 && net(p.rest + 0.02) < 0.0);
+    println!("rest angle {:.3}°", p.rest.to_degrees());
+}
+
+#[test]
+fn stimulation_below_the_threshold_gives_no_active_moment() {
+    // The reference plant (threshold 131.4 µs, SPEC §4.2) at 120 µs stays at rest.
+    let truth = Subject::load(Path::new("scenes/subjects/s1-truth.toml")).unwrap();
+    let traj = Fes {
+        programme: burst(120.0),
+    }
+    .simulate(&truth, &leg())
+    .unwrap();
+    let k = traj
+        .moment_names
+        .iter()
+        .position(|n| n == "active_reference")
+        .unwrap();
+    assert!(traj.moments[k].iter().all(|&m| m == 0.0));
+    let moved = traj
+        .theta
+        .iter()
+        .map(|t| (t - traj.theta[0]).abs().to_degrees())
+        .fold(0.0, f64::max);
+    assert!(moved < 0.01, "moved {moved}°");
+    // A fuzzy active model behind an activation stage whose threshold is above the
+    // programme's pulsewidth: not one step of active moment.
+    let s = settings(ActiveOptimizer::Lm, ActivationMode::Dynamic);
+    let p = ActiveProblem::new(times(8.0), burst(120.0), &subject(), leg(), &stage1(), &s).unwrap();
+    let x = p
+        .prior_candidates(&subject(), stage2::PRIOR_SMOOTHNESS, [1; 4])
+        .remove(0);
+    let (active, mut activation) = p.decode(&x);
+    activation.as_mut().unwrap().threshold_us = 150.0;
+    let traj = p.trajectory(&active, activation.as_ref()).unwrap();
+    let k = traj
+        .moment_names
+        .iter()
+        .position(|n| n == "fuzzy_active")
+        .unwrap();
+    assert!(traj.moments[k].iter().all(|&m| m == 0.0));
+}
+
+#[test]
+fn a_known_active_model_is_recovered_from_its_own_noise_free_trial() {
+    let subject = subject();
+    let s = Stage2Settings {
+        prior_grid: [2, 2, 2, 2],
+        search_iterations: 4,
+        generations: 0,
+        ..settings(ActiveOptimizer::Lm, ActivationMode::Dynamic)
+    };
+    let programme = PulseTrain::from_fn(8.0, |t| {
+        // A ramp up to 300 µs and a hold, then rest.
+        if t < 1.0 {
+            0.0
+        } else if t < 2.0 {
+            300.0 * (t - 1.0)
+        } else if t < 4.0 {
+            300.0
+        } else {
+            0.0
+        }
+    });
+    let placeholder = ActiveProblem::new(
+        times(8.0),
+        programme.clone(),
+        &subject,
+        leg(),
+        &stage1(),
+        &s,
+    )
+    .unwrap();
+    // The known model: a start candidate with a slower, later activation and other rules.
+    let mut x = placeholder
+        .prior_candidates(&subject, stage2::PRIOR_SMOOTHNESS, [1; 4])
+        .remove(0);
+    let (mut known, mut act) = placeholder.decode(&x);
+    let a = act.as_mut().unwrap();
+    (a.time_constant_s, a.delay_s, a.threshold_us, a.scale_us) = (0.25, 0.04, 110.0, 250.0);
+    known.s_moment = 12.0;
+    for (i, r) in known.rules.iter_mut().enumerate().skip(125) {
+        r.weight = (r.weight + 0.3 * ((i % 7) as f64 / 7.0)).min(1.0);
+    }
+    x = placeholder.encode(&known, act.as_ref());
+    let (known, act) = placeholder.decode(&x);
+    let truth = placeholder.predict(&known, act.as_ref()).unwrap();
+    let mut trial = times(8.0);
+    trial.angle_deg = truth;
+    let p = ActiveProblem::new(trial, programme, &subject, leg(), &stage1(), &s).unwrap();
+    let start = p.prior(&subject, stage2::PRIOR_SMOOTHNESS, s.prior_grid, &p);
+    let (a0, s0) = p.decode(&start);
+    let start_mse = p.mse(&a0, s0.as_ref());
+    let result = stage2::fit(
+        &p,
+        &subject,
+        &s,
+        ("known", "burst"),
+        &mut |_: &GenerationStats| {},
+    )
+    .unwrap();
+    println!(
+        "known model: start MSE {start_mse:.3}, fitted {:.4} after {} evaluations",
+        result.fit.mse, result.fit.evaluations
+    );
+    assert!(start_mse > 1.0);
+    assert!(result.fit.mse < 0.1 * start_mse, "{}", result.fit.mse);
+    assert!(result.fit.mse.is_finite() && result.activation.is_some());
+}
+
+#[test]
+fn the_papers_moga_keeps_a_non_dominated_front_and_prunes_below_the_mean_weight() {
+    let subject = subject();
+    let s = Stage2Settings {
+        population: 8,
+        generations: 3,
+        ..settings(ActiveOptimizer::Moga, ActivationMode::Static)
+    };
+    assert_eq!(s.rule_base, RuleBase::Grid125);
+    let mut trial = times(8.0);
+    for (a, t) in trial.angle_deg.iter_mut().zip(&trial.time_s) {
+        *a = if (1.5..4.5).contains(t) { 40.0 } else { 5.0 };
+    }
+    let p = ActiveProblem::new(trial, burst(250.0), &subject, leg(), &stage1(), &s).unwrap();
+    let result = stage2::fit(
+        &p,
+        &subject,
+        &s,
+        ("steps", "burst"),
+        &mut |_: &GenerationStats| {},
+    )
+    .unwrap();
+    let front = &result.fit.front;
+    assert!(!front.is_empty());
+    for a in front {
+        for b in front {
+            assert!(!dominates(a, b), "{a:?} dominates {b:?} on the front");
+        }
+    }
+    // The chosen solution is the sparsest within 10 % of the front's best MSE.
+    let best = front.iter().map(|f| f[0]).fold(f64::INFINITY, f64::min);
+    let chosen = stage2::choose_from_front(&front.iter().map(|f| (f[0], f[1])).collect::<Vec<_>>());
+    assert!(front[chosen][0] <= 1.1 * best);
+    assert!(
+        front
+            .iter()
+            .filter(|f| f[0] <= 1.1 * best)
+            .all(|f| f[1] >= front[chosen][1])
+    );
+    // Pruning kept exactly the rules at or above the mean weight of the chosen 125.
+    let pruning = result.fit.pruning.unwrap();
+    assert_eq!(pruning.rules_before, 125);
+    assert!((pruning.mean_weight - front[chosen][1] / 125.0).abs() < 1e-9);
+    assert!(
+        result
+            .active
+            .rules
+            .iter()
+            .all(|r| r.weight >= pruning.mean_weight)
+    );
+    assert_eq!(result.active.rules.len(), pruning.rules_after);
+    assert!(pruning.mse_after.is_finite() && result.fit.mse == pruning.mse_after);
+}
