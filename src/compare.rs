@@ -28,10 +28,15 @@ pub enum CompareError {
     },
 }
 
-/// The steppings compared besides the scene's own.
-pub const EXTRA_STEPPINGS: [Stepping; 3] = [
+/// The steppings compared besides the scene's own: the fits' accurate step (1 ms, 1 substep),
+/// their coarse search step (4 ms), and others.
+pub const EXTRA_STEPPINGS: [Stepping; 4] = [
     Stepping {
         dt: 0.001,
+        substeps: 1,
+    },
+    Stepping {
+        dt: 0.004,
         substeps: 1,
     },
     Stepping {

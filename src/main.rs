@@ -252,9 +252,15 @@ struct FitActiveArgs {
     /// MOGA/GA population (default 50).
     #[arg(long)]
     population: Option<usize>,
-    /// MOGA/GA generations (200/170), or lm iterations at the accurate step (4).
+    /// MOGA/GA generations (200/170), or lm iterations at the accurate step (8).
     #[arg(long)]
     generations: Option<usize>,
+    /// lm: iterations at the coarse 4 ms step first (20).
+    #[arg(long)]
+    search_iterations: Option<usize>,
+    /// lm: ridge ρ pulling every gene towards the equation-error start (500).
+    #[arg(long)]
+    ridge: Option<f64>,
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Rerun recording: convergence, measured vs simulated, pulsewidth, activation, front.
@@ -326,6 +332,10 @@ struct FitPassiveArgs {
     /// cmaes-lm: Levenberg–Marquardt iterations at most (default 40).
     #[arg(long)]
     lm_iterations: Option<usize>,
+    /// cmaes-lm: ridge ρ pulling the fuzzy genes towards the regular partition in the polish
+    /// (default 0: none).
+    #[arg(long)]
+    ridge: Option<f64>,
     /// Simulation step (s).
     #[arg(long, default_value_t = 0.001)]
     dt: f64,
@@ -686,6 +696,7 @@ fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     settings.generations = a.generations.unwrap_or(settings.generations);
     settings.search_dt_s = a.search_dt.unwrap_or(settings.search_dt_s.max(a.dt));
     settings.lm_iterations = a.lm_iterations.unwrap_or(settings.lm_iterations);
+    settings.ridge = a.ridge.unwrap_or(settings.ridge);
     let problem = PassiveProblem::new(
         TrialSeries::of(&trial),
         &subject,
@@ -793,6 +804,8 @@ fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
     }
     settings.population = a.population.unwrap_or(settings.population);
     settings.generations = a.generations.unwrap_or(settings.generations);
+    settings.search_iterations = a.search_iterations.unwrap_or(settings.search_iterations);
+    settings.ridge = a.ridge.unwrap_or(settings.ridge);
     let problem = ActiveProblem::new(
         TrialSeries::of(&trial),
         programme,

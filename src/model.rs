@@ -115,6 +115,9 @@ impl Optimizer {
 pub const SEARCH_DT_S: f64 = 0.004;
 /// Levenberg–Marquardt iterations at most, by default.
 pub const LM_ITERATIONS: usize = 40;
+/// Ridge of the stage-1 polish by default: none (a ridge towards the regular partition cost
+/// training accuracy and did not make validation better on the default trials).
+pub const RIDGE: f64 = 0.0;
 
 /// Settings of a stage-1 fit, stored in the model file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -136,6 +139,10 @@ pub struct Stage1Settings {
     /// `cmaes-lm`: Levenberg–Marquardt iterations at most.
     #[serde(default = "default_lm_iterations")]
     pub lm_iterations: usize,
+    /// `cmaes-lm`: ridge weight `ρ` of the polish pulling the fuzzy genes (membership
+    /// functions, rule weights) towards the regular partition of SPEC §3.2.
+    #[serde(default)]
+    pub ridge: f64,
 }
 
 fn default_search_dt() -> f64 {
@@ -160,6 +167,7 @@ impl Stage1Settings {
             generations: optimizer.default_generations(),
             search_dt_s: SEARCH_DT_S,
             lm_iterations: LM_ITERATIONS,
+            ridge: RIDGE,
         }
     }
 
@@ -247,7 +255,7 @@ impl Stage2Settings {
     /// The defaults of `optimizer` (the papers' settings for `moga` and `ga`).
     pub fn defaults(optimizer: ActiveOptimizer, activation: ActivationMode, seed: u64) -> Self {
         let (rule_base, population, generations) = match optimizer {
-            ActiveOptimizer::Lm => (RuleBase::Full625, 0, 4),
+            ActiveOptimizer::Lm => (RuleBase::Full625, 0, 8),
             ActiveOptimizer::Moga => (RuleBase::Grid125, 50, 200),
             ActiveOptimizer::Ga => (RuleBase::Full625, 50, 170),
         };
@@ -261,8 +269,8 @@ impl Stage2Settings {
             dt_s: 0.001,
             substeps: 1,
             search_dt_s: 0.004,
-            search_iterations: 12,
-            ridge: 50.0,
+            search_iterations: 20,
+            ridge: 500.0,
             prior_grid: [6, 5, 8, 6],
         }
     }
@@ -310,6 +318,8 @@ pub struct Stage2Fit {
     /// The model's own rest angle the trial starts from (deg).
     pub rest_deg: f64,
     pub evaluations: usize,
+    /// One entry per generation (MOGA: the MSE objective) or per Levenberg–Marquardt iteration
+    /// (`lm`: the mean square of the residuals including the ridge, coarse step first).
     pub history: Vec<crate::optim::GenerationStats>,
     /// MOGA: the final Pareto front as (MSE, Σw), sorted by MSE.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

@@ -45,7 +45,7 @@ pub struct Pipeline {
 #[derive(Debug, Clone)]
 pub struct ActiveReport {
     pub settings: Stage2Settings,
-    pub result_mse: f64,
+    pub training_mse: f64,
     pub rules: usize,
     pub validation: Validation,
     pub seconds: f64,
@@ -165,6 +165,7 @@ impl Pipeline {
         save(out, "fes-validation", &fes_valid, Some(&programmes[1]))?;
 
         // Stage 1.
+        let stage1_started = std::time::Instant::now();
         let stepping = self.settings.stepping();
         let problem = PassiveProblem::new(
             TrialSeries::of(&train),
@@ -185,6 +186,7 @@ impl Pipeline {
             observer.as_mut(),
         )?;
         drop(observer);
+        let stage1_seconds = stage1_started.elapsed().as_secs_f64();
         let stage1_model = result.model(&subject);
         stage1_model.save(&out.join("passive.json"))?;
         let (candidate, fit) = (result.candidate, result.fit);
@@ -240,7 +242,7 @@ impl Pipeline {
                 .context("the fitted model does not simulate the FES validation trial")?;
             active.push(ActiveReport {
                 settings: settings.clone(),
-                result_mse: result.fit.mse,
+                training_mse: result.fit.mse,
                 rules: result.active.rules.len(),
                 validation: v,
                 seconds: t0.elapsed().as_secs_f64(),
@@ -258,7 +260,7 @@ impl Pipeline {
             &fit,
             &candidate,
             &validation,
-            seconds,
+            stage1_seconds,
         );
         markdown.push_str(&active_report(&active));
         std::fs::write(out.join("report.md"), &markdown)?;
@@ -271,10 +273,7 @@ impl Pipeline {
             record(
                 out,
                 &truth,
-                &fit,
-                &problem.evaluator.trial,
-                &predicted,
-                &candidate,
+                (&fit, &problem.evaluator.trial, &predicted, &candidate),
                 [
                     (&train_traj, &train, "pendulum-train"),
                     (&valid_traj, &valid, "pendulum-validation"),
@@ -342,7 +341,7 @@ fn active_report(rows: &[ActiveReport]) -> String {
             s,
             "| {} | {:.4} | {:.4} | {:.2} | {} | {:.0} | {} |",
             stage2_label(&r.settings),
-            r.result_mse,
+            r.training_mse,
             r.validation.mse,
             r.validation.max_error_deg,
             r.rules,
@@ -367,10 +366,7 @@ fn active_report(rows: &[ActiveReport]) -> String {
 fn record(
     out: &std::path::Path,
     truth: &Subject,
-    fit: &Stage1Fit,
-    trial: &TrialSeries,
-    predicted: &[f64],
-    c: &Candidate,
+    (fit, trial, predicted, c): (&Stage1Fit, &TrialSeries, &[f64], &Candidate),
     experiments: [(&Trajectory, &Trial, &str); 4],
     complete: Option<&(ActiveProblem, Stage2Result)>,
 ) -> Result<()> {
@@ -411,7 +407,7 @@ fn report(
     let st = &fit.settings;
     let _ = writeln!(
         s,
-        "Optimiser {:?} (population/λ {}, {} generations, seed {}), {:?} dynamics at dt {} s with {} substep(s), {:?} membership functions; {} evaluations, {:.0} s wall time.\n",
+        "Optimiser {:?} (population/λ {}, {} generations, seed {}), {:?} dynamics at dt {} s with {} substep(s), {:?} membership functions; {} evaluations, {:.0} s wall time for the fit.\n",
         st.optimizer,
         st.population,
         st.generations,

@@ -548,7 +548,8 @@ fn compiled_rule_tables_agree_with_the_rule_by_rule_evaluation() {
                     .collect();
                 let (a, b) = (fis.eval(&x), fis.eval_generic(&x));
                 assert!((a - b).abs() <= 1e-12, "{a} vs {b} at {x:?}");
-                assert_eq!(fis.term_strengths(&x), fis.term_strengths_generic(&x));
+                let (sa, sb) = (fis.term_strengths(&x), fis.term_strengths_generic(&x));
+                assert!(sa.iter().zip(&sb).all(|(p, q)| (p - q).abs() <= 1e-12));
                 checked += 1;
             }
         }

@@ -445,7 +445,7 @@ fn anchored_problems_hold_frozen_genes_and_add_the_ridge() {
         Gene::real(-1.0, 1.0),
     ]);
     let prior = vec![1.0, -1.0, 0.5];
-    let anchored = Anchored::new(&problem, prior.clone(), &[true, true, false], 4.0);
+    let anchored = Anchored::new(&problem, prior.clone(), &[true, true, false], vec![4.0; 3]);
     // The frozen gene's bounds collapse onto the prior.
     assert_eq!(
         (anchored.genes()[2].lo(), anchored.genes()[2].hi()),

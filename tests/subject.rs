@@ -86,3 +86,40 @@ fn missing_file_names_the_path() {
     let e = Subject::load(Path::new("scenes/subjects/nobody.toml")).unwrap_err();
     assert!(matches!(e, SubjectError::Io { .. }) && e.to_string().contains("nobody.toml"));
 }
+
+#[test]
+fn the_activation_table_is_optional_and_checked_field_by_field() {
+    // Absent: SPEC §5's defaults.
+    let s = parse(&text()).unwrap();
+    let r = s.activation_ranges();
+    assert_eq!(
+        (r.time_constant_s.value, r.time_constant_s.range),
+        (0.30, [0.05, 0.60])
+    );
+    assert_eq!((r.delay_s.value, r.delay_s.range), (0.05, [0.0, 0.12]));
+    // Present in part: the given entries, defaults for the others.
+    let t = format!(
+        "{}\n[activation]\ndelay_s = {{ value = 0.02, range = [0.0, 0.05] }}\n",
+        text()
+    );
+    let r = parse(&t).unwrap().activation_ranges();
+    assert_eq!(r.delay_s.range, [0.0, 0.05]);
+    assert_eq!(r.time_constant_s.range, [0.05, 0.60]);
+    // A time constant range reaching 0, and a value outside its range, name the field.
+    for (entry, field) in [
+        (
+            "time_constant_s = { value = 0.3, range = [0.0, 0.6] }",
+            "activation.time_constant_s",
+        ),
+        (
+            "threshold_us = { value = 400.0, range = [20.0, 300.0] }",
+            "activation.threshold_us",
+        ),
+    ] {
+        let t = format!("{}\n[activation]\n{entry}\n", text());
+        match parse(&t) {
+            Err(SubjectError::Invalid { field: f, .. }) => assert_eq!(f, field),
+            other => panic!("{entry}: {other:?}"),
+        }
+    }
+}

@@ -1,8 +1,9 @@
 //! The compiled inner loop of a grid rule base: every rule names one term of every input
 //! (no "don't care", no NOT), so the rules compile into flat weight tables and an evaluation
-//! visits only the terms that fire. The result equals the generic rule-by-rule evaluation
-//! exactly: `w · min(μ)` and `w · max(μ)` are monotone in `w`, so the largest weight per
-//! (antecedent, consequent) gives the same firing strength as the rules one by one.
+//! visits only the terms that fire. The rule tables change nothing: `w · min(μ)` and
+//! `w · max(μ)` are monotone in `w`, so the largest weight per (antecedent, consequent) gives
+//! the same firing strength as the rules one by one; triangles are evaluated without branches
+//! or divisions, within an ulp of `trimf`.
 
 use super::{Clause, Connective, MAX_TERMS, Mf, Rule, Variable};
 
@@ -13,10 +14,50 @@ const MAX_CELLS: usize = 4096;
 const INPUTS: usize = 4;
 const TERMS: usize = 8;
 
+/// A membership function prepared for the inner loop: a non-degenerate triangle as
+/// `max(0, min((x − a)/(b − a), (c − x)/(c − b)))` with the divisions turned into products and
+/// no branch (within an ulp of `trimf`, which the tests bound at 1e-12); anything else as is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Term {
+    Triangle {
+        a: f64,
+        c: f64,
+        rise: f64,
+        fall: f64,
+    },
+    Other(Mf),
+}
+
+impl Term {
+    fn new(mf: Mf) -> Self {
+        match mf {
+            Mf::Trimf { a, b, c } if a < b && b < c => Term::Triangle {
+                a,
+                c,
+                rise: 1.0 / (b - a),
+                fall: 1.0 / (c - b),
+            },
+            mf => Term::Other(mf),
+        }
+    }
+
+    #[inline(always)]
+    fn eval(&self, x: f64) -> f64 {
+        match *self {
+            Term::Triangle { a, c, rise, fall } => {
+                let (up, down) = ((x - a) * rise, (c - x) * fall);
+                let m = if up < down { up } else { down };
+                if m > 0.0 { m } else { 0.0 }
+            }
+            Term::Other(mf) => mf.eval(x),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Compiled {
     /// Terms of each input.
-    mfs: Vec<Vec<Mf>>,
+    mfs: Vec<Vec<Term>>,
     /// Terms per input.
     terms: Vec<usize>,
     /// Output terms.
@@ -69,7 +110,7 @@ impl Compiled {
         Some(Self {
             mfs: inputs
                 .iter()
-                .map(|v| v.terms.iter().map(|t| t.mf).collect())
+                .map(|v| v.terms.iter().map(|t| Term::new(t.mf)).collect())
                 .collect(),
             terms,
             outputs,
@@ -106,12 +147,16 @@ impl Compiled {
                 for i in 0..n {
                     let t = firing[i][pos[i]];
                     cell = cell * self.terms[i] + t;
-                    degree = degree.min(mu[i][t]);
+                    let m = mu[i][t];
+                    degree = if m < degree { m } else { degree };
                 }
+                // Plain comparisons: weights and degrees are finite and ≥ 0, a zero weight
+                // changes nothing.
                 let w = &self.and_w[cell * self.outputs..(cell + 1) * self.outputs];
                 for (a, &wc) in alpha.iter_mut().zip(w) {
-                    if wc > 0.0 {
-                        *a = a.max(wc * degree);
+                    let v = wc * degree;
+                    if v > *a {
+                        *a = v;
                     }
                 }
                 let mut i = n;

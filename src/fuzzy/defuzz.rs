@@ -30,6 +30,36 @@ pub fn sampled_centroid(
     support: &[(usize, usize)],
     alpha: &[f64],
 ) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { sampled_centroid_avx2(range, points, table, support, alpha) };
+    }
+    sampled_centroid_portable(range, points, table, support, alpha)
+}
+
+/// [`sampled_centroid`] compiled for AVX2 (4 lanes of f64 instead of 2): the same operations
+/// in the same order, so the same result to the bit.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn sampled_centroid_avx2(
+    range: [f64; 2],
+    points: &[f64; SAMPLES],
+    table: &[[f64; SAMPLES]],
+    support: &[(usize, usize)],
+    alpha: &[f64],
+) -> f64 {
+    sampled_centroid_portable(range, points, table, support, alpha)
+}
+
+#[inline(always)]
+fn sampled_centroid_portable(
+    range: [f64; 2],
+    points: &[f64; SAMPLES],
+    table: &[[f64; SAMPLES]],
+    support: &[(usize, usize)],
+    alpha: &[f64],
+) -> f64 {
     let mut firing = [(0usize, 0.0f64); MAX_TERMS];
     let mut n = 0;
     let (mut first, mut last) = (SAMPLES, 0);

@@ -220,7 +220,9 @@ impl<'a> Sampler<'a> {
 
     /// Step `k` went from angle `before` to `after` (rad).
     fn boundary(&mut self, k: usize, before: f64, after: f64, failed: bool) {
-        self.failed |= failed || !(after.abs() < MAX_ANGLE);
+        // A NaN angle fails too (the comparison is false).
+        let inside = after.abs() < MAX_ANGLE;
+        self.failed |= failed || !inside;
         if self.failed {
             return;
         }

@@ -12,7 +12,8 @@ pub use crate::model::{LM_ITERATIONS, Optimizer, SEARCH_DT_S, Stage1Fit, Stage1S
 use crate::moments::MomentSet;
 use crate::moments::fuzzy::{MfShape, PassiveModel};
 use crate::optim::{
-    CmaConfig, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, Outcome, Problem, polish,
+    Anchored, CmaConfig, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, Outcome, Problem,
+    polish,
 };
 use crate::sim::Backend;
 use crate::subject::{BodyParams, Subject};
@@ -126,26 +127,33 @@ impl PassiveProblem {
     /// scales 1/max|x| of the data, release at the first sample, and the output scale S3 of
     /// [`S3_CANDIDATES`] that fits best (nine evaluations).
     pub fn start(&self, subject: &Subject) -> Vec<f64> {
-        let t = &self.evaluator.trial;
-        let with = |s3: f64| {
-            self.encode(&Candidate {
-                body: subject.body(),
-                passive: PassiveModel::regular(
-                    self.shape,
-                    1.0 / t.max_abs_angle(),
-                    1.0 / t.max_abs_velocity(),
-                    s3,
-                    0.9,
-                ),
-                release_deg: t.angle_deg[0],
-            })
-        };
-        let xs: Vec<Vec<f64>> = S3_CANDIDATES.iter().map(|&s3| with(s3)).collect();
+        let xs: Vec<Vec<f64>> = S3_CANDIDATES
+            .iter()
+            .map(|&s3| self.start_at(subject, s3))
+            .collect();
         let fs = MeanSquare(self).objectives(&xs);
         let best = (0..xs.len())
             .min_by(|&a, &b| fs[a].total_cmp(&fs[b]))
             .expect("candidates");
         xs[best].clone()
+    }
+}
+
+impl PassiveProblem {
+    /// The natural start with output scale `s3`.
+    pub fn start_at(&self, subject: &Subject, s3: f64) -> Vec<f64> {
+        let t = &self.evaluator.trial;
+        self.encode(&Candidate {
+            body: subject.body(),
+            passive: PassiveModel::regular(
+                self.shape,
+                1.0 / t.max_abs_angle(),
+                1.0 / t.max_abs_velocity(),
+                s3,
+                0.9,
+            ),
+            release_deg: t.angle_deg[0],
+        })
     }
 }
 
@@ -211,8 +219,23 @@ pub fn fit(
                 max_iterations: settings.lm_iterations,
                 ..Default::default()
             };
+            // The polish may move every gene, the fuzzy ones at a price: a ridge towards the
+            // regular partition keeps the surface where the swing does not reach it smooth.
+            let regular =
+                problem.start_at(subject, problem.decode(&global.best_x).passive.s_moment);
+            let n = regular.len();
+            let ridge: Vec<f64> = (0..n)
+                .map(|i| {
+                    if (5..n - 4).contains(&i) {
+                        settings.ridge
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let anchored = Anchored::new(problem, regular, &vec![true; n], ridge);
             let local = polish(
-                problem,
+                &anchored,
                 &config,
                 &global.best_x,
                 (global.generations, global.evaluations),

@@ -22,6 +22,7 @@ use crate::optim::{
     Anchored, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, MogaConfig, MultiProblem,
     Observer, Outcome, Problem, polish,
 };
+use crate::sim::Backend;
 use crate::stimulation::PulseTrain;
 use crate::subject::{BodyParams, Subject};
 use rayon::prelude::*;
@@ -107,9 +108,9 @@ impl ActiveProblem {
                 genes.push(Gene::real(p.range[0], p.range[1]));
             }
         }
-        let evaluator =
-            Evaluator::new(trial, subject, leg, settings_backend(), settings.stepping())?
-                .with_stimulation(Some(programme.clone()));
+        // Always the rapier scene: the fit's answer comes from the engine.
+        let evaluator = Evaluator::new(trial, subject, leg, Backend::Rapier, settings.stepping())?
+            .with_stimulation(Some(programme.clone()));
         Ok(Self {
             evaluator,
             body,
@@ -341,7 +342,7 @@ impl ActiveProblem {
     }
 
     /// The fuzzy model whose node (j, k) gives `a_j · F_k`.
-    pub fn prior_model(
+    fn prior_model(
         &self,
         dynamic: bool,
         stage: Activation,
@@ -485,11 +486,6 @@ impl ActiveProblem {
     }
 }
 
-/// The backend of stage 2: the rapier scene (the fit's answer comes from the engine).
-fn settings_backend() -> crate::sim::Backend {
-    crate::sim::Backend::Rapier
-}
-
 /// Weights of the five consequents of one cell whose output (centroid, where only that cell
 /// fires) is `target` ∈ [−0.8, 0.8]: the two consequent terms around it, blended.
 fn cell_weights(output: &crate::fuzzy::Fis, target: f64) -> [f64; 5] {
@@ -605,19 +601,20 @@ pub fn fit(
             });
             let start = problem.prior(subject, PRIOR_SMOOTHNESS, settings.prior_grid, &search);
             let free = problem.visited(&start);
+            let ridge = vec![settings.ridge; start.len()];
             let config = |iterations| LmConfig {
                 max_iterations: iterations,
                 ..Default::default()
             };
             let coarse = polish(
-                &Anchored::new(&search, start.clone(), &free, settings.ridge),
+                &Anchored::new(&search, start.clone(), &free, ridge.clone()),
                 &config(settings.search_iterations),
                 &start,
                 (0, 0),
                 observer,
             );
             let fine = polish(
-                &Anchored::new(problem, start.clone(), &free, settings.ridge),
+                &Anchored::new(problem, start.clone(), &free, ridge),
                 &config(settings.generations),
                 &coarse.best_x,
                 (coarse.generations, coarse.evaluations),

@@ -124,17 +124,18 @@ pub fn evaluate_multi_all(problem: &dyn MultiProblem, xs: &[Vec<f64>]) -> Vec<Ve
 }
 
 /// A least-squares problem anchored to a prior: only the `free` genes move (the others stay at
-/// the prior's values), and each free gene adds the ridge residual `√ρ (x − x_prior)/(hi − lo)`,
-/// which keeps genes the data barely see where the prior put them.
+/// the prior's values), and each free gene `i` with `ridge[i] > 0` adds the residual
+/// `√ρ_i (x_i − prior_i)/(hi − lo)`, which keeps genes the data barely see where the prior
+/// put them.
 pub struct Anchored<'a, L: ?Sized> {
     inner: &'a L,
     genes: Vec<Gene>,
     prior: Vec<f64>,
-    ridge: f64,
+    ridge: Vec<f64>,
 }
 
 impl<'a, L: LeastSquares + ?Sized> Anchored<'a, L> {
-    pub fn new(inner: &'a L, prior: Vec<f64>, free: &[bool], ridge: f64) -> Self {
+    pub fn new(inner: &'a L, prior: Vec<f64>, free: &[bool], ridge: Vec<f64>) -> Self {
         let genes = inner
             .genes()
             .iter()
@@ -164,18 +165,16 @@ impl<L: LeastSquares + ?Sized> LeastSquares for Anchored<'_, L> {
     }
 
     fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
-        let w = self.ridge.max(0.0).sqrt();
         self.inner
             .residuals(xs)
             .into_iter()
             .zip(xs)
             .map(|(r, x)| {
                 let mut r = r?;
-                if w > 0.0 {
-                    for ((g, &v), &p) in self.genes.iter().zip(x).zip(&self.prior) {
-                        if g.hi() > g.lo() {
-                            r.push(w * (v - p) / (g.hi() - g.lo()));
-                        }
+                let genes = self.genes.iter().zip(x).zip(&self.prior).zip(&self.ridge);
+                for (((g, &v), &p), &rho) in genes {
+                    if g.hi() > g.lo() && rho > 0.0 {
+                        r.push(rho.sqrt() * (v - p) / (g.hi() - g.lo()));
                     }
                 }
                 Some(r)
