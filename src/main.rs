@@ -405,8 +405,26 @@ enum Part {
     Active,
 }
 
-fn main() -> Result<()> {
-    match Cli::parse().command {
+/// Runs the command; a failure prints one line, `error: ` and the reason with its context.
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse().command) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // The context chain, without causes the messages already quote.
+            let mut line = e.to_string();
+            for cause in e.chain().skip(1).map(|c| c.to_string()) {
+                if !line.contains(&cause) {
+                    line = format!("{line}: {cause}");
+                }
+            }
+            eprintln!("error: {line}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(command: Command) -> Result<()> {
+    match command {
         Command::Pipeline(args) => cmd_pipeline(args),
         Command::Simulate {
             scene,
@@ -697,6 +715,7 @@ fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     settings.search_dt_s = a.search_dt.unwrap_or(settings.search_dt_s.max(a.dt));
     settings.lm_iterations = a.lm_iterations.unwrap_or(settings.lm_iterations);
     settings.ridge = a.ridge.unwrap_or(settings.ridge);
+    settings.check()?;
     let problem = PassiveProblem::new(
         TrialSeries::of(&trial),
         &subject,
@@ -806,6 +825,7 @@ fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
     settings.generations = a.generations.unwrap_or(settings.generations);
     settings.search_iterations = a.search_iterations.unwrap_or(settings.search_iterations);
     settings.ridge = a.ridge.unwrap_or(settings.ridge);
+    settings.check()?;
     let problem = ActiveProblem::new(
         TrialSeries::of(&trial),
         programme,

@@ -153,7 +153,77 @@ fn default_lm_iterations() -> usize {
     LM_ITERATIONS
 }
 
+/// A fit setting outside its range: the setting (as the CLI option names it) and the range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{option} must be {allowed}, got {got}")]
+pub struct SettingError {
+    pub option: &'static str,
+    pub allowed: &'static str,
+    pub got: String,
+}
+
+fn setting(
+    ok: bool,
+    option: &'static str,
+    allowed: &'static str,
+    got: impl std::fmt::Display,
+) -> Result<(), SettingError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(SettingError {
+            option,
+            allowed,
+            got: got.to_string(),
+        })
+    }
+}
+
+/// A simulation step a fit accepts (s): positive, at most 10 ms.
+fn step_ok(dt: f64) -> bool {
+    dt.is_finite() && dt > 0.0 && dt <= 0.01
+}
+
 impl Stage1Settings {
+    /// Every setting within its range, checked before the first evaluation.
+    pub fn check(&self) -> Result<(), SettingError> {
+        setting(step_ok(self.dt_s), "--dt", "in (0, 0.01] s", self.dt_s)?;
+        setting(
+            step_ok(self.search_dt_s),
+            "--search-dt",
+            "in (0, 0.01] s",
+            self.search_dt_s,
+        )?;
+        setting(
+            (1..=64).contains(&self.substeps),
+            "--substeps",
+            "1 to 64",
+            self.substeps,
+        )?;
+        let min_population = match self.optimizer {
+            Optimizer::Ga => 2,
+            Optimizer::Cmaes | Optimizer::CmaesLm => 4,
+        };
+        setting(
+            self.population >= min_population && self.population <= 10_000,
+            "--population",
+            "4 to 10000 (GA: 2 to 10000)",
+            self.population,
+        )?;
+        setting(
+            (1..=1_000_000).contains(&self.generations),
+            "--generations",
+            "1 to 1000000",
+            self.generations,
+        )?;
+        setting(
+            self.ridge.is_finite() && self.ridge >= 0.0,
+            "--ridge",
+            "a number >= 0",
+            self.ridge,
+        )
+    }
+
     /// The defaults of `optimizer` for a fit on `dynamics`.
     pub fn defaults(optimizer: Optimizer, seed: u64) -> Self {
         Self {
@@ -252,6 +322,49 @@ pub struct Stage2Settings {
 }
 
 impl Stage2Settings {
+    /// Every setting within its range, checked before the first evaluation.
+    pub fn check(&self) -> Result<(), SettingError> {
+        setting(step_ok(self.dt_s), "dt_s", "in (0, 0.01] s", self.dt_s)?;
+        setting(
+            step_ok(self.search_dt_s),
+            "search_dt_s",
+            "in (0, 0.01] s",
+            self.search_dt_s,
+        )?;
+        setting(
+            (1..=64).contains(&self.substeps),
+            "substeps",
+            "1 to 64",
+            self.substeps,
+        )?;
+        if self.optimizer != ActiveOptimizer::Lm {
+            setting(
+                (2..=10_000).contains(&self.population),
+                "--population",
+                "2 to 10000",
+                self.population,
+            )?;
+            setting(
+                (1..=1_000_000).contains(&self.generations),
+                "--generations",
+                "1 to 1000000",
+                self.generations,
+            )?;
+        }
+        setting(
+            self.ridge.is_finite() && self.ridge >= 0.0,
+            "--ridge",
+            "a number >= 0",
+            self.ridge,
+        )?;
+        setting(
+            self.prior_grid.iter().all(|&n| (1..=50).contains(&n)),
+            "prior_grid",
+            "1 to 50 points per parameter",
+            format!("{:?}", self.prior_grid),
+        )
+    }
+
     /// The defaults of `optimizer` (the papers' settings for `moga` and `ga`).
     pub fn defaults(optimizer: ActiveOptimizer, activation: ActivationMode, seed: u64) -> Self {
         let (rule_base, population, generations) = match optimizer {

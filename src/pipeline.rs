@@ -126,6 +126,10 @@ impl Pipeline {
         progress: &mut dyn FnMut(&str, usize) -> Box<dyn Observer>,
     ) -> Result<PipelineReport> {
         let started = std::time::Instant::now();
+        self.settings.check()?;
+        for s in &self.active {
+            s.check()?;
+        }
         let out = &self.out;
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         let truth = Subject::load(&self.truth)?;

@@ -272,3 +272,40 @@ fn pipeline_writes_everything_to_one_folder() {
         "{report}"
     );
 }
+
+#[test]
+fn absurd_fit_settings_are_refused_before_the_first_evaluation() {
+    let trial = tmp("settings.csv");
+    let out = fesknee(&[
+        "experiment",
+        "pendulum",
+        "--duration",
+        "2",
+        "--out",
+        trial.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    for (option, value) in [
+        ("--dt", "0"),
+        ("--dt", "1"),
+        ("--search-dt", "0.5"),
+        ("--population", "0"),
+        ("--generations", "0"),
+    ] {
+        let model = tmp("never.json");
+        let out = fesknee(&[
+            "fit",
+            "passive",
+            "--data",
+            trial.to_str().unwrap(),
+            "--out",
+            model.to_str().unwrap(),
+            option,
+            value,
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{option} {value} was accepted");
+        assert!(err.contains(option) && !err.contains("panicked"), "{err}");
+        assert!(!model.exists());
+    }
+}

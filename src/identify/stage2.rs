@@ -46,6 +46,8 @@ pub enum Stage2Error {
     Unstimulated,
     #[error(transparent)]
     Checkpoint(#[from] crate::optim::checkpoint::CheckpointError),
+    #[error(transparent)]
+    Setting(#[from] crate::model::SettingError),
 }
 
 /// The stage-2 identification problem.
@@ -591,6 +593,7 @@ pub fn fit(
     (data, stimulation): (&str, &str),
     observer: &mut dyn Observer,
 ) -> Result<Stage2Result, Stage2Error> {
+    settings.check()?;
     let mut front = Vec::new();
     let mut pruning = None;
     let outcome = match settings.optimizer {
