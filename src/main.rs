@@ -1009,8 +1009,9 @@ fn cmd_fis(command: FisCommand) -> Result<()> {
                     .physical_fis()?,
                 Part::Active => file
                     .active
+                    .as_ref()
                     .with_context(|| format!("{} has no active model", model.display()))?
-                    .physical_fis()?,
+                    .physical_fis(file.activation.is_some())?,
             };
             std::fs::write(&out, fis_file::to_fis(&fis))
                 .with_context(|| format!("writing {}", out.display()))?;

@@ -460,7 +460,7 @@ fn exported_knee_models_evaluate_like_the_models_in_physical_units() {
         .map(|b| b.clamp(rng.random_range(b.lo()..=b.hi())))
         .collect();
     let model = ActiveModel::from_genes(RuleBase::Grid125, &g);
-    let fis = from_fis(&to_fis(&model.physical_fis().unwrap()), "a.fis").unwrap();
+    let fis = from_fis(&to_fis(&model.physical_fis(false).unwrap()), "a.fis").unwrap();
     let moment = model.moment().unwrap();
     for _ in 0..50 {
         let pw = rng.random_range(0.0..0.99) / model.s_pulsewidth;

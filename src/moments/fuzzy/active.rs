@@ -276,15 +276,20 @@ impl ActiveModel {
     }
 
     /// The system in µs, degrees, deg/s and Nm, for MATLAB.
-    pub fn physical_fis(&self) -> Result<Fis, FisError> {
+    /// Behind an activation stage (`activated`), the first input is the activation `a`
+    /// (dimensionless), and named so.
+    pub fn physical_fis(&self, activated: bool) -> Result<Fis, FisError> {
         let n = self.fis()?;
         let s = [self.s_pulsewidth, self.s_angle, self.s_velocity];
-        let inputs = n
+        let mut inputs: Vec<_> = n
             .inputs()
             .iter()
             .zip(s)
             .map(|(v, s)| physical(v, s, true))
             .collect();
+        if activated {
+            inputs[0].name = "activation".into();
+        }
         Fis::new(
             "active",
             inputs,
