@@ -179,25 +179,52 @@ fn setting(
     }
 }
 
-/// A simulation step a fit accepts (s): positive, at most 10 ms.
-fn step_ok(dt: f64) -> bool {
-    dt.is_finite() && dt > 0.0 && dt <= 0.01
+/// The accurate and the search step (s) in (0, 10 ms], and 1 to 64 substeps.
+fn check_steps(
+    (dt_option, dt): (&'static str, f64),
+    (search_option, search_dt): (&'static str, f64),
+    substeps: usize,
+) -> Result<(), SettingError> {
+    let step_ok = |dt: f64| dt.is_finite() && dt > 0.0 && dt <= 0.01;
+    setting(step_ok(dt), dt_option, "in (0, 0.01] s", dt)?;
+    setting(
+        step_ok(search_dt),
+        search_option,
+        "in (0, 0.01] s",
+        search_dt,
+    )?;
+    setting(
+        (1..=64).contains(&substeps),
+        "--substeps",
+        "1 to 64",
+        substeps,
+    )
+}
+
+fn check_generations(generations: usize) -> Result<(), SettingError> {
+    setting(
+        (1..=1_000_000).contains(&generations),
+        "--generations",
+        "1 to 1000000",
+        generations,
+    )
+}
+
+fn check_ridge(ridge: f64) -> Result<(), SettingError> {
+    setting(
+        ridge.is_finite() && ridge >= 0.0,
+        "--ridge",
+        "a number >= 0",
+        ridge,
+    )
 }
 
 impl Stage1Settings {
     /// Every setting within its range, checked before the first evaluation.
     pub fn check(&self) -> Result<(), SettingError> {
-        setting(step_ok(self.dt_s), "--dt", "in (0, 0.01] s", self.dt_s)?;
-        setting(
-            step_ok(self.search_dt_s),
-            "--search-dt",
-            "in (0, 0.01] s",
-            self.search_dt_s,
-        )?;
-        setting(
-            (1..=64).contains(&self.substeps),
-            "--substeps",
-            "1 to 64",
+        check_steps(
+            ("--dt", self.dt_s),
+            ("--search-dt", self.search_dt_s),
             self.substeps,
         )?;
         let min_population = match self.optimizer {
@@ -210,18 +237,8 @@ impl Stage1Settings {
             "4 to 10000 (GA: 2 to 10000)",
             self.population,
         )?;
-        setting(
-            (1..=1_000_000).contains(&self.generations),
-            "--generations",
-            "1 to 1000000",
-            self.generations,
-        )?;
-        setting(
-            self.ridge.is_finite() && self.ridge >= 0.0,
-            "--ridge",
-            "a number >= 0",
-            self.ridge,
-        )
+        check_generations(self.generations)?;
+        check_ridge(self.ridge)
     }
 
     /// The defaults of `optimizer` for a fit on `dynamics`.
@@ -324,17 +341,9 @@ pub struct Stage2Settings {
 impl Stage2Settings {
     /// Every setting within its range, checked before the first evaluation.
     pub fn check(&self) -> Result<(), SettingError> {
-        setting(step_ok(self.dt_s), "dt_s", "in (0, 0.01] s", self.dt_s)?;
-        setting(
-            step_ok(self.search_dt_s),
-            "search_dt_s",
-            "in (0, 0.01] s",
-            self.search_dt_s,
-        )?;
-        setting(
-            (1..=64).contains(&self.substeps),
-            "substeps",
-            "1 to 64",
+        check_steps(
+            ("dt_s", self.dt_s),
+            ("search_dt_s", self.search_dt_s),
             self.substeps,
         )?;
         if self.optimizer != ActiveOptimizer::Lm {
@@ -344,19 +353,9 @@ impl Stage2Settings {
                 "2 to 10000",
                 self.population,
             )?;
-            setting(
-                (1..=1_000_000).contains(&self.generations),
-                "--generations",
-                "1 to 1000000",
-                self.generations,
-            )?;
+            check_generations(self.generations)?;
         }
-        setting(
-            self.ridge.is_finite() && self.ridge >= 0.0,
-            "--ridge",
-            "a number >= 0",
-            self.ridge,
-        )?;
+        check_ridge(self.ridge)?;
         setting(
             self.prior_grid.iter().all(|&n| (1..=50).contains(&n)),
             "prior_grid",

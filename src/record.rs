@@ -154,15 +154,8 @@ impl Recorder {
         Ok(())
     }
 
-    /// A stage-1 fit: convergence, measured vs simulated angle, membership functions and the
-    /// passive-moment surface (the papers' Fig. 6, 7 and 9).
-    pub fn stage1_fit(
-        &self,
-        history: &[crate::optim::GenerationStats],
-        measured: &crate::identify::TrialSeries,
-        simulated_deg: &[f64],
-        passive: &crate::moments::fuzzy::PassiveModel,
-    ) -> Result<(), RecordError> {
+    /// A fit's convergence (best and mean objective) on the `generation` timeline.
+    fn convergence(&self, history: &[crate::optim::GenerationStats]) -> Result<(), RecordError> {
         self.rec.reset_time();
         for h in history {
             self.rec
@@ -174,10 +167,33 @@ impl Recorder {
             }
         }
         self.rec.reset_time();
+        Ok(())
+    }
+
+    /// Measured and simulated angles of a fitted trial, on `sim_time`.
+    fn measured_and_simulated(
+        &self,
+        measured: &crate::identify::TrialSeries,
+        simulated_deg: &[f64],
+    ) -> Result<(), RecordError> {
         for (i, &t) in measured.time_s.iter().enumerate() {
             self.scalar("fit/measured_deg", t, measured.angle_deg[i])?;
             self.scalar("fit/simulated_deg", t, simulated_deg[i])?;
         }
+        Ok(())
+    }
+
+    /// A stage-1 fit: convergence, measured vs simulated angle, membership functions and the
+    /// passive-moment surface (the papers' Fig. 6, 7 and 9).
+    pub fn stage1_fit(
+        &self,
+        history: &[crate::optim::GenerationStats],
+        measured: &crate::identify::TrialSeries,
+        simulated_deg: &[f64],
+        passive: &crate::moments::fuzzy::PassiveModel,
+    ) -> Result<(), RecordError> {
+        self.convergence(history)?;
+        self.measured_and_simulated(measured, simulated_deg)?;
         self.rec.reset_time();
         let names = crate::moments::fuzzy::TERM_NAMES;
         for (var, terms) in [
@@ -227,28 +243,14 @@ impl Recorder {
         problem: &crate::identify::stage2::ActiveProblem,
         result: &crate::identify::stage2::Stage2Result,
     ) -> Result<(), RecordError> {
-        self.rec.reset_time();
-        for h in &result.fit.history {
-            self.rec
-                .set_time_sequence("generation", h.generation as i64);
-            for (path, v) in [("fit/best_mse", h.best_ever), ("fit/mean_mse", h.mean)] {
-                if v.is_finite() {
-                    self.rec.log(path, &Scalars::single(v)).map_err(log_err)?;
-                }
-            }
-        }
-        self.rec.reset_time();
+        self.convergence(&result.fit.history)?;
         let activation = result.activation.as_ref();
         if let Some(traj) = problem.trajectory(&result.active, activation) {
             self.leg_geometry(&problem.evaluator.geometry)?;
             self.trajectory(&traj, 50.0)?;
         }
         if let Some(simulated) = problem.predict(&result.active, activation) {
-            let trial = &problem.evaluator.trial;
-            for (i, &t) in trial.time_s.iter().enumerate() {
-                self.scalar("fit/measured_deg", t, trial.angle_deg[i])?;
-                self.scalar("fit/simulated_deg", t, simulated[i])?;
-            }
+            self.measured_and_simulated(&problem.evaluator.trial, &simulated)?;
         }
         self.rec.reset_time();
         if !result.fit.front.is_empty() {
