@@ -2,6 +2,7 @@
 
 use fesknee::fuzzy::fis_file::{from_fis, to_fis};
 use fesknee::fuzzy::{Clause, Connective, Defuzz, Fis, FisError, Mf, Rule, Term, Variable};
+use fesknee::identify::genes::{active_genes, passive_genes};
 use fesknee::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -281,14 +282,14 @@ fn passive_table3_model_by_hand() {
 
 #[test]
 fn gene_counts_are_the_papers() {
-    assert_eq!(PassiveModel::genes(MfShape::Tri, 70.0, 300.0).len(), 73);
-    assert_eq!(PassiveModel::genes(MfShape::Gauss, 70.0, 300.0).len(), 58);
+    assert_eq!(passive_genes(MfShape::Tri, 70.0, 300.0).len(), 73);
+    assert_eq!(passive_genes(MfShape::Gauss, 70.0, 300.0).len(), 58);
     assert_eq!(
-        ActiveModel::genes(RuleBase::Grid125, 300.0, 70.0, 300.0).len(),
+        active_genes(RuleBase::Grid125, 300.0, 70.0, 300.0).len(),
         439
     );
     assert_eq!(
-        ActiveModel::genes(RuleBase::Full625, 300.0, 70.0, 300.0).len(),
+        active_genes(RuleBase::Full625, 300.0, 70.0, 300.0).len(),
         689
     );
     for shape in [MfShape::Tri, MfShape::Gauss] {
@@ -437,7 +438,7 @@ fn fis_export_import_round_trips_bit_for_bit() {
 fn exported_knee_models_evaluate_like_the_models_in_physical_units() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     for shape in [MfShape::Tri, MfShape::Gauss] {
-        let genes = PassiveModel::genes(shape, 70.0, 300.0);
+        let genes = passive_genes(shape, 70.0, 300.0);
         for _ in 0..10 {
             let g: Vec<f64> = genes
                 .iter()
@@ -454,7 +455,7 @@ fn exported_knee_models_evaluate_like_the_models_in_physical_units() {
             }
         }
     }
-    let genes = ActiveModel::genes(RuleBase::Grid125, 400.0, 70.0, 300.0);
+    let genes = active_genes(RuleBase::Grid125, 400.0, 70.0, 300.0);
     let g: Vec<f64> = genes
         .iter()
         .map(|b| b.clamp(rng.random_range(b.lo()..=b.hi())))
@@ -525,7 +526,7 @@ fn compiled_rule_tables_agree_with_the_rule_by_rule_evaluation() {
         for _ in 0..20 {
             let fis = match base {
                 None => {
-                    let genes = PassiveModel::genes(MfShape::Tri, 70.0, 300.0);
+                    let genes = passive_genes(MfShape::Tri, 70.0, 300.0);
                     let g: Vec<f64> = genes
                         .iter()
                         .map(|b| rng.random_range(b.lo()..=b.hi()))
@@ -533,7 +534,7 @@ fn compiled_rule_tables_agree_with_the_rule_by_rule_evaluation() {
                     PassiveModel::from_genes(MfShape::Tri, &g).fis().unwrap()
                 }
                 Some(base) => {
-                    let genes = ActiveModel::genes(base, 400.0, 70.0, 300.0);
+                    let genes = active_genes(base, 400.0, 70.0, 300.0);
                     let g: Vec<f64> = genes
                         .iter()
                         .map(|b| b.clamp(rng.random_range(b.lo()..=b.hi())))

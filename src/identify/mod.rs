@@ -2,6 +2,7 @@
 //! the fuzzy passive model to a pendulum trial; validation measures a model on another trial.
 
 pub mod evaluate;
+pub mod genes;
 pub mod prior;
 pub mod stage1;
 pub mod stage2;

@@ -71,7 +71,7 @@ impl PassiveProblem {
             .iter()
             .map(|(_, p)| Gene::real(p.range[0], p.range[1]))
             .collect();
-        genes.extend(PassiveModel::genes(
+        genes.extend(super::genes::passive_genes(
             shape,
             trial.max_abs_angle(),
             trial.max_abs_velocity(),

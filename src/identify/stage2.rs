@@ -95,7 +95,7 @@ impl ActiveProblem {
             .pulsewidths_us
             .iter()
             .fold(0.0f64, |m, &p| m.max(p));
-        let mut genes = ActiveModel::genes(
+        let mut genes = super::genes::active_genes(
             settings.rule_base,
             max_pw,
             trial.max_abs_angle(),

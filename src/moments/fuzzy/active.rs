@@ -3,11 +3,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{MfShape, check_scales, input_scale_gene, normalise, physical, variable};
+use super::{MfShape, check_scales, normalise, physical, variable};
 use crate::fuzzy::{Clause, Connective, Fis, FisError, Mf, Rule};
 use crate::moments::activation::{Activation, DelayedLag};
 use crate::moments::{KneeMoment, KneeState};
-use crate::optim::Gene;
 
 /// Which rule base the model was built with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -74,27 +73,6 @@ fn antecedent(r: usize) -> [usize; 3] {
 const SHAPE: MfShape = MfShape::Tri;
 
 impl ActiveModel {
-    /// Gene bounds; input scales from the training data's `max` pulsewidth (µs), `max |θ|`
-    /// (deg) and `max |θ̇|` (deg/s); `S4 ∈ [1, 100]` Nm (SPEC §5).
-    pub fn genes(rule_base: RuleBase, max_pw: f64, max_angle: f64, max_velocity: f64) -> Vec<Gene> {
-        let mut g: Vec<Gene> = (0..20).flat_map(|_| SHAPE.mf_genes()).collect();
-        match rule_base {
-            RuleBase::Grid125 => {
-                for _ in 0..125 {
-                    g.push(Gene::Integer { lo: 0, hi: 4 });
-                    g.push(Gene::Integer { lo: 0, hi: 1 });
-                    g.push(Gene::real(0.0, 1.0));
-                }
-            }
-            RuleBase::Full625 => g.extend([Gene::real(0.0, 1.0); 625]),
-        }
-        g.push(input_scale_gene(max_pw));
-        g.push(input_scale_gene(max_angle));
-        g.push(input_scale_gene(max_velocity));
-        g.push(Gene::real(1.0, 100.0));
-        g
-    }
-
     /// Regular partitions; grid125 rules conclude a consequent chosen by `consequent(terms)`.
     pub fn regular(
         rule_base: RuleBase,

@@ -1,6 +1,6 @@
 //! The papers' fuzzy knee moments (SPEC §3.2–3.3) on the Mamdani engine of `crate::fuzzy`.
 //! Models are plain serde structs (JSON files); their parameters also read and write as a flat
-//! gene vector for the optimisers. Universes are `[−1, 1]`; inputs are normalised
+//! parameter vector (their bounds live in `identify::genes`). Universes are `[−1, 1]`; inputs are normalised
 //! `x_n = clamp(S_i · x, −1, 1)` and the output is `y = S_out · y_n` (SPEC §3.1).
 
 mod active;
@@ -12,7 +12,6 @@ pub use passive::{FuzzyPassive, PassiveModel, TABLE3};
 use serde::{Deserialize, Serialize};
 
 use crate::fuzzy::{FisError, Mf, Term, Variable};
-use crate::optim::Gene;
 
 /// The five linguistic terms of every variable.
 pub const TERM_NAMES: [&str; 5] = ["NB", "NS", "ZO", "PS", "PB"];
@@ -31,14 +30,6 @@ impl MfShape {
         match self {
             MfShape::Tri => 3,
             MfShape::Gauss => 2,
-        }
-    }
-
-    /// Bounds of one membership function's genes.
-    pub fn mf_genes(self) -> Vec<Gene> {
-        match self {
-            MfShape::Tri => vec![Gene::real(-1.5, 1.5); 3],
-            MfShape::Gauss => vec![Gene::real(-1.0, 1.0), Gene::real(0.02, 1.0)],
         }
     }
 
@@ -152,9 +143,4 @@ fn physical(v: &Variable, s: f64, inverse: bool) -> Variable {
             })
             .collect(),
     }
-}
-
-/// Gene bounds of an input scaling factor: `[0.5, 2] / max|x|` of the training data (SPEC §5).
-pub fn input_scale_gene(max_abs: f64) -> Gene {
-    Gene::real(0.5 / max_abs, 2.0 / max_abs)
 }

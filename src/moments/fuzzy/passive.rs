@@ -3,10 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{MfShape, check_scales, input_scale_gene, normalise, physical, variable};
+use super::{MfShape, check_scales, normalise, physical, variable};
 use crate::fuzzy::{Clause, Connective, Fis, FisError, Mf, Rule};
 use crate::moments::{KneeMoment, KneeState};
-use crate::optim::Gene;
 
 /// Table 3 of paper 000: consequent (0 = NB … 4 = PB) for angle term (rows) × velocity term.
 pub const TABLE3: [[usize; 5]; 5] = [
@@ -63,17 +62,6 @@ impl PassiveModel {
     /// Number of genes: 15 MFs × 3 + 25 + 3 = 73 (triangular) or 15 × 2 + 25 + 3 = 58.
     pub fn gene_count(shape: MfShape) -> usize {
         15 * shape.genes_per_mf() + 25 + 3
-    }
-
-    /// Gene bounds; input scaling factors from the training data's `max |θ|` (deg) and
-    /// `max |θ̇|` (deg/s), `S3 ∈ [1, 50]` Nm (SPEC §5).
-    pub fn genes(shape: MfShape, max_angle_deg: f64, max_velocity_deg_s: f64) -> Vec<Gene> {
-        let mut g: Vec<Gene> = (0..15).flat_map(|_| shape.mf_genes()).collect();
-        g.extend([Gene::real(0.0, 1.0); 25]);
-        g.push(input_scale_gene(max_angle_deg));
-        g.push(input_scale_gene(max_velocity_deg_s));
-        g.push(Gene::real(1.0, 50.0));
-        g
     }
 
     /// Flat gene vector: angle, velocity, moment terms; weights; S1, S2, S3.
