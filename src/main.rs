@@ -10,9 +10,8 @@ use fesknee::experiment::{Fes, Goniometer, Pendulum};
 use fesknee::fuzzy::cases::parse_cases;
 use fesknee::fuzzy::table::describe;
 use fesknee::fuzzy::{Defuzz, Fis, fis_file};
+use fesknee::identify::TrialSeries;
 use fesknee::identify::stage1::{self, Optimizer, PassiveProblem, Stage1Settings};
-use fesknee::identify::validate::validate_passive;
-use fesknee::identify::{Evaluator, TrialSeries};
 use fesknee::model::ModelFile;
 use fesknee::model::Stage2Settings;
 use fesknee::moments::fuzzy::MfShape;
@@ -930,58 +929,27 @@ fn cmd_validate(
     files: &LegFiles,
     json: bool,
 ) -> Result<()> {
+    use fesknee::identify::validate::{Protocol, validate_model};
     let file = ModelFile::load(model)?;
     let trial = Trial::load(data)?;
-    let programme = match stimulation {
-        Some(p) => Some(PulseTrain::load_csv(p)?),
-        None => fesknee::identify::stage2::programme_of(&trial),
-    };
-    if let Some(programme) = programme {
-        let problem = fesknee::identify::stage2::ActiveProblem::for_model(
-            TrialSeries::of(&trial),
-            programme,
-            &Subject::load(&files.subject)?,
-            LegModel::load(&files.urdf)?,
-            &file,
-        )?;
-        let (active, activation) = (file.active.as_ref().expect("checked"), file.activation);
-        let v = fesknee::identify::validate::validate_fes(&problem, active, activation.as_ref())
-            .context("the model does not simulate this trial")?;
-        if json {
-            println!("{}", serde_json::to_string_pretty(&v)?);
-        } else {
-            println!(
-                "{} on {}: MSE {:.4} deg², max error {:.3}°, from rest at {:.2}°",
-                model.display(),
-                data.display(),
-                v.mse,
-                v.max_error_deg,
-                v.start_deg
-            );
-        }
-        return Ok(());
-    }
-    let (Some(body), Some(passive), Some(fit)) = (&file.body, &file.passive, &file.stage1) else {
-        bail!(
-            "{} has no stage-1 fit (body, passive model and settings)",
-            model.display()
-        );
-    };
-    let subject = Subject::load(&files.subject)?;
-    let evaluator = Evaluator::new(
-        TrialSeries::of(&trial),
-        &subject,
+    let programme = stimulation.map(PulseTrain::load_csv).transpose()?;
+    let v = validate_model(
+        &file,
+        &trial,
+        programme,
+        &Subject::load(&files.subject)?,
         LegModel::load(&files.urdf)?,
-        fit.settings.dynamics,
-        fit.settings.stepping(),
-    )?;
-    let v = validate_passive(&evaluator, body, passive)
-        .context("the model does not simulate this trial")?;
+    )
+    .with_context(|| format!("validating {} on {}", model.display(), data.display()))?;
     if json {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
+        let start = match v.protocol {
+            Protocol::Pendulum => "release",
+            Protocol::Fes => "from rest at",
+        };
         println!(
-            "{} on {}: MSE {:.4} deg², max error {:.3}°, release {:.2}°",
+            "{} on {}: MSE {:.4} deg², max error {:.3}°, {start} {:.2}°",
             model.display(),
             data.display(),
             v.mse,

@@ -6,9 +6,20 @@ use super::stage1::{RELEASE_WINDOW_DEG, pendulum_leg};
 use super::{Evaluator, mse};
 use crate::optim::problem::mean_square;
 
+/// Which test a validation simulated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Protocol {
+    /// Released at rest within ±3° of the first sample.
+    Pendulum,
+    /// From the model's own rest angle under the delivered programme.
+    Fes,
+}
+
 /// How well a model predicts a trial.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Validation {
+    pub protocol: Protocol,
     /// deg²
     pub mse: f64,
     /// Largest |measured − predicted| (deg).
@@ -43,12 +54,23 @@ pub fn validate_passive(
     }
     let release_deg = 0.5 * (lo + hi);
     let predicted = evaluator.predict(pendulum_leg(body, passive, release_deg)?)?;
-    Some(measure(&evaluator.trial.angle_deg, &predicted, release_deg))
+    Some(measure(
+        Protocol::Pendulum,
+        &evaluator.trial.angle_deg,
+        &predicted,
+        release_deg,
+    ))
 }
 
 /// MSE and largest error of `predicted` against `measured`.
-pub fn measure(measured: &[f64], predicted: &[f64], start_deg: f64) -> Validation {
+pub fn measure(
+    protocol: Protocol,
+    measured: &[f64],
+    predicted: &[f64],
+    start_deg: f64,
+) -> Validation {
     Validation {
+        protocol,
         mse: mse(measured, predicted),
         max_error_deg: measured
             .iter()
@@ -68,8 +90,53 @@ pub fn validate_fes(
 ) -> Option<Validation> {
     let predicted = problem.predict(active, activation)?;
     Some(measure(
+        Protocol::Fes,
         &problem.evaluator.trial.angle_deg,
         &predicted,
         problem.rest.to_degrees(),
     ))
+}
+
+/// What keeps a model from being validated on a trial.
+#[derive(Debug, thiserror::Error)]
+pub enum ValidateError {
+    #[error("{0}: the model has no stage-1 fit (body, passive model and settings)")]
+    NoStage1(String),
+    #[error(transparent)]
+    Stage2(#[from] super::stage2::Stage2Error),
+    #[error(transparent)]
+    Urdf(#[from] crate::engine::UrdfError),
+    #[error("the model does not simulate this trial: it diverges or is invalid")]
+    Failed,
+}
+
+/// A model file on a trial: an FES trial when there is a programme (given, or the trial's
+/// pulsewidth column held between samples), which the complete model simulates from its own
+/// rest angle; otherwise a pendulum trial, which the stage-1 part simulates from the release.
+pub fn validate_model(
+    file: &crate::model::ModelFile,
+    trial: &crate::trial::Trial,
+    programme: Option<crate::stimulation::PulseTrain>,
+    subject: &crate::subject::Subject,
+    leg: crate::engine::LegModel,
+) -> Result<Validation, ValidateError> {
+    let series = super::TrialSeries::of(trial);
+    if let Some(programme) = programme.or_else(|| super::stage2::programme_of(trial)) {
+        let problem =
+            super::stage2::ActiveProblem::for_model(series, programme, subject, leg, file)?;
+        let active = file.active.as_ref().ok_or(ValidateError::Failed)?;
+        return validate_fes(&problem, active, file.activation.as_ref())
+            .ok_or(ValidateError::Failed);
+    }
+    let (Some(body), Some(passive), Some(fit)) = (&file.body, &file.passive, &file.stage1) else {
+        return Err(ValidateError::NoStage1(file.subject.clone()));
+    };
+    let evaluator = Evaluator::new(
+        series,
+        subject,
+        leg,
+        fit.settings.dynamics,
+        fit.settings.stepping(),
+    )?;
+    validate_passive(&evaluator, body, passive).ok_or(ValidateError::Failed)
 }
