@@ -63,6 +63,10 @@ enum Command {
         /// Rerun recording (.rrd) of the leg in 3D, angle, velocity and moments.
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Pulsewidth programme CSV (time_s, pulsewidth_us) instead of the scene's
+        /// `[stimulation]`, over the scene's duration.
+        #[arg(long)]
+        stimulation: Option<PathBuf>,
     },
     /// Run rapier, rigid and Kane on a scene and print max and RMS |Δθ| against rigid.
     Compare {
@@ -431,7 +435,14 @@ fn run(command: Command) -> Result<()> {
             rate,
             out,
             record,
-        } => cmd_simulate(&scene, dynamics, rate, out.as_deref(), record.as_deref()),
+            stimulation,
+        } => cmd_simulate(
+            &scene,
+            dynamics,
+            rate,
+            (out.as_deref(), record.as_deref()),
+            stimulation.as_deref(),
+        ),
         Command::Compare { scene, json } => cmd_compare(&scene, json),
         Command::Experiment { command } => cmd_experiment(command),
         Command::Fis { command } => cmd_fis(command),
@@ -515,13 +526,16 @@ fn cmd_simulate(
     path: &Path,
     backend: Backend,
     rate: f64,
-    out: Option<&Path>,
-    record: Option<&Path>,
+    (out, record): (Option<&Path>, Option<&Path>),
+    stimulation: Option<&Path>,
 ) -> Result<()> {
     if !(rate.is_finite() && rate > 0.0) {
         bail!("--rate must be a positive number of Hz, got {rate}");
     }
-    let scene = Scene::load(path)?;
+    let mut scene = Scene::load(path)?;
+    if let Some(p) = stimulation {
+        scene.stimulation = Some(PulseTrain::load_csv(p)?);
+    }
     let mut plant = scene.plant(backend)?;
     let pw = |t: f64| scene.pulsewidth(t);
     let traj = simulate(plant.as_mut(), &mut scene.moments(), &pw, scene.steps())
