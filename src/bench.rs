@@ -151,25 +151,8 @@ pub fn evaluations_per_second(
 ) -> Result<Timing, UrdfError> {
     use crate::optim::{MeanSquare, Problem};
     let settings = Stage1Settings::defaults(Optimizer::CmaesLm, 1);
-    let problem = PassiveProblem::new(
-        trial.clone(),
-        subject,
-        leg.clone(),
-        settings.shape,
-        settings.dynamics,
-        settings.stepping(),
-    )?;
-    let start = problem.encode(&stage1::Candidate {
-        body: subject.body(),
-        passive: crate::moments::fuzzy::PassiveModel::regular(
-            settings.shape,
-            1.0 / trial.max_abs_angle(),
-            1.0 / trial.max_abs_velocity(),
-            8.0,
-            0.9,
-        ),
-        release_deg: trial.angle_deg[0],
-    });
+    let problem = PassiveProblem::for_settings(trial.clone(), subject, leg.clone(), &settings)?;
+    let start = problem.start_at(subject, 8.0);
     let xs: Vec<Vec<f64>> = (0..40)
         .map(|i| {
             let mut x = start.clone();
@@ -198,14 +181,7 @@ pub fn default_fit(
 ) -> Result<[Timing; 2], UrdfError> {
     let settings = Stage1Settings::defaults(Optimizer::CmaesLm, 1);
     let started = Instant::now();
-    let problem = PassiveProblem::new(
-        trial.clone(),
-        subject,
-        leg.clone(),
-        settings.shape,
-        settings.dynamics,
-        settings.stepping(),
-    )?;
+    let problem = PassiveProblem::for_settings(trial.clone(), subject, leg.clone(), &settings)?;
     let (_, outcome) = stage1::fit(
         &problem,
         subject,

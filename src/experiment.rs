@@ -185,6 +185,50 @@ impl Fes {
     }
 }
 
+/// A measured trial of `traj` with the protocol's metadata in front (`protocol=…`, subject).
+fn measured(
+    goniometer: &Goniometer,
+    traj: &Trajectory,
+    protocol: &str,
+    subject: &Subject,
+) -> Trial {
+    let mut trial = goniometer.measure(traj, protocol == "fes");
+    trial.comments.insert(0, format!("protocol={protocol}"));
+    trial.set_meta("subject", &subject.name);
+    trial
+}
+
+impl Pendulum {
+    /// The test as a goniometer records it: the true trajectory and the measured trial
+    /// (metadata: protocol, subject, release angle).
+    pub fn trial(
+        &self,
+        subject: &Subject,
+        leg: &LegModel,
+        goniometer: &Goniometer,
+    ) -> Result<(Trajectory, Trial), ExperimentError> {
+        let traj = self.simulate(subject, leg)?;
+        let mut trial = measured(goniometer, &traj, "pendulum", subject);
+        trial.set_meta("release_deg", self.release_deg);
+        Ok((traj, trial))
+    }
+}
+
+impl Fes {
+    /// The test as a goniometer records it: the true trajectory and the measured trial with
+    /// the pulsewidth column (metadata: protocol, subject).
+    pub fn trial(
+        &self,
+        subject: &Subject,
+        leg: &LegModel,
+        goniometer: &Goniometer,
+    ) -> Result<(Trajectory, Trial), ExperimentError> {
+        let traj = self.simulate(subject, leg)?;
+        let trial = measured(goniometer, &traj, "fes", subject);
+        Ok((traj, trial))
+    }
+}
+
 impl Goniometer {
     /// Samples `traj` at the goniometer rate from t = 0, adds seeded Gaussian noise and rounds
     /// to 0.01°. Stimulated trajectories keep their pulsewidth column.

@@ -617,9 +617,10 @@ fn cmd_compare(path: &Path, json: bool) -> Result<()> {
 }
 
 fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
-    let (common, protocol) = match &command {
-        ExperimentCommand::Pendulum { common, .. } => (common, "pendulum"),
-        ExperimentCommand::Fes { common, .. } => (common, "fes"),
+    let common = match &command {
+        ExperimentCommand::Pendulum { common, .. } | ExperimentCommand::Fes { common, .. } => {
+            common
+        }
     };
     let subject = Subject::load(&common.subject)?;
     let leg = LegModel::load(&common.urdf)?;
@@ -628,21 +629,16 @@ fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
         noise_deg: common.noise_deg,
         seed: common.seed,
     };
-    let (traj, mut trial) = match &command {
+    let (traj, trial) = match &command {
         ExperimentCommand::Pendulum {
             release_deg,
             duration,
             ..
-        } => {
-            let traj = Pendulum {
-                release_deg: *release_deg,
-                duration_s: *duration,
-            }
-            .simulate(&subject, &leg)?;
-            let mut trial = goniometer.measure(&traj, false);
-            trial.set_meta("release_deg", release_deg);
-            (traj, trial)
+        } => Pendulum {
+            release_deg: *release_deg,
+            duration_s: *duration,
         }
+        .trial(&subject, &leg, &goniometer)?,
         ExperimentCommand::Fes {
             scale, pulsewidth, ..
         } => {
@@ -650,14 +646,10 @@ fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
                 Some(p) => PulseTrain::load_csv(p)?,
                 None => PulseTrain::default_training(*scale),
             };
-            let traj = Fes {
-                programme: programme.clone(),
-            }
-            .simulate(&subject, &leg)?;
             let delivered = fesknee::experiment::programme_path(&common.out);
             programme.save(&delivered)?;
             eprintln!("wrote the delivered programme to {}", delivered.display());
-            let mut trial = goniometer.measure(&traj, true);
+            let (traj, mut trial) = Fes { programme }.trial(&subject, &leg, &goniometer)?;
             trial.set_meta("programme", delivered.display());
             match pulsewidth {
                 Some(p) => trial.set_meta("pulsewidth_programme", p.display()),
@@ -666,8 +658,6 @@ fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
             (traj, trial)
         }
     };
-    trial.comments.insert(0, format!("protocol={protocol}"));
-    trial.set_meta("subject", &subject.name);
     trial.save(&common.out)?;
     eprintln!("wrote {} samples to {}", trial.len(), common.out.display());
     if let Some(p) = &common.record {
@@ -729,14 +719,7 @@ fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     settings.lm_iterations = a.lm_iterations.unwrap_or(settings.lm_iterations);
     settings.ridge = a.ridge.unwrap_or(settings.ridge);
     settings.check()?;
-    let problem = PassiveProblem::new(
-        TrialSeries::of(&trial),
-        &subject,
-        leg,
-        settings.shape,
-        a.dynamics,
-        settings.stepping(),
-    )?;
+    let problem = PassiveProblem::for_settings(TrialSeries::of(&trial), &subject, leg, &settings)?;
     let mut progress = Progress::new(settings.progress_length(), "stage 1 fit");
     let result = stage1::fit_runs(
         &problem,

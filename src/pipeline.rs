@@ -64,49 +64,13 @@ pub struct PipelineReport {
     pub markdown: String,
 }
 
-/// A pendulum trial of the truth subject; returns the true trajectory and the measurement.
-fn pendulum(
-    truth: &Subject,
-    leg: &LegModel,
-    release_deg: f64,
-    noise_deg: f64,
-    seed: u64,
-) -> Result<(Trajectory, Trial)> {
-    let traj = Pendulum {
-        release_deg,
-        duration_s: 12.0,
-    }
-    .simulate(truth, leg)?;
-    let mut trial = Goniometer {
+/// The goniometer of the default protocols (SPEC §4.4) with noise σ and seed.
+fn goniometer(noise_deg: f64, seed: u64) -> Goniometer {
+    Goniometer {
         noise_deg,
         seed,
         ..Default::default()
     }
-    .measure(&traj, false);
-    trial.comments.insert(0, "protocol=pendulum".into());
-    trial.set_meta("subject", &truth.name);
-    trial.set_meta("release_deg", release_deg);
-    Ok((traj, trial))
-}
-
-/// An FES trial of the truth subject under `programme`.
-fn fes(
-    truth: &Subject,
-    leg: &LegModel,
-    programme: PulseTrain,
-    noise_deg: f64,
-    seed: u64,
-) -> Result<(Trajectory, Trial)> {
-    let traj = Fes { programme }.simulate(truth, leg)?;
-    let mut trial = Goniometer {
-        noise_deg,
-        seed,
-        ..Default::default()
-    }
-    .measure(&traj, true);
-    trial.comments.insert(0, "protocol=fes".into());
-    trial.set_meta("subject", &truth.name);
-    Ok((traj, trial))
 }
 
 /// Writes `trial` to `out/name.csv` and, for FES, its programme next to it.
@@ -136,33 +100,27 @@ impl Pipeline {
         let subject = Subject::load(&self.subject)?;
         let leg = LegModel::load(&self.urdf)?;
         let seed = self.settings.seed;
-        let (train_traj, train) =
-            pendulum(&truth, &leg, self.train_release_deg, self.noise_deg, seed)?;
-        let (valid_traj, valid) = pendulum(
-            &truth,
-            &leg,
-            self.validation_release_deg,
-            self.noise_deg,
-            seed + 1000,
-        )?;
+        let pendulum = |release_deg: f64, seed: u64| {
+            Pendulum {
+                release_deg,
+                duration_s: 12.0,
+            }
+            .trial(&truth, &leg, &goniometer(self.noise_deg, seed))
+        };
+        let (train_traj, train) = pendulum(self.train_release_deg, seed)?;
+        let (valid_traj, valid) = pendulum(self.validation_release_deg, seed + 1000)?;
         let programmes = [
             PulseTrain::default_training(1.0),
             PulseTrain::default_training(self.validation_scale),
         ];
-        let (fes_train_traj, fes_train) = fes(
-            &truth,
-            &leg,
-            programmes[0].clone(),
-            self.noise_deg,
-            seed + 2000,
-        )?;
-        let (fes_valid_traj, fes_valid) = fes(
-            &truth,
-            &leg,
-            programmes[1].clone(),
-            self.noise_deg,
-            seed + 3000,
-        )?;
+        let fes = |programme: &PulseTrain, seed: u64| {
+            Fes {
+                programme: programme.clone(),
+            }
+            .trial(&truth, &leg, &goniometer(self.noise_deg, seed))
+        };
+        let (fes_train_traj, fes_train) = fes(&programmes[0], seed + 2000)?;
+        let (fes_valid_traj, fes_valid) = fes(&programmes[1], seed + 3000)?;
         let train_path = save(out, "pendulum-train", &train, None)?;
         save(out, "pendulum-validation", &valid, None)?;
         let fes_train_path = save(out, "fes-train", &fes_train, Some(&programmes[0]))?;
@@ -171,13 +129,11 @@ impl Pipeline {
         // Stage 1.
         let stage1_started = std::time::Instant::now();
         let stepping = self.settings.stepping();
-        let problem = PassiveProblem::new(
+        let problem = PassiveProblem::for_settings(
             TrialSeries::of(&train),
             &subject,
             leg.clone(),
-            self.settings.shape,
-            self.settings.dynamics,
-            stepping,
+            &self.settings,
         )?;
         let mut observer = progress("stage 1 fit", self.settings.progress_length());
         let result = stage1::fit_runs(

@@ -86,6 +86,23 @@ impl PassiveProblem {
         })
     }
 
+    /// The problem of a fit with `settings` (shape, dynamics, stepping).
+    pub fn for_settings(
+        trial: TrialSeries,
+        subject: &Subject,
+        leg: LegModel,
+        settings: &Stage1Settings,
+    ) -> Result<Self, UrdfError> {
+        Self::new(
+            trial,
+            subject,
+            leg,
+            settings.shape,
+            settings.dynamics,
+            settings.stepping(),
+        )
+    }
+
     /// The same problem simulated at another stepping.
     pub fn with_stepping(&self, stepping: Stepping) -> Self {
         Self {
