@@ -1,6 +1,7 @@
 //! FES pulsewidth programmes (SPEC §4.4): piecewise constant at the 25 Hz pulse rate,
 //! 0 or 20–500 µs in 1 µs steps, as the HASOMED stimulator delivers them (002 Table I).
 
+use crate::csv_table::{CsvTable, LineError};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -97,50 +98,32 @@ impl PulseTrain {
     }
 
     pub fn parse_csv(text: &str, path: &Path) -> Result<Self, StimulationError> {
-        let invalid = |line: usize, reason: String| StimulationError::Invalid {
+        let invalid = |(line, reason): LineError| StimulationError::Invalid {
             path: path.to_path_buf(),
             line,
             reason,
         };
-        let mut columns = None;
+        let table = CsvTable::parse(text).map_err(invalid)?;
+        let tc = table.required("time_s").map_err(invalid)?;
+        let pc = table.required("pulsewidth_us").map_err(invalid)?;
         let (mut times, mut values) = (Vec::new(), Vec::new());
-        for (i, raw) in text.lines().enumerate() {
-            let (line, t) = (i + 1, raw.trim());
-            if t.is_empty() || t.starts_with('#') {
-                continue;
-            }
-            let fields: Vec<&str> = t.split(',').map(str::trim).collect();
-            let Some((tc, pc)) = columns else {
-                let find = |name: &str| {
-                    fields
-                        .iter()
-                        .position(|f| *f == name)
-                        .ok_or_else(|| invalid(line, format!("missing column `{name}`")))
-                };
-                columns = Some((find("time_s")?, find("pulsewidth_us")?));
-                continue;
-            };
-            let number = |c: usize, name: &str| -> Result<f64, StimulationError> {
-                match fields.get(c).map(|f| f.parse::<f64>()) {
-                    Some(Ok(v)) if v.is_finite() => Ok(v),
-                    _ => Err(invalid(line, format!("{name}: not a finite number"))),
-                }
-            };
-            let (time, pw) = (number(tc, "time_s")?, number(pc, "pulsewidth_us")?);
+        for row in &table.rows {
+            let time = row.number(tc, "time_s").map_err(invalid)?;
+            let pw = row.number(pc, "pulsewidth_us").map_err(invalid)?;
             if times.last().is_some_and(|&prev| time <= prev) {
-                return Err(invalid(line, "time_s does not increase".into()));
+                return Err(invalid((row.line, "time_s does not increase".into())));
             }
             if !(0.0..=MAX_PULSEWIDTH_US).contains(&pw) {
-                return Err(invalid(
-                    line,
+                return Err(invalid((
+                    row.line,
                     format!("pulsewidth_us: {pw} is outside 0–500 µs"),
-                ));
+                )));
             }
             times.push(time);
             values.push(pw);
         }
         if times.is_empty() {
-            return Err(invalid(text.lines().count().max(1), "no data rows".into()));
+            return Err(invalid((table.last_line, "no data rows".into())));
         }
         Ok(Self::hold(&times, &values))
     }

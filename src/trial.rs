@@ -6,6 +6,7 @@
 //! 0.00,70.12
 //! ```
 
+use crate::csv_table::{CsvTable, LineError};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -99,92 +100,71 @@ impl Trial {
         Self::parse(&text, path)
     }
 
-    /// Parses trial CSV; `path` labels errors.
+    /// Parses trial CSV; `path` labels errors. Columns other than time, angle and pulsewidth
+    /// (a lab's marker or hip channel) are ignored; their names are kept in a comment.
     pub fn parse(text: &str, path: &Path) -> Result<Self, TrialError> {
-        let invalid = |line: usize, reason: String| TrialError::Invalid {
+        let invalid = |(line, reason): LineError| TrialError::Invalid {
             path: path.to_path_buf(),
             line,
             reason,
         };
-        let mut trial = Trial::default();
-        // Column order of the header: indices of time, angle and (optional) pulsewidth.
-        let mut columns: Option<(usize, usize, Option<usize>, usize)> = None;
-        for (i, raw) in text.lines().enumerate() {
-            let line_no = i + 1;
-            let line = raw.trim();
-            if let Some(comment) = line.strip_prefix('#') {
-                trial.comments.push(comment.trim().to_string());
-                continue;
+        let table = CsvTable::parse(text).map_err(invalid)?;
+        let t_col = table.required(TIME).map_err(invalid)?;
+        let a_col = table.required(ANGLE).map_err(invalid)?;
+        let pw_col = table.column(PULSEWIDTH).map_err(invalid)?;
+        let mut trial = Trial {
+            comments: table.comments.clone(),
+            pulsewidth_us: pw_col.map(|_| Vec::with_capacity(table.rows.len())),
+            ..Trial::default()
+        };
+        let ignored: Vec<&str> = table
+            .header
+            .iter()
+            .filter(|h| ![TIME, ANGLE, PULSEWIDTH].contains(&h.as_str()))
+            .map(String::as_str)
+            .collect();
+        if !ignored.is_empty() {
+            trial.set_meta("ignored_columns", ignored.join(" "));
+        }
+        let width = table.header.len();
+        for row in &table.rows {
+            if row.fields.len() != width {
+                return Err(invalid((
+                    row.line,
+                    format!("expected {width} values, found {}", row.fields.len()),
+                )));
             }
-            if line.is_empty() {
-                continue;
-            }
-            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-            let Some((t_col, a_col, pw_col, width)) = columns else {
-                columns = Some(parse_header(&fields).map_err(|r| invalid(line_no, r))?);
-                if let Some((_, _, Some(_), _)) = columns {
-                    trial.pulsewidth_us = Some(Vec::new());
-                }
-                continue;
-            };
-            if fields.len() != width {
-                return Err(invalid(
-                    line_no,
-                    format!("expected {width} values, found {}", fields.len()),
-                ));
-            }
-            let number = |col: usize, name: &str| -> Result<f64, TrialError> {
-                let v: f64 = fields[col].parse().map_err(|_| {
-                    invalid(
-                        line_no,
-                        format!("{name}: `{}` is not a number", fields[col]),
-                    )
-                })?;
-                if v.is_finite() {
-                    Ok(v)
-                } else {
-                    Err(invalid(line_no, format!("{name}: {v} is not finite")))
-                }
-            };
-            let t = number(t_col, TIME)?;
+            let t = row.number(t_col, TIME).map_err(invalid)?;
             if let Some(&prev) = trial.time_s.last()
                 && t <= prev
             {
-                return Err(invalid(
-                    line_no,
+                return Err(invalid((
+                    row.line,
                     format!("{TIME}: {t} does not increase (previous {prev})"),
-                ));
+                )));
             }
-            let a = number(a_col, ANGLE)?;
+            let a = row.number(a_col, ANGLE).map_err(invalid)?;
             if a.abs() > 180.0 {
-                return Err(invalid(line_no, format!("{ANGLE}: {a} is outside ±180°")));
+                return Err(invalid((
+                    row.line,
+                    format!("{ANGLE}: {a} is outside ±180°"),
+                )));
             }
-            if let Some(c) = pw_col {
-                let pw = number(c, PULSEWIDTH)?;
+            if let (Some(c), Some(pws)) = (pw_col, trial.pulsewidth_us.as_mut()) {
+                let pw = row.number(c, PULSEWIDTH).map_err(invalid)?;
                 if !(0.0..=500.0).contains(&pw) {
-                    return Err(invalid(
-                        line_no,
+                    return Err(invalid((
+                        row.line,
                         format!("{PULSEWIDTH}: {pw} is outside 0–500 µs"),
-                    ));
+                    )));
                 }
-                trial
-                    .pulsewidth_us
-                    .as_mut()
-                    .expect("set with the header")
-                    .push(pw);
+                pws.push(pw);
             }
             trial.time_s.push(t);
             trial.knee_angle_deg.push(a);
         }
-        let last_line = text.lines().count().max(1);
-        if columns.is_none() {
-            return Err(invalid(
-                last_line,
-                format!("no header row (`{TIME},{ANGLE}`)"),
-            ));
-        }
         if trial.time_s.is_empty() {
-            return Err(invalid(last_line, "no data rows".into()));
+            return Err(invalid((table.last_line, "no data rows".into())));
         }
         Ok(trial)
     }
@@ -235,26 +215,4 @@ fn fmt_time(t: f64) -> String {
     } else {
         s.into()
     }
-}
-
-fn parse_header(fields: &[&str]) -> Result<(usize, usize, Option<usize>, usize), String> {
-    let (mut t, mut a, mut pw) = (None, None, None);
-    for (i, name) in fields.iter().enumerate() {
-        let slot = match *name {
-            TIME => &mut t,
-            ANGLE => &mut a,
-            PULSEWIDTH => &mut pw,
-            other => {
-                return Err(format!(
-                    "unknown column `{other}` (expected {TIME}, {ANGLE} and optionally {PULSEWIDTH})"
-                ));
-            }
-        };
-        if slot.replace(i).is_some() {
-            return Err(format!("column `{name}` appears twice"));
-        }
-    }
-    let t = t.ok_or_else(|| format!("missing column `{TIME}`"))?;
-    let a = a.ok_or_else(|| format!("missing column `{ANGLE}`"))?;
-    Ok((t, a, pw, fields.len()))
 }

@@ -57,3 +57,21 @@ fn programme_from_csv_holds_each_value_until_the_next_row() {
         "{bad}"
     );
 }
+
+#[test]
+fn programme_reads_a_spreadsheet_export_with_bom_crlf_and_quotes() {
+    let text = "\u{feff}\"time_s\",\"pulsewidth_us\"\r\n0,0\r\n0.1,\"150\"\r\n\r\n0.2,0\r\n";
+    let p = PulseTrain::parse_csv(text, Path::new("pw.csv")).unwrap();
+    assert_eq!(p.pulsewidths_us, vec![0.0, 0.0, 0.0, 150.0, 150.0]);
+    // Line numbers count comments and blank lines, as an editor shows them.
+    let bad = PulseTrain::parse_csv(
+        "\u{feff}# exported\r\ntime_s,pulsewidth_us\r\n\r\n0,0\r\n0.1,x\r\n",
+        Path::new("pw.csv"),
+    )
+    .unwrap_err();
+    assert!(
+        bad.to_string()
+            .starts_with("pw.csv:5: pulsewidth_us: `x` is not a number"),
+        "{bad}"
+    );
+}

@@ -42,15 +42,27 @@ fn columns_may_come_in_any_order_with_windows_line_ends() {
 }
 
 #[test]
-fn rejects_missing_and_unknown_columns() {
+fn rejects_missing_and_repeated_columns() {
     rejects("time_s\n0\n", 1, "missing column `knee_angle_deg`");
     rejects("# c\nknee_angle_deg\n0\n", 2, "missing column `time_s`");
-    rejects(
-        "time_s,knee_angle_deg,hip_deg\n0,1,2\n",
-        1,
-        "unknown column `hip_deg`",
-    );
     rejects("time_s,knee_angle_deg,time_s\n0,1,2\n", 1, "appears twice");
+}
+
+#[test]
+fn a_spreadsheet_export_with_bom_quotes_crlf_and_extra_columns_reads() {
+    // As a spreadsheet writes a lab file: BOM, quoted header, CRLF, a marker and a hip channel.
+    let text = "\u{feff}# protocol=pendulum\r\n\"marker\",\"time_s\",\"knee_angle_deg\",\"hip_deg\"\r\nA,0,70.00,-2.5\r\n,0.05,69.51,-2.4\r\n";
+    let t = parse(text).unwrap();
+    assert_eq!(t.time_s, vec![0.0, 0.05]);
+    assert_eq!(t.knee_angle_deg, vec![70.0, 69.51]);
+    assert_eq!(t.meta("protocol"), Some("pendulum"));
+    assert_eq!(t.meta("ignored_columns"), Some("marker hip_deg"));
+    // A value the trial needs is still checked in an ignored column's neighbour.
+    rejects(
+        "time_s,knee_angle_deg,hip_deg\r\n0,x,1\r\n",
+        2,
+        "knee_angle_deg: `x` is not a number",
+    );
 }
 
 #[test]

@@ -2,49 +2,40 @@
 //! per input, one row per case.
 
 use super::{Fis, FisError};
+use crate::csv_table::{CsvTable, LineError};
 
 /// Parses the cases; the header must name as many columns as the system has inputs.
 pub fn parse_cases(text: &str, path: &str, fis: &Fis) -> Result<Vec<Vec<f64>>, FisError> {
-    let err = |line: usize, message: String| FisError::File {
+    let err = |(line, message): LineError| FisError::File {
         path: path.to_string(),
         line,
         message,
     };
+    let table = CsvTable::parse(text).map_err(err)?;
     let n = fis.inputs().len();
-    let mut rows = Vec::new();
-    let mut header = false;
-    for (i, raw) in text.lines().enumerate() {
-        let line = i + 1;
-        let t = raw.trim();
-        if t.is_empty() || t.starts_with('#') {
-            continue;
-        }
-        let fields: Vec<&str> = t.split(',').map(str::trim).collect();
-        if fields.len() != n {
-            return Err(err(
+    let width = |line: usize, found: usize| {
+        (found != n).then(|| {
+            err((
                 line,
-                format!("{} columns, but the system has {n} inputs", fields.len()),
-            ));
-        }
-        if !header {
-            header = true;
-            continue;
-        }
-        let row = fields
-            .iter()
-            .zip(fis.inputs())
-            .map(|(f, v)| match f.parse::<f64>() {
-                Ok(x) if x.is_finite() => Ok(x),
-                _ => Err(err(
-                    line,
-                    format!("input `{}`: `{f}` is not a finite number", v.name),
-                )),
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        rows.push(row);
+                format!("{found} columns, but the system has {n} inputs"),
+            ))
+        })
+    };
+    if let Some(e) = width(table.header_line, table.header.len()) {
+        return Err(e);
     }
-    if !header {
-        return Err(err(1, "no header row".into()));
-    }
-    Ok(rows)
+    table
+        .rows
+        .iter()
+        .map(|row| {
+            if let Some(e) = width(row.line, row.fields.len()) {
+                return Err(e);
+            }
+            fis.inputs()
+                .iter()
+                .enumerate()
+                .map(|(i, v)| row.number(i, &format!("input `{}`", v.name)).map_err(err))
+                .collect()
+        })
+        .collect()
 }
