@@ -11,7 +11,7 @@ use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::moments::MomentSet;
 use crate::moments::reference::PassiveReference;
 use crate::sim::{Diverged, Trajectory, simulate};
-use crate::stimulation::PulseTrain;
+use crate::stimulation::{MAX_PULSEWIDTH_US, PulseTrain};
 use crate::subject::Subject;
 use crate::trial::Trial;
 
@@ -31,6 +31,9 @@ pub enum ExperimentError {
     #[error("{0}")]
     Invalid(String),
 }
+
+/// Longest experiment (s): ten minutes of a 1 ms plant.
+pub const MAX_DURATION_S: f64 = 600.0;
 
 /// The physics the experiments run with: rapier at 1 ms, 4 substeps (SPEC §2.3).
 pub const STEPPING: Stepping = Stepping {
@@ -148,13 +151,16 @@ impl Pendulum {
         subject: &Subject,
         leg: &LegModel,
     ) -> Result<Trajectory, ExperimentError> {
-        if !(self.release_deg.abs() <= 120.0
-            && self.duration_s > 0.0
-            && self.duration_s.is_finite())
-        {
+        if !(-120.0..=120.0).contains(&self.release_deg) {
             return Err(ExperimentError::Invalid(format!(
-                "release angle must lie within ±120° and the duration be positive (got {}°, {} s)",
-                self.release_deg, self.duration_s
+                "--release-deg must lie within ±120°, got {}",
+                self.release_deg
+            )));
+        }
+        if !(self.duration_s > 0.0 && self.duration_s <= MAX_DURATION_S) {
+            return Err(ExperimentError::Invalid(format!(
+                "--duration must be in (0, {MAX_DURATION_S}] s, got {}",
+                self.duration_s
             )));
         }
         run(
@@ -168,6 +174,20 @@ impl Pendulum {
 }
 
 impl Fes {
+    /// The default training input (SPEC §4.4) with its amplitudes scaled by `scale` (1.1 for the
+    /// validation trial); the 300 µs peak must stay within the stimulator's 500 µs.
+    pub fn default_training(scale: f64) -> Result<Self, ExperimentError> {
+        let max = MAX_PULSEWIDTH_US / 300.0;
+        if !(scale > 0.0 && scale <= max) {
+            return Err(ExperimentError::Invalid(format!(
+                "scale must be in (0, {max:.3}] (the 300 µs peak within 500 µs), got {scale}"
+            )));
+        }
+        Ok(Self {
+            programme: PulseTrain::default_training(scale),
+        })
+    }
+
     /// The true trajectory of the FES test on the rapier leg, from the passive equilibrium.
     pub fn simulate(
         &self,
@@ -207,6 +227,7 @@ impl Pendulum {
         leg: &LegModel,
         goniometer: &Goniometer,
     ) -> Result<(Trajectory, Trial), ExperimentError> {
+        goniometer.check()?;
         let traj = self.simulate(subject, leg)?;
         let mut trial = measured(goniometer, &traj, "pendulum", subject);
         trial.set_meta("release_deg", self.release_deg);
@@ -223,6 +244,7 @@ impl Fes {
         leg: &LegModel,
         goniometer: &Goniometer,
     ) -> Result<(Trajectory, Trial), ExperimentError> {
+        goniometer.check()?;
         let traj = self.simulate(subject, leg)?;
         let trial = measured(goniometer, &traj, "fes", subject);
         Ok((traj, trial))
@@ -230,6 +252,23 @@ impl Fes {
 }
 
 impl Goniometer {
+    /// The rate must lie in (0, 1000] Hz (the plant is stepped at 1 ms) and σ in [0, 10]°.
+    pub fn check(&self) -> Result<(), ExperimentError> {
+        if !(self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
+            return Err(ExperimentError::Invalid(format!(
+                "--rate must be in (0, 1000] Hz, got {}",
+                self.rate_hz
+            )));
+        }
+        if !(0.0..=10.0).contains(&self.noise_deg) {
+            return Err(ExperimentError::Invalid(format!(
+                "--noise-deg must be in [0, 10]°, got {}",
+                self.noise_deg
+            )));
+        }
+        Ok(())
+    }
+
     /// Samples `traj` at the goniometer rate from t = 0, adds seeded Gaussian noise and rounds
     /// to 0.01°. Stimulated trajectories keep their pulsewidth column.
     pub fn measure(&self, traj: &Trajectory, stimulated: bool) -> Trial {

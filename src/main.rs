@@ -529,8 +529,8 @@ fn cmd_simulate(
     (out, record): (Option<&Path>, Option<&Path>),
     stimulation: Option<&Path>,
 ) -> Result<()> {
-    if !(rate.is_finite() && rate > 0.0) {
-        bail!("--rate must be a positive number of Hz, got {rate}");
+    if !(rate > 0.0 && rate <= 10_000.0) {
+        bail!("--rate must be in (0, 10000] Hz, got {rate}");
     }
     let mut scene = Scene::load(path)?;
     if let Some(p) = stimulation {
@@ -644,7 +644,7 @@ fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
         } => {
             let programme = match pulsewidth {
                 Some(p) => PulseTrain::load_csv(p)?,
-                None => PulseTrain::default_training(*scale),
+                None => Fes::default_training(*scale)?.programme,
             };
             let delivered = fesknee::experiment::programme_path(&common.out);
             programme.save(&delivered)?;
@@ -699,8 +699,8 @@ fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     if a.checkpoint.is_some() && optimizer != Optimizer::Ga {
         bail!("--checkpoint is supported with --optimizer ga only");
     }
-    if a.runs == 0 {
-        bail!("--runs must be at least 1");
+    if !(1..=100).contains(&a.runs) {
+        bail!("--runs must be 1 to 100, got {}", a.runs);
     }
     if a.checkpoint.is_some() && a.runs > 1 {
         bail!("--checkpoint holds one run: use it with --runs 1");

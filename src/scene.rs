@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dynamics::{KneePlant, LegGeometry};
 use crate::engine::{LegModel, Stepping, UrdfError};
-use crate::experiment::{ExperimentError, passive_equilibrium};
+use crate::experiment::{ExperimentError, Fes, MAX_DURATION_S, passive_equilibrium};
 use crate::fuzzy::FisError;
 use crate::model::{ModelError, ModelFile};
 use crate::moments::activation::Activation;
@@ -196,7 +196,11 @@ impl Scene {
             .collect::<Result<Vec<_>, _>>()?;
         let stimulation = match &file.stimulation {
             None => None,
-            Some(StimulationSpec::Training { scale }) => Some(PulseTrain::default_training(*scale)),
+            Some(StimulationSpec::Training { scale }) => Some(
+                Fes::default_training(*scale)
+                    .map_err(|e| invalid("stimulation.scale", e.to_string()))?
+                    .programme,
+            ),
             Some(StimulationSpec::Csv { path }) => Some(PulseTrain::load_csv(&dir.join(path))?),
         };
         let theta0 = match &file.initial_angle_deg {
@@ -240,14 +244,17 @@ impl Scene {
                 format!("must lie in (0, 0.01] s, got {}", f.dt_s),
             ));
         }
-        if !(f.duration_s.is_finite() && f.duration_s > 0.0) {
+        if !(f.duration_s > 0.0 && f.duration_s <= MAX_DURATION_S) {
             return Err(invalid(
                 "duration_s",
-                format!("must be positive, got {}", f.duration_s),
+                format!("must lie in (0, {MAX_DURATION_S}] s, got {}", f.duration_s),
             ));
         }
-        if f.substeps == 0 {
-            return Err(invalid("substeps", "must be at least 1".into()));
+        if !(1..=100).contains(&f.substeps) {
+            return Err(invalid(
+                "substeps",
+                format!("must be 1 to 100, got {}", f.substeps),
+            ));
         }
         Ok(())
     }

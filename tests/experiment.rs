@@ -233,3 +233,53 @@ fn pendulum_trial_starts_at_release_at_20_hz() {
     assert_eq!((trial.time_s[0], trial.knee_angle_deg[0]), (0.0, 70.0));
     assert!((trial.time_s[1] - 0.05).abs() < 1e-12);
 }
+
+#[test]
+fn absurd_experiment_settings_are_refused_before_simulating() {
+    let (s, leg) = (truth(), leg());
+    let refused = |pendulum: Pendulum, goniometer: Goniometer, option: &str| {
+        let e = pendulum
+            .trial(&s, &leg, &goniometer)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with(option), "{e}");
+    };
+    let ok = Goniometer::default();
+    let rate = |rate_hz| Goniometer { rate_hz, ..ok };
+    refused(
+        Pendulum::default(),
+        rate(0.0),
+        "--rate must be in (0, 1000] Hz",
+    );
+    refused(Pendulum::default(), rate(f64::NAN), "--rate");
+    refused(Pendulum::default(), rate(5000.0), "--rate");
+    let noise = Goniometer {
+        noise_deg: -1.0,
+        ..ok
+    };
+    refused(Pendulum::default(), noise, "--noise-deg must be in [0, 10]");
+    let swing = |release_deg, duration_s| Pendulum {
+        release_deg,
+        duration_s,
+    };
+    refused(
+        swing(f64::NAN, 12.0),
+        ok,
+        "--release-deg must lie within ±120°",
+    );
+    refused(swing(70.0, 0.0), ok, "--duration must be in (0, 600] s");
+    refused(swing(70.0, 1e9), ok, "--duration");
+    for scale in [0.0, -1.0, 1.7, f64::NAN] {
+        let e = Fes::default_training(scale).unwrap_err().to_string();
+        assert!(e.starts_with("scale must be in (0, 1.667]"), "{e}");
+    }
+    // 500 / 300: the largest scale that keeps the 300 µs peak deliverable.
+    let top = Fes::default_training(500.0 / 300.0).unwrap();
+    assert_eq!(
+        top.programme
+            .pulsewidths_us
+            .iter()
+            .fold(0.0f64, |m, &p| m.max(p)),
+        500.0
+    );
+}
