@@ -17,6 +17,7 @@ use fesknee::model::Stage2Settings;
 use fesknee::moments::fuzzy::MfShape;
 use fesknee::moments::fuzzy::RuleBase;
 use fesknee::optim::Progress;
+use fesknee::optim::checkpoint::CheckpointError;
 use fesknee::scene::Scene;
 use fesknee::sim::{Backend, Trajectory, simulate};
 use fesknee::stimulation::PulseTrain;
@@ -350,7 +351,10 @@ struct FitPassiveArgs {
     /// Repeat with seeds seed..seed+N−1 and print the papers' Table 5; the best run is saved.
     #[arg(long, default_value_t = 1)]
     runs: u64,
-    /// GA checkpoint file: saved every generation, resumed from if it exists.
+    /// Checkpoint file (JSON), saved atomically every generation and resumed from if it
+    /// exists: the resumed fit ends exactly as an uninterrupted one. With cmaes-lm the polish
+    /// keeps its own beside it (`<stem>.lm.json`). Ctrl-C saves and stops; run the same
+    /// command again to resume.
     #[arg(long)]
     checkpoint: Option<PathBuf>,
     /// Rerun recording: convergence, measured vs simulated, membership functions, surface.
@@ -421,9 +425,29 @@ fn main() -> std::process::ExitCode {
                 }
             }
             eprintln!("error: {line}");
-            std::process::ExitCode::FAILURE
+            let interrupted = e.chain().any(|c| {
+                matches!(
+                    c.downcast_ref::<CheckpointError>(),
+                    Some(CheckpointError::Interrupted { .. })
+                )
+            });
+            // 130: the shell's code for a run stopped by Ctrl-C.
+            std::process::ExitCode::from(if interrupted { 130 } else { 1 })
         }
     }
+}
+
+/// A flag that Ctrl-C (SIGINT) or SIGTERM sets, so that a fit stops after the generation in
+/// progress and saves its checkpoint; a second Ctrl-C exits at once.
+fn on_ctrl_c() -> Result<std::sync::Arc<std::sync::atomic::AtomicBool>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for signal in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(signal, 130, flag.clone())
+            .and_then(|_| signal_hook::flag::register(signal, flag.clone()))
+            .context("cannot install the Ctrl-C handler")?;
+    }
+    Ok(flag)
 }
 
 fn run(command: Command) -> Result<()> {
@@ -696,9 +720,6 @@ fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
         OptimizerArg::Cmaes => Optimizer::Cmaes,
         OptimizerArg::CmaesLm => Optimizer::CmaesLm,
     };
-    if a.checkpoint.is_some() && optimizer != Optimizer::Ga {
-        bail!("--checkpoint is supported with --optimizer ga only");
-    }
     if !(1..=100).contains(&a.runs) {
         bail!("--runs must be 1 to 100, got {}", a.runs);
     }
@@ -720,7 +741,8 @@ fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     settings.ridge = a.ridge.unwrap_or(settings.ridge);
     settings.check()?;
     let problem = PassiveProblem::for_settings(TrialSeries::of(&trial), &subject, leg, &settings)?;
-    let mut progress = Progress::new(settings.progress_length(), "stage 1 fit");
+    let mut progress =
+        Progress::new(settings.progress_length(), "stage 1 fit").interruptible(on_ctrl_c()?);
     let result = stage1::fit_runs(
         &problem,
         &subject,
@@ -831,7 +853,8 @@ fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
         &settings,
     )?;
     let started = std::time::Instant::now();
-    let mut progress = Progress::new(settings.progress_length(), "stage 2 fit");
+    let mut progress =
+        Progress::new(settings.progress_length(), "stage 2 fit").interruptible(on_ctrl_c()?);
     let result = stage2::fit(
         &problem,
         &subject,

@@ -180,11 +180,9 @@ fn ga_at_the_papers_settings_runs_on_the_problem() {
     let (_, out) = stage1::fit(&p, &s, &settings, None, &mut |_: &GenerationStats| {}).unwrap();
     assert_eq!(out.evaluations, 50 + 5 * 45);
     assert!(out.best_f.is_finite());
-    assert!(
-        out.history
-            .windows(2)
-            .all(|w| w[1].best_ever <= w[0].best_ever)
-    );
+    // Elitism: the population's best never gets worse between generations.
+    assert!(out.history.windows(2).all(|w| w[1].best <= w[0].best));
+    assert_eq!(out.history.last().unwrap().best, out.best_f);
 }
 
 #[test]
@@ -268,4 +266,60 @@ fn batched_rapier_legs_equal_legs_alone_bit_for_bit_on_one_or_two_threads() {
             }
         }
     }
+}
+
+/// Interrupts a fit (as Ctrl-C does) once `after` generations have been reported.
+struct StopAfter {
+    seen: usize,
+    after: usize,
+}
+
+impl fesknee::optim::Observer for StopAfter {
+    fn observe(&mut self, _: &GenerationStats) {
+        self.seen += 1;
+    }
+    fn interrupted(&self) -> bool {
+        self.seen >= self.after
+    }
+}
+
+#[test]
+fn the_default_fit_killed_in_either_phase_resumes_to_the_uninterrupted_result() {
+    use fesknee::identify::FitError;
+    use fesknee::optim::checkpoint::CheckpointError;
+    let s = subject();
+    let p =
+        PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP).unwrap();
+    // The default optimiser (CMA-ES then LM) on a small budget: 5 + 1 CMA reports, then LM.
+    let settings = Stage1Settings {
+        dynamics: Backend::Rigid,
+        dt_s: STEP.dt,
+        search_dt_s: 0.004,
+        population: 6,
+        generations: 5,
+        lm_iterations: 3,
+        ..Stage1Settings::defaults(Optimizer::CmaesLm, 2)
+    };
+    let quiet = &mut |_: &GenerationStats| {};
+    let (_, straight) = stage1::fit(&p, &s, &settings, None, quiet).unwrap();
+    assert!(straight.history.len() > 6, "the polish ran");
+    let dir = std::env::temp_dir().join(format!("fesknee-ck-fit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (phase, after) in [("CMA-ES", 3), ("LM", 7)] {
+        let path = dir.join(format!("{phase}.json"));
+        let mut stop = StopAfter { seen: 0, after };
+        let e = stage1::fit(&p, &s, &settings, Some(&path), &mut stop).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                FitError::Checkpoint(CheckpointError::Interrupted { path: Some(_) })
+            ),
+            "{phase}: {e}"
+        );
+        assert!(e.to_string().contains("run the same command again"), "{e}");
+        let (_, resumed) = stage1::fit(&p, &s, &settings, Some(&path), quiet).unwrap();
+        assert_eq!(resumed, straight, "interrupted in {phase}");
+        assert_eq!(resumed.best_f.to_bits(), straight.best_f.to_bits());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }

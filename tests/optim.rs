@@ -151,13 +151,12 @@ fn ga_solves_sphere_and_rastrigin_in_10_dimensions() {
     );
     assert!(sphere.best_f < 1e-3, "{}", sphere.best_f);
     assert!(rastrigin.best_f < 5.0, "{}", rastrigin.best_f);
-    // Elitism: the best never gets worse.
-    assert!(
-        sphere
-            .history
-            .windows(2)
-            .all(|w| w[1].best_ever <= w[0].best_ever)
-    );
+    // Elitism (fitness-based reinsertion keeps the best parents): the population's best never
+    // gets worse from one generation to the next, and the run's best is the last one's.
+    for out in [&sphere, &rastrigin] {
+        assert!(out.history.windows(2).all(|w| w[1].best <= w[0].best));
+        assert_eq!(out.history.last().unwrap().best, out.best_f);
+    }
 }
 
 #[test]
@@ -325,7 +324,16 @@ fn cmaes_solves_sphere_and_is_reproducible() {
             .num_threads(threads)
             .build()
             .unwrap();
-        pool.install(|| minimise_cma(&Sphere(box10()), &config, Some(&[3.0; 10]), &mut quiet))
+        pool.install(|| {
+            minimise_cma(
+                &Sphere(box10()),
+                &config,
+                Some(&[3.0; 10]),
+                None,
+                &mut quiet,
+            )
+            .unwrap()
+        })
     };
     let (one, two) = (run(1), run(2));
     println!(
@@ -423,8 +431,10 @@ fn levenberg_marquardt_solves_a_nonlinear_fit_and_reports_each_iteration() {
         &config,
         &[1.0, -0.5, 0.0],
         (7, 100),
+        None,
         &mut |s: &GenerationStats| seen.push((s.generation, s.best)),
-    );
+    )
+    .unwrap();
     println!("LM: {:?} after {} evaluations", out.best_x, out.evaluations);
     for (got, want) in out.best_x.iter().zip([2.0, -1.3, 0.5]) {
         assert!((got - want).abs() < 1e-4, "{:?}", out.best_x);
@@ -460,4 +470,73 @@ fn anchored_problems_hold_frozen_genes_and_add_the_ridge() {
     assert_eq!(r.len(), 32);
     assert!((r[30] - 2.0 * 1.0 / 5.0).abs() < 1e-12);
     assert!((r[31] - 2.0 * -0.6 / 3.0).abs() < 1e-12);
+}
+
+/// Interrupts a run (as Ctrl-C does) after `after` generations have been reported.
+struct StopAfter {
+    seen: usize,
+    after: usize,
+}
+
+impl fesknee::optim::Observer for StopAfter {
+    fn observe(&mut self, _: &GenerationStats) {
+        self.seen += 1;
+    }
+    fn interrupted(&self) -> bool {
+        self.seen >= self.after
+    }
+}
+
+#[test]
+fn interrupted_cmaes_and_lm_resume_bit_identical_to_uninterrupted_runs() {
+    use fesknee::optim::{LmConfig, StopReason, polish};
+    let dir = std::env::temp_dir().join(format!("fesknee-ck-cma-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("cma.json");
+    let _ = std::fs::remove_file(&path);
+    let config = CmaConfig {
+        max_evaluations: 1_500,
+        seed: 11,
+        ..Default::default()
+    };
+    let start = Some(&[3.0; 10][..]);
+    let straight = minimise_cma(&Rastrigin(box10()), &config, start, None, &mut quiet).unwrap();
+    // Stopped after 30 generations (the initial point is report 1), then resumed.
+    let mut stop = StopAfter { seen: 0, after: 31 };
+    let first = minimise_cma(&Rastrigin(box10()), &config, start, Some(&path), &mut stop).unwrap();
+    assert_eq!(first.stop, StopReason::Interrupted);
+    assert_eq!(first.generations, 30);
+    assert!(first.evaluations < straight.evaluations);
+    let resumed =
+        minimise_cma(&Rastrigin(box10()), &config, start, Some(&path), &mut quiet).unwrap();
+    assert_eq!(resumed, straight);
+    assert_eq!(resumed.best_f.to_bits(), straight.best_f.to_bits());
+    // A checkpoint of another run is refused, naming the file.
+    let other = CmaConfig { seed: 12, ..config };
+    let e = minimise_cma(&Rastrigin(box10()), &other, start, Some(&path), &mut quiet).unwrap_err();
+    assert!(e.to_string().contains("cma.json"), "{e}");
+
+    let problem = Exponential(vec![
+        Gene::real(0.0, 5.0),
+        Gene::real(-3.0, 0.0),
+        Gene::real(-1.0, 1.0),
+    ]);
+    let lm = LmConfig {
+        max_iterations: 12,
+        tolerance: 1e-12,
+        ..Default::default()
+    };
+    let path = dir.join("lm.json");
+    let _ = std::fs::remove_file(&path);
+    let x0 = [1.0, -0.5, 0.0];
+    let straight = polish(&problem, &lm, &x0, (3, 40), None, &mut quiet).unwrap();
+    let mut stop = StopAfter { seen: 0, after: 4 };
+    let first = polish(&problem, &lm, &x0, (3, 40), Some(&path), &mut stop).unwrap();
+    assert_eq!(
+        (first.stop, first.generations),
+        (StopReason::Interrupted, 7)
+    );
+    let resumed = polish(&problem, &lm, &x0, (3, 40), Some(&path), &mut quiet).unwrap();
+    assert_eq!(resumed, straight);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

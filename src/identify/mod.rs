@@ -1,5 +1,6 @@
 //! The identification stages of the papers' method (000 §2.2): stage 1 fits the inertia and
-//! the fuzzy passive model to a pendulum trial; validation measures a model on another trial.
+//! the fuzzy passive model to a pendulum trial, stage 2 the active model to an FES trial;
+//! validation measures a model on another trial.
 
 pub mod evaluate;
 pub mod genes;
@@ -10,7 +11,33 @@ pub mod validate;
 
 pub use evaluate::Evaluator;
 
+use crate::optim::checkpoint::CheckpointError;
 use crate::trial::Trial;
+
+/// Why a fit ended without a model.
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    /// Interrupted, or a checkpoint that cannot be read, written or resumed.
+    #[error("{0}")]
+    Checkpoint(#[from] CheckpointError),
+    /// Every candidate failed to simulate (diverged, or an invalid fuzzy system): a fit never
+    /// writes a model with a non-finite MSE.
+    #[error(
+        "no candidate simulated to a finite MSE in {evaluations} evaluations: check the subject's ranges and the trial"
+    )]
+    NoFiniteFit { evaluations: usize },
+}
+
+impl FitError {
+    /// `Ok(mse)` if the fit found a finite MSE.
+    pub fn check(mse: f64, evaluations: usize) -> Result<f64, Self> {
+        if mse.is_finite() {
+            Ok(mse)
+        } else {
+            Err(Self::NoFiniteFit { evaluations })
+        }
+    }
+}
 
 /// The measured samples a fit compares against.
 #[derive(Debug, Clone, PartialEq)]

@@ -3,17 +3,20 @@
 //! evaluation. Objective: MSE (deg²) between measured and simulated angles at the trial's
 //! sample times (001 eq. 5).
 
+use std::path::Path;
+
 use serde::Serialize;
 
-use super::{Evaluator, TrialSeries};
+use super::{Evaluator, FitError, TrialSeries};
 use crate::engine::{LegModel, LegSetup, Stepping, UrdfError};
 use crate::model::ModelFile;
 pub use crate::model::{LM_ITERATIONS, Optimizer, SEARCH_DT_S, Stage1Fit, Stage1Settings};
 use crate::moments::MomentSet;
 use crate::moments::fuzzy::{MfShape, PassiveModel};
+use crate::optim::checkpoint::{CheckpointError, polish_path};
 use crate::optim::{
     Anchored, CmaConfig, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, Outcome, Problem,
-    polish,
+    StopReason, polish,
 };
 use crate::sim::Backend;
 use crate::subject::{BodyParams, Subject};
@@ -196,9 +199,9 @@ pub fn fit(
     problem: &PassiveProblem,
     subject: &Subject,
     settings: &Stage1Settings,
-    checkpoint: Option<&std::path::Path>,
+    checkpoint: Option<&Path>,
     observer: &mut dyn crate::optim::Observer,
-) -> Result<(Candidate, Outcome), crate::optim::checkpoint::CheckpointError> {
+) -> Result<(Candidate, Outcome), FitError> {
     let cma = CmaConfig {
         population: Some(settings.population),
         max_evaluations: settings.population * settings.generations + 1,
@@ -219,8 +222,9 @@ pub fn fit(
             &MeanSquare(problem),
             &cma,
             Some(&problem.start(subject)),
+            checkpoint,
             observer,
-        ),
+        )?,
         Optimizer::CmaesLm => {
             let search = problem.with_stepping(Stepping {
                 dt: settings.search_dt_s,
@@ -230,8 +234,15 @@ pub fn fit(
                 &MeanSquare(&search),
                 &cma,
                 Some(&search.start(subject)),
+                checkpoint,
                 observer,
-            );
+            )?;
+            if global.stop == StopReason::Interrupted {
+                return Err(CheckpointError::Interrupted {
+                    path: checkpoint.map(Path::to_path_buf),
+                }
+                .into());
+            }
             let config = LmConfig {
                 max_iterations: settings.lm_iterations,
                 ..Default::default()
@@ -256,13 +267,24 @@ pub fn fit(
                 &config,
                 &global.best_x,
                 (global.generations, global.evaluations),
+                checkpoint.map(polish_path).as_deref(),
                 observer,
-            );
+            )?;
             let mut history = global.history;
             history.extend(local.history);
             Outcome { history, ..local }
         }
     };
+    if outcome.stop == StopReason::Interrupted {
+        return Err(CheckpointError::Interrupted {
+            path: checkpoint.map(|p| match settings.optimizer {
+                Optimizer::CmaesLm => polish_path(p),
+                _ => p.to_path_buf(),
+            }),
+        }
+        .into());
+    }
+    FitError::check(outcome.best_f, outcome.evaluations)?;
     Ok((problem.decode(&outcome.best_x), outcome))
 }
 
@@ -309,9 +331,9 @@ pub fn fit_runs(
     settings: &Stage1Settings,
     runs: u64,
     data: &str,
-    checkpoint: Option<&std::path::Path>,
+    checkpoint: Option<&Path>,
     observer: &mut dyn crate::optim::Observer,
-) -> Result<Stage1Result, crate::optim::checkpoint::CheckpointError> {
+) -> Result<Stage1Result, FitError> {
     let mut summaries = Vec::new();
     let mut best: Option<(Candidate, Stage1Fit)> = None;
     for seed in settings.seed..settings.seed + runs.max(1) {

@@ -17,6 +17,7 @@ pub use crate::model::{ActivationMode, ActiveOptimizer, Pruning, Stage2Fit, Stag
 use crate::moments::MomentSet;
 use crate::moments::activation::Activation;
 use crate::moments::fuzzy::{ActiveModel, PassiveModel, RuleBase};
+use crate::optim::checkpoint::CheckpointError;
 use crate::optim::problem::mean_square;
 use crate::optim::{
     Anchored, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, MogaConfig, MultiProblem,
@@ -44,8 +45,10 @@ pub enum Stage2Error {
     NoActive(String),
     #[error("the trial is not stimulated: no pulsewidth above 0 µs in the programme")]
     Unstimulated,
-    #[error(transparent)]
-    Checkpoint(#[from] crate::optim::checkpoint::CheckpointError),
+    #[error("{0}")]
+    Checkpoint(#[from] CheckpointError),
+    #[error("{0}")]
+    Fit(#[from] super::FitError),
     #[error(transparent)]
     Setting(#[from] crate::model::SettingError),
 }
@@ -614,15 +617,17 @@ pub fn fit(
                 &config(settings.search_iterations),
                 &start,
                 (0, 0),
+                None,
                 observer,
-            );
+            )?;
             let fine = polish(
                 &Anchored::new(problem, start.clone(), &free, ridge),
                 &config(settings.generations),
                 &coarse.best_x,
                 (coarse.generations, coarse.evaluations),
+                None,
                 observer,
-            );
+            )?;
             let mut history = coarse.history;
             history.extend(fine.history.iter().cloned());
             Outcome { history, ..fine }
@@ -662,6 +667,9 @@ pub fn fit(
             }
         }
     };
+    if outcome.stop == crate::optim::StopReason::Interrupted || observer.interrupted() {
+        return Err(CheckpointError::Interrupted { path: None }.into());
+    }
     let (mut active, activation) = problem.decode(&outcome.best_x);
     let mut mse = problem.mse(&active, activation.as_ref());
     if settings.optimizer == ActiveOptimizer::Moga {
@@ -677,6 +685,7 @@ pub fn fit(
         });
         mse = mse_after;
     }
+    super::FitError::check(mse, outcome.evaluations)?;
     Ok(Stage2Result {
         active,
         activation,

@@ -21,6 +21,30 @@ pub enum CheckpointError {
     },
     #[error("{path}: not a checkpoint of this run: {message}")]
     Mismatch { path: PathBuf, message: String },
+    /// The run was asked to stop ([`super::Observer::interrupted`]) between generations.
+    #[error("{}", interrupted_message(.path.as_deref()))]
+    Interrupted { path: Option<PathBuf> },
+}
+
+fn interrupted_message(path: Option<&Path>) -> String {
+    match path {
+        Some(p) => format!(
+            "interrupted: the run is saved in {}; run the same command again to resume it",
+            p.display()
+        ),
+        None => {
+            "interrupted: nothing saved (give --checkpoint FILE to make a fit resumable)".into()
+        }
+    }
+}
+
+/// Where the polish after a global search keeps its checkpoint: `<stem>.lm.json` beside the
+/// search's.
+pub fn polish_path(search: &Path) -> PathBuf {
+    let stem = search
+        .file_stem()
+        .map_or("checkpoint".into(), |s| s.to_string_lossy());
+    search.with_file_name(format!("{stem}.lm.json"))
 }
 
 /// The exact position of a ChaCha8 stream.

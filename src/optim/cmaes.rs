@@ -12,6 +12,10 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
+use std::path::Path;
+
+use super::Gene;
+use super::checkpoint::{CheckpointError, RngState, inf_as_null, load_json, save_json};
 use super::ga::{Outcome, StopReason};
 use super::observer::{GenerationStats, Observer};
 use super::problem::{Problem, evaluate, evaluate_all};
@@ -47,13 +51,45 @@ fn mirror(u: f64) -> f64 {
     if r > 1.0 { 2.0 - r } else { r }
 }
 
-/// Minimises `problem` from `start` (genes; `None`: the centre of the bounds).
+/// The evolving state of a run: what a checkpoint holds.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct State {
+    config: CmaConfig,
+    genes: Vec<Gene>,
+    generation: usize,
+    evaluations: usize,
+    mean: Vec<f64>,
+    sigma: f64,
+    /// Covariance, column-major.
+    cov: Vec<f64>,
+    p_sigma: Vec<f64>,
+    p_c: Vec<f64>,
+    rng: RngState,
+    best_x: Vec<f64>,
+    #[serde(with = "inf_as_null")]
+    best_f: f64,
+    history: Vec<GenerationStats>,
+}
+
+/// The settings that must not change between a checkpoint and its resumption (the budget and
+/// target may).
+fn same_run(a: &CmaConfig, b: &CmaConfig) -> bool {
+    let key = |c: &CmaConfig| (c.population, c.sigma0.to_bits(), c.seed);
+    key(a) == key(b)
+}
+
+/// Minimises `problem` from `start` (genes; `None`: the centre of the bounds). With
+/// `checkpoint`, the state is saved (atomically) after every generation, and a run whose
+/// checkpoint file exists resumes from it, ending bit-identical to an uninterrupted run.
+/// The observer's [`Observer::interrupted`] ends the run after the generation in progress
+/// (saved), with [`StopReason::Interrupted`].
 pub fn minimise_cma(
     problem: &dyn Problem,
     config: &CmaConfig,
     start: Option<&[f64]>,
+    checkpoint: Option<&Path>,
     observer: &mut dyn Observer,
-) -> Outcome {
+) -> Result<Outcome, CheckpointError> {
     let genes = problem.genes();
     let n = genes.len();
     let nf = n as f64;
@@ -82,29 +118,80 @@ pub fn minimise_cma(
     let c_mu = (1.0 - c_1).min(2.0 * (mu_eff - 2.0 + 1.0 / mu_eff) / ((nf + 2.0).powi(2) + mu_eff));
     let chi_n = nf.sqrt() * (1.0 - 1.0 / (4.0 * nf) + 1.0 / (21.0 * nf * nf));
 
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-    let mut mean = DVector::from_iterator(
-        n,
-        genes.iter().enumerate().map(|(i, g)| match start {
-            Some(x) if g.hi() > g.lo() => ((x[i] - g.lo()) / (g.hi() - g.lo())).clamp(0.0, 1.0),
-            _ => 0.5,
-        }),
-    );
-    let mut sigma = config.sigma0;
-    let mut cov = DMatrix::<f64>::identity(n, n);
-    let (mut p_sigma, mut p_c) = (DVector::zeros(n), DVector::zeros(n));
-    let mut best_x = decode(&mean);
-    let mut best_f = evaluate(problem, &best_x);
-    let mut evaluations = 1;
-    let mut history = vec![GenerationStats::summarise(0, 1, &[best_f], best_f)];
-    observer.observe(&history[0]);
-    let mut generation = 0;
+    let saved: Option<State> = match checkpoint.filter(|p| p.exists()) {
+        Some(path) => {
+            let st: State = load_json(path)?;
+            let mismatch = |message: &str| CheckpointError::Mismatch {
+                path: path.to_path_buf(),
+                message: message.into(),
+            };
+            if !same_run(&st.config, config) {
+                return Err(mismatch(
+                    "CMA-ES settings differ (only the budget and target may change)",
+                ));
+            }
+            if st.genes != genes
+                || st.mean.len() != n
+                || st.cov.len() != n * n
+                || st.p_sigma.len() != n
+                || st.p_c.len() != n
+            {
+                return Err(mismatch("the problem's genes differ"));
+            }
+            Some(st)
+        }
+        None => None,
+    };
+    let (mut rng, mut mean, mut sigma, mut cov, mut p_sigma, mut p_c);
+    let (mut best_x, mut best_f, mut evaluations, mut history, mut generation);
+    match saved {
+        Some(st) => {
+            rng = st.rng.restore().ok_or_else(|| CheckpointError::Mismatch {
+                path: checkpoint.expect("read from it").to_path_buf(),
+                message: "malformed generator state".into(),
+            })?;
+            mean = DVector::from_vec(st.mean);
+            sigma = st.sigma;
+            cov = DMatrix::from_vec(n, n, st.cov);
+            p_sigma = DVector::from_vec(st.p_sigma);
+            p_c = DVector::from_vec(st.p_c);
+            (best_x, best_f) = (st.best_x, st.best_f);
+            (evaluations, generation, history) = (st.evaluations, st.generation, st.history);
+            for s in &history {
+                observer.observe(s);
+            }
+        }
+        None => {
+            rng = ChaCha8Rng::seed_from_u64(config.seed);
+            mean = DVector::from_iterator(
+                n,
+                genes.iter().enumerate().map(|(i, g)| match start {
+                    Some(x) if g.hi() > g.lo() => {
+                        ((x[i] - g.lo()) / (g.hi() - g.lo())).clamp(0.0, 1.0)
+                    }
+                    _ => 0.5,
+                }),
+            );
+            sigma = config.sigma0;
+            cov = DMatrix::<f64>::identity(n, n);
+            (p_sigma, p_c) = (DVector::zeros(n), DVector::zeros(n));
+            best_x = decode(&mean);
+            best_f = evaluate(problem, &best_x);
+            evaluations = 1;
+            history = vec![GenerationStats::summarise(0, 1, &[best_f], best_f)];
+            observer.observe(&history[0]);
+            generation = 0;
+        }
+    }
     let stop = loop {
         if config.target.is_some_and(|t| best_f <= t) {
             break StopReason::Target;
         }
         if evaluations + lambda > config.max_evaluations {
             break StopReason::Generations;
+        }
+        if observer.interrupted() {
+            break StopReason::Interrupted;
         }
         let eig = SymmetricEigen::new(cov.clone());
         let d = eig.eigenvalues.map(|v| v.max(1e-20).sqrt());
@@ -155,15 +242,33 @@ pub fn minimise_cma(
         sigma = sigma.min(1.0);
         generation += 1;
         let stats = GenerationStats::summarise(generation, evaluations, &fs, best_f);
-        observer.observe(&stats);
         history.push(stats);
+        if let Some(path) = checkpoint {
+            let state = State {
+                config: config.clone(),
+                genes: genes.to_vec(),
+                generation,
+                evaluations,
+                mean: mean.as_slice().to_vec(),
+                sigma,
+                cov: cov.as_slice().to_vec(),
+                p_sigma: p_sigma.as_slice().to_vec(),
+                p_c: p_c.as_slice().to_vec(),
+                rng: RngState::of(&rng),
+                best_x: best_x.clone(),
+                best_f,
+                history: history.clone(),
+            };
+            save_json(path, &state)?;
+        }
+        observer.observe(history.last().expect("just pushed"));
     };
-    Outcome {
+    Ok(Outcome {
         best_x,
         best_f,
         generations: generation,
         evaluations,
         history,
         stop,
-    }
+    })
 }

@@ -85,6 +85,8 @@ pub enum StopReason {
     Generations,
     Stalled,
     Target,
+    /// Asked to stop ([`super::Observer::interrupted`]); the checkpoint holds the run.
+    Interrupted,
 }
 
 /// The result of a run.
@@ -286,6 +288,9 @@ pub fn minimise(
         }
         if state.generation >= config.generations {
             break StopReason::Generations;
+        }
+        if observer.interrupted() {
+            break StopReason::Interrupted;
         }
         state.step(problem, &encoding, config);
         if let Some(path) = checkpoint {

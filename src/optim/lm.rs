@@ -12,6 +12,9 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
+use std::path::Path;
+
+use super::checkpoint::{CheckpointError, load_json, save_json};
 use super::ga::{Outcome, StopReason};
 use super::observer::{GenerationStats, Observer};
 use super::problem::{LeastSquares, mean_square};
@@ -48,15 +51,35 @@ const TRIES: [f64; 3] = [0.1, 1.0, 10.0];
 /// Give up when λ exceeds this: no step lowers the objective any more.
 const MAX_LAMBDA: f64 = 1e8;
 
+/// The state between two iterations: what a checkpoint holds.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct State {
+    config: LmConfig,
+    genes: Vec<super::Gene>,
+    start: Vec<f64>,
+    u: Vec<f64>,
+    x: Vec<f64>,
+    r: Vec<f64>,
+    f: f64,
+    lambda: f64,
+    generation: usize,
+    evaluations: usize,
+    slow: usize,
+    history: Vec<GenerationStats>,
+}
+
 /// Polishes `start` (genes). `generation0` and `evaluations0` continue the counts of a search
-/// that ran before, so that the history reads as one run.
+/// that ran before, so that the history reads as one run. With `checkpoint`, the state is
+/// saved (atomically) after every iteration, and a polish whose checkpoint exists resumes from
+/// it, bit-identical to an uninterrupted one; [`Observer::interrupted`] ends it there.
 pub fn polish(
     problem: &dyn LeastSquares,
     config: &LmConfig,
     start: &[f64],
     (generation0, evaluations0): (usize, usize),
+    checkpoint: Option<&Path>,
     observer: &mut dyn Observer,
-) -> Outcome {
+) -> Result<Outcome, CheckpointError> {
     let genes = problem.genes();
     let span: Vec<f64> = genes.iter().map(|g| g.hi() - g.lo()).collect();
     let free: Vec<usize> = (0..genes.len())
@@ -80,25 +103,71 @@ pub fn polish(
             }
         })
         .collect();
-    let mut x = to_x(&u);
-    let mut evaluations = evaluations0 + 1;
-    let Some(mut r) = problem.residuals(std::slice::from_ref(&x)).pop().flatten() else {
-        return Outcome {
-            best_f: f64::INFINITY,
-            best_x: x,
-            generations: generation0,
-            evaluations: evaluations0 + 1,
-            history: vec![],
-            stop: StopReason::Stalled,
-        };
+    let saved: Option<State> = match checkpoint.filter(|p| p.exists()) {
+        Some(path) => {
+            let st: State = load_json(path)?;
+            let same = st.genes == genes
+                && st.start == start
+                && LmConfig {
+                    max_iterations: 0,
+                    ..st.config.clone()
+                } == LmConfig {
+                    max_iterations: 0,
+                    ..config.clone()
+                }
+                && st.u.len() == genes.len();
+            if !same {
+                return Err(CheckpointError::Mismatch {
+                    path: path.to_path_buf(),
+                    message: "LM settings, genes or start differ (only the iterations may change)"
+                        .into(),
+                });
+            }
+            for s in &st.history {
+                observer.observe(s);
+            }
+            Some(st)
+        }
+        None => None,
     };
-    let mut f = mean_square(Some(&r));
-    let mut lambda = config.lambda0;
-    let mut history = Vec::new();
-    let mut generation = generation0;
-    let mut stop = StopReason::Generations;
-    let mut slow = 0;
-    for _ in 0..config.max_iterations {
+    let (mut x, mut r, mut f, mut lambda, mut history, mut generation, mut evaluations, mut slow);
+    match saved {
+        Some(st) => {
+            (u, x, r, f, lambda) = (st.u, st.x, st.r, st.f, st.lambda);
+            (history, generation, evaluations, slow) =
+                (st.history, st.generation, st.evaluations, st.slow);
+        }
+        None => {
+            x = to_x(&u);
+            evaluations = evaluations0 + 1;
+            let Some(r0) = problem.residuals(std::slice::from_ref(&x)).pop().flatten() else {
+                return Ok(Outcome {
+                    best_f: f64::INFINITY,
+                    best_x: x,
+                    generations: generation0,
+                    evaluations: evaluations0 + 1,
+                    history: vec![],
+                    stop: StopReason::Stalled,
+                });
+            };
+            r = r0;
+            f = mean_square(Some(&r));
+            lambda = config.lambda0;
+            history = Vec::new();
+            generation = generation0;
+            slow = 0;
+        }
+    }
+    let mut stop = if slow >= config.patience.max(1) {
+        StopReason::Stalled
+    } else {
+        StopReason::Generations
+    };
+    while stop != StopReason::Stalled && generation - generation0 < config.max_iterations {
+        if observer.interrupted() {
+            stop = StopReason::Interrupted;
+            break;
+        }
         // Forward differences, backward at the upper bound.
         let probes: Vec<(usize, f64)> = free
             .iter()
@@ -183,22 +252,37 @@ pub fn polish(
             }
         }
         generation += 1;
-        let stats = GenerationStats::summarise(generation, evaluations, &[f], f);
-        observer.observe(&stats);
-        history.push(stats);
+        history.push(GenerationStats::summarise(generation, evaluations, &[f], f));
         if !improved {
             stop = StopReason::Stalled;
+            // A failed iteration ends the polish: the checkpoint says so.
+            slow = config.patience.max(1);
         }
-        if stop == StopReason::Stalled {
-            break;
+        if let Some(path) = checkpoint {
+            let state = State {
+                config: config.clone(),
+                genes: genes.to_vec(),
+                start: start.to_vec(),
+                u: u.clone(),
+                x: x.clone(),
+                r: r.clone(),
+                f,
+                lambda,
+                generation,
+                evaluations,
+                slow,
+                history: history.clone(),
+            };
+            save_json(path, &state)?;
         }
+        observer.observe(history.last().expect("just pushed"));
     }
-    Outcome {
+    Ok(Outcome {
         best_x: x,
         best_f: f,
         generations: generation,
         evaluations,
         history,
         stop,
-    }
+    })
 }

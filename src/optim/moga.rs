@@ -305,7 +305,8 @@ pub fn minimise_multi(
     for s in &state.history {
         observer.observe(s);
     }
-    while state.generation < config.generations {
+    // Interrupted (Observer::interrupted): the front so far; the caller asks the observer.
+    while state.generation < config.generations && !observer.interrupted() {
         state.step(problem, &encoding, config);
         if let Some(path) = checkpoint {
             save_json(path, &to_checkpoint(&state, config, &encoding))?;

@@ -57,6 +57,11 @@ impl GenerationStats {
 /// Told about every generation as it completes.
 pub trait Observer {
     fn observe(&mut self, stats: &GenerationStats);
+    /// Asked between generations: `true` ends the run there (after its checkpoint is saved),
+    /// e.g. on Ctrl-C.
+    fn interrupted(&self) -> bool {
+        false
+    }
 }
 
 impl<F: FnMut(&GenerationStats)> Observer for F {
@@ -70,6 +75,8 @@ pub struct Progress {
     bar: indicatif::ProgressBar,
     started: std::time::Instant,
     label: String,
+    /// Set (e.g. by a Ctrl-C handler) to end the run after the generation in progress.
+    stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl Progress {
@@ -87,7 +94,14 @@ impl Progress {
             bar,
             started: std::time::Instant::now(),
             label: label.to_string(),
+            stop: None,
         }
+    }
+
+    /// The same bar, reporting [`Observer::interrupted`] once `flag` is set.
+    pub fn interruptible(mut self, flag: std::sync::Arc<std::sync::atomic::AtomicBool>) -> Self {
+        self.stop = Some(flag);
+        self
     }
 
     pub fn finish(&self) {
@@ -102,6 +116,12 @@ impl Drop for Progress {
 }
 
 impl Observer for Progress {
+    fn interrupted(&self) -> bool {
+        self.stop
+            .as_ref()
+            .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed))
+    }
+
     fn observe(&mut self, s: &GenerationStats) {
         let rate = s.evaluations as f64 / self.started.elapsed().as_secs_f64().max(1e-9);
         self.bar.set_position(s.generation as u64);
