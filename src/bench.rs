@@ -78,7 +78,7 @@ pub fn dynamics(scene: &Scene) -> Result<Vec<Timing>, SceneError> {
             "µs/step",
         ));
     }
-    let body = scene.subject.body();
+    let body = scene.body;
     let n = 2000;
     let seconds = best_of(3, || {
         for _ in 0..n {

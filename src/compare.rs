@@ -50,7 +50,7 @@ pub const EXTRA_STEPPINGS: [Stepping; 4] = [
 ];
 
 fn angles(scene: &Scene, backend: Backend, stepping: Stepping) -> Result<Vec<f64>, CompareError> {
-    let mut plant = scene.plant_with(backend, &scene.subject.body(), stepping)?;
+    let mut plant = scene.plant_with(backend, &scene.body, stepping)?;
     let steps = (scene.file.duration_s / stepping.dt).round() as usize;
     let pw = |t: f64| scene.pulsewidth(t);
     simulate_angles(plant.as_mut(), &mut scene.moments(), &pw, steps).map_err(|source| {

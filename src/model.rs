@@ -9,7 +9,7 @@ use crate::engine::Stepping;
 use crate::moments::activation::Activation;
 use crate::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
 use crate::sim::Backend;
-use crate::subject::BodyParams;
+use crate::subject::{BodyParams, Segments, Subject};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
@@ -25,6 +25,16 @@ pub enum ModelError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(
+        "the model of `{model}` was identified with {field} = {fitted} m, but subject `{subject}` has {given} m: use the subject file the model was fitted with (--subject)"
+    )]
+    OtherSubject {
+        model: String,
+        subject: String,
+        field: &'static str,
+        fitted: f64,
+        given: f64,
+    },
 }
 
 /// An identified knee model.
@@ -34,6 +44,10 @@ pub struct ModelFile {
     /// Name of the subject the model was identified for.
     #[serde(default)]
     pub subject: String,
+    /// The subject's segment lengths the model was identified with: a model is only valid on
+    /// a leg of these lengths ([`ModelFile::check_subject`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segments: Option<Segments>,
     /// Identified inertia parameters (SPEC §2.1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub body: Option<BodyParams>,
@@ -56,6 +70,36 @@ pub struct ModelFile {
 }
 
 impl ModelFile {
+    /// Refuses a subject whose segment lengths differ from those the model was identified
+    /// with (files without the record pass).
+    pub fn check_subject(&self, subject: &Subject) -> Result<(), ModelError> {
+        let Some(fitted) = &self.segments else {
+            return Ok(());
+        };
+        let given = &subject.segments;
+        let lengths = |s: &Segments| {
+            [
+                ("thigh_length_m", s.thigh_length_m),
+                ("shank_length_m", s.shank_length_m),
+                ("foot_length_m", s.foot_length_m),
+            ]
+        };
+        match lengths(fitted)
+            .into_iter()
+            .zip(lengths(given))
+            .find(|((_, a), (_, b))| (a - b).abs() > 1e-9)
+        {
+            Some(((field, fitted), (_, given))) => Err(ModelError::OtherSubject {
+                model: self.subject.clone(),
+                subject: subject.name.clone(),
+                field,
+                fitted,
+                given,
+            }),
+            None => Ok(()),
+        }
+    }
+
     pub fn load(path: &Path) -> Result<Self, ModelError> {
         let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
             path: path.to_path_buf(),

@@ -162,6 +162,9 @@ pub struct Scene {
     pub path: PathBuf,
     pub file: SceneFile,
     pub subject: Subject,
+    /// The inertia the plants use: the identified body of the scene's model files, else the
+    /// subject's nominal one.
+    pub body: BodyParams,
     pub leg: LegModel,
     /// Pulsewidths over time; none for an unstimulated scene.
     pub stimulation: Option<PulseTrain>,
@@ -188,12 +191,27 @@ impl Scene {
             field: field.into(),
             message,
         };
-        let resolved = file
+        let (resolved, bodies): (Vec<Resolved>, Vec<Option<BodyParams>>) = file
             .moments
             .iter()
             .filter(|m| **m != MomentSpec::None)
             .map(|m| resolve(m, &subject, path))
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Result<Vec<_>, _>>()?
+            .into_iter()
+            .unzip();
+        // The identified body of the scene's model files (which must agree), else the
+        // subject's nominal one.
+        let mut identified = bodies.into_iter().flatten();
+        let body = match identified.next() {
+            Some(b) if identified.all(|o| o == b) => b,
+            Some(_) => {
+                return Err(invalid(
+                    "moments",
+                    "the model files were identified with different bodies".into(),
+                ));
+            }
+            None => subject.body(),
+        };
         let stimulation = match &file.stimulation {
             None => None,
             Some(StimulationSpec::Training { scale }) => Some(
@@ -222,6 +240,7 @@ impl Scene {
             path: path.to_path_buf(),
             file,
             subject,
+            body,
             leg,
             stimulation,
             theta0,
@@ -301,12 +320,17 @@ impl Scene {
 
     /// A plant of the chosen backend with the scene's subject and stepping.
     pub fn plant(&self, backend: Backend) -> Result<Box<dyn KneePlant>, SceneError> {
-        self.plant_with(backend, &self.subject.body(), self.stepping())
+        self.plant_with(backend, &self.body, self.stepping())
     }
 }
 
-/// Resolves a moment against the subject and the scene's folder (`scene` labels errors).
-fn resolve(m: &MomentSpec, subject: &Subject, scene: &Path) -> Result<Resolved, SceneError> {
+/// Resolves a moment against the subject and the scene's folder (`scene` labels errors), with
+/// the identified body of its model file, if any (checked against the subject's segments).
+fn resolve(
+    m: &MomentSpec,
+    subject: &Subject,
+    scene: &Path,
+) -> Result<(Resolved, Option<BodyParams>), SceneError> {
     let dir = scene.parent().unwrap_or(Path::new("."));
     let invalid = |message: String| SceneError::Invalid {
         path: scene.to_path_buf(),
@@ -318,7 +342,12 @@ fn resolve(m: &MomentSpec, subject: &Subject, scene: &Path) -> Result<Resolved, 
         let path = dir.join(p);
         move |source| SceneError::Fuzzy { path, source }
     };
-    Ok(match m {
+    let model = |p: &Path| -> Result<ModelFile, SceneError> {
+        let file = ModelFile::load(&dir.join(p))?;
+        file.check_subject(subject)?;
+        Ok(file)
+    };
+    let resolved = match m {
         MomentSpec::None => unreachable!("filtered out"),
         MomentSpec::SpringDamper {
             stiffness_nm_per_rad,
@@ -342,22 +371,24 @@ fn resolve(m: &MomentSpec, subject: &Subject, scene: &Path) -> Result<Resolved, 
                 .active_reference
                 .ok_or_else(|| missing("active_reference"))?,
         ),
-        MomentSpec::FuzzyPassive { model } => {
-            let passive = ModelFile::load(&dir.join(model))?
+        MomentSpec::FuzzyPassive { model: p } => {
+            let file = model(p)?;
+            let passive = file
                 .passive
-                .ok_or_else(|| invalid(format!("{} has no passive model", model.display())))?;
-            passive.moment().map_err(fuzzy(model))?;
-            Resolved::FuzzyPassive(passive)
+                .ok_or_else(|| invalid(format!("{} has no passive model", p.display())))?;
+            passive.moment().map_err(fuzzy(p))?;
+            return Ok((Resolved::FuzzyPassive(passive), file.body));
         }
-        MomentSpec::FuzzyActive { model } => {
-            let file = ModelFile::load(&dir.join(model))?;
+        MomentSpec::FuzzyActive { model: p } => {
+            let file = model(p)?;
             let active = file
                 .active
-                .ok_or_else(|| invalid(format!("{} has no active model", model.display())))?;
+                .ok_or_else(|| invalid(format!("{} has no active model", p.display())))?;
             active
                 .knee_moment(file.activation.as_ref())
-                .map_err(fuzzy(model))?;
-            Resolved::FuzzyActive(active, file.activation)
+                .map_err(fuzzy(p))?;
+            return Ok((Resolved::FuzzyActive(active, file.activation), file.body));
         }
-    })
+    };
+    Ok((resolved, None))
 }

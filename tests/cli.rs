@@ -212,7 +212,7 @@ fn fit_validate_and_export_a_passive_model_on_a_tiny_budget() {
         .status
         .success()
     );
-    // GA checkpoints hold one run, CMA-ES has none: both are refused clearly.
+    // A checkpoint holds one run: several runs with one are refused clearly.
     let out = fesknee(&[
         "fit",
         "passive",
@@ -222,9 +222,13 @@ fn fit_validate_and_export_a_passive_model_on_a_tiny_budget() {
         model.to_str().unwrap(),
         "--checkpoint",
         "ck.json",
+        "--runs",
+        "2",
     ]);
     assert!(
-        !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--optimizer ga")
+        !out.status.success()
+            && String::from_utf8_lossy(&out.stderr)
+                .contains("--checkpoint holds one run: use it with --runs 1")
     );
 }
 

@@ -123,3 +123,28 @@ fn the_activation_table_is_optional_and_checked_field_by_field() {
         }
     }
 }
+
+#[test]
+fn a_model_refuses_a_subject_of_other_segment_lengths() {
+    use fesknee::model::ModelFile;
+    let s1 = Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap();
+    let model = ModelFile {
+        subject: s1.name.clone(),
+        segments: Some(s1.segments.clone()),
+        ..Default::default()
+    };
+    assert!(model.check_subject(&s1).is_ok());
+    let mut other = s1.clone();
+    other.segments.shank_length_m = 0.39;
+    let e = model.check_subject(&other).unwrap_err().to_string();
+    assert!(
+        e.contains("shank_length_m = 0.4256 m") && e.contains("has 0.39 m"),
+        "{e}"
+    );
+    // Files written before the record carry no lengths and pass.
+    let old = ModelFile {
+        segments: None,
+        ..model
+    };
+    assert!(old.check_subject(&other).is_ok());
+}

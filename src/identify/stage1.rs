@@ -292,6 +292,7 @@ pub fn fit(
 pub fn model_file(subject: &Subject, c: &Candidate, fit: Stage1Fit) -> ModelFile {
     ModelFile {
         subject: subject.name.clone(),
+        segments: Some(subject.segments.clone()),
         body: Some(c.body),
         passive: Some(c.passive.clone()),
         stage1: Some(fit),

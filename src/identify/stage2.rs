@@ -50,6 +50,8 @@ pub enum Stage2Error {
     #[error("{0}")]
     Fit(#[from] super::FitError),
     #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
+    #[error(transparent)]
     Setting(#[from] crate::model::SettingError),
 }
 
@@ -86,6 +88,7 @@ impl ActiveProblem {
         let (Some(body), Some(passive)) = (model.body, model.passive.clone()) else {
             return Err(Stage2Error::NoStage1(model.subject.clone()));
         };
+        model.check_subject(subject)?;
         if programme.pulsewidths_us.iter().all(|&p| p <= 0.0) {
             return Err(Stage2Error::Unstimulated);
         }

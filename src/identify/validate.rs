@@ -106,6 +106,8 @@ pub enum ValidateError {
     Stage2(#[from] super::stage2::Stage2Error),
     #[error(transparent)]
     Urdf(#[from] crate::engine::UrdfError),
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
     #[error("the model does not simulate this trial: it diverges or is invalid")]
     Failed,
 }
@@ -131,6 +133,7 @@ pub fn validate_model(
     let (Some(body), Some(passive), Some(fit)) = (&file.body, &file.passive, &file.stage1) else {
         return Err(ValidateError::NoStage1(file.subject.clone()));
     };
+    file.check_subject(subject)?;
     let evaluator = Evaluator::new(
         series,
         subject,
