@@ -76,6 +76,11 @@ impl CsvTable {
 }
 
 impl Row {
+    /// Field `col` as written (for messages: `1e308`, not its 309 digits).
+    pub fn text(&self, col: usize) -> &str {
+        self.fields.get(col).map_or("", String::as_str)
+    }
+
     /// Field `col`, which must hold a finite number; `name` labels the error.
     pub fn number(&self, col: usize, name: &str) -> Result<f64, LineError> {
         let field = self.fields.get(col).map_or("", String::as_str);

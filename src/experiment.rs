@@ -10,7 +10,7 @@ use crate::dynamics::{KneePlant, RigidBody};
 use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::moments::MomentSet;
 use crate::moments::reference::PassiveReference;
-use crate::sim::{Diverged, Trajectory, simulate};
+use crate::sim::{Diverged, MAX_DURATION_S, Trajectory, simulate};
 use crate::stimulation::{MAX_PULSEWIDTH_US, PulseTrain};
 use crate::subject::Subject;
 use crate::trial::Trial;
@@ -31,9 +31,6 @@ pub enum ExperimentError {
     #[error("{0}")]
     Invalid(String),
 }
-
-/// Longest experiment (s): ten minutes of a 1 ms plant.
-pub const MAX_DURATION_S: f64 = 600.0;
 
 /// The physics the experiments run with: rapier at 1 ms, 4 substeps (SPEC §2.3).
 pub const STEPPING: Stepping = Stepping {

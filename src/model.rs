@@ -105,7 +105,12 @@ impl ModelFile {
             path: path.to_path_buf(),
             source,
         })?;
-        serde_json::from_str(&text).map_err(|e| ModelError::Parse {
+        Self::parse(&text, path)
+    }
+
+    /// Parses a model file's JSON; `path` labels errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ModelError> {
+        serde_json::from_str(text).map_err(|e| ModelError::Parse {
             path: path.to_path_buf(),
             message: e.to_string(),
         })

@@ -20,14 +20,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::dynamics::{KneePlant, LegGeometry};
 use crate::engine::{LegModel, Stepping, UrdfError};
-use crate::experiment::{ExperimentError, Fes, MAX_DURATION_S, passive_equilibrium};
+use crate::experiment::{ExperimentError, Fes, passive_equilibrium};
 use crate::fuzzy::FisError;
 use crate::model::{ModelError, ModelFile};
 use crate::moments::activation::Activation;
 use crate::moments::fuzzy::{ActiveModel, PassiveModel};
 use crate::moments::reference::{ActiveReference, PassiveReference};
 use crate::moments::{ConstantMoment, KneeMoment, MomentSet, SpringDamper};
-use crate::sim::{Backend, build_plant};
+use crate::sim::{Backend, MAX_DURATION_S, build_plant};
 use crate::stimulation::{PulseTrain, StimulationError};
 use crate::subject::{BodyParams, Subject, SubjectError};
 

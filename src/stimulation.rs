@@ -2,6 +2,7 @@
 //! 0 or 20–500 µs in 1 µs steps, as the HASOMED stimulator delivers them (002 Table I).
 
 use crate::csv_table::{CsvTable, LineError};
+use crate::sim::MAX_DURATION_S;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -113,10 +114,16 @@ impl PulseTrain {
             if times.last().is_some_and(|&prev| time <= prev) {
                 return Err(invalid((row.line, "time_s does not increase".into())));
             }
+            if !(0.0..=MAX_DURATION_S).contains(&time) {
+                return Err(invalid((
+                    row.line,
+                    format!("time_s: {} is outside 0–{MAX_DURATION_S} s", row.text(tc)),
+                )));
+            }
             if !(0.0..=MAX_PULSEWIDTH_US).contains(&pw) {
                 return Err(invalid((
                     row.line,
-                    format!("pulsewidth_us: {pw} is outside 0–500 µs"),
+                    format!("pulsewidth_us: {} is outside 0–500 µs", row.text(pc)),
                 )));
             }
             times.push(time);

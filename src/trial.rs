@@ -7,6 +7,7 @@
 //! ```
 
 use crate::csv_table::{CsvTable, LineError};
+use crate::sim::MAX_DURATION_S;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -143,11 +144,22 @@ impl Trial {
                     format!("{TIME}: {t} does not increase (previous {prev})"),
                 )));
             }
+            if let Some(&first) = trial.time_s.first()
+                && t - first > MAX_DURATION_S
+            {
+                return Err(invalid((
+                    row.line,
+                    format!(
+                        "{TIME}: {} is more than {MAX_DURATION_S} s after the first sample ({first})",
+                        row.text(t_col)
+                    ),
+                )));
+            }
             let a = row.number(a_col, ANGLE).map_err(invalid)?;
             if a.abs() > 180.0 {
                 return Err(invalid((
                     row.line,
-                    format!("{ANGLE}: {a} is outside ±180°"),
+                    format!("{ANGLE}: {} is outside ±180°", row.text(a_col)),
                 )));
             }
             if let (Some(c), Some(pws)) = (pw_col, trial.pulsewidth_us.as_mut()) {
@@ -155,7 +167,7 @@ impl Trial {
                 if !(0.0..=500.0).contains(&pw) {
                     return Err(invalid((
                         row.line,
-                        format!("{PULSEWIDTH}: {pw} is outside 0–500 µs"),
+                        format!("{PULSEWIDTH}: {} is outside 0–500 µs", row.text(c)),
                     )));
                 }
                 pws.push(pw);

@@ -51,6 +51,14 @@ fn programme_from_csv_holds_each_value_until_the_next_row() {
         bad.to_string().starts_with("pw.csv:3:") && bad.to_string().contains("outside 0–500"),
         "{bad}"
     );
+    // Found by tests/robustness.rs: a time of 1e308 once asked for an impossible allocation.
+    let bad = PulseTrain::parse_csv("time_s,pulsewidth_us\n0,0\n1e308,0\n", Path::new("pw.csv"))
+        .unwrap_err();
+    assert!(
+        bad.to_string()
+            .starts_with("pw.csv:3: time_s: 1e308 is outside 0–600 s"),
+        "{bad}"
+    );
     let bad = PulseTrain::parse_csv("time_s,angle\n0,0\n", Path::new("pw.csv")).unwrap_err();
     assert!(
         bad.to_string().contains("missing column `pulsewidth_us`"),

@@ -93,6 +93,13 @@ fn rejects_time_that_does_not_increase() {
         3,
         "does not increase",
     );
+    // A lab clock may start anywhere, but a record spans at most 600 s.
+    assert!(parse("time_s,knee_angle_deg\n3600,1\n3600.05,2\n").is_ok());
+    rejects(
+        "time_s,knee_angle_deg\n0,1\n1e308,2\n",
+        3,
+        "more than 600 s after the first sample",
+    );
 }
 
 #[test]

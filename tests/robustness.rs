@@ -1,0 +1,245 @@
+//! Randomised robustness: every reader fed mutated versions of a valid file (numbers replaced
+//! by NaN, ∞, huge, negative or garbage values; lines deleted, duplicated, swapped; the text cut
+//! short; stray characters) returns a typed error or a value that can be used — never a panic.
+//! Seeded and bounded (a thousand cases per reader), so CI stays fast and failures replay.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+
+use fesknee::engine::LegModel;
+use fesknee::fuzzy::fis_file::from_fis;
+use fesknee::model::ModelFile;
+use fesknee::moments::KneeState;
+use fesknee::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
+use fesknee::scene::Scene;
+use fesknee::stimulation::PulseTrain;
+use fesknee::subject::Subject;
+use fesknee::trial::Trial;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const CASES: usize = 1000;
+
+const VALUES: [&str; 12] = [
+    "NaN", "inf", "-inf", "-1", "0", "1e308", "-1e308", "1e-320", "99999", "", "abc", "\"x\"",
+];
+
+/// Byte ranges of the numbers in `text`.
+fn numbers(text: &str) -> Vec<(usize, usize)> {
+    let b = text.as_bytes();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < b.len() {
+        if b[i].is_ascii_digit() {
+            let start = i;
+            while i < b.len() && (b[i].is_ascii_digit() || b[i] == b'.' || b[i] == b'e') {
+                i += 1;
+            }
+            out.push((start, i));
+        } else {
+            i += 1;
+        }
+    }
+    out
+}
+
+/// One to three random edits of `text`.
+fn mutate(text: &str, rng: &mut ChaCha8Rng) -> String {
+    let mut t = text.to_string();
+    for _ in 0..rng.random_range(1..=3) {
+        match rng.random_range(0..6) {
+            0 | 1 => {
+                let nums = numbers(&t);
+                if !nums.is_empty() {
+                    let (a, b) = nums[rng.random_range(0..nums.len())];
+                    t.replace_range(a..b, VALUES[rng.random_range(0..VALUES.len())]);
+                }
+            }
+            2 => {
+                let mut lines: Vec<&str> = t.lines().collect();
+                if !lines.is_empty() {
+                    lines.remove(rng.random_range(0..lines.len()));
+                }
+                t = lines.join("\n");
+            }
+            3 => {
+                let mut lines: Vec<String> = t.lines().map(String::from).collect();
+                if lines.len() > 1 {
+                    let (i, j) = (
+                        rng.random_range(0..lines.len()),
+                        rng.random_range(0..lines.len()),
+                    );
+                    if rng.random_bool(0.5) {
+                        lines.swap(i, j);
+                    } else {
+                        let l = lines[i].clone();
+                        lines.insert(j, l);
+                    }
+                }
+                t = lines.join("\n");
+            }
+            4 => {
+                let mut cut = rng.random_range(0..=t.len());
+                while !t.is_char_boundary(cut) {
+                    cut -= 1;
+                }
+                t.truncate(cut);
+            }
+            _ => {
+                let mut at = rng.random_range(0..=t.len());
+                while !t.is_char_boundary(at) {
+                    at -= 1;
+                }
+                let c = ['\u{feff}', ',', '"', '#', '=', '[', '\r', '\0', 'é', '-'];
+                t.insert(at, c[rng.random_range(0..c.len())]);
+            }
+        }
+    }
+    t
+}
+
+/// Feeds `CASES` mutations of `valid` to `read` (which says whether it accepted the text); a
+/// panic fails the test with the case's text. The valid file must be accepted, and the
+/// mutations must reach both the accepting and the rejecting paths.
+fn never_panics(name: &str, valid: &str, seed: u64, read: impl Fn(&str) -> bool) {
+    assert!(read(valid), "{name}: the valid file is refused");
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut accepted = 0;
+    for case in 0..CASES {
+        let text = mutate(valid, &mut rng);
+        match catch_unwind(AssertUnwindSafe(|| read(&text))) {
+            Ok(ok) => accepted += usize::from(ok),
+            Err(_) => panic!("{name}: case {case} (seed {seed}) panicked on:\n{text}"),
+        }
+    }
+    println!("{name}: {accepted} of {CASES} mutations accepted");
+    assert!(
+        accepted > 0 && accepted < CASES,
+        "{name}: {accepted} accepted"
+    );
+}
+
+fn here(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+fn file(p: &str) -> String {
+    std::fs::read_to_string(here(p)).unwrap()
+}
+
+#[test]
+fn data_file_readers_never_panic() {
+    let trial = "# protocol=fes\ntime_s,knee_angle_deg,pulsewidth_us\n0,5.5,0\n0.05,5.61,200\n0.1,7.25,210\n0.15,9.5,300\n";
+    never_panics("trial", trial, 1, |t| {
+        Trial::parse(t, Path::new("t.csv")).is_ok()
+    });
+    let programme = "time_s,pulsewidth_us\n0,0\n0.04,150\n0.08,300.5\n0.5,0\n";
+    never_panics("programme", programme, 2, |t| {
+        PulseTrain::parse_csv(t, Path::new("pw.csv"))
+            .map(|p| p.at(0.1))
+            .is_ok()
+    });
+    never_panics("subject", &file("scenes/subjects/s1-truth.toml"), 3, |t| {
+        Subject::from_toml(t, Path::new("s.toml"))
+            .map(|s| s.body().knee_inertia())
+            .is_ok()
+    });
+    never_panics("urdf", &file("urdf/leg.urdf"), 4, |t| {
+        LegModel::from_str(t, Path::new("leg.urdf")).is_ok()
+    });
+}
+
+#[test]
+fn scene_reader_never_panics() {
+    let dir = std::env::temp_dir().join(format!("fesknee-robust-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let valid = file("scenes/fes-test.toml")
+        .replace(
+            "\"subjects/s1-truth.toml\"",
+            &format!("{:?}", here("scenes/subjects/s1-truth.toml")),
+        )
+        .replace(
+            "\"../urdf/leg.urdf\"",
+            &format!("{:?}", here("urdf/leg.urdf")),
+        );
+    let path = dir.join("scene.toml");
+    never_panics("scene", &valid, 5, |t| {
+        std::fs::write(&path, t).unwrap();
+        Scene::load(&path)
+            .map(|s| (s.steps(), s.pulsewidth(2.0), s.moments().len()))
+            .is_ok()
+    });
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A complete model file as `fit active` writes one (grid125, with an activation stage).
+fn model_json() -> String {
+    let s1 = Subject::load(&here("scenes/subjects/s1.toml")).unwrap();
+    let model = ModelFile {
+        subject: s1.name.clone(),
+        segments: Some(s1.segments.clone()),
+        body: Some(s1.body()),
+        passive: Some(PassiveModel::regular(
+            MfShape::Tri,
+            1.0 / 70.0,
+            1.0 / 300.0,
+            10.0,
+            0.9,
+        )),
+        active: Some(ActiveModel::regular(
+            RuleBase::Grid125,
+            [1.0, 1.0 / 70.0, 1.0 / 300.0, 20.0],
+            0.5,
+            |t| t[0],
+        )),
+        activation: Some(fesknee::moments::activation::Activation {
+            time_constant_s: 0.3,
+            delay_s: 0.05,
+            threshold_us: 130.0,
+            scale_us: 200.0,
+        }),
+        ..Default::default()
+    };
+    serde_json::to_string_pretty(&model).unwrap()
+}
+
+#[test]
+fn model_and_fis_readers_never_panic_and_what_they_accept_evaluates() {
+    let state = KneeState {
+        t: 0.5,
+        theta: 0.6,
+        omega: 1.0,
+        pulsewidth_us: 250.0,
+    };
+    never_panics("model", &model_json(), 6, |t| {
+        let Ok(m) = ModelFile::parse(t, Path::new("m.json")) else {
+            return false;
+        };
+        if let Some(Ok(p)) = m.passive.as_ref().map(PassiveModel::moment) {
+            let _ = fesknee::moments::KneeMoment::moment(&p, &state);
+        }
+        if let Some(Ok(a)) = m
+            .active
+            .as_ref()
+            .map(|a| a.knee_moment(m.activation.as_ref()))
+        {
+            let _ = fesknee::moments::KneeMoment::moment(&a, &state);
+        }
+        if let Some(p) = &m.passive {
+            let _ = p.fis().map(|f| fesknee::fuzzy::fis_file::to_fis(&f));
+        }
+        true
+    });
+    let passive = PassiveModel::regular(MfShape::Tri, 1.0 / 70.0, 1.0 / 300.0, 10.0, 0.9);
+    let fis = fesknee::fuzzy::fis_file::to_fis(&passive.physical_fis().unwrap());
+    never_panics("fis", &fis, 7, |t| {
+        let Ok(f) = from_fis(t, "m.fis") else {
+            return false;
+        };
+        let x = vec![10.0; f.inputs().len()];
+        let _ = f.eval(&x);
+        let cases = "angle,velocity\n1,2\n";
+        let _ = fesknee::fuzzy::cases::parse_cases(cases, "in.csv", &f);
+        true
+    });
+}
