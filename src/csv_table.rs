@@ -25,28 +25,62 @@ pub struct Row {
 pub type LineError = (usize, String);
 
 impl CsvTable {
-    /// Splits `text` into comments, header and rows. Fails on a line that is not CSV or a
-    /// file without a header row.
+    /// Splits `text` into comments, header and rows, each with its line as an editor numbers
+    /// it. Fails on text that is not CSV or a file without a header row.
     pub fn parse(text: &str) -> Result<Self, LineError> {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        // LF only: the reader's record positions are exact for LF files.
+        let text = text.replace("\r\n", "\n");
+        let lines: Vec<&str> = text.lines().collect();
+        let line_starts: Vec<usize> = std::iter::once(0)
+            .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+            .collect();
         let mut table = CsvTable {
-            last_line: text.lines().count().max(1),
+            last_line: lines.len().max(1),
+            comments: lines
+                .iter()
+                .filter_map(|l| l.strip_prefix('#'))
+                .map(|c| c.trim().to_string())
+                .collect(),
             ..Self::default()
         };
+        // A record's line: the reader starts a record at the blank and comment lines before it.
+        let bytes = text.as_bytes();
+        let line_of = |p: Option<&csv::Position>| {
+            p.map_or(table.last_line, |p| {
+                let mut b = p.byte() as usize;
+                loop {
+                    let at_line_start = b == 0 || bytes.get(b - 1) == Some(&b'\n');
+                    match bytes.get(b) {
+                        Some(b'\n') => b += 1,
+                        Some(b'#') if at_line_start => {
+                            b = line_starts[line_starts
+                                .partition_point(|&s| s <= b)
+                                .min(line_starts.len() - 1)]
+                            .max(b + 1);
+                        }
+                        _ => break,
+                    }
+                }
+                line_starts.partition_point(|&s| s <= b)
+            })
+        };
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .from_reader(bytes);
         let mut header = None;
-        // Line by line (the reader's own positions count comments and CRLF unevenly), each
-        // line one record: data files have no line breaks inside quotes.
-        for (i, raw) in text.lines().enumerate() {
-            let line = i + 1;
-            if let Some(comment) = raw.strip_prefix('#') {
-                table.comments.push(comment.trim().to_string());
+        for record in reader.records() {
+            let record =
+                record.map_err(|e| (line_of(e.position()), format!("not readable as CSV: {e}")))?;
+            let line = line_of(record.position());
+            // A line of spaces and commas only.
+            if record.iter().all(str::is_empty) {
                 continue;
             }
-            let fields = record(raw).map_err(|e| (line, format!("not readable as CSV: {e}")))?;
-            // A blank line, or one of spaces and commas only.
-            if fields.iter().all(String::is_empty) {
-                continue;
-            }
+            let fields: Vec<String> = record.iter().map(String::from).collect();
             if header.is_none() {
                 header = Some(line);
                 table.header = fields;
@@ -90,18 +124,5 @@ impl Row {
             Err(_) if field.is_empty() => Err((self.line, format!("{name}: no value"))),
             Err(_) => Err((self.line, format!("{name}: `{field}` is not a number"))),
         }
-    }
-}
-
-/// The fields of one line, unquoted and trimmed.
-fn record(line: &str) -> Result<Vec<String>, csv::Error> {
-    let mut reader = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .trim(csv::Trim::All)
-        .from_reader(line.as_bytes());
-    match reader.records().next() {
-        Some(r) => Ok(r?.iter().map(String::from).collect()),
-        None => Ok(Vec::new()),
     }
 }

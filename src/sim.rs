@@ -9,9 +9,9 @@ use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::moments::{KneeState, MomentSet};
 use crate::subject::BodyParams;
 
-/// Longest simulated or measured record (s): ten minutes of a 1 ms plant. Experiments,
-/// scenes, trials and programmes beyond it are refused.
-pub const MAX_DURATION_S: f64 = 600.0;
+/// Longest simulated or measured record (s): an hour, a long laboratory session (3.6 million
+/// steps of a 1 ms plant). Experiments, scenes, trials and programmes beyond it are refused.
+pub const MAX_DURATION_S: f64 = 3600.0;
 
 /// Which dynamics integrate the shank–foot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]

@@ -267,7 +267,7 @@ fn absurd_experiment_settings_are_refused_before_simulating() {
         ok,
         "--release-deg must lie within ±120°",
     );
-    refused(swing(70.0, 0.0), ok, "--duration must be in (0, 600] s");
+    refused(swing(70.0, 0.0), ok, "--duration must be in (0, 3600] s");
     refused(swing(70.0, 1e9), ok, "--duration");
     for scale in [0.0, -1.0, 1.7, f64::NAN] {
         let e = Fes::default_training(scale).unwrap_err().to_string();

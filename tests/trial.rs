@@ -57,6 +57,12 @@ fn a_spreadsheet_export_with_bom_quotes_crlf_and_extra_columns_reads() {
     assert_eq!(t.knee_angle_deg, vec![70.0, 69.51]);
     assert_eq!(t.meta("protocol"), Some("pendulum"));
     assert_eq!(t.meta("ignored_columns"), Some("marker hip_deg"));
+    // Comments may hold commas and unbalanced quotes; lines count as an editor shows them.
+    rejects(
+        "# operator: \"relaxed, ok\r\n\r\ntime_s,knee_angle_deg\r\n# mid-file note\r\n\r\n0,1\r\n0.05,y\r\n",
+        7,
+        "knee_angle_deg: `y` is not a number",
+    );
     // A value the trial needs is still checked in an ignored column's neighbour.
     rejects(
         "time_s,knee_angle_deg,hip_deg\r\n0,x,1\r\n",
@@ -93,12 +99,12 @@ fn rejects_time_that_does_not_increase() {
         3,
         "does not increase",
     );
-    // A lab clock may start anywhere, but a record spans at most 600 s.
+    // A lab clock may start anywhere, but a record spans at most an hour.
     assert!(parse("time_s,knee_angle_deg\n3600,1\n3600.05,2\n").is_ok());
     rejects(
         "time_s,knee_angle_deg\n0,1\n1e308,2\n",
         3,
-        "more than 600 s after the first sample",
+        "more than 3600 s after the first sample",
     );
 }
 
