@@ -1,0 +1,393 @@
+//! The command line: every command, option and its help text (clap).
+
+use clap::{Parser, Subcommand};
+use fesknee::sim::Backend;
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "fesknee",
+    version,
+    about = "Knee-joint model of people with spinal cord injury under FES",
+    long_about = "Knee-joint model of people with spinal cord injury under functional electrical \
+stimulation: a URDF leg in a rapier multibody with a knee joint-torque plugin, the papers' Kane \
+equation beside the exact rigid body, fuzzy knee moments and their genetic identification.\n\n\
+Conventions: knee angle from the hanging vertical, extension positive (deg in files); \
+moments positive when they extend the knee (Nm)."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// The main job on built-in defaults: generate the default subject's pendulum trials (70°
+    /// training, 55° validation) and FES trials (training, validation ×1.1), fit stage 1
+    /// (inertia, fuzzy passive) and stage 2 (fuzzy active with activation dynamics, and the
+    /// papers' static map beside it), validate both, and write trials, passive.json, the
+    /// complete model.json, report.md and recordings to one folder.
+    Pipeline(PipelineArgs),
+    /// Simulate a scene and write its knee-angle trajectory as a trial CSV.
+    Simulate {
+        /// Scene file (TOML), e.g. scenes/pendulum.toml.
+        scene: PathBuf,
+        /// Dynamics: rapier (URDF multibody), rigid (exact, RK4) or kane (paper, RK4).
+        #[arg(long, default_value = "rapier")]
+        dynamics: Backend,
+        /// Output sample rate (Hz).
+        #[arg(long, default_value_t = 100.0)]
+        rate: f64,
+        /// Trial CSV to write (time_s,knee_angle_deg); standard output if absent.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Rerun recording (.rrd) of the leg in 3D, angle, velocity and moments.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Pulsewidth programme CSV (time_s, pulsewidth_us) instead of the scene's
+        /// `[stimulation]`, over the scene's duration.
+        #[arg(long)]
+        stimulation: Option<PathBuf>,
+    },
+    /// Run rapier, rigid and Kane on a scene and print max and RMS |Δθ| against rigid.
+    Compare {
+        scene: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run a synthetic experiment on the reference plant (SPEC §4) and write the measured trial.
+    Experiment {
+        #[command(subcommand)]
+        command: ExperimentCommand,
+    },
+    /// Fuzzy models: export to MATLAB .fis, evaluate, show the rule table.
+    Fis {
+        #[command(subcommand)]
+        command: FisCommand,
+    },
+    /// Identify a model from a trial (stage 1: inertia + fuzzy passive from a pendulum test).
+    Fit {
+        #[command(subcommand)]
+        command: FitCommand,
+    },
+    /// A model's MSE and largest error on a pendulum trial it was not fitted on.
+    /// A model's MSE and largest error on a trial it was not fitted on: a pendulum trial
+    /// (released within ±3° of the first sample), or an FES trial (a trial with a
+    /// pulsewidth_us column, or --stimulation), which a complete model simulates from its own
+    /// rest angle.
+    Validate {
+        /// Model file from `fesknee fit passive` or `fesknee fit active`.
+        #[arg(long)]
+        model: PathBuf,
+        /// Trial CSV.
+        #[arg(long)]
+        data: PathBuf,
+        /// The delivered programme of an FES trial (time_s, pulsewidth_us).
+        #[arg(long)]
+        stimulation: Option<PathBuf>,
+        #[command(flatten)]
+        leg: LegFiles,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Time the inner loops and the default fit (build with --release for meaningful numbers):
+    /// µs per step of each backend, µs per rapier leg-step alone and batched, stage-1
+    /// evaluations/s, ns per fuzzy evaluation, and the default stage-1 fit's wall time.
+    Bench {
+        /// Scene to time the backends on.
+        #[arg(long, default_value = "scenes/pendulum.toml")]
+        scene: PathBuf,
+        /// Truth subject of the default trial (evaluations/s, fit time).
+        #[arg(long, default_value = "scenes/subjects/s1-truth.toml")]
+        truth: PathBuf,
+        #[command(flatten)]
+        leg: LegFiles,
+        /// Skip the default fit (about a minute).
+        #[arg(long)]
+        no_fit: bool,
+        /// Print the figures as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(clap::Args)]
+pub struct PipelineArgs {
+    /// Output folder.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Truth subject the trials are generated from.
+    #[arg(long, default_value = "scenes/subjects/s1-truth.toml")]
+    pub truth: PathBuf,
+    /// Subject the fit reads (nominal values, ranges).
+    #[arg(long, default_value = "scenes/subjects/s1.toml")]
+    pub subject: PathBuf,
+    #[arg(long, default_value = "urdf/leg.urdf")]
+    pub urdf: PathBuf,
+    /// Stage 1: CMA-ES generations (λ = 20 each) before the Levenberg–Marquardt polish.
+    #[arg(long, default_value_t = fesknee::identify::stage1::Optimizer::CmaesLm.default_generations())]
+    pub generations: usize,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Also run the papers' stage-2 optimisers at their settings (MOGA grid125 50 × 200, GA
+    /// full625 50 × 170; several minutes each).
+    #[arg(long)]
+    pub papers: bool,
+    /// A smoke run with tiny budgets (seconds, not minutes): checks that everything runs and
+    /// writes; its models are not fits worth using.
+    #[arg(long)]
+    pub quick: bool,
+}
+
+/// Options every experiment shares.
+#[derive(clap::Args)]
+pub struct ExperimentArgs {
+    /// Truth subject with the reference plant tables (SPEC §4).
+    #[arg(long, default_value = "scenes/subjects/s1-truth.toml")]
+    pub subject: PathBuf,
+    /// Leg URDF.
+    #[arg(long, default_value = "urdf/leg.urdf")]
+    pub urdf: PathBuf,
+    /// Goniometer noise σ (deg).
+    #[arg(long, default_value_t = 1.0)]
+    pub noise_deg: f64,
+    /// Goniometer sampling rate (Hz).
+    #[arg(long, default_value_t = 20.0)]
+    pub rate: f64,
+    /// Seed of the goniometer noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Trial CSV to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Rerun recording of the experiment: 3D leg, true and measured angle, moments, activation.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+pub enum ExperimentCommand {
+    /// Pendulum test: hold at the release angle, release with zero velocity, free swing.
+    Pendulum {
+        #[command(flatten)]
+        common: ExperimentArgs,
+        #[arg(long, default_value_t = 70.0)]
+        release_deg: f64,
+        /// Record length after release (s).
+        #[arg(long, default_value_t = 12.0)]
+        duration: f64,
+    },
+    /// FES swinging-leg test from rest: the default trapezoid train × scale, or a CSV programme.
+    /// Besides the trial (pulsewidth sampled at the goniometer's rate), the programme as
+    /// delivered, one row per pulse, goes to `<out stem>-programme.csv` next to it: give it to
+    /// `fit active --stimulation` so the fit does not see the resampled column.
+    Fes {
+        #[command(flatten)]
+        common: ExperimentArgs,
+        /// Amplitude scale of the default training input (1.1 for the validation trial).
+        #[arg(long, default_value_t = 1.0, conflicts_with = "pulsewidth")]
+        scale: f64,
+        /// Pulsewidth programme CSV (columns time_s, pulsewidth_us).
+        #[arg(long)]
+        pulsewidth: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
+pub enum FitCommand {
+    /// Stage 1: the five inertia parameters (m1, m2, I1, r1, r2 within the subject's ranges) and
+    /// the fuzzy passive model, fitted to a pendulum trial by simulating the leg per evaluation.
+    Passive(FitPassiveArgs),
+    /// Stage 2: the fuzzy active FES moment (and activation stage), fitted to a stimulated
+    /// swinging-leg trial with the stage-1 body and passive model held; writes the complete model.
+    Active(FitActiveArgs),
+}
+
+#[derive(clap::Args)]
+pub struct FitActiveArgs {
+    /// FES trial CSV (time_s, knee_angle_deg, pulsewidth_us).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Stage-1 model file (from `fesknee fit passive`).
+    #[arg(long)]
+    pub model: PathBuf,
+    #[command(flatten)]
+    pub leg: LegFiles,
+    /// Complete model file (JSON) to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The delivered pulsewidth programme (time_s, pulsewidth_us; each value holds until the
+    /// next row), as `experiment fes` writes it next to the trial. Default: the trial's
+    /// pulsewidth_us column, held between samples.
+    #[arg(long)]
+    pub stimulation: Option<PathBuf>,
+    /// Rule base: full625 (default for lm and ga) or grid125 (default for moga).
+    #[arg(long, value_enum)]
+    pub rules: Option<RulesArg>,
+    /// dynamic (default: delay and first-order lag before the fuzzy map, SPEC §3.6) or static
+    /// (the papers' map of the pulsewidth now).
+    #[arg(long, value_enum, default_value = "dynamic")]
+    pub activation: ActivationArg,
+    /// lm (default: equation-error start, then Levenberg–Marquardt), moga (the papers' MOGA,
+    /// 50 × 200, grid125, pruned) or ga (the papers' GA, 50 × 170, full625).
+    #[arg(long, value_enum, default_value = "lm")]
+    pub optimizer: ActiveOptimizerArg,
+    /// MOGA/GA population (default 50).
+    #[arg(long)]
+    pub population: Option<usize>,
+    /// MOGA/GA generations (200/170), or lm iterations at the accurate step (8).
+    #[arg(long)]
+    pub generations: Option<usize>,
+    /// lm: iterations at the coarse 4 ms step first (20).
+    #[arg(long)]
+    pub search_iterations: Option<usize>,
+    /// lm: ridge ρ pulling every gene towards the equation-error start (500).
+    #[arg(long)]
+    pub ridge: Option<f64>,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Rerun recording: convergence, measured vs simulated, pulsewidth, activation, front.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum RulesArg {
+    Grid125,
+    Full625,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum ActivationArg {
+    Dynamic,
+    Static,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum ActiveOptimizerArg {
+    Lm,
+    Moga,
+    Ga,
+}
+
+/// The subject a model is fitted for and its leg URDF.
+#[derive(clap::Args)]
+pub struct LegFiles {
+    /// Subject file: nominal values and search ranges (validate: the one the model was fitted with).
+    #[arg(long, default_value = "scenes/subjects/s1.toml")]
+    pub subject: PathBuf,
+    /// Leg URDF.
+    #[arg(long, default_value = "urdf/leg.urdf")]
+    pub urdf: PathBuf,
+}
+
+#[derive(clap::Args)]
+pub struct FitPassiveArgs {
+    /// Pendulum trial CSV (time_s, knee_angle_deg).
+    #[arg(long)]
+    pub data: PathBuf,
+    #[command(flatten)]
+    pub leg: LegFiles,
+    /// Model file (JSON) to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Membership functions: tri (73 fuzzy genes) or gauss (58).
+    #[arg(long, value_enum, default_value = "tri")]
+    pub mf: Mf,
+    #[arg(long, default_value = "rapier")]
+    pub dynamics: Backend,
+    /// cmaes-lm (default: CMA-ES from the regular partition at the coarse --search-dt, then
+    /// Levenberg–Marquardt at --dt), cmaes (CMA-ES alone at --dt) or ga (the papers' binary GA).
+    #[arg(long, value_enum, default_value = "cmaes-lm")]
+    pub optimizer: OptimizerArg,
+    /// GA population (default 50) or CMA-ES λ (default 20).
+    #[arg(long)]
+    pub population: Option<usize>,
+    /// GA generations (default 200), CMA-ES generations (cmaes: 1100; cmaes-lm: 250).
+    #[arg(long)]
+    pub generations: Option<usize>,
+    /// cmaes-lm: step of the CMA-ES search (s; default 0.004). Every reported MSE is at --dt.
+    #[arg(long)]
+    pub search_dt: Option<f64>,
+    /// cmaes-lm: Levenberg–Marquardt iterations at most (default 40).
+    #[arg(long)]
+    pub lm_iterations: Option<usize>,
+    /// cmaes-lm: ridge ρ pulling the fuzzy genes towards the regular partition in the polish
+    /// (default 0: none).
+    #[arg(long)]
+    pub ridge: Option<f64>,
+    /// Simulation step (s).
+    #[arg(long, default_value_t = 0.001)]
+    pub dt: f64,
+    /// rapier substeps (1: 0.1° of integration error, a quarter of the cost of 4).
+    #[arg(long, default_value_t = 1)]
+    pub substeps: usize,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Repeat with seeds seed..seed+N−1 and print the papers' Table 5; the best run is saved.
+    #[arg(long, default_value_t = 1)]
+    pub runs: u64,
+    /// Checkpoint file (JSON), saved atomically every generation and resumed from if it
+    /// exists: the resumed fit ends exactly as an uninterrupted one. With cmaes-lm the polish
+    /// keeps its own beside it (`<stem>.lm.json`). Ctrl-C saves and stops; run the same
+    /// command again to resume.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Rerun recording: convergence, measured vs simulated, membership functions, surface.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Mf {
+    Tri,
+    Gauss,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum OptimizerArg {
+    CmaesLm,
+    Cmaes,
+    Ga,
+}
+
+#[derive(Subcommand)]
+pub enum FisCommand {
+    /// Write a model file's fuzzy model as a MATLAB .fis (physical units: deg, deg/s, µs, Nm).
+    Export {
+        /// Model file (JSON) from `fesknee fit`.
+        model: PathBuf,
+        /// Which fuzzy model of the file.
+        #[arg(long, value_enum, default_value = "passive")]
+        part: Part,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Evaluate a .fis on a CSV of cases (header row, one column per input).
+    Eval {
+        fis: PathBuf,
+        #[arg(long)]
+        inputs: PathBuf,
+        /// Exact piecewise-linear centroid instead of MATLAB's 101 samples.
+        #[arg(long)]
+        exact: bool,
+        /// Output CSV (one column); standard output if absent.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Print a .fis: variables, terms and the rule table (as the papers' Table 5).
+    Show { fis: PathBuf },
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Part {
+    Passive,
+    Active,
+}

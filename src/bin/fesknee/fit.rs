@@ -1,0 +1,248 @@
+//! `fesknee fit passive|active`: run a stage of the identification, print and record it.
+
+use crate::args::*;
+use crate::on_ctrl_c;
+use anyhow::{Context, Result, bail};
+use fesknee::engine::LegModel;
+use fesknee::identify::TrialSeries;
+use fesknee::identify::stage1::{self, Optimizer, PassiveProblem, Stage1Settings};
+use fesknee::model::ModelFile;
+use fesknee::model::Stage2Settings;
+use fesknee::moments::fuzzy::MfShape;
+use fesknee::moments::fuzzy::RuleBase;
+use fesknee::optim::Progress;
+use fesknee::stimulation::PulseTrain;
+use fesknee::subject::Subject;
+use fesknee::trial::Trial;
+use std::path::Path;
+
+pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
+    let subject = Subject::load(&a.leg.subject)?;
+    let leg = LegModel::load(&a.leg.urdf)?;
+    let trial = Trial::load(&a.data)?;
+    let optimizer = match a.optimizer {
+        OptimizerArg::Ga => Optimizer::Ga,
+        OptimizerArg::Cmaes => Optimizer::Cmaes,
+        OptimizerArg::CmaesLm => Optimizer::CmaesLm,
+    };
+    if !(1..=100).contains(&a.runs) {
+        bail!("--runs must be 1 to 100, got {}", a.runs);
+    }
+    if a.checkpoint.is_some() && a.runs > 1 {
+        bail!("--checkpoint holds one run: use it with --runs 1");
+    }
+    let mut settings = Stage1Settings::defaults(optimizer, a.seed);
+    settings.shape = match a.mf {
+        Mf::Tri => MfShape::Tri,
+        Mf::Gauss => MfShape::Gauss,
+    };
+    settings.dynamics = a.dynamics;
+    settings.dt_s = a.dt;
+    settings.substeps = a.substeps;
+    settings.population = a.population.unwrap_or(settings.population);
+    settings.generations = a.generations.unwrap_or(settings.generations);
+    settings.search_dt_s = a.search_dt.unwrap_or(settings.search_dt_s.max(a.dt));
+    settings.lm_iterations = a.lm_iterations.unwrap_or(settings.lm_iterations);
+    settings.ridge = a.ridge.unwrap_or(settings.ridge);
+    settings.check()?;
+    let problem = PassiveProblem::for_settings(TrialSeries::of(&trial), &subject, leg, &settings)?;
+    let mut progress =
+        Progress::new(settings.progress_length(), "stage 1 fit").interruptible(on_ctrl_c()?);
+    let result = stage1::fit_runs(
+        &problem,
+        &subject,
+        &settings,
+        a.runs,
+        &a.data.display().to_string(),
+        a.checkpoint.as_deref(),
+        &mut progress,
+    )?;
+    progress.finish();
+    for r in &result.runs {
+        eprintln!(
+            "seed {}: MSE {:.4} deg² after {} evaluations in {:.1} s ({:.1} evaluations/s)",
+            r.seed,
+            r.mse,
+            r.evaluations,
+            r.seconds,
+            r.evaluations as f64 / r.seconds
+        );
+    }
+    let c = &result.candidate;
+    if let Some(p) = &a.record {
+        let predicted = problem
+            .evaluator
+            .predict(
+                stage1::pendulum_leg(&c.body, &c.passive, c.release_deg)
+                    .context("the best model is invalid")?,
+            )
+            .context("the best model no longer simulates")?;
+        record_fit(
+            p,
+            &result.fit.history,
+            &problem.evaluator.trial,
+            &predicted,
+            &c.passive,
+        )?;
+    }
+    let model = result.model(&subject);
+    model.save(&a.out)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&result.runs)?);
+    } else {
+        if a.runs > 1 {
+            print!("{}", stage1::table5(&result.runs));
+        }
+        let b = &c.body;
+        println!(
+            "MSE {:.4} deg²; m1 {:.4} kg, m2 {:.4} kg, I1 {:.5} kg m², r1 {:.5} m, r2 {:.5} m; I_k {:.5} kg m², m1 r1 + m2 q2 {:.5} kg m",
+            result.fit.mse,
+            b.m1,
+            b.m2,
+            b.i1,
+            b.r1,
+            b.r2,
+            b.knee_inertia(),
+            b.shank_lever()
+        );
+    }
+    eprintln!("wrote {}", a.out.display());
+    Ok(())
+}
+
+pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
+    use fesknee::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem};
+    let subject = Subject::load(&a.leg.subject)?;
+    let leg = LegModel::load(&a.leg.urdf)?;
+    let stage1 = ModelFile::load(&a.model)?;
+    let trial = Trial::load(&a.data)?;
+    let (programme, source) = match &a.stimulation {
+        Some(p) => (PulseTrain::load_csv(p)?, p.display().to_string()),
+        None => (
+            stage2::programme_of(&trial).with_context(|| {
+                format!(
+                    "{} has no pulsewidth_us column: give the programme with --stimulation",
+                    a.data.display()
+                )
+            })?,
+            format!("{} (pulsewidth_us column, held)", a.data.display()),
+        ),
+    };
+    let optimizer = match a.optimizer {
+        ActiveOptimizerArg::Lm => ActiveOptimizer::Lm,
+        ActiveOptimizerArg::Moga => ActiveOptimizer::Moga,
+        ActiveOptimizerArg::Ga => ActiveOptimizer::Ga,
+    };
+    let activation = match a.activation {
+        ActivationArg::Dynamic => ActivationMode::Dynamic,
+        ActivationArg::Static => ActivationMode::Static,
+    };
+    let mut settings = Stage2Settings::defaults(optimizer, activation, a.seed);
+    if let Some(r) = a.rules {
+        settings.rule_base = match r {
+            RulesArg::Grid125 => RuleBase::Grid125,
+            RulesArg::Full625 => RuleBase::Full625,
+        };
+    }
+    settings.population = a.population.unwrap_or(settings.population);
+    settings.generations = a.generations.unwrap_or(settings.generations);
+    settings.search_iterations = a.search_iterations.unwrap_or(settings.search_iterations);
+    settings.ridge = a.ridge.unwrap_or(settings.ridge);
+    settings.check()?;
+    let problem = ActiveProblem::new(
+        TrialSeries::of(&trial),
+        programme,
+        &subject,
+        leg,
+        &stage1,
+        &settings,
+    )?;
+    let started = std::time::Instant::now();
+    let mut progress =
+        Progress::new(settings.progress_length(), "stage 2 fit").interruptible(on_ctrl_c()?);
+    let result = stage2::fit(
+        &problem,
+        &subject,
+        &settings,
+        (&a.data.display().to_string(), &source),
+        &mut progress,
+    )?;
+    progress.finish();
+    let seconds = started.elapsed().as_secs_f64();
+    let model = result.model(&stage1);
+    model.save(&a.out)?;
+    if let Some(p) = &a.record {
+        record_active_fit(p, &problem, &result)?;
+    }
+    let fit = &result.fit;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(fit)?);
+    } else {
+        let rules = result.active.rules.len();
+        print!(
+            "MSE {:.4} deg² ({} rules, {:?} activation",
+            fit.mse, rules, settings.activation
+        );
+        if let Some(act) = &result.activation {
+            print!(": τ {:.3} s, δ {:.3} s", act.time_constant_s, act.delay_s);
+        }
+        println!(
+            "); rest {:.2}°; {} evaluations in {seconds:.0} s",
+            fit.rest_deg, fit.evaluations
+        );
+        if let Some(p) = &fit.pruning {
+            println!(
+                "pruned below the mean weight {:.3}: {} → {} rules, MSE {:.4} → {:.4} deg²",
+                p.mean_weight, p.rules_before, p.rules_after, p.mse_before, p.mse_after
+            );
+        }
+    }
+    eprintln!("wrote {}", a.out.display());
+    Ok(())
+}
+
+#[cfg(feature = "record")]
+pub fn record_active_fit(
+    path: &Path,
+    problem: &fesknee::identify::stage2::ActiveProblem,
+    result: &fesknee::identify::stage2::Stage2Result,
+) -> Result<()> {
+    let rec = fesknee::record::Recorder::create(path)?;
+    rec.stage2_fit(problem, result)?;
+    rec.finish()?;
+    Ok(())
+}
+
+#[cfg(not(feature = "record"))]
+pub fn record_active_fit(
+    _: &Path,
+    _: &fesknee::identify::stage2::ActiveProblem,
+    _: &fesknee::identify::stage2::Stage2Result,
+) -> Result<()> {
+    bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
+}
+
+#[cfg(feature = "record")]
+pub fn record_fit(
+    path: &Path,
+    history: &[fesknee::optim::GenerationStats],
+    trial: &TrialSeries,
+    predicted: &[f64],
+    passive: &fesknee::moments::fuzzy::PassiveModel,
+) -> Result<()> {
+    let rec = fesknee::record::Recorder::create(path)?;
+    rec.stage1_fit(history, trial, predicted, passive)?;
+    rec.finish()?;
+    Ok(())
+}
+
+#[cfg(not(feature = "record"))]
+pub fn record_fit(
+    _: &Path,
+    _: &[fesknee::optim::GenerationStats],
+    _: &TrialSeries,
+    _: &[f64],
+    _: &fesknee::moments::fuzzy::PassiveModel,
+) -> Result<()> {
+    bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
+}

@@ -1,0 +1,447 @@
+//! `fesknee`: the command line. Parses, calls the library, prints.
+
+mod args;
+mod fit;
+
+use args::*;
+use fit::{cmd_fit_active, cmd_fit_passive};
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+
+use fesknee::engine::LegModel;
+use fesknee::experiment::{Fes, Goniometer, Pendulum};
+use fesknee::fuzzy::cases::parse_cases;
+use fesknee::fuzzy::table::describe;
+use fesknee::fuzzy::{Defuzz, Fis, fis_file};
+use fesknee::identify::stage1::{Optimizer, Stage1Settings};
+use fesknee::model::ModelFile;
+use fesknee::model::Stage2Settings;
+use fesknee::optim::Progress;
+use fesknee::optim::checkpoint::CheckpointError;
+use fesknee::scene::Scene;
+use fesknee::sim::{Backend, Trajectory, simulate};
+use fesknee::stimulation::PulseTrain;
+use fesknee::subject::Subject;
+use fesknee::trial::Trial;
+
+/// Runs the command; a failure prints one line, `error: ` and the reason with its context.
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse().command) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // The context chain, without causes the messages already quote.
+            let mut line = e.to_string();
+            for cause in e.chain().skip(1).map(|c| c.to_string()) {
+                if !line.contains(&cause) {
+                    line = format!("{line}: {cause}");
+                }
+            }
+            eprintln!("error: {line}");
+            let interrupted = e.chain().any(|c| {
+                matches!(
+                    c.downcast_ref::<CheckpointError>(),
+                    Some(CheckpointError::Interrupted { .. })
+                )
+            });
+            // 130: the shell's code for a run stopped by Ctrl-C.
+            std::process::ExitCode::from(if interrupted { 130 } else { 1 })
+        }
+    }
+}
+
+/// A flag that Ctrl-C (SIGINT) or SIGTERM sets, so that a fit stops after the generation in
+/// progress and saves its checkpoint; a second Ctrl-C exits at once.
+fn on_ctrl_c() -> Result<std::sync::Arc<std::sync::atomic::AtomicBool>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for signal in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(signal, 130, flag.clone())
+            .and_then(|_| signal_hook::flag::register(signal, flag.clone()))
+            .context("cannot install the Ctrl-C handler")?;
+    }
+    Ok(flag)
+}
+
+fn run(command: Command) -> Result<()> {
+    match command {
+        Command::Pipeline(args) => cmd_pipeline(args),
+        Command::Simulate {
+            scene,
+            dynamics,
+            rate,
+            out,
+            record,
+            stimulation,
+        } => cmd_simulate(
+            &scene,
+            dynamics,
+            rate,
+            (out.as_deref(), record.as_deref()),
+            stimulation.as_deref(),
+        ),
+        Command::Compare { scene, json } => cmd_compare(&scene, json),
+        Command::Experiment { command } => cmd_experiment(command),
+        Command::Fis { command } => cmd_fis(command),
+        Command::Fit {
+            command: FitCommand::Passive(args),
+        } => cmd_fit_passive(&args),
+        Command::Fit {
+            command: FitCommand::Active(args),
+        } => cmd_fit_active(&args),
+        Command::Validate {
+            model,
+            data,
+            stimulation,
+            leg,
+            json,
+        } => cmd_validate(&model, &data, stimulation.as_deref(), &leg, json),
+        Command::Bench {
+            scene,
+            truth,
+            leg,
+            no_fit,
+            json,
+        } => cmd_bench(&scene, &truth, &leg, no_fit, json),
+    }
+}
+
+fn cmd_pipeline(a: PipelineArgs) -> Result<()> {
+    use fesknee::identify::stage2::{ActivationMode, ActiveOptimizer};
+    let settings = Stage1Settings {
+        generations: a.generations,
+        ..Stage1Settings::defaults(Optimizer::CmaesLm, a.seed)
+    };
+    let mut settings = settings;
+    let mut active = vec![
+        Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Dynamic, a.seed),
+        Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Static, a.seed),
+    ];
+    if a.quick {
+        settings.generations = settings.generations.min(3);
+        settings.lm_iterations = 1;
+        for s in &mut active {
+            s.prior_grid = [2; 4];
+            s.search_iterations = 1;
+            s.generations = 0;
+        }
+    }
+    if a.papers {
+        for optimizer in [ActiveOptimizer::Moga, ActiveOptimizer::Ga] {
+            active.push(Stage2Settings::defaults(
+                optimizer,
+                ActivationMode::Static,
+                a.seed,
+            ));
+        }
+    }
+    let pipeline = fesknee::pipeline::Pipeline {
+        out: a.out.clone(),
+        truth: a.truth,
+        subject: a.subject,
+        urdf: a.urdf,
+        train_release_deg: 70.0,
+        validation_release_deg: 55.0,
+        validation_scale: 1.1,
+        noise_deg: 1.0,
+        settings,
+        active,
+    };
+    let report = pipeline.run(&mut |label, length| {
+        Box::new(Progress::new(length, label)) as Box<dyn fesknee::optim::Observer>
+    })?;
+    print!("{}", report.markdown);
+    eprintln!(
+        "wrote trials, passive.json, model.json, report.md and recordings to {} in {:.0} s",
+        a.out.display(),
+        report.seconds
+    );
+    Ok(())
+}
+
+fn cmd_simulate(
+    path: &Path,
+    backend: Backend,
+    rate: f64,
+    (out, record): (Option<&Path>, Option<&Path>),
+    stimulation: Option<&Path>,
+) -> Result<()> {
+    if !(rate > 0.0 && rate <= 10_000.0) {
+        bail!("--rate must be in (0, 10000] Hz, got {rate}");
+    }
+    let mut scene = Scene::load(path)?;
+    if let Some(p) = stimulation {
+        scene.stimulation = Some(PulseTrain::load_csv(p)?);
+    }
+    let mut plant = scene.plant(backend)?;
+    let pw = |t: f64| scene.pulsewidth(t);
+    let traj = simulate(plant.as_mut(), &mut scene.moments(), &pw, scene.steps())
+        .with_context(|| format!("simulating {}", path.display()))?;
+    let trial = to_trial(&scene, backend, &traj, rate);
+    match out {
+        Some(p) => {
+            trial.save(p)?;
+            eprintln!("wrote {} samples to {}", trial.len(), p.display());
+        }
+        None => print!("{}", trial.to_csv()),
+    }
+    if let Some(p) = record {
+        write_recording(p, &scene, &traj, rate)?;
+        eprintln!("recorded {}", p.display());
+    }
+    Ok(())
+}
+
+/// Samples a simulated trajectory at `rate` into a trial (with pulsewidth when stimulated).
+fn to_trial(scene: &Scene, backend: Backend, traj: &Trajectory, rate: f64) -> Trial {
+    let n = (scene.file.duration_s * rate).floor() as usize + 1;
+    let times: Vec<f64> = (0..n).map(|i| i as f64 / rate).collect();
+    let mut trial = Trial {
+        knee_angle_deg: traj.angles_deg_at(&times),
+        pulsewidth_us: scene
+            .stimulation
+            .as_ref()
+            .map(|p| times.iter().map(|&t| p.at(t)).collect()),
+        time_s: times,
+        ..Default::default()
+    };
+    trial.set_meta("source", "fesknee simulate");
+    trial.set_meta("scene", scene.path.display());
+    trial.set_meta("dynamics", backend.name());
+    trial
+}
+
+#[cfg(feature = "record")]
+fn write_recording(path: &Path, scene: &Scene, traj: &Trajectory, rate: f64) -> Result<()> {
+    let rec = fesknee::record::Recorder::create(path)?;
+    rec.leg_geometry(&fesknee::dynamics::LegGeometry::of(&scene.subject))?;
+    rec.trajectory(traj, rate)?;
+    rec.finish()?;
+    Ok(())
+}
+
+#[cfg(not(feature = "record"))]
+fn write_recording(_: &Path, _: &Scene, _: &Trajectory, _: f64) -> Result<()> {
+    bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
+}
+
+fn cmd_compare(path: &Path, json: bool) -> Result<()> {
+    let scene = Scene::load(path)?;
+    let rows = fesknee::compare::compare(&scene)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    println!(
+        "{}: differences from the exact rigid body (RK4 at the same dt)",
+        path.display()
+    );
+    println!(
+        "{:<8} {:>9} {:>9} {:>12} {:>10}",
+        "dynamics", "dt (ms)", "substeps", "max |Δθ| °", "RMS °"
+    );
+    for r in rows {
+        println!(
+            "{:<8} {:>9.2} {:>9} {:>12.4} {:>10.4}",
+            r.backend.name(),
+            r.dt_s * 1e3,
+            r.substeps,
+            r.max_abs_deg,
+            r.rms_deg
+        );
+    }
+    Ok(())
+}
+
+fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
+    let common = match &command {
+        ExperimentCommand::Pendulum { common, .. } | ExperimentCommand::Fes { common, .. } => {
+            common
+        }
+    };
+    let subject = Subject::load(&common.subject)?;
+    let leg = LegModel::load(&common.urdf)?;
+    let goniometer = Goniometer {
+        rate_hz: common.rate,
+        noise_deg: common.noise_deg,
+        seed: common.seed,
+    };
+    let (traj, trial) = match &command {
+        ExperimentCommand::Pendulum {
+            release_deg,
+            duration,
+            ..
+        } => Pendulum {
+            release_deg: *release_deg,
+            duration_s: *duration,
+        }
+        .trial(&subject, &leg, &goniometer)?,
+        ExperimentCommand::Fes {
+            scale, pulsewidth, ..
+        } => {
+            let programme = match pulsewidth {
+                Some(p) => PulseTrain::load_csv(p)?,
+                None => Fes::default_training(*scale)?.programme,
+            };
+            let delivered = fesknee::experiment::programme_path(&common.out);
+            programme.save(&delivered)?;
+            eprintln!("wrote the delivered programme to {}", delivered.display());
+            let (traj, mut trial) = Fes { programme }.trial(&subject, &leg, &goniometer)?;
+            trial.set_meta("programme", delivered.display());
+            match pulsewidth {
+                Some(p) => trial.set_meta("pulsewidth_programme", p.display()),
+                None => trial.set_meta("scale", scale),
+            }
+            (traj, trial)
+        }
+    };
+    trial.save(&common.out)?;
+    eprintln!("wrote {} samples to {}", trial.len(), common.out.display());
+    if let Some(p) = &common.record {
+        record_experiment(p, &subject, &traj, &trial)?;
+        eprintln!("recorded {}", p.display());
+    }
+    Ok(())
+}
+
+#[cfg(feature = "record")]
+fn record_experiment(
+    path: &Path,
+    subject: &Subject,
+    traj: &Trajectory,
+    trial: &Trial,
+) -> Result<()> {
+    let rec = fesknee::record::Recorder::create(path)?;
+    rec.leg_geometry(&fesknee::dynamics::LegGeometry::of(subject))?;
+    rec.trajectory(traj, 100.0)?;
+    rec.trial("measured", trial)?;
+    rec.finish()?;
+    Ok(())
+}
+
+#[cfg(not(feature = "record"))]
+fn record_experiment(_: &Path, _: &Subject, _: &Trajectory, _: &Trial) -> Result<()> {
+    bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
+}
+
+fn cmd_validate(
+    model: &Path,
+    data: &Path,
+    stimulation: Option<&Path>,
+    files: &LegFiles,
+    json: bool,
+) -> Result<()> {
+    use fesknee::identify::validate::{Protocol, validate_model};
+    let file = ModelFile::load(model)?;
+    let trial = Trial::load(data)?;
+    let programme = stimulation.map(PulseTrain::load_csv).transpose()?;
+    let v = validate_model(
+        &file,
+        &trial,
+        programme,
+        &Subject::load(&files.subject)?,
+        LegModel::load(&files.urdf)?,
+    )
+    .with_context(|| format!("validating {} on {}", model.display(), data.display()))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        let start = match v.protocol {
+            Protocol::Pendulum => "release",
+            Protocol::Fes => "from rest at",
+        };
+        println!(
+            "{} on {}: MSE {:.4} deg², max error {:.3}°, {start} {:.2}°",
+            model.display(),
+            data.display(),
+            v.mse,
+            v.max_error_deg,
+            v.start_deg
+        );
+    }
+    Ok(())
+}
+
+fn read_fis(path: &Path) -> Result<Fis> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(fis_file::from_fis(&text, &path.display().to_string())?)
+}
+
+fn cmd_fis(command: FisCommand) -> Result<()> {
+    match command {
+        FisCommand::Export { model, part, out } => {
+            let file = ModelFile::load(&model)?;
+            let fis = match part {
+                Part::Passive => file
+                    .passive
+                    .with_context(|| format!("{} has no passive model", model.display()))?
+                    .physical_fis()?,
+                Part::Active => file
+                    .active
+                    .as_ref()
+                    .with_context(|| format!("{} has no active model", model.display()))?
+                    .physical_fis(file.activation.is_some())?,
+            };
+            std::fs::write(&out, fis_file::to_fis(&fis))
+                .with_context(|| format!("writing {}", out.display()))?;
+            eprintln!("wrote {}", out.display());
+        }
+        FisCommand::Eval {
+            fis,
+            inputs,
+            exact,
+            out,
+        } => {
+            let mut system = read_fis(&fis)?;
+            if exact {
+                system = system.with_defuzz(Defuzz::Exact)?;
+            }
+            let text = std::fs::read_to_string(&inputs)
+                .with_context(|| format!("reading {}", inputs.display()))?;
+            let cases = parse_cases(&text, &inputs.display().to_string(), &system)?;
+            let mut csv = format!("{}\n", system.output().name);
+            for x in &cases {
+                csv.push_str(&format!("{}\n", system.eval(x)));
+            }
+            match out {
+                Some(p) => {
+                    std::fs::write(&p, csv).with_context(|| format!("writing {}", p.display()))?
+                }
+                None => print!("{csv}"),
+            }
+        }
+        FisCommand::Show { fis } => print!("{}", describe(&read_fis(&fis)?)),
+    }
+    Ok(())
+}
+
+fn cmd_bench(scene: &Path, truth: &Path, files: &LegFiles, no_fit: bool, json: bool) -> Result<()> {
+    if cfg!(debug_assertions) {
+        eprintln!("note: debug build; use `cargo run --release -- bench` for real figures");
+    }
+    let scene = Scene::load(scene)?;
+    let subject = Subject::load(&files.subject)?;
+    let leg = LegModel::load(&files.urdf)?;
+    let trial = fesknee::bench::default_trial(&Subject::load(truth)?, &leg)?;
+    let mut timings = fesknee::bench::dynamics(&scene)?;
+    timings.extend(fesknee::bench::leg_steps(&leg, &subject.body()));
+    timings.push(fesknee::bench::evaluations_per_second(
+        &trial, &subject, &leg,
+    )?);
+    timings.extend(fesknee::bench::fuzzy());
+    timings.push(fesknee::bench::ga_overhead());
+    timings.push(fesknee::bench::trial_read());
+    if !no_fit {
+        timings.extend(fesknee::bench::default_fit(&trial, &subject, &leg)?);
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&timings)?);
+    } else {
+        for t in &timings {
+            println!("{:<78} {:>10.3} {}", t.what, t.value, t.unit);
+        }
+    }
+    Ok(())
+}
