@@ -15,7 +15,7 @@ use super::checkpoint::{
 };
 use super::encoding::{Chromosome, Encoding};
 use super::observer::{GenerationStats, Observer};
-use super::operators::{initial_population, mutate, ranking, reinsert, sus, xovdp};
+use super::operators::{breed, initial_population, offspring_count, ranking, reinsert};
 use super::problem::{Problem, evaluate_all};
 
 /// GA settings; the defaults are the papers' (SPEC §3.4).
@@ -61,7 +61,7 @@ impl Default for GaConfig {
 impl GaConfig {
     /// `max(round(population × gap), 2)` offspring per generation (`select.m`).
     pub fn offspring(&self) -> usize {
-        ((self.population as f64 * self.generation_gap).round() as usize).max(2)
+        offspring_count(self.population, self.generation_gap)
     }
 
     /// The settings that must not change between a checkpoint and its resumption.
@@ -187,11 +187,13 @@ impl State {
     /// One generation of the toolbox loop.
     fn step(&mut self, problem: &dyn Problem, encoding: &Encoding, config: &GaConfig) {
         let fitness = ranking(&self.objv, config.pressure);
-        let selected = sus(&fitness, config.offspring(), &mut self.rng);
-        let mut children: Vec<Chromosome> =
-            selected.iter().map(|&i| self.chroms[i].clone()).collect();
-        xovdp(&mut children, config.crossover, &mut self.rng);
-        mutate(&mut children, config.mutation, &mut self.rng);
+        let children = breed(
+            &self.chroms,
+            &fitness,
+            config.offspring(),
+            (config.crossover, config.mutation),
+            &mut self.rng,
+        );
         let child_objv = evaluate_chroms(problem, encoding, &children);
         self.evaluations += children.len();
         let key = self.objv.clone();

@@ -13,7 +13,7 @@ use super::checkpoint::{
 };
 use super::encoding::{Chromosome, Encoding};
 use super::observer::{GenerationStats, Observer};
-use super::operators::{initial_population, mutate, ranking, reinsert, sus, xovdp};
+use super::operators::{breed, initial_population, offspring_count, ranking, reinsert};
 use super::problem::{MultiProblem, evaluate_multi_all};
 
 /// MOGA settings; defaults are the papers' (000 §2.8: population 50, p_c 0.8, p_m 0.001).
@@ -257,12 +257,13 @@ impl State {
 
     fn step(&mut self, problem: &dyn MultiProblem, encoding: &Encoding, config: &MogaConfig) {
         let fit = fitness(&self.objs, config.sigma(problem.objective_count()));
-        let nsel = ((config.population as f64 * config.generation_gap).round() as usize).max(2);
-        let selected = sus(&fit, nsel, &mut self.rng);
-        let mut children: Vec<Chromosome> =
-            selected.iter().map(|&i| self.chroms[i].clone()).collect();
-        xovdp(&mut children, config.crossover, &mut self.rng);
-        mutate(&mut children, config.mutation, &mut self.rng);
+        let children = breed(
+            &self.chroms,
+            &fit,
+            offspring_count(config.population, config.generation_gap),
+            (config.crossover, config.mutation),
+            &mut self.rng,
+        );
         let evaluated = evaluate_all(problem, encoding, &children);
         let child_objs = self.absorb(evaluated);
         // Fitness-based reinsertion: the offspring replace the least fit parents.

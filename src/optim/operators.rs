@@ -90,6 +90,30 @@ pub fn mutate(chroms: &mut [Chromosome], p: f64, rng: &mut impl Rng) {
     }
 }
 
+/// The offspring of one generation, the step GA and MOGA share (`select.m`, `recombin.m`,
+/// `mut.m`): `offspring` parents drawn by SUS on `fitness`, paired for two-point crossover
+/// with probability `crossover`, then bit mutation with probability `mutation`.
+pub fn breed(
+    parents: &[Chromosome],
+    fitness: &[f64],
+    offspring: usize,
+    (crossover, mutation): (f64, f64),
+    rng: &mut impl Rng,
+) -> Vec<Chromosome> {
+    let mut children: Vec<Chromosome> = sus(fitness, offspring, rng)
+        .into_iter()
+        .map(|i| parents[i].clone())
+        .collect();
+    xovdp(&mut children, crossover, rng);
+    mutate(&mut children, mutation, rng);
+    children
+}
+
+/// `max(round(population × gap), 2)` offspring per generation (`select.m`).
+pub fn offspring_count(population: usize, generation_gap: f64) -> usize {
+    ((population as f64 * generation_gap).round() as usize).max(2)
+}
+
 /// Fitness-based reinsertion (`reins.m`, all offspring): the offspring replace the parents
 /// with the largest `key` (the objective; NaN counts as worst), so the best
 /// `parents − offspring` parents survive. `data` travels with each chromosome.
