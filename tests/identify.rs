@@ -266,6 +266,20 @@ fn batched_rapier_legs_equal_legs_alone_bit_for_bit_on_one_or_two_threads() {
             }
         }
     }
+    // A fit's residuals count the failing candidates: the failing leg, and a missing one
+    // (an invalid model), at this stepping and at any other of the same evaluator.
+    assert_eq!(eval.failures(), 0);
+    let mut with_invalid: Vec<Option<_>> = legs().into_iter().map(Some).collect();
+    with_invalid.push(None);
+    let r = eval.residuals_all(with_invalid);
+    assert_eq!(r.iter().filter(|r| r.is_none()).count(), 2);
+    assert_eq!(eval.failures(), 2);
+    let coarse = eval.with_stepping(Stepping {
+        dt: 0.004,
+        substeps: 1,
+    });
+    coarse.residuals_all(vec![None]);
+    assert_eq!((eval.failures(), coarse.failures()), (3, 3));
 }
 
 /// Interrupts a fit (as Ctrl-C does) once `after` generations have been reported.

@@ -7,6 +7,8 @@
 //! count. The RK4 references (rigid, Kane) simulate one plant per candidate.
 
 use rayon::prelude::*;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use super::TrialSeries;
 use crate::dynamics::LegGeometry;
@@ -34,6 +36,9 @@ pub struct Evaluator {
     /// For each sample: the step boundary before it and the interpolation weight.
     at: Vec<(usize, f64)>,
     steps: usize,
+    /// Candidates that failed in [`Evaluator::residuals_all`], shared with the evaluator's
+    /// other steppings.
+    failures: Arc<AtomicUsize>,
 }
 
 impl Evaluator {
@@ -56,6 +61,7 @@ impl Evaluator {
             stimulation: None,
             at,
             steps,
+            failures: Arc::default(),
         })
     }
 
@@ -118,13 +124,14 @@ impl Evaluator {
     }
 
     /// Residuals `predicted − measured` (deg) of each leg; `None` where there is no leg (an
-    /// invalid candidate: it fails alone, the others are still batched) or it failed.
+    /// invalid candidate: it fails alone, the others are still batched) or it failed. Failures
+    /// are counted ([`Evaluator::failures`]).
     pub fn residuals_all(&self, legs: Vec<Option<LegSetup>>) -> Vec<Option<Vec<f64>>> {
         let present: Vec<bool> = legs.iter().map(Option::is_some).collect();
         let mut predicted = self
             .predict_all(legs.into_iter().flatten().collect())
             .into_iter();
-        present
+        let residuals: Vec<Option<Vec<f64>>> = present
             .into_iter()
             .map(|p| if p { predicted.next().flatten() } else { None })
             .map(|p| {
@@ -135,7 +142,15 @@ impl Evaluator {
                         .collect()
                 })
             })
-            .collect()
+            .collect();
+        let failed = residuals.iter().filter(|r| r.is_none()).count();
+        self.failures.fetch_add(failed, Ordering::Relaxed);
+        residuals
+    }
+
+    /// Candidates that failed to simulate (diverged, or invalid) so far, at any stepping.
+    pub fn failures(&self) -> usize {
+        self.failures.load(Ordering::Relaxed)
     }
 
     fn run_batch(&self, legs: Vec<LegSetup>) -> Vec<Option<Vec<f64>>> {

@@ -307,6 +307,8 @@ pub struct RunSummary {
     pub body: BodyParams,
     pub mse: f64,
     pub evaluations: usize,
+    /// Evaluations whose candidate failed to simulate (diverged, or an invalid model).
+    pub failed: usize,
     /// Wall time of the run (s).
     pub seconds: f64,
 }
@@ -343,12 +345,14 @@ pub fn fit_runs(
             ..settings.clone()
         };
         let started = std::time::Instant::now();
+        let failed_before = problem.evaluator.failures();
         let (candidate, outcome) = fit(problem, subject, &settings, checkpoint, observer)?;
         summaries.push(RunSummary {
             seed,
             body: candidate.body,
             mse: outcome.best_f,
             evaluations: outcome.evaluations,
+            failed: problem.evaluator.failures() - failed_before,
             seconds: started.elapsed().as_secs_f64(),
         });
         if best.as_ref().is_none_or(|(_, f)| outcome.best_f < f.mse) {

@@ -60,10 +60,11 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     progress.finish();
     for r in &result.runs {
         eprintln!(
-            "seed {}: MSE {:.4} deg² after {} evaluations in {:.1} s ({:.1} evaluations/s)",
+            "seed {}: MSE {:.4} deg² after {} evaluations ({} failed to simulate) in {:.1} s ({:.1} evaluations/s)",
             r.seed,
             r.mse,
             r.evaluations,
+            r.failed,
             r.seconds,
             r.evaluations as f64 / r.seconds
         );
@@ -187,8 +188,10 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
             print!(": τ {:.3} s, δ {:.3} s", act.time_constant_s, act.delay_s);
         }
         println!(
-            "); rest {:.2}°; {} evaluations in {seconds:.0} s",
-            fit.rest_deg, fit.evaluations
+            "); rest {:.2}°; {} evaluations ({} failed to simulate) in {seconds:.0} s",
+            fit.rest_deg,
+            fit.evaluations,
+            problem.evaluator.failures()
         );
         if let Some(p) = &fit.pruning {
             println!(
