@@ -71,8 +71,9 @@ pub enum Command {
         #[command(subcommand)]
         command: FitCommand,
     },
-    /// A model's MSE and largest error on a pendulum trial it was not fitted on.
-    /// A model's MSE and largest error on a trial it was not fitted on: a pendulum trial
+    /// A model's MSE and largest error on a trial it was not fitted on.
+    ///
+    /// The trial is a pendulum trial
     /// (released within ±3° of the first sample), or an FES trial (a trial with a
     /// pulsewidth_us column, or --stimulation), which a complete model simulates from its own
     /// rest angle.
