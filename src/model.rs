@@ -162,6 +162,8 @@ impl Optimizer {
 /// Search step of `cmaes-lm` by default (s): 4× the accurate 1 ms, 4× cheaper; rapier's error at
 /// it is a fraction of a degree (`fesknee compare`), and the polish runs at `dt_s`.
 pub const SEARCH_DT_S: f64 = 0.004;
+/// The finest step a fit or scene accepts (s).
+pub const MIN_DT_S: f64 = 0.0001;
 /// Levenberg–Marquardt iterations at most, by default.
 pub const LM_ITERATIONS: usize = 40;
 /// Ridge of the stage-1 polish by default: none (a ridge towards the regular partition cost
@@ -228,18 +230,19 @@ fn setting(
     }
 }
 
-/// The accurate and the search step (s) in (0, 10 ms], and 1 to 64 substeps.
+/// The accurate and the search step (s) in [0.1 ms, 10 ms] (finer steps add nothing the
+/// 1 ms default misses and would make a fit run for days), and 1 to 64 substeps.
 fn check_steps(
     (dt_option, dt): (&'static str, f64),
     (search_option, search_dt): (&'static str, f64),
     substeps: usize,
 ) -> Result<(), SettingError> {
-    let step_ok = |dt: f64| dt.is_finite() && dt > 0.0 && dt <= 0.01;
-    setting(step_ok(dt), dt_option, "in (0, 0.01] s", dt)?;
+    let step_ok = |dt: f64| (MIN_DT_S..=0.01).contains(&dt);
+    setting(step_ok(dt), dt_option, "in [0.0001, 0.01] s", dt)?;
     setting(
         step_ok(search_dt),
         search_option,
-        "in (0, 0.01] s",
+        "in [0.0001, 0.01] s",
         search_dt,
     )?;
     setting(

@@ -22,7 +22,7 @@ use crate::dynamics::{KneePlant, LegGeometry};
 use crate::engine::{LegModel, Stepping, UrdfError};
 use crate::experiment::{ExperimentError, Fes, passive_equilibrium};
 use crate::fuzzy::FisError;
-use crate::model::{ModelError, ModelFile};
+use crate::model::{MIN_DT_S, ModelError, ModelFile};
 use crate::moments::activation::Activation;
 use crate::moments::fuzzy::{ActiveModel, PassiveModel};
 use crate::moments::reference::{ActiveReference, PassiveReference};
@@ -257,10 +257,10 @@ impl Scene {
             field: field.into(),
             message,
         };
-        if !(f.dt_s.is_finite() && f.dt_s > 0.0 && f.dt_s <= 0.01) {
+        if !(MIN_DT_S..=0.01).contains(&f.dt_s) {
             return Err(invalid(
                 "dt_s",
-                format!("must lie in (0, 0.01] s, got {}", f.dt_s),
+                format!("must lie in [{MIN_DT_S}, 0.01] s, got {}", f.dt_s),
             ));
         }
         if !(f.duration_s > 0.0 && f.duration_s <= MAX_DURATION_S) {
