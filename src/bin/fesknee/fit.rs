@@ -16,6 +16,12 @@ use fesknee::subject::Subject;
 use fesknee::trial::Trial;
 use std::path::Path;
 
+/// The last component of `path`, for files named after it.
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map_or("fit".into(), |n| n.to_string_lossy().into_owned())
+}
+
 pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
@@ -46,6 +52,16 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     settings.ridge = a.ridge.unwrap_or(settings.ridge);
     settings.check()?;
     let problem = PassiveProblem::for_settings(TrialSeries::of(&trial), &subject, leg, &settings)?;
+    // One run is always resumable: by default its checkpoint sits beside the model file.
+    let checkpoint = a.checkpoint.clone().or_else(|| {
+        (a.runs == 1).then(|| {
+            a.out
+                .with_file_name(format!("{}.checkpoint.json", file_name(&a.out)))
+        })
+    });
+    if let Some(p) = checkpoint.as_deref().filter(|p| p.exists()) {
+        eprintln!("resuming the fit saved in {}", p.display());
+    }
     let mut progress =
         Progress::new(settings.progress_length(), "stage 1 fit").interruptible(on_ctrl_c()?);
     let result = stage1::fit_runs(
@@ -54,7 +70,7 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
         &settings,
         a.runs,
         &a.data.display().to_string(),
-        a.checkpoint.as_deref(),
+        checkpoint.as_deref(),
         &mut progress,
     )?;
     progress.finish();
@@ -106,6 +122,15 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
             b.knee_inertia(),
             b.shank_lever()
         );
+    }
+    if let (Some(p), None) = (&checkpoint, &a.checkpoint) {
+        for done in [p.clone(), fesknee::optim::checkpoint::polish_path(p)] {
+            if done.exists() {
+                std::fs::remove_file(&done).with_context(|| {
+                    format!("removing the finished checkpoint {}", done.display())
+                })?;
+            }
+        }
     }
     eprintln!("wrote {}", a.out.display());
     Ok(())
