@@ -230,14 +230,28 @@ fn urdf_errors_are_typed() {
 }
 
 #[test]
-fn subject_must_match_the_urdf_shank_length() {
-    let body = BodyParams {
-        q2: 0.45,
+fn one_urdf_serves_a_subject_of_another_shank_length() {
+    // A shorter shank than the URDF was drawn with (0.39 m, not 0.4256): the leg follows the
+    // subject, and still swings as the exact rigid body of that subject does.
+    let short = BodyParams {
+        q2: 0.39,
         ..subject().body()
     };
-    let err = EngineLeg::new(&leg(), &body, 0.0, 0.0, STEPPING)
-        .err()
-        .unwrap();
-    assert!(matches!(err, UrdfError::Structure { .. }), "{err}");
-    assert!(err.to_string().contains("shank_length_m"));
+    let none = MomentSet::default;
+    let drawn = rapier_angles(&subject().body(), 70.0, none, 5_000);
+    let scaled = rapier_angles(&short, 70.0, none, 5_000);
+    assert!(
+        max_abs_diff_deg(&drawn, &scaled) > 1.0,
+        "the length had no effect"
+    );
+    let exact = rigid_angles(&short, 70.0, none, 5_000);
+    let d = max_abs_diff_deg(&scaled, &exact);
+    println!("0.39 m shank: rapier vs rigid body max |dθ| = {d:.4}°");
+    assert!(d <= 0.1, "{d}");
+    // A URDF whose ankle sits at the knee gives no shank direction.
+    let at_knee = std::fs::read_to_string("urdf/leg.urdf")
+        .unwrap()
+        .replace("<origin xyz=\"0 0 -0.4256\"/>", "<origin xyz=\"0 0 0\"/>");
+    let err = load_err(&at_knee);
+    assert!(err.to_string().contains("away from the knee"), "{err}");
 }

@@ -63,7 +63,7 @@ impl EngineLeg {
         let leg = model.insert_into(&mut world, body, Pose::IDENTITY)?;
         let knee = KneeJoint::new(&mut world, leg.knee).expect("the URDF knee is revolute");
         knee.set_state(&mut world, theta0, omega0);
-        let [x, y, z] = model.ankle_in_shank();
+        let [x, y, z] = model.ankle_in_shank(body.q2);
         Ok(Self {
             world,
             knee: KneeDrive::new(knee),

@@ -128,6 +128,12 @@ impl LegModel {
             })?;
         let foot = link_index(&ankle.child.link)?;
         let ankle_in_shank = ankle.origin.xyz.0;
+        if ankle_in_shank.iter().map(|c| c * c).sum::<f64>().sqrt() < 1e-3 {
+            return Err(structure(
+                "the ankle joint must sit away from the knee (it gives the shank's direction)"
+                    .into(),
+            ));
+        }
         if ankle.origin.rpy.0 != [0.0; 3] {
             return Err(structure(
                 "the ankle joint must not rotate the foot frame".into(),
@@ -169,9 +175,12 @@ impl LegModel {
         })
     }
 
-    /// Ankle position in the shank frame (m): where the foot's frame sits on the shank.
-    pub fn ankle_in_shank(&self) -> [f64; 3] {
-        self.ankle_in_shank
+    /// Ankle position in the shank frame (m) of a shank of length `q2`: the URDF gives the
+    /// direction from the knee to the ankle, the subject the length, so one URDF serves every
+    /// subject.
+    pub fn ankle_in_shank(&self, q2: f64) -> [f64; 3] {
+        let scale = q2 / self.shank_length();
+        self.ankle_in_shank.map(|c| c * scale)
     }
 
     /// Knee-to-ankle distance in the URDF (m): the `q2` this leg was drawn with.
@@ -182,12 +191,13 @@ impl LegModel {
 
     /// The rapier blueprint with the shank–foot's inertials from `body` (SPEC §2.1): shank
     /// mass `m1` at `r1` along the shank with inertia `I1` about its COM, plus the foot's point
-    /// mass `m2` at the ankle and `r2` along the foot (own inertia `If` = 0). The shank runs
-    /// from the knee to the ankle; the foot's +x is "forward along the foot".
+    /// mass `m2` at the ankle, `q2` from the knee, and `r2` along the foot (own inertia `If` =
+    /// 0). The shank runs from the knee towards the URDF's ankle; the foot's +x is "forward
+    /// along the foot".
     pub fn robot_with(&self, body: &BodyParams) -> UrdfRobot {
         let mut robot = self.robot.clone();
-        let [ax, ay, az] = self.ankle_in_shank;
-        let q2 = self.shank_length();
+        let [ax, ay, az] = self.ankle_in_shank(body.q2);
+        let q2 = body.q2;
         let along = Vector::new((ax / q2) as f32, (ay / q2) as f32, (az / q2) as f32);
         let ankle = Vector::new(ax as f32, ay as f32, az as f32);
         let shank = MassProperties::new(
@@ -208,22 +218,18 @@ impl LegModel {
 
     /// Inserts this leg with `body`'s inertials into `world`, its URDF root moved by
     /// `placement` (e.g. the left and right leg of a larger scene). Zeroes the multibody's
-    /// default joint damping (SPEC §2.3) and makes the mass properties current.
-    /// The subject's shank length must be the URDF's.
+    /// default joint damping (SPEC §2.3) and makes the mass properties current. The shank is
+    /// `body.q2` long, whatever length the URDF was drawn with.
     pub fn insert_into(
         &self,
         world: &mut PhysicsWorld,
         body: &BodyParams,
         placement: Pose,
     ) -> Result<InsertedLeg, UrdfError> {
-        if (self.shank_length() - body.q2).abs() > 1e-4 {
+        if !(body.q2 > 0.0 && body.q2.is_finite()) {
             return Err(UrdfError::Structure {
                 path: self.path.clone(),
-                message: format!(
-                    "the URDF ankle is {:.4} m from the knee but the subject's shank_length_m is {:.4}",
-                    self.shank_length(),
-                    body.q2
-                ),
+                message: format!("the shank length must be positive, got {} m", body.q2),
             });
         }
         let mut robot = self.robot_with(body);
