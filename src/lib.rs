@@ -20,6 +20,7 @@ pub mod engine;
 pub mod experiment;
 pub mod fuzzy;
 pub mod identify;
+pub mod import;
 pub mod model;
 pub mod moments;
 pub mod optim;

@@ -144,6 +144,10 @@ fn data_file_readers_never_panic() {
             .map(|s| s.body().knee_inertia())
             .is_ok()
     });
+    let mot = "pendulum\nversion=1\nnRows=3\ninDegrees=yes\nendheader\ntime\thip_flexion_r\tknee_angle_r\n0\t10\t-20\n0.05\t10\t-21.5\n0.1\t10\t-25\n";
+    never_panics("opensim motion", mot, 8, |t| {
+        fesknee::import::read_mot(t, Path::new("lab.mot"), None).is_ok()
+    });
     never_panics("urdf", &file("urdf/leg.urdf"), 4, |t| {
         LegModel::from_str(t, Path::new("leg.urdf")).is_ok()
     });

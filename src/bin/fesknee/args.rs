@@ -38,7 +38,8 @@ pub enum Command {
         /// Output sample rate (Hz).
         #[arg(long, default_value_t = 100.0)]
         rate: f64,
-        /// Trial CSV to write (time_s,knee_angle_deg); standard output if absent.
+        /// Trial CSV to write (time_s,knee_angle_deg), or an OpenSim motion file (`.mot`,
+        /// `.sto`: knee_angle_r, flexion negative); standard output (CSV) if absent.
         #[arg(long)]
         out: Option<PathBuf>,
         /// Rerun recording (.rrd) of the leg in 3D, angle, velocity and moments.
@@ -91,6 +92,19 @@ pub enum Command {
         leg: LegFiles,
         #[arg(long)]
         json: bool,
+    },
+    /// Convert a lab file into a trial CSV: an OpenSim motion file (.mot, .sto), whose knee
+    /// coordinate (flexion negative, 0 at full extension) becomes the knee angle from the
+    /// hanging vertical, θ = 90° + knee_angle; radians (inDegrees=no) are converted.
+    Import {
+        /// The lab file (.mot or .sto).
+        file: PathBuf,
+        /// The coordinate to read (default: knee_angle_r, else knee_angle_l).
+        #[arg(long)]
+        coordinate: Option<String>,
+        /// Trial CSV to write.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Time the inner loops and the default fit (build with --release for meaningful numbers):
     /// µs per step of each backend, µs per rapier leg-step alone and batched, stage-1

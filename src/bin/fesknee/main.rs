@@ -97,6 +97,11 @@ fn run(command: Command) -> Result<()> {
             leg,
             json,
         } => cmd_validate(&model, &data, stimulation.as_deref(), &leg, json),
+        Command::Import {
+            file,
+            coordinate,
+            out,
+        } => cmd_import(&file, coordinate.as_deref(), &out),
         Command::Bench {
             scene,
             truth,
@@ -180,6 +185,12 @@ fn cmd_simulate(
         .with_context(|| format!("simulating {}", path.display()))?;
     let trial = to_trial(&scene, backend, &traj, rate);
     match out {
+        Some(p) if p.extension().is_some_and(|e| e == "mot" || e == "sto") => {
+            let name = format!("fesknee simulate {}", path.display());
+            std::fs::write(p, fesknee::import::to_mot(&trial, &name))
+                .with_context(|| format!("cannot write {}", p.display()))?;
+            eprintln!("wrote {} samples to {} (OpenSim)", trial.len(), p.display());
+        }
         Some(p) => {
             trial.save(p)?;
             eprintln!("wrote {} samples to {}", trial.len(), p.display());
@@ -224,6 +235,23 @@ fn write_recording(path: &Path, scene: &Scene, traj: &Trajectory, rate: f64) -> 
 #[cfg(not(feature = "record"))]
 fn write_recording(_: &Path, _: &Scene, _: &Trajectory, _: f64) -> Result<()> {
     bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
+}
+
+fn cmd_import(file: &Path, coordinate: Option<&str>, out: &Path) -> Result<()> {
+    let extension = file
+        .extension()
+        .map(|e| e.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    if !matches!(extension.as_str(), "mot" | "sto") {
+        bail!(
+            "{}: cannot import a `.{extension}` file (supported: OpenSim .mot and .sto)",
+            file.display()
+        );
+    }
+    let trial = fesknee::import::load_mot(file, coordinate)?;
+    trial.save(out)?;
+    eprintln!("wrote {} samples to {}", trial.len(), out.display());
+    Ok(())
 }
 
 fn cmd_compare(path: &Path, json: bool) -> Result<()> {
