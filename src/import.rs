@@ -28,6 +28,18 @@ pub enum ImportError {
         path: PathBuf,
         source: crate::trial::TrialError,
     },
+    #[error(transparent)]
+    Csv(#[from] crate::trial::TrialError),
+}
+
+/// A trial from a trial CSV or, by its extension, an OpenSim motion file (`.mot`, `.sto`: its
+/// knee coordinate, see [`read_mot`]).
+pub fn load_trial(path: &Path) -> Result<Trial, ImportError> {
+    let extension = path.extension().map(|e| e.to_string_lossy().to_lowercase());
+    match extension.as_deref() {
+        Some("mot" | "sto") => load_mot(path, None),
+        _ => Ok(Trial::load(path)?),
+    }
 }
 
 /// The knee coordinates tried, in order, when none is named.

@@ -82,7 +82,7 @@ pub enum Command {
         /// Model file from `fesknee fit passive` or `fesknee fit active`.
         #[arg(long)]
         model: PathBuf,
-        /// Trial CSV.
+        /// Trial CSV, or an OpenSim motion file (.mot/.sto, its knee coordinate).
         #[arg(long)]
         data: PathBuf,
         /// The delivered programme of an FES trial (time_s, pulsewidth_us).
@@ -302,7 +302,7 @@ pub struct LegFiles {
 
 #[derive(clap::Args)]
 pub struct FitPassiveArgs {
-    /// Pendulum trial CSV (time_s, knee_angle_deg).
+    /// Pendulum trial CSV (time_s, knee_angle_deg), or an OpenSim motion file (.mot/.sto).
     #[arg(long)]
     pub data: PathBuf,
     #[command(flatten)]

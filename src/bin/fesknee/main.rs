@@ -362,7 +362,7 @@ fn cmd_validate(
 ) -> Result<()> {
     use fesknee::identify::validate::{Protocol, validate_model};
     let file = ModelFile::load(model)?;
-    let trial = Trial::load(data)?;
+    let trial = fesknee::import::load_trial(data)?;
     let programme = stimulation.map(PulseTrain::load_csv).transpose()?;
     let v = validate_model(
         &file,
