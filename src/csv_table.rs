@@ -29,8 +29,18 @@ impl CsvTable {
     /// it. Fails on text that is not CSV or a file without a header row.
     pub fn parse(text: &str) -> Result<Self, LineError> {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        // LF only: the reader's record positions are exact for LF files.
-        let text = text.replace("\r\n", "\n");
+        // LF only (CRLF, and the lone CR of old Mac exports): the reader's record positions
+        // are exact for LF files. A comment may be indented.
+        let text: String = text
+            .replace("\r\n", "\n")
+            .replace('\r', "\n")
+            .split('\n')
+            .map(|l| match l.trim_start() {
+                c if c.starts_with('#') => c,
+                _ => l,
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
         let lines: Vec<&str> = text.lines().collect();
         let line_starts: Vec<usize> = std::iter::once(0)
             .chain(text.match_indices('\n').map(|(i, _)| i + 1))

@@ -221,7 +221,7 @@ fn fit_validate_and_export_a_passive_model_on_a_tiny_budget() {
         "--out",
         model.to_str().unwrap(),
         "--checkpoint",
-        "ck.json",
+        tmp("ck.json").to_str().unwrap(),
         "--runs",
         "2",
     ]);

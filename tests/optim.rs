@@ -511,10 +511,16 @@ fn interrupted_cmaes_and_lm_resume_bit_identical_to_uninterrupted_runs() {
         minimise_cma(&Rastrigin(box10()), &config, start, Some(&path), &mut quiet).unwrap();
     assert_eq!(resumed, straight);
     assert_eq!(resumed.best_f.to_bits(), straight.best_f.to_bits());
-    // A checkpoint of another run is refused, naming the file.
+    // A checkpoint of another run is refused, naming the file: other settings, or the same
+    // settings on another problem (as another trial would be).
     let other = CmaConfig { seed: 12, ..config };
     let e = minimise_cma(&Rastrigin(box10()), &other, start, Some(&path), &mut quiet).unwrap_err();
     assert!(e.to_string().contains("cma.json"), "{e}");
+    let e = minimise_cma(&Sphere(box10()), &config, start, Some(&path), &mut quiet).unwrap_err();
+    assert!(
+        e.to_string().contains("cma.json") && e.to_string().contains("the trial or the settings"),
+        "{e}"
+    );
 
     let problem = Exponential(vec![
         Gene::real(0.0, 5.0),
@@ -538,5 +544,8 @@ fn interrupted_cmaes_and_lm_resume_bit_identical_to_uninterrupted_runs() {
     );
     let resumed = polish(&problem, &lm, &x0, (3, 40), Some(&path), &mut quiet).unwrap();
     assert_eq!(resumed, straight);
+    // The counts of the search before it are part of the run.
+    let e = polish(&problem, &lm, &x0, (4, 40), Some(&path), &mut quiet).unwrap_err();
+    assert!(e.to_string().contains("lm.json"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -63,6 +63,15 @@ fn a_spreadsheet_export_with_bom_quotes_crlf_and_extra_columns_reads() {
         7,
         "knee_angle_deg: `y` is not a number",
     );
+    // Old Mac exports end lines with a lone CR; comments may be indented.
+    let t = parse("  # indented note\rtime_s,knee_angle_deg\r0,1\r0.05,2\r").unwrap();
+    assert_eq!(t.knee_angle_deg, vec![1.0, 2.0]);
+    assert_eq!(t.comments, vec!["indented note"]);
+    rejects(
+        "time_s,knee_angle_deg\r0,1\r0.05,z\r",
+        3,
+        "`z` is not a number",
+    );
     // A value the trial needs is still checked in an ignored column's neighbour.
     rejects(
         "time_s,knee_angle_deg,hip_deg\r\n0,x,1\r\n",

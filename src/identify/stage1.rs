@@ -238,10 +238,7 @@ pub fn fit(
                 observer,
             )?;
             if global.stop == StopReason::Interrupted {
-                return Err(CheckpointError::Interrupted {
-                    path: checkpoint.map(Path::to_path_buf),
-                }
-                .into());
+                return Err(interrupted(checkpoint, settings.optimizer));
             }
             let config = LmConfig {
                 max_iterations: settings.lm_iterations,
@@ -276,16 +273,21 @@ pub fn fit(
         }
     };
     if outcome.stop == StopReason::Interrupted {
-        return Err(CheckpointError::Interrupted {
-            path: checkpoint.map(|p| match settings.optimizer {
-                Optimizer::CmaesLm => polish_path(p),
-                _ => p.to_path_buf(),
-            }),
-        }
-        .into());
+        return Err(interrupted(checkpoint, settings.optimizer));
     }
     FitError::check(outcome.best_f, outcome.evaluations)?;
     Ok((problem.decode(&outcome.best_x), outcome))
+}
+
+/// The interruption of a fit, naming the checkpoint a rerun resumes from: the polish's if it
+/// began saving, else the search's, if any was saved yet.
+fn interrupted(checkpoint: Option<&Path>, optimizer: Optimizer) -> FitError {
+    let saved = |p: std::path::PathBuf| p.exists().then_some(p);
+    let path = checkpoint.and_then(|p| match optimizer {
+        Optimizer::CmaesLm => saved(polish_path(p)).or_else(|| saved(p.to_path_buf())),
+        _ => saved(p.to_path_buf()),
+    });
+    CheckpointError::Interrupted { path }.into()
 }
 
 /// The model file of a stage-1 fit.

@@ -136,15 +136,14 @@ fn string_to_bits(s: &str) -> Option<Vec<u8>> {
 pub fn save_json<T: Serialize>(path: &Path, value: &T) -> Result<(), CheckpointError> {
     let tmp = path.with_extension("json.tmp");
     let text = serde_json::to_string(value).expect("checkpoints serialise");
-    let write = |p: &Path| CheckpointError::Write {
-        path: p.to_path_buf(),
-        source: std::io::Error::other("write failed"),
-    };
     std::fs::write(&tmp, text).map_err(|source| CheckpointError::Write {
         path: tmp.clone(),
         source,
     })?;
-    std::fs::rename(&tmp, path).map_err(|_| write(path))
+    std::fs::rename(&tmp, path).map_err(|source| CheckpointError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 pub fn load_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, CheckpointError> {

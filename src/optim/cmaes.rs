@@ -68,6 +68,10 @@ struct State {
     best_x: Vec<f64>,
     #[serde(with = "inf_as_null")]
     best_f: f64,
+    /// The objective at the start: the fingerprint of the problem (trial, settings) the run
+    /// was searching.
+    #[serde(with = "inf_as_null")]
+    start_f: f64,
     history: Vec<GenerationStats>,
 }
 
@@ -118,6 +122,15 @@ pub fn minimise_cma(
     let c_mu = (1.0 - c_1).min(2.0 * (mu_eff - 2.0 + 1.0 / mu_eff) / ((nf + 2.0).powi(2) + mu_eff));
     let chi_n = nf.sqrt() * (1.0 - 1.0 / (4.0 * nf) + 1.0 / (21.0 * nf * nf));
 
+    let mean0 = DVector::from_iterator(
+        n,
+        genes.iter().enumerate().map(|(i, g)| match start {
+            Some(x) if g.hi() > g.lo() => ((x[i] - g.lo()) / (g.hi() - g.lo())).clamp(0.0, 1.0),
+            _ => 0.5,
+        }),
+    );
+    let start_x = decode(&mean0);
+    let start_f = evaluate(problem, &start_x);
     let saved: Option<State> = match checkpoint.filter(|p| p.exists()) {
         Some(path) => {
             let st: State = load_json(path)?;
@@ -137,6 +150,13 @@ pub fn minimise_cma(
                 || st.p_c.len() != n
             {
                 return Err(mismatch("the problem's genes differ"));
+            }
+            if st.start_f.to_bits() != start_f.to_bits() {
+                return Err(mismatch(&format!(
+                    "its start scored {} and now scores {start_f}: the trial or the settings \
+                     differ (delete it, or rerun with the same data and options)",
+                    st.start_f
+                )));
             }
             Some(st)
         }
@@ -163,20 +183,11 @@ pub fn minimise_cma(
         }
         None => {
             rng = ChaCha8Rng::seed_from_u64(config.seed);
-            mean = DVector::from_iterator(
-                n,
-                genes.iter().enumerate().map(|(i, g)| match start {
-                    Some(x) if g.hi() > g.lo() => {
-                        ((x[i] - g.lo()) / (g.hi() - g.lo())).clamp(0.0, 1.0)
-                    }
-                    _ => 0.5,
-                }),
-            );
+            mean = mean0;
             sigma = config.sigma0;
             cov = DMatrix::<f64>::identity(n, n);
             (p_sigma, p_c) = (DVector::zeros(n), DVector::zeros(n));
-            best_x = decode(&mean);
-            best_f = evaluate(problem, &best_x);
+            (best_x, best_f) = (start_x, start_f);
             evaluations = 1;
             history = vec![GenerationStats::summarise(0, 1, &[best_f], best_f)];
             observer.observe(&history[0]);
@@ -257,6 +268,7 @@ pub fn minimise_cma(
                 rng: RngState::of(&rng),
                 best_x: best_x.clone(),
                 best_f,
+                start_f,
                 history: history.clone(),
             };
             save_json(path, &state)?;

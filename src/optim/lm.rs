@@ -57,6 +57,11 @@ struct State {
     config: LmConfig,
     genes: Vec<super::Gene>,
     start: Vec<f64>,
+    /// The counts the polish continued, and the mean square at its start: the fingerprint of
+    /// the problem (trial, settings) it was polishing.
+    generation0: usize,
+    evaluations0: usize,
+    f0: f64,
     u: Vec<f64>,
     x: Vec<f64>,
     r: Vec<f64>,
@@ -103,11 +108,16 @@ pub fn polish(
             }
         })
         .collect();
+    let x0 = to_x(&u);
+    let r0 = problem.residuals(std::slice::from_ref(&x0)).pop().flatten();
+    let f0 = mean_square(r0.as_deref());
     let saved: Option<State> = match checkpoint.filter(|p| p.exists()) {
         Some(path) => {
             let st: State = load_json(path)?;
             let same = st.genes == genes
                 && st.start == start
+                && (st.generation0, st.evaluations0) == (generation0, evaluations0)
+                && st.f0.to_bits() == f0.to_bits()
                 && LmConfig {
                     max_iterations: 0,
                     ..st.config.clone()
@@ -119,7 +129,9 @@ pub fn polish(
             if !same {
                 return Err(CheckpointError::Mismatch {
                     path: path.to_path_buf(),
-                    message: "LM settings, genes or start differ (only the iterations may change)"
+                    message: "the trial, settings, start or the search before it differ (only \
+                              the iterations may change): delete it, or rerun with the same data \
+                              and options"
                         .into(),
                 });
             }
@@ -138,9 +150,9 @@ pub fn polish(
                 (st.history, st.generation, st.evaluations, st.slow);
         }
         None => {
-            x = to_x(&u);
+            x = x0;
             evaluations = evaluations0 + 1;
-            let Some(r0) = problem.residuals(std::slice::from_ref(&x)).pop().flatten() else {
+            let Some(r0) = r0 else {
                 return Ok(Outcome {
                     best_f: f64::INFINITY,
                     best_x: x,
@@ -151,7 +163,7 @@ pub fn polish(
                 });
             };
             r = r0;
-            f = mean_square(Some(&r));
+            f = f0;
             lambda = config.lambda0;
             history = Vec::new();
             generation = generation0;
@@ -263,6 +275,9 @@ pub fn polish(
                 config: config.clone(),
                 genes: genes.to_vec(),
                 start: start.to_vec(),
+                generation0,
+                evaluations0,
+                f0,
                 u: u.clone(),
                 x: x.clone(),
                 r: r.clone(),
