@@ -14,6 +14,7 @@
 
 pub mod bench;
 pub mod compare;
+pub mod control;
 pub mod csv_table;
 pub mod dynamics;
 pub mod engine;

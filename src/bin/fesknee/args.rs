@@ -93,6 +93,40 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Track a knee-angle task with a PID on the stimulation (issue 13's first slice): on the
+    /// identified complete model (the design side) or on a truth subject's reference plant
+    /// (--truth, the evaluation), from rest, the pulsewidth updated at 25 Hz from an online
+    /// goniometer. Prints the RMS and largest error (and overshoot and 2 % settling for steps).
+    Control {
+        /// Complete model file (from `fesknee fit active`).
+        #[arg(long)]
+        model: PathBuf,
+        /// Run on this truth subject's reference plant instead of the model.
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        /// step:DEG, sine:HZ:LOW:HIGH or hold:DEG.
+        #[arg(long, default_value = "step:45")]
+        task: String,
+        /// PID gains (JSON: kp, ki, kd, derivative_tau_s, bias_us); built-in defaults if absent.
+        #[arg(long)]
+        gains: Option<PathBuf>,
+        /// Seconds to run.
+        #[arg(long, default_value_t = 10.0)]
+        duration: f64,
+        /// Goniometer noise σ (deg).
+        #[arg(long, default_value_t = 1.0)]
+        noise_deg: f64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, default_value = "urdf/leg.urdf")]
+        urdf: PathBuf,
+        /// The run at the pulses as CSV (time_s, reference_deg, measured_deg, angle_deg,
+        /// pulsewidth_us).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Convert a lab file into a trial CSV: an OpenSim motion file (.mot, .sto), whose knee
     /// coordinate (flexion negative, 0 at full extension) becomes the knee angle from the
     /// hanging vertical, θ = 90° + knee_angle; radians (inDegrees=no) are converted.

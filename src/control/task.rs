@@ -1,0 +1,76 @@
+//! Tracking tasks: the reference angle over time.
+
+/// A reference trajectory for the knee angle (deg, SPEC §1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Task {
+    /// From the angle at rest `from` to `target` at t = 0.
+    Step { from: f64, target: f64 },
+    /// `low + (high − low)(1 − cos 2π f t)/2`: starts at `low`, peaks at `high`.
+    Sine { freq_hz: f64, low: f64, high: f64 },
+    /// Sustained extension at `target`.
+    Hold { target: f64 },
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("--task `{text}`: {reason} (step:DEG, sine:HZ:LOW:HIGH or hold:DEG; angles in [-30, 90]°)")]
+pub struct TaskError {
+    pub text: String,
+    pub reason: String,
+}
+
+impl Task {
+    /// Parses `step:45`, `sine:0.2:20:60`, `hold:60`; `rest_deg` is where a step starts.
+    pub fn parse(text: &str, rest_deg: f64) -> Result<Self, TaskError> {
+        let err = |reason: &str| TaskError {
+            text: text.into(),
+            reason: reason.into(),
+        };
+        let mut parts = text.split(':');
+        let kind = parts.next().unwrap_or("");
+        let numbers: Vec<f64> = parts
+            .map(|p| p.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| err("not a number"))?;
+        let angle = |v: f64| {
+            if (-30.0..=90.0).contains(&v) {
+                Ok(v)
+            } else {
+                Err(err("angle out of range"))
+            }
+        };
+        match (kind, numbers.as_slice()) {
+            ("step", &[target]) => Ok(Task::Step {
+                from: rest_deg,
+                target: angle(target)?,
+            }),
+            ("sine", &[f, low, high]) if f > 0.0 && f <= 5.0 && low < high => Ok(Task::Sine {
+                freq_hz: f,
+                low: angle(low)?,
+                high: angle(high)?,
+            }),
+            ("sine", &[_, _, _]) => Err(err("need 0 < HZ ≤ 5 and LOW < HIGH")),
+            ("hold", &[target]) => Ok(Task::Hold {
+                target: angle(target)?,
+            }),
+            _ => Err(err("unknown task or wrong number of values")),
+        }
+    }
+
+    /// The reference angle (deg) at `t` (s).
+    pub fn reference(&self, t: f64) -> f64 {
+        match *self {
+            Task::Step { target, .. } | Task::Hold { target } => target,
+            Task::Sine { freq_hz, low, high } => {
+                low + (high - low) * (1.0 - (std::f64::consts::TAU * freq_hz * t).cos()) / 2.0
+            }
+        }
+    }
+
+    /// A step's start and target.
+    pub fn step(&self) -> Option<(f64, f64)> {
+        match *self {
+            Task::Step { from, target } => Some((from, target)),
+            _ => None,
+        }
+    }
+}
