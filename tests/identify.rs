@@ -1,6 +1,9 @@
 //! Stage 1 on small budgets: the problem's genes, failure handling, and recovering a known
 //! fuzzy passive model from a trial it generated.
 
+mod common;
+use common::StopAfter;
+
 use std::path::Path;
 
 use fesknee::engine::{LegModel, Stepping};
@@ -280,21 +283,6 @@ fn batched_rapier_legs_equal_legs_alone_bit_for_bit_on_one_or_two_threads() {
     });
     coarse.residuals_all(vec![None]);
     assert_eq!((eval.failures(), coarse.failures()), (3, 3));
-}
-
-/// Interrupts a fit (as Ctrl-C does) once `after` generations have been reported.
-struct StopAfter {
-    seen: usize,
-    after: usize,
-}
-
-impl fesknee::optim::Observer for StopAfter {
-    fn observe(&mut self, _: &GenerationStats) {
-        self.seen += 1;
-    }
-    fn interrupted(&self) -> bool {
-        self.seen >= self.after
-    }
 }
 
 #[test]

@@ -1,5 +1,8 @@
 //! The GA, MOGA and CMA-ES: toolbox operators by hand, benchmark functions, reproducibility.
 
+mod common;
+use common::StopAfter;
+
 use fesknee::optim::encoding::bits_to_int;
 use fesknee::optim::moga::{dominates, fitness, hypervolume_2d, pareto_ranks};
 use fesknee::optim::operators::{cut_sites, ranking, sus, swap_segment};
@@ -470,21 +473,6 @@ fn anchored_problems_hold_frozen_genes_and_add_the_ridge() {
     assert_eq!(r.len(), 32);
     assert!((r[30] - 2.0 * 1.0 / 5.0).abs() < 1e-12);
     assert!((r[31] - 2.0 * -0.6 / 3.0).abs() < 1e-12);
-}
-
-/// Interrupts a run (as Ctrl-C does) after `after` generations have been reported.
-struct StopAfter {
-    seen: usize,
-    after: usize,
-}
-
-impl fesknee::optim::Observer for StopAfter {
-    fn observe(&mut self, _: &GenerationStats) {
-        self.seen += 1;
-    }
-    fn interrupted(&self) -> bool {
-        self.seen >= self.after
-    }
 }
 
 #[test]
