@@ -207,3 +207,66 @@ fn the_same_seed_gives_the_same_run_on_the_truth_plant() {
     );
     assert!(Task::parse("ramp:3", 5.0).is_err());
 }
+
+#[test]
+fn tuning_on_a_model_is_seeded_bounded_and_never_worse_than_its_start() {
+    use fesknee::model::ModelFile;
+    use fesknee::moments::activation::Activation;
+    use fesknee::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
+    let s1 = subject();
+    // A complete model: regular fuzzy parts whose active moment rises with activation.
+    let model = ModelFile {
+        subject: s1.name.clone(),
+        segments: Some(s1.segments.clone()),
+        body: Some(s1.body()),
+        passive: Some(PassiveModel::regular(
+            MfShape::Tri,
+            1.0 / 70.0,
+            1.0 / 300.0,
+            3.0,
+            0.9,
+        )),
+        active: Some(ActiveModel::regular(
+            RuleBase::Grid125,
+            [1.0, 1.0 / 90.0, 1.0 / 300.0, 20.0],
+            0.9,
+            |t| t[0],
+        )),
+        activation: Some(Activation {
+            time_constant_s: 0.3,
+            delay_s: 0.05,
+            threshold_us: 130.0,
+            scale_us: 200.0,
+        }),
+        ..Default::default()
+    };
+    let leg = fesknee::engine::LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let stepping = fesknee::engine::Stepping {
+        dt: 0.002,
+        substeps: 1,
+    };
+    let rest = control::model_plant(&model, &leg, stepping)
+        .unwrap()
+        .rest_deg;
+    let task = Task::parse("step:40", rest).unwrap();
+    let tuning = control::Tuning::new(
+        &model,
+        &leg,
+        stepping,
+        task,
+        2.0,
+        (1.0, 3),
+        PidGains::default(),
+    );
+    let quiet = &mut |_: &fesknee::optim::GenerationStats| {};
+    let a = tuning.tune(3, 5, quiet).unwrap();
+    assert_eq!(a, tuning.tune(3, 5, quiet).unwrap());
+    assert!(a.check().is_ok(), "{a:?}");
+    assert!((0.0..=10.0).contains(&a.kp) && (0.0..=300.0).contains(&a.bias_us));
+    let (start, tuned) = (
+        tuning.rms(PidGains::default()).unwrap(),
+        tuning.rms(a).unwrap(),
+    );
+    println!("step RMS on the model: {start:.3}° → {tuned:.3}°");
+    assert!(tuned <= start);
+}

@@ -6,9 +6,11 @@
 
 mod pid;
 mod task;
+mod tune;
 
 pub use pid::{Pid, PidGains};
 pub use task::{Task, TaskError};
+pub use tune::Tuning;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -108,8 +108,13 @@ pub enum Command {
         #[arg(long, default_value = "step:45")]
         task: String,
         /// PID gains (JSON: kp, ki, kd, derivative_tau_s, bias_us); built-in defaults if absent.
+        /// With --tune: where the tuned gains are written.
         #[arg(long)]
         gains: Option<PathBuf>,
+        /// Tune the gains first, on the model (never on --truth): CMA-ES minimising the task's
+        /// RMS, from the built-in (or --gains) values, seeded; then run the tuned gains.
+        #[arg(long)]
+        tune: bool,
         /// Seconds to run.
         #[arg(long, default_value_t = 10.0)]
         duration: f64,

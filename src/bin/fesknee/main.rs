@@ -102,6 +102,7 @@ fn run(command: Command) -> Result<()> {
             truth,
             task,
             gains,
+            tune,
             duration,
             noise_deg,
             seed,
@@ -111,7 +112,7 @@ fn run(command: Command) -> Result<()> {
         } => cmd_control(
             (&model, truth.as_deref(), &urdf),
             (&task, gains.as_deref(), duration),
-            (noise_deg, seed),
+            (tune, noise_deg, seed),
             (out.as_deref(), json),
         ),
         Command::Import {
@@ -257,10 +258,11 @@ fn write_recording(_: &Path, _: &Scene, _: &Trajectory, _: f64) -> Result<()> {
 fn cmd_control(
     (model, truth, urdf): (&Path, Option<&Path>, &Path),
     (task, gains, duration): (&str, Option<&Path>, f64),
-    (noise_deg, seed): (f64, u64),
+    (tune, noise_deg, seed): (bool, f64, u64),
     (out, json): (Option<&Path>, bool),
 ) -> Result<()> {
     use fesknee::control::{self, OnlineGoniometer, Pid, PidGains, Score, Task};
+    let task_text = task;
     if !(duration > 0.0 && duration <= fesknee::sim::MAX_DURATION_S) {
         bail!("--duration must be in (0, 3600] s, got {duration}");
     }
@@ -273,7 +275,8 @@ fn cmd_control(
         Some(s) => control::truth_plant(&Subject::load(s)?, &leg, stepping)?,
         None => control::model_plant(&ModelFile::load(model)?, &leg, stepping)?,
     };
-    let gains: PidGains = match gains {
+    let given = gains.filter(|p| !tune || p.exists());
+    let mut pid: PidGains = match given {
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .with_context(|| format!("cannot read {}", p.display()))?;
@@ -286,10 +289,43 @@ fn cmd_control(
         None => PidGains::default(),
     };
     let task = Task::parse(task, plant.rest_deg)?;
+    if tune {
+        // Always on the model: the plant only evaluates.
+        let model_file = ModelFile::load(model)?;
+        let design = control::model_plant(&model_file, &leg, stepping)?;
+        let task = Task::parse(task_text, design.rest_deg)?;
+        let tuning = control::Tuning::new(
+            &model_file,
+            &leg,
+            stepping,
+            task,
+            duration,
+            (noise_deg, seed),
+            pid,
+        );
+        let generations = 30;
+        let mut progress = Progress::new(generations, "tuning on the model");
+        let before = tuning.rms(pid)?;
+        pid = tuning.tune(generations, seed, &mut progress)?;
+        progress.finish();
+        eprintln!(
+            "tuned on the model: kp {:.3}, ki {:.3}, kd {:.3}, bias {:.1} µs; model RMS {before:.2}° → {:.2}°",
+            pid.kp,
+            pid.ki,
+            pid.kd,
+            pid.bias_us,
+            tuning.rms(pid)?
+        );
+        if let Some(p) = gains {
+            std::fs::write(p, serde_json::to_string_pretty(&pid)?)
+                .with_context(|| format!("cannot write {}", p.display()))?;
+            eprintln!("wrote {}", p.display());
+        }
+    }
     let run = control::run(
         &mut plant.leg,
         &mut plant.moments,
-        &mut Pid::new(gains),
+        &mut Pid::new(pid),
         &task,
         &mut OnlineGoniometer::new(noise_deg, seed),
         duration,
