@@ -1,6 +1,8 @@
 //! The closed loop and the PID, against hand cases and the exact sampled-data response of a
 //! linear plant.
 
+mod common;
+
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
@@ -210,36 +212,7 @@ fn the_same_seed_gives_the_same_run_on_the_truth_plant() {
 
 #[test]
 fn tuning_on_a_model_is_seeded_bounded_and_never_worse_than_its_start() {
-    use fesknee::model::ModelFile;
-    use fesknee::moments::activation::Activation;
-    use fesknee::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
-    let s1 = subject();
-    // A complete model: regular fuzzy parts whose active moment rises with activation.
-    let model = ModelFile {
-        subject: s1.name.clone(),
-        segments: Some(s1.segments.clone()),
-        body: Some(s1.body()),
-        passive: Some(PassiveModel::regular(
-            MfShape::Tri,
-            1.0 / 70.0,
-            1.0 / 300.0,
-            3.0,
-            0.9,
-        )),
-        active: Some(ActiveModel::regular(
-            RuleBase::Grid125,
-            [1.0, 1.0 / 90.0, 1.0 / 300.0, 20.0],
-            0.9,
-            |t| t[0],
-        )),
-        activation: Some(Activation {
-            time_constant_s: 0.3,
-            delay_s: 0.05,
-            threshold_us: 130.0,
-            scale_us: 200.0,
-        }),
-        ..Default::default()
-    };
+    let model = common::complete_model();
     let leg = fesknee::engine::LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
     let stepping = fesknee::engine::Stepping {
         dt: 0.002,

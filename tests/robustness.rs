@@ -3,6 +3,8 @@
 //! short; stray characters) returns a typed error or a value that can be used — never a panic.
 //! Seeded and bounded (a thousand cases per reader), so CI stays fast and failures replay.
 
+mod common;
+
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 
@@ -10,7 +12,7 @@ use fesknee::engine::LegModel;
 use fesknee::fuzzy::fis_file::from_fis;
 use fesknee::model::ModelFile;
 use fesknee::moments::KneeState;
-use fesknee::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
+use fesknee::moments::fuzzy::{MfShape, PassiveModel};
 use fesknee::scene::Scene;
 use fesknee::stimulation::PulseTrain;
 use fesknee::subject::Subject;
@@ -176,35 +178,9 @@ fn scene_reader_never_panics() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A complete model file as `fit active` writes one (grid125, with an activation stage).
+/// A complete model file as `fit active` writes one.
 fn model_json() -> String {
-    let s1 = Subject::load(&here("scenes/subjects/s1.toml")).unwrap();
-    let model = ModelFile {
-        subject: s1.name.clone(),
-        segments: Some(s1.segments.clone()),
-        body: Some(s1.body()),
-        passive: Some(PassiveModel::regular(
-            MfShape::Tri,
-            1.0 / 70.0,
-            1.0 / 300.0,
-            10.0,
-            0.9,
-        )),
-        active: Some(ActiveModel::regular(
-            RuleBase::Grid125,
-            [1.0, 1.0 / 70.0, 1.0 / 300.0, 20.0],
-            0.5,
-            |t| t[0],
-        )),
-        activation: Some(fesknee::moments::activation::Activation {
-            time_constant_s: 0.3,
-            delay_s: 0.05,
-            threshold_us: 130.0,
-            scale_us: 200.0,
-        }),
-        ..Default::default()
-    };
-    serde_json::to_string_pretty(&model).unwrap()
+    serde_json::to_string_pretty(&common::complete_model()).unwrap()
 }
 
 #[test]

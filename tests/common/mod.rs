@@ -3,6 +3,7 @@
 use fesknee::optim::{GenerationStats, Observer};
 
 /// Interrupts a run (as Ctrl-C does) once `after` generations have been reported.
+#[allow(dead_code)] // not every test file interrupts runs
 pub struct StopAfter {
     pub seen: usize,
     pub after: usize,
@@ -14,5 +15,43 @@ impl Observer for StopAfter {
     }
     fn interrupted(&self) -> bool {
         self.seen >= self.after
+    }
+}
+
+/// A complete model of the default subject, as `fit active` writes one: regular fuzzy parts
+/// (grid125) whose active moment rises with the activation, and an activation stage.
+#[allow(dead_code)] // not every test file builds models
+pub fn complete_model() -> fesknee::model::ModelFile {
+    use fesknee::moments::activation::Activation;
+    use fesknee::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
+    let s1 = fesknee::subject::Subject::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/subjects/s1.toml"
+    )))
+    .unwrap();
+    fesknee::model::ModelFile {
+        subject: s1.name.clone(),
+        segments: Some(s1.segments.clone()),
+        body: Some(s1.body()),
+        passive: Some(PassiveModel::regular(
+            MfShape::Tri,
+            1.0 / 70.0,
+            1.0 / 300.0,
+            3.0,
+            0.9,
+        )),
+        active: Some(ActiveModel::regular(
+            RuleBase::Grid125,
+            [1.0, 1.0 / 90.0, 1.0 / 300.0, 20.0],
+            0.9,
+            |t| t[0],
+        )),
+        activation: Some(Activation {
+            time_constant_s: 0.3,
+            delay_s: 0.05,
+            threshold_us: 130.0,
+            scale_us: 200.0,
+        }),
+        ..Default::default()
     }
 }
