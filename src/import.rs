@@ -22,23 +22,23 @@ pub enum ImportError {
         line: usize,
         reason: String,
     },
-    /// The trial the import produced does not pass the trial checks.
-    #[error("{path}: {source}")]
-    Trial {
-        path: PathBuf,
-        source: crate::trial::TrialError,
-    },
     #[error(transparent)]
     Csv(#[from] crate::trial::TrialError),
 }
 
-/// A trial from a trial CSV or, by its extension, an OpenSim motion file (`.mot`, `.sto`: its
-/// knee coordinate, see [`read_mot`]).
+/// Whether `path` names an OpenSim motion file (`.mot`, `.sto`, any case).
+pub fn is_motion_file(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| matches!(e.to_string_lossy().to_lowercase().as_str(), "mot" | "sto"))
+}
+
+/// A trial from a trial CSV or, by its extension, an OpenSim motion file (its knee
+/// coordinate, see [`read_mot`]).
 pub fn load_trial(path: &Path) -> Result<Trial, ImportError> {
-    let extension = path.extension().map(|e| e.to_string_lossy().to_lowercase());
-    match extension.as_deref() {
-        Some("mot" | "sto") => load_mot(path, None),
-        _ => Ok(Trial::load(path)?),
+    if is_motion_file(path) {
+        load_mot(path, None)
+    } else {
+        Ok(Trial::load(path)?)
     }
 }
 
@@ -136,10 +136,7 @@ pub fn read_mot(text: &str, path: &Path, coordinate: Option<&str>) -> Result<Tri
                 .unwrap_or(names_line),
             reason.replace("knee_angle_deg", &format!("{name} + 90°")),
         ),
-        source => ImportError::Trial {
-            path: path.to_path_buf(),
-            source,
-        },
+        other => ImportError::Csv(other),
     })
 }
 

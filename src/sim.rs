@@ -135,7 +135,8 @@ pub fn interpolate(xs: &[f64], ys: &[f64], at: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-fn check(s: &KneeState) -> Result<(), Diverged> {
+/// A finite state within ±360°, else where the run diverged.
+pub(crate) fn check(s: &KneeState) -> Result<(), Diverged> {
     if s.theta.is_finite() && s.omega.is_finite() && s.theta.abs() < std::f64::consts::TAU {
         Ok(())
     } else {
@@ -154,7 +155,7 @@ fn start_state(plant: &dyn KneePlant, pulsewidth: &dyn Fn(f64) -> f64) -> KneeSt
 }
 
 /// One step from `s`: the plant steps, the moments' internal state advances.
-fn step_from(plant: &mut dyn KneePlant, moments: &mut MomentSet, s: &KneeState) {
+pub(crate) fn step_from(plant: &mut dyn KneePlant, moments: &mut MomentSet, s: &KneeState) {
     plant.step(moments, s);
     moments.advance(s, plant.dt());
 }

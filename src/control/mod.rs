@@ -157,12 +157,7 @@ pub fn run(
     let mut pw = 0.0;
     for k in 0..steps {
         let mut s = plant.state();
-        if !(s.theta.is_finite() && s.omega.is_finite()) {
-            return Err(Diverged {
-                t: s.t,
-                theta_deg: s.theta.to_degrees(),
-            });
-        }
+        crate::sim::check(&s)?;
         if k % steps_per_pulse == 0 {
             let theta = s.theta.to_degrees();
             let measured = goniometer.read(theta);
@@ -175,8 +170,7 @@ pub fn run(
             out.pulsewidth_us.push(pw);
         }
         s.pulsewidth_us = pw;
-        plant.step(moments, &s);
-        moments.advance(&s, dt);
+        crate::sim::step_from(plant, moments, &s);
     }
     Ok(out)
 }

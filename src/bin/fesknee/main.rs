@@ -203,7 +203,7 @@ fn cmd_simulate(
         .with_context(|| format!("simulating {}", path.display()))?;
     let trial = to_trial(&scene, backend, &traj, rate);
     match out {
-        Some(p) if p.extension().is_some_and(|e| e == "mot" || e == "sto") => {
+        Some(p) if fesknee::import::is_motion_file(p) => {
             let name = format!("fesknee simulate {}", path.display());
             std::fs::write(p, fesknee::import::to_mot(&trial, &name))
                 .with_context(|| format!("cannot write {}", p.display()))?;
@@ -263,17 +263,21 @@ fn cmd_control(
 ) -> Result<()> {
     use fesknee::control::{self, OnlineGoniometer, Pid, PidGains, Score, Task};
     let task_text = task;
-    if !(duration > 0.0 && duration <= fesknee::sim::MAX_DURATION_S) {
-        bail!("--duration must be in (0, 3600] s, got {duration}");
+    let max = fesknee::sim::MAX_DURATION_S;
+    if !(duration > 0.0 && duration <= max) {
+        bail!("--duration must be in (0, {max}] s, got {duration}");
     }
     if !(0.0..=10.0).contains(&noise_deg) {
         bail!("--noise-deg must be in [0, 10]°, got {noise_deg}");
     }
     let leg = LegModel::load(urdf)?;
     let stepping = fesknee::experiment::STEPPING;
+    let model_file = ModelFile::load(model)?;
+    let design = control::model_plant(&model_file, &leg, stepping)?;
+    let design_rest = design.rest_deg;
     let mut plant = match truth {
         Some(s) => control::truth_plant(&Subject::load(s)?, &leg, stepping)?,
-        None => control::model_plant(&ModelFile::load(model)?, &leg, stepping)?,
+        None => design,
     };
     let given = gains.filter(|p| !tune || p.exists());
     let mut pid: PidGains = match given {
@@ -290,10 +294,8 @@ fn cmd_control(
     };
     let task = Task::parse(task, plant.rest_deg)?;
     if tune {
-        // Always on the model: the plant only evaluates.
-        let model_file = ModelFile::load(model)?;
-        let design = control::model_plant(&model_file, &leg, stepping)?;
-        let task = Task::parse(task_text, design.rest_deg)?;
+        // Always on the model (a step from the model's own rest): the plant only evaluates.
+        let task = Task::parse(task_text, design_rest)?;
         let tuning = control::Tuning::new(
             &model_file,
             &leg,
@@ -364,13 +366,9 @@ fn cmd_control(
 }
 
 fn cmd_import(file: &Path, coordinate: Option<&str>, out: &Path) -> Result<()> {
-    let extension = file
-        .extension()
-        .map(|e| e.to_string_lossy().to_lowercase())
-        .unwrap_or_default();
-    if !matches!(extension.as_str(), "mot" | "sto") {
+    if !fesknee::import::is_motion_file(file) {
         bail!(
-            "{}: cannot import a `.{extension}` file (supported: OpenSim .mot and .sto)",
+            "{}: cannot import this file type (supported: OpenSim .mot and .sto)",
             file.display()
         );
     }
