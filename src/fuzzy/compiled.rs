@@ -13,6 +13,9 @@ const MAX_CELLS: usize = 4096;
 /// evaluation free of allocation and of large zero fills.
 const INPUTS: usize = 4;
 const TERMS: usize = 8;
+/// Most output terms of a compiled system: each antecedent's weights fill one fixed-width
+/// row, so updating the firing strengths is a branch-free vector max.
+const OUTPUTS: usize = 8;
 
 /// A membership function prepared for the inner loop: a non-degenerate triangle as
 /// `max(0, min((x − a)/(b − a), (c − x)/(c − b)))` with the divisions turned into products and
@@ -54,15 +57,58 @@ impl Term {
     }
 }
 
+/// The terms of an input that are all non-degenerate triangles, lane by lane (padding lanes
+/// are zero everywhere): evaluated as one branch-free vector expression.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Triangles {
+    a: [f64; TERMS],
+    c: [f64; TERMS],
+    rise: [f64; TERMS],
+    fall: [f64; TERMS],
+}
+
+impl Triangles {
+    fn new(terms: &[Term]) -> Option<Self> {
+        let mut t = Self {
+            a: [0.0; TERMS],
+            c: [0.0; TERMS],
+            rise: [0.0; TERMS],
+            fall: [0.0; TERMS],
+        };
+        for (k, term) in terms.iter().enumerate() {
+            let Term::Triangle { a, c, rise, fall } = *term else {
+                return None;
+            };
+            (t.a[k], t.c[k], t.rise[k], t.fall[k]) = (a, c, rise, fall);
+        }
+        Some(t)
+    }
+
+    /// [`Term::eval`] of every lane at `x`.
+    #[inline(always)]
+    fn eval(&self, x: f64, mu: &mut [f64; TERMS]) {
+        for k in 0..TERMS {
+            let (up, down) = (
+                (x - self.a[k]) * self.rise[k],
+                (self.c[k] - x) * self.fall[k],
+            );
+            let m = if up < down { up } else { down };
+            mu[k] = if m > 0.0 { m } else { 0.0 };
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Compiled {
     /// Terms of each input.
     mfs: Vec<Vec<Term>>,
+    /// The same terms lane by lane, for an input whose terms are all triangles.
+    triangles: Vec<Option<Triangles>>,
     /// Terms per input.
     terms: Vec<usize>,
     /// Output terms.
     outputs: usize,
-    /// `and_w[cell · outputs + c]`: largest weight of the AND rules on antecedent `cell`
+    /// `and_w[cell · OUTPUTS + c]`: largest weight of the AND rules on antecedent `cell`
     /// (mixed radix over the inputs' terms, first input slowest) that conclude `c`.
     and_w: Vec<f64>,
     /// `or_w[(c · inputs + i) · MAX_TERMS + t]`: largest weight of the OR rules concluding `c`
@@ -76,11 +122,15 @@ impl Compiled {
     pub fn new(inputs: &[Variable], outputs: usize, rules: &[Rule]) -> Option<Self> {
         let terms: Vec<usize> = inputs.iter().map(|v| v.terms.len()).collect();
         let cells: usize = terms.iter().product();
-        if cells > MAX_CELLS || terms.len() > INPUTS || terms.iter().any(|&t| t > TERMS) {
+        if cells > MAX_CELLS
+            || terms.len() > INPUTS
+            || terms.iter().any(|&t| t > TERMS)
+            || outputs > OUTPUTS
+        {
             return None;
         }
         let n = terms.len();
-        let mut and_w = vec![0.0f64; cells * outputs];
+        let mut and_w = vec![0.0f64; cells * OUTPUTS];
         let mut or_w = vec![0.0f64; outputs * n * MAX_TERMS];
         let mut has_or = false;
         for rule in rules {
@@ -95,7 +145,7 @@ impl Compiled {
             match rule.connective {
                 Connective::And => {
                     let cell = (0..n).fold(0, |acc, i| acc * terms[i] + idx[i]);
-                    let w = &mut and_w[cell * outputs + c];
+                    let w = &mut and_w[cell * OUTPUTS + c];
                     *w = w.max(rule.weight);
                 }
                 Connective::Or => {
@@ -107,11 +157,13 @@ impl Compiled {
                 }
             }
         }
+        let mfs: Vec<Vec<Term>> = inputs
+            .iter()
+            .map(|v| v.terms.iter().map(|t| Term::new(t.mf)).collect())
+            .collect();
         Some(Self {
-            mfs: inputs
-                .iter()
-                .map(|v| v.terms.iter().map(|t| Term::new(t.mf)).collect())
-                .collect(),
+            triangles: mfs.iter().map(|t| Triangles::new(t)).collect(),
+            mfs,
             terms,
             outputs,
             and_w,
@@ -120,45 +172,67 @@ impl Compiled {
         })
     }
 
+    /// Raise the AND rules' firing strengths by antecedent `cell` fired to `degree`. Plain
+    /// comparisons: weights and degrees are finite and ≥ 0, a zero weight changes nothing.
+    #[inline(always)]
+    fn fire(&self, cell: usize, degree: f64, alpha: &mut [f64; OUTPUTS]) {
+        let w: &[f64; OUTPUTS] = self.and_w[cell * OUTPUTS..][..OUTPUTS]
+            .try_into()
+            .expect("a row of OUTPUTS weights");
+        for (a, &wc) in alpha.iter_mut().zip(w) {
+            let v = wc * degree;
+            *a = if v > *a { v } else { *a };
+        }
+    }
+
     /// Firing strength per output term at the inputs `x`.
     #[inline]
     pub fn strengths(&self, x: &[f64]) -> [f64; MAX_TERMS] {
         let n = self.terms.len();
         let mut alpha = [0.0f64; MAX_TERMS];
+        let mut and_alpha = [0.0f64; OUTPUTS];
         // The membership degrees and the firing terms of each input.
         let mut mu = [[0.0f64; TERMS]; INPUTS];
-        let mut firing = [[0usize; TERMS]; INPUTS];
+        let mut firing = [[0u8; TERMS]; INPUTS];
         let mut count = [0usize; INPUTS];
         for (i, (mfs, &xi)) in self.mfs.iter().zip(x).enumerate() {
-            for (t, mf) in mfs.iter().enumerate() {
-                let m = mf.eval(xi);
-                mu[i][t] = m;
+            match &self.triangles[i] {
+                Some(tri) => tri.eval(xi, &mut mu[i]),
+                None => {
+                    for (m, mf) in mu[i].iter_mut().zip(mfs) {
+                        *m = mf.eval(xi);
+                    }
+                }
+            }
+            for (t, &m) in mu[i][..mfs.len()].iter().enumerate() {
                 if m > 0.0 {
-                    firing[i][count[i]] = t;
+                    firing[i][count[i]] = t as u8;
                     count[i] += 1;
                 }
             }
         }
-        if count[..n].iter().all(|&c| c > 0) {
+        if n == 2 {
+            // Two inputs (the passive model): the same cells in the same order, as two loops.
+            for &t0 in &firing[0][..count[0]] {
+                let (m0, base) = (mu[0][t0 as usize], t0 as usize * self.terms[1]);
+                for &t1 in &firing[1][..count[1]] {
+                    let m1 = mu[1][t1 as usize];
+                    let degree = if m1 < m0 { m1 } else { m0 };
+                    self.fire(base + t1 as usize, degree, &mut and_alpha);
+                }
+            }
+        } else if count[..n].iter().all(|&c| c > 0) {
             // Odometer over the firing terms' combinations, last input fastest.
             let mut pos = [0usize; INPUTS];
             'cells: loop {
                 let (mut cell, mut degree) = (0, 1.0f64);
                 for i in 0..n {
-                    let t = firing[i][pos[i]];
+                    let t = firing[i][pos[i]] as usize;
                     cell = cell * self.terms[i] + t;
                     let m = mu[i][t];
                     degree = if m < degree { m } else { degree };
                 }
-                // Plain comparisons: weights and degrees are finite and ≥ 0, a zero weight
-                // changes nothing.
-                let w = &self.and_w[cell * self.outputs..(cell + 1) * self.outputs];
-                for (a, &wc) in alpha.iter_mut().zip(w) {
-                    let v = wc * degree;
-                    if v > *a {
-                        *a = v;
-                    }
-                }
+                self.fire(cell, degree, &mut and_alpha);
                 let mut i = n;
                 loop {
                     if i == 0 {
@@ -173,11 +247,13 @@ impl Compiled {
                 }
             }
         }
+        alpha[..OUTPUTS].copy_from_slice(&and_alpha);
         if self.has_or {
             for (c, a) in alpha.iter_mut().enumerate().take(self.outputs) {
                 for i in 0..n {
                     let w = &self.or_w[(c * n + i) * MAX_TERMS..];
                     for &t in &firing[i][..count[i]] {
+                        let t = t as usize;
                         if w[t] > 0.0 {
                             *a = a.max(w[t] * mu[i][t]);
                         }
