@@ -87,13 +87,13 @@ impl Triangles {
     /// [`Term::eval`] of every lane at `x`.
     #[inline(always)]
     fn eval(&self, x: f64, mu: &mut [f64; TERMS]) {
-        for k in 0..TERMS {
+        for (k, mu) in mu.iter_mut().enumerate() {
             let (up, down) = (
                 (x - self.a[k]) * self.rise[k],
                 (self.c[k] - x) * self.fall[k],
             );
             let m = if up < down { up } else { down };
-            mu[k] = if m > 0.0 { m } else { 0.0 };
+            *mu = if m > 0.0 { m } else { 0.0 };
         }
     }
 }
