@@ -6,6 +6,8 @@
 //! - `moments/<name>` for each knee moment and `moments/total` (Nm)
 //! - `muscle/<name>`: internal states of the moments (activation, fitness)
 //! - `trial/<name>/angle_deg`: measured trials (goniometer samples)
+//! - control runs: `control/{reference,measured,true}_deg`, `control/pulsewidth_us`,
+//!   `control/activation`, and the leg's link transforms
 //! - fits: `fit/best_mse`, `fit/mean_mse` on the `generation` timeline; `fit/measured_deg`,
 //!   `fit/simulated_deg` on `sim_time`; `fit/mf/<variable>/<term>` on the `mf_x` timeline
 //!   (x = −1…1 in 201 steps); `fit/surface`: the passive moment over (angle, velocity) as points
@@ -135,6 +137,29 @@ impl Recorder {
             for (name, column) in &traj.internal {
                 self.scalar(&format!("muscle/{name}"), t, column[i])?;
             }
+        }
+        Ok(())
+    }
+
+    /// A closed-loop run at its pulses: reference, measured and true angle, pulsewidth,
+    /// activation, and the leg (when its geometry is known) at the true angle.
+    pub fn control_run(
+        &self,
+        run: &crate::control::ControlRun,
+        geometry: Option<&LegGeometry>,
+    ) -> Result<(), RecordError> {
+        if let Some(g) = geometry {
+            self.leg_geometry(g)?;
+        }
+        for (i, &t) in run.time_s.iter().enumerate() {
+            if let Some(g) = geometry {
+                self.poses(t, &g.link_poses(run.angle_deg[i].to_radians()))?;
+            }
+            self.scalar("control/reference_deg", t, run.reference_deg[i])?;
+            self.scalar("control/measured_deg", t, run.measured_deg[i])?;
+            self.scalar("control/true_deg", t, run.angle_deg[i])?;
+            self.scalar("control/pulsewidth_us", t, run.pulsewidth_us[i])?;
+            self.scalar("control/activation", t, run.activation[i])?;
         }
         Ok(())
     }

@@ -1,7 +1,11 @@
 //! The command line end to end on small inputs.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::Command;
+
+use common::complete_model;
 
 use fesknee::model::ModelFile;
 use fesknee::moments::fuzzy::{MfShape, PassiveModel};
@@ -312,4 +316,59 @@ fn absurd_fit_settings_are_refused_before_the_first_evaluation() {
         assert!(err.contains(option) && !err.contains("panicked"), "{err}");
         assert!(!model.exists());
     }
+}
+
+#[test]
+fn control_runs_each_controller_and_names_a_bad_gains_file() {
+    let model = tmp("control-model.json");
+    complete_model().save(&model).unwrap();
+    let model = model.to_str().unwrap();
+    for controller in ["pid", "fuzzy", "ffpid"] {
+        let out = fesknee(&[
+            "control",
+            "--model",
+            model,
+            "--controller",
+            controller,
+            "--task",
+            "chirp:0.13:0.4:20:60",
+            "--duration",
+            "3",
+            "--json",
+        ]);
+        assert!(
+            out.status.success(),
+            "{controller}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let score: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert!(score["rms_deg"].as_f64().unwrap().is_finite(), "{score}");
+        assert!(score["lag_s"].as_f64().is_some(), "{score}");
+    }
+    // A PID gains file given to the fuzzy controller: the file, the controller and the field.
+    let gains = tmp("pid-gains.json");
+    std::fs::write(
+        &gains,
+        r#"{"kp":1,"ki":2,"kd":0.5,"derivative_tau_s":0.1,"bias_us":150}"#,
+    )
+    .unwrap();
+    let out = fesknee(&[
+        "control",
+        "--model",
+        model,
+        "--controller",
+        "fuzzy",
+        "--gains",
+        gains.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("pid-gains.json: not fuzzy gains: unknown field `kp`"),
+        "{err}"
+    );
+    // Fatigue lives in a truth plant.
+    let out = fesknee(&["control", "--model", model, "--fatigue"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--truth"));
 }

@@ -6,7 +6,10 @@ mod common;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
-use fesknee::control::{self, OnlineGoniometer, Pid, PidGains, Stimulator, Task};
+use fesknee::control::{
+    self, ControllerKind, Design, FuzzyPd, FuzzyPdGains, OnlineGoniometer, Pid, PidGains,
+    Stimulator, Task,
+};
 use fesknee::dynamics::{LegGeometry, RigidBody, Rk4Plant};
 use fesknee::moments::{KneeMoment, KneeState, MomentSet, SpringDamper};
 use fesknee::subject::Subject;
@@ -188,7 +191,7 @@ fn the_same_seed_gives_the_same_run_on_the_truth_plant() {
     let leg = fesknee::engine::LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
     let go = |seed| {
         let mut p = control::truth_plant(&truth, &leg, fesknee::experiment::STEPPING).unwrap();
-        let task = Task::parse("sine:0.2:20:60", p.rest_deg).unwrap();
+        let task = Task::parse("sine:0.2:20:60", p.rest_deg, 3.0).unwrap();
         control::run(
             &mut p.leg,
             &mut p.moments,
@@ -202,12 +205,14 @@ fn the_same_seed_gives_the_same_run_on_the_truth_plant() {
     assert_eq!(go(7), go(7));
     assert_ne!(go(7).measured_deg, go(8).measured_deg);
     // Bad task strings name the option and the forms.
-    let e = Task::parse("sine:0:20:60", 5.0).unwrap_err().to_string();
+    let e = Task::parse("sine:0:20:60", 5.0, 10.0)
+        .unwrap_err()
+        .to_string();
     assert!(
         e.starts_with("--task `sine:0:20:60`: need 0 < HZ ≤ 5"),
         "{e}"
     );
-    assert!(Task::parse("ramp:3", 5.0).is_err());
+    assert!(Task::parse("ramp:3", 5.0, 10.0).is_err());
 }
 
 #[test]
@@ -221,7 +226,7 @@ fn tuning_on_a_model_is_seeded_bounded_and_never_worse_than_its_start() {
     let rest = control::model_plant(&model, &leg, stepping)
         .unwrap()
         .rest_deg;
-    let task = Task::parse("step:40", rest).unwrap();
+    let task = Task::parse("step:40", rest, 2.0).unwrap();
     let tuning = control::Tuning::new(
         &model,
         &leg,
@@ -229,17 +234,192 @@ fn tuning_on_a_model_is_seeded_bounded_and_never_worse_than_its_start() {
         task,
         2.0,
         (1.0, 3),
-        PidGains::default(),
+        Design::default_for(ControllerKind::Pid),
     );
     let quiet = &mut |_: &fesknee::optim::GenerationStats| {};
     let a = tuning.tune(3, 5, quiet).unwrap();
     assert_eq!(a, tuning.tune(3, 5, quiet).unwrap());
     assert!(a.check().is_ok(), "{a:?}");
-    assert!((0.0..=10.0).contains(&a.kp) && (0.0..=300.0).contains(&a.bias_us));
+    let Design::Pid(g) = a else { panic!("{a:?}") };
+    assert!((0.0..=10.0).contains(&g.kp) && (0.0..=300.0).contains(&g.bias_us));
     let (start, tuned) = (
-        tuning.rms(PidGains::default()).unwrap(),
+        tuning
+            .rms(Design::default_for(ControllerKind::Pid))
+            .unwrap(),
         tuning.rms(a).unwrap(),
     );
     println!("step RMS on the model: {start:.3}° → {tuned:.3}°");
     assert!(tuned <= start);
+}
+
+#[test]
+fn a_chirp_sweeps_linearly_from_f0_to_f1() {
+    // chirp:0.13:0.4:20:60 over 40 s: 0.13 · 40 + 0.27 · 40 / 2 = 10.6 cycles, so 11 peaks
+    // (phase π, 3π, …, 21π); the first where 0.13 t + 0.27 t² / 80 = 1/2.
+    let task = Task::parse("chirp:0.13:0.4:20:60", 5.0, 40.0).unwrap();
+    assert_eq!(task.reference(0.0), 20.0);
+    let (a, b, c): (f64, f64, f64) = (0.27 / 80.0, 0.13, -0.5);
+    let first_peak = (-b + (b * b - 4.0 * a * c).sqrt()) / (2.0 * a);
+    assert!((task.reference(first_peak) - 60.0).abs() < 1e-9);
+    let r: Vec<f64> = (0..=40_000)
+        .map(|i| task.reference(i as f64 * 1e-3))
+        .collect();
+    let peaks = r.windows(3).filter(|w| w[1] > w[0] && w[1] >= w[2]).count();
+    assert_eq!(peaks, 11);
+    assert!(r.iter().all(|v| (20.0 - 1e-9..=60.0 + 1e-9).contains(v)));
+    let e = Task::parse("chirp:0.13:9:20:60", 5.0, 40.0).unwrap_err();
+    assert!(e.to_string().contains("need 0 < F0, F1 ≤ 5"), "{e}");
+}
+
+#[test]
+fn the_lag_of_a_delayed_sine_is_found_by_cross_correlation() {
+    // y(t) = r(t − 0.3 s) at 25 Hz: the lag is 0.3 s, between samples (0.3 = 7.5 · 0.04).
+    let dt = 0.04;
+    let r = |t: f64| 40.0 - 20.0 * (std::f64::consts::TAU * 0.2 * t).cos();
+    let times: Vec<f64> = (0..500).map(|k| k as f64 * dt).collect();
+    let reference: Vec<f64> = times.iter().map(|&t| r(t)).collect();
+    let angle: Vec<f64> = times.iter().map(|&t| r(t - 0.3)).collect();
+    let lag = control::lag(&reference, &angle, dt);
+    assert!((lag - 0.3).abs() < 0.01, "{lag}");
+    assert!(control::lag(&reference, &reference, dt).abs() < 1e-12);
+}
+
+/// MATLAB's sampled centroid of one output term clipped at `alpha`, computed here point by
+/// point over the 101 samples of [−1, 1].
+fn centroid_by_hand(mu: impl Fn(f64) -> f64) -> f64 {
+    let ys: Vec<f64> = (0..101).map(|k| -1.0 + 2.0 * k as f64 / 100.0).collect();
+    let (num, den) = ys
+        .iter()
+        .fold((0.0, 0.0), |(n, d), &y| (n + y * mu(y), d + mu(y)));
+    num / den
+}
+
+#[test]
+fn the_fuzzy_pd_answers_hand_cases() {
+    let tri = |y: f64, c: f64| (1.0 - (y - c).abs() / 0.5).max(0.0);
+    let gains = FuzzyPdGains {
+        s_error: 0.1,
+        s_rate: 0.01,
+        s_output_us: 200.0,
+        bias_us: 150.0,
+        derivative_tau_s: 0.1,
+    };
+    // No error, no rate: only (ZE, ZE) → ZE fires, whose centroid is 0: the bias.
+    let mut pd = FuzzyPd::new(gains);
+    assert!((pd.update(0.0, 30.0, 30.0) - 150.0).abs() < 1e-9);
+    // e = 2.5° (S_e e = 0.25: ZE and PS at 0.5), rate 0 → ZE and PS clipped at 0.5, whose
+    // aggregate is symmetric about 0.25: u = 150 + 200 · 0.25.
+    let mut pd = FuzzyPd::new(gains);
+    let u = pd.update(0.0, 27.5, 30.0);
+    let by_hand = centroid_by_hand(|y| tri(y, 0.0).min(0.5).max(tri(y, 0.5).min(0.5)));
+    assert!((by_hand - 0.25).abs() < 1e-12, "{by_hand}");
+    assert!((u - 200.0).abs() < 1e-9, "{u}");
+    // A saturated error (PB, 1) with no rate concludes PB: the right half-triangle.
+    let mut pd = FuzzyPd::new(gains);
+    let u = pd.update(0.0, 0.0, 50.0);
+    let expected = 150.0 + 200.0 * centroid_by_hand(|y| tri(y, 1.0));
+    assert!((u - expected).abs() < 1e-9, "{u} vs {expected}");
+    // The rules are MacVicar-Whelan's: i + j − 2, clamped.
+    let rules = control::pd_rules();
+    assert_eq!(rules[0].consequent, 0);
+    assert_eq!(rules[5 * 2 + 2].consequent, 2);
+    assert_eq!(rules[5 * 4 + 1].consequent, 3);
+    assert_eq!(rules[24].consequent, 4);
+}
+
+#[test]
+fn the_feedforward_holds_the_model_where_gravity_and_passive_need_it() {
+    let model = common::complete_model();
+    let body = model.body.unwrap();
+    let passive = model.passive.as_ref().unwrap().moment().unwrap();
+    let task = Task::Hold { target: 40.0 };
+    let ff = control::FeedForward::new(&model, task).unwrap();
+    // A hold needs M_a = −M_g − M_p at rest (SPEC §2.1 with θ̈ = 0), gravity by hand.
+    let theta = 40f64.to_radians();
+    let gravity = -9.81
+        * ((body.m1 * body.r1 + body.m2 * body.q2) * theta.sin() + body.m2 * body.r2 * theta.cos());
+    let needed = -gravity - passive.eval_deg(40.0, 0.0);
+    assert!((ff.needed_moment(3.0) - needed).abs() < 1e-6 * needed.abs().max(1.0));
+    // The recruitment inverse: r(PW) = 1 − exp(−(PW − 130)/200) undone.
+    let stage = model.activation.unwrap();
+    let r = 1.0 - (-(250.0 - 130.0) / 200.0f64).exp();
+    assert!((control::inverse_recruitment(&stage, r) - 250.0).abs() < 1e-9);
+    assert_eq!(control::inverse_recruitment(&stage, 0.0), 0.0);
+    assert_eq!(
+        control::inverse_recruitment(&stage, 2.0),
+        500.0f64.min(130.0 - 200.0 * 0.005f64.ln())
+    );
+    // Open loop (no feedback gains, exact readings) on the model itself.
+    let leg = fesknee::engine::LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let mut plant = control::model_plant(&model, &leg, fesknee::experiment::STEPPING).unwrap();
+    let open_loop = Design::FfPid(PidGains {
+        kp: 0.0,
+        ki: 0.0,
+        kd: 0.0,
+        derivative_tau_s: 0.1,
+        bias_us: 0.0,
+    });
+    let run = control::run(
+        &mut plant.leg,
+        &mut plant.moments,
+        open_loop.stimulator(&model, task).unwrap().as_mut(),
+        &task,
+        &mut OnlineGoniometer::new(0.0, 1),
+        8.0,
+    )
+    .unwrap();
+    // The pulsewidth is the static inverse: recruitment by hand, then the active model at
+    // 40° balances gravity and the passive moment.
+    let pw = *run.pulsewidth_us.last().unwrap();
+    assert!(run.pulsewidth_us[1..].iter().all(|&p| p == pw));
+    let a = 1.0 - (-(pw - 130.0) / 200.0f64).exp();
+    let active = model.active.as_ref().unwrap().moment().unwrap();
+    let residual = gravity + passive.eval_deg(40.0, 0.0) + active.eval_units(a, 40.0, 0.0);
+    assert!(residual.abs() < 0.05, "{residual} Nm at {pw} µs");
+    // The lightly damped leg swings about that equilibrium: the last 4 s average to 40°.
+    let tail = &run.angle_deg[run.angle_deg.len() - 100..];
+    let mean = tail.iter().sum::<f64>() / tail.len() as f64;
+    println!(
+        "feedforward hold at 40°: {pw} µs, from {:.2}°, mean of the last 4 s {mean:.2}°",
+        plant.rest_deg
+    );
+    assert!((mean - 40.0).abs() < 1.5, "{mean}");
+}
+
+#[test]
+fn fatigue_decays_fitness_at_the_rate_of_its_equation() {
+    use fesknee::moments::reference::{ActiveReference, Fatigue};
+    let fatigue = Fatigue::default();
+    let params = ActiveReference {
+        fatigue: Some(fatigue),
+        ..Default::default()
+    };
+    let mut muscle = params.plant();
+    // A constant 500 µs: a → r = 1 − exp(−(500 − 131.4)/194.1) within a second (τ = 0.3 s).
+    let a = 1.0 - (-(500.0 - 131.4) / 194.1f64).exp();
+    let dt = 1e-3;
+    let mut state = Vec::new();
+    for k in 0..60_000 {
+        let s = KneeState {
+            t: k as f64 * dt,
+            theta: 0.5,
+            omega: 0.0,
+            pulsewidth_us: 500.0,
+        };
+        muscle.advance(&s, dt);
+    }
+    muscle.internal_state(&mut state);
+    let fitness = state.iter().find(|(n, _)| *n == "fitness").unwrap().1;
+    // ḟ = (f_min − f) a / T_fat + (1 − f)(1 − a) / T_rec with a constant: f relaxes to f_eq
+    // at rate k (the first second's rising activation shifts it by well under 0.01).
+    let k = a / fatigue.fatigue_time_s + (1.0 - a) / fatigue.recovery_time_s;
+    let f_eq = (fatigue.min_fitness * a / fatigue.fatigue_time_s
+        + (1.0 - a) / fatigue.recovery_time_s)
+        / k;
+    let expected = f_eq + (1.0 - f_eq) * (-k * 60.0).exp();
+    assert!((fitness - expected).abs() < 0.01, "{fitness} vs {expected}");
+    // The truth file has no fatigue table; turning it on gives the default.
+    let mut truth = Subject::load(Path::new("scenes/subjects/s1-truth.toml")).unwrap();
+    control::with_fatigue(&mut truth).unwrap();
+    assert_eq!(truth.active_reference.unwrap().fatigue, Some(fatigue));
 }

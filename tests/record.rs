@@ -72,3 +72,45 @@ fn rrd_file_holds_the_leg_boxes_transforms_and_knee_series() {
     assert_eq!(angle_rows, 101);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_control_recording_holds_the_angles_pulsewidth_activation_and_leg() {
+    use fesknee::control::{self, OnlineGoniometer, Pid, PidGains, Task};
+    let truth =
+        fesknee::subject::Subject::load(Path::new("scenes/subjects/s1-truth.toml")).unwrap();
+    let leg = fesknee::engine::LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let mut plant = control::truth_plant(&truth, &leg, fesknee::experiment::STEPPING).unwrap();
+    let task = Task::Hold { target: 40.0 };
+    let run = control::run(
+        &mut plant.leg,
+        &mut plant.moments,
+        &mut Pid::new(PidGains::default()),
+        &task,
+        &mut OnlineGoniometer::new(1.0, 1),
+        2.0,
+    )
+    .unwrap();
+    // 2 s at 25 Hz; the reference plant's activation rises once the PID stimulates.
+    assert_eq!(run.time_s.len(), 50);
+    assert!(run.activation[0] == 0.0 && *run.activation.last().unwrap() > 0.05);
+    let dir = std::env::temp_dir().join(format!("fesknee-record-ctl-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("control.rrd");
+    let rec = Recorder::create(&path).unwrap();
+    rec.control_run(&run, Some(&LegGeometry::of(&truth)))
+        .unwrap();
+    rec.finish().unwrap();
+    let found = entities(&path);
+    for series in [
+        "/control/reference_deg",
+        "/control/measured_deg",
+        "/control/true_deg",
+        "/control/pulsewidth_us",
+        "/control/activation",
+    ] {
+        let rows = found.iter().find(|(e, _)| e == series).map(|(_, n)| *n);
+        assert_eq!(rows, Some(50), "{series} in {found:?}");
+    }
+    assert!(found.iter().any(|(e, _)| e == "/leg/shank"));
+    std::fs::remove_dir_all(&dir).ok();
+}

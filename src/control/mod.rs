@@ -1,13 +1,20 @@
-//! Closed-loop FES control of the knee angle (issue 13, first slice): a stimulator that, at
-//! each 25 Hz pulse, reads an online goniometer and returns the next pulsewidth; the loop that
-//! drives any knee plant (an identified model, or a truth subject's reference plant) with it;
-//! tracking tasks and their scores. Controllers know no physics: they see angles and return
-//! pulsewidths.
+//! Closed-loop FES control of the knee angle (issue 13): a stimulator that, at each 25 Hz
+//! pulse, reads an online goniometer and returns the next pulsewidth; the loop that drives any
+//! knee plant (an identified model, or a truth subject's reference plant) with it; the
+//! controllers (PID, fuzzy PD, inverse-model feedforward + PID), tuned on the model; tracking
+//! tasks and their scores. The feedback controllers know no physics: they see angles and return
+//! pulsewidths; only the feedforward reads the identified model.
 
+mod design;
+mod feedforward;
+mod fuzzy_pd;
 mod pid;
 mod task;
 mod tune;
 
+pub use design::{ControllerKind, Design, FfPid};
+pub use feedforward::{FeedForward, inverse_recruitment};
+pub use fuzzy_pd::{FuzzyPd, FuzzyPdGains, pd_rules};
 pub use pid::{Pid, PidGains};
 pub use task::{Task, TaskError};
 pub use tune::Tuning;
@@ -22,6 +29,7 @@ use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::experiment::{ExperimentError, passive_equilibrium, reference_moments};
 use crate::model::ModelFile;
 use crate::moments::MomentSet;
+use crate::moments::reference::Fatigue;
 use crate::sim::Diverged;
 use crate::stimulation::{PULSE_RATE_HZ, PulseTrain, deliverable};
 use crate::subject::Subject;
@@ -132,6 +140,39 @@ pub struct ControlRun {
     /// The plant's true angle (deg).
     pub angle_deg: Vec<f64>,
     pub pulsewidth_us: Vec<f64>,
+    /// The plant's muscle activation `a ∈ [0, 1]` (0 for a plant without an activation state).
+    pub activation: Vec<f64>,
+}
+
+impl ControlRun {
+    /// The run as CSV, one row per pulse.
+    pub fn to_csv(&self) -> String {
+        let mut csv =
+            String::from("time_s,reference_deg,measured_deg,angle_deg,pulsewidth_us,activation\n");
+        for i in 0..self.time_s.len() {
+            csv.push_str(&format!(
+                "{},{:.3},{:.2},{:.3},{},{:.4}\n",
+                self.time_s[i],
+                self.reference_deg[i],
+                self.measured_deg[i],
+                self.angle_deg[i],
+                self.pulsewidth_us[i],
+                self.activation[i]
+            ));
+        }
+        csv
+    }
+}
+
+/// Turns on muscle fatigue in a truth subject's reference plant: its own
+/// `[active_reference.fatigue]` if it has one, else [`Fatigue::default`].
+pub fn with_fatigue(truth: &mut Subject) -> Result<(), String> {
+    let active = truth
+        .active_reference
+        .as_mut()
+        .ok_or("no [active_reference] table: a truth subject is needed")?;
+    active.fatigue.get_or_insert_with(Fatigue::default);
+    Ok(())
 }
 
 /// Runs `stimulator` on `plant` for `duration_s`: at each pulse (k / 25 Hz) the goniometer reads
@@ -153,8 +194,10 @@ pub fn run(
         measured_deg: vec![],
         angle_deg: vec![],
         pulsewidth_us: vec![],
+        activation: vec![],
     };
     let mut pw = 0.0;
+    let mut internal = Vec::new();
     for k in 0..steps {
         let mut s = plant.state();
         crate::sim::check(&s)?;
@@ -168,6 +211,13 @@ pub fn run(
             out.measured_deg.push(measured);
             out.angle_deg.push(theta);
             out.pulsewidth_us.push(pw);
+            moments.internal_state(&mut internal);
+            out.activation.push(
+                internal
+                    .iter()
+                    .find(|(name, _)| *name == "activation")
+                    .map_or(0.0, |&(_, a)| a),
+            );
         }
         s.pulsewidth_us = pw;
         crate::sim::step_from(plant, moments, &s);
@@ -184,10 +234,30 @@ pub struct Score {
     pub overshoot_pct: Option<f64>,
     /// Steps: the time after which the angle stays within 2 % of the step of the target.
     pub settling_s: Option<f64>,
+    /// Sines and chirps: how far the angle trails the reference (s), by cross-correlation.
+    pub lag_s: Option<f64>,
     pub mean_pulsewidth_us: f64,
 }
 
 impl Score {
+    /// One line for the terminal.
+    pub fn summary(&self) -> String {
+        let mut line = format!(
+            "RMS {:.2}°, max error {:.2}°, mean pulsewidth {:.0} µs",
+            self.rms_deg, self.max_error_deg, self.mean_pulsewidth_us
+        );
+        if let (Some(o), Some(s)) = (self.overshoot_pct, self.settling_s) {
+            line += &match s.is_finite() {
+                true => format!(", overshoot {o:.1} %, settling {s:.2} s"),
+                false => format!(", overshoot {o:.1} %, not settled within the run"),
+            };
+        }
+        if let Some(l) = self.lag_s {
+            line += &format!(", lag {l:.2} s");
+        }
+        line
+    }
+
     pub fn of(run: &ControlRun, task: &Task) -> Self {
         let errors: Vec<f64> = run
             .angle_deg
@@ -220,7 +290,67 @@ impl Score {
             max_error_deg: errors.iter().fold(0.0f64, |m, e| m.max(e.abs())),
             overshoot_pct,
             settling_s,
+            lag_s: task
+                .oscillates()
+                .then(|| lag(&run.reference_deg, &run.angle_deg, sample_interval(run))),
             mean_pulsewidth_us: run.pulsewidth_us.iter().sum::<f64>() / n,
         }
+    }
+}
+
+/// The spacing of a run's samples (s): the pulse interval.
+fn sample_interval(run: &ControlRun) -> f64 {
+    match run.time_s.as_slice() {
+        [t0, t1, ..] => t1 - t0,
+        _ => 1.0 / PULSE_RATE_HZ,
+    }
+}
+
+/// Longest lag the cross-correlation looks at (s).
+const MAX_LAG_S: f64 = 2.0;
+
+/// The delay `d ≥ 0` (s) that best aligns `y(t)` with `r(t − d)`: the peak of the correlation
+/// coefficient of the overlapping parts, `ρ(k) = corr(r_0…r_{n−1−k}, y_k…y_{n−1})`, over whole
+/// samples `k ≤ MAX_LAG_S / dt` (and half the run), refined by the parabola through the peak
+/// and its neighbours.
+pub fn lag(reference: &[f64], angle: &[f64], dt: f64) -> f64 {
+    let n = reference.len().min(angle.len());
+    if n < 4 {
+        return 0.0;
+    }
+    let c = |k: usize| correlation(&reference[..n - k], &angle[k..n]);
+    let kmax = ((MAX_LAG_S / dt) as usize).min(n / 2);
+    let cs: Vec<f64> = (0..=kmax).map(c).collect();
+    let best = (0..cs.len())
+        .max_by(|&a, &b| cs[a].total_cmp(&cs[b]))
+        .unwrap_or(0);
+    let offset = if best > 0 && best + 1 < cs.len() {
+        let (l, m, r) = (cs[best - 1], cs[best], cs[best + 1]);
+        let curvature = l - 2.0 * m + r;
+        if curvature < 0.0 {
+            0.5 * (l - r) / curvature
+        } else {
+            0.0
+        }
+    } else {
+        0.0
+    };
+    (best as f64 + offset) * dt
+}
+
+/// Pearson's correlation coefficient of two equally long series (0 if either is constant).
+fn correlation(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in x.iter().zip(y) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx) * (a - mx);
+        syy += (b - my) * (b - my);
+    }
+    if sxx > 0.0 && syy > 0.0 {
+        sxy / (sxx * syy).sqrt()
+    } else {
+        0.0
     }
 }

@@ -82,6 +82,12 @@ impl Pid {
 
     /// The output (µs, within 0–500) for the measurement `y` and reference `r` at `t`.
     pub fn update(&mut self, t: f64, y: f64, r: f64) -> f64 {
+        self.update_with(t, y, r, 0.0)
+    }
+
+    /// [`Pid::update`] on top of a feedforward `u_ff` (µs): `u = u_ff + b + Kp e + Ki ∫e − Kd ẏ`,
+    /// the anti-windup judging the total.
+    pub fn update_with(&mut self, t: f64, y: f64, r: f64, u_ff: f64) -> f64 {
         let g = self.gains;
         let e = r - y;
         let dt = self.last.map_or(0.0, |(t0, _)| t - t0);
@@ -91,7 +97,8 @@ impl Pid {
             self.rate = a * self.rate + (1.0 - a) * (y - y0) / dt;
         }
         self.last = Some((t, y));
-        let unclamped = |integral: f64| g.bias_us + g.kp * e + g.ki * integral - g.kd * self.rate;
+        let unclamped =
+            |integral: f64| u_ff + g.bias_us + g.kp * e + g.ki * integral - g.kd * self.rate;
         let grown = self.integral + e * dt;
         let u = unclamped(grown);
         // Conditional integration: keep the new integral unless it drives further into a limit.

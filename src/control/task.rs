@@ -1,5 +1,12 @@
 //! Tracking tasks: the reference angle over time.
 
+use std::f64::consts::TAU;
+
+/// `low + (high − low)(1 − cos φ)/2`: `low` at φ = 0, `high` at φ = π.
+fn raised_cosine(low: f64, high: f64, phase: f64) -> f64 {
+    low + (high - low) * (1.0 - phase.cos()) / 2.0
+}
+
 /// A reference trajectory for the knee angle (deg, SPEC §1).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Task {
@@ -9,18 +16,31 @@ pub enum Task {
     Sine { freq_hz: f64, low: f64, high: f64 },
     /// Sustained extension at `target`.
     Hold { target: f64 },
+    /// Ferrarin's "wobbling" sinusoid: the frequency sweeps linearly from `f0` to `f1` over
+    /// `duration_s`, phase `φ = 2π (f0 t + (f1 − f0) t² / (2 T))`, angle
+    /// `low + (high − low)(1 − cos φ)/2`.
+    Chirp {
+        f0_hz: f64,
+        f1_hz: f64,
+        low: f64,
+        high: f64,
+        duration_s: f64,
+    },
 }
 
 #[derive(Debug, thiserror::Error)]
-#[error("--task `{text}`: {reason} (step:DEG, sine:HZ:LOW:HIGH or hold:DEG; angles in [-30, 90]°)")]
+#[error(
+    "--task `{text}`: {reason} (step:DEG, sine:HZ:LOW:HIGH, chirp:F0:F1:LOW:HIGH or hold:DEG; angles in [-30, 90]°, frequencies in (0, 5] Hz)"
+)]
 pub struct TaskError {
     pub text: String,
     pub reason: String,
 }
 
 impl Task {
-    /// Parses `step:45`, `sine:0.2:20:60`, `hold:60`; `rest_deg` is where a step starts.
-    pub fn parse(text: &str, rest_deg: f64) -> Result<Self, TaskError> {
+    /// Parses `step:45`, `sine:0.2:20:60`, `chirp:0.13:0.4:20:60`, `hold:60`; `rest_deg` is
+    /// where a step starts, `duration_s` the run a chirp sweeps over.
+    pub fn parse(text: &str, rest_deg: f64, duration_s: f64) -> Result<Self, TaskError> {
         let err = |reason: &str| TaskError {
             text: text.into(),
             reason: reason.into(),
@@ -49,6 +69,18 @@ impl Task {
                 high: angle(high)?,
             }),
             ("sine", &[_, _, _]) => Err(err("need 0 < HZ ≤ 5 and LOW < HIGH")),
+            ("chirp", &[f0, f1, low, high])
+                if [f0, f1].iter().all(|f| *f > 0.0 && *f <= 5.0) && low < high =>
+            {
+                Ok(Task::Chirp {
+                    f0_hz: f0,
+                    f1_hz: f1,
+                    low: angle(low)?,
+                    high: angle(high)?,
+                    duration_s,
+                })
+            }
+            ("chirp", &[_, _, _, _]) => Err(err("need 0 < F0, F1 ≤ 5 and LOW < HIGH")),
             ("hold", &[target]) => Ok(Task::Hold {
                 target: angle(target)?,
             }),
@@ -60,10 +92,24 @@ impl Task {
     pub fn reference(&self, t: f64) -> f64 {
         match *self {
             Task::Step { target, .. } | Task::Hold { target } => target,
-            Task::Sine { freq_hz, low, high } => {
-                low + (high - low) * (1.0 - (std::f64::consts::TAU * freq_hz * t).cos()) / 2.0
-            }
+            Task::Sine { freq_hz, low, high } => raised_cosine(low, high, TAU * freq_hz * t),
+            Task::Chirp {
+                f0_hz,
+                f1_hz,
+                low,
+                high,
+                duration_s,
+            } => raised_cosine(
+                low,
+                high,
+                TAU * (f0_hz * t + (f1_hz - f0_hz) * t * t / (2.0 * duration_s)),
+            ),
         }
+    }
+
+    /// Whether the task is periodic-like (sine, chirp): its score includes the lag.
+    pub fn oscillates(&self) -> bool {
+        matches!(self, Task::Sine { .. } | Task::Chirp { .. })
     }
 
     /// A step's start and target.

@@ -1,4 +1,4 @@
-use crate::subject::Subject;
+use crate::subject::{Segments, Subject};
 
 /// World pose of a link frame: translation (m) and rotation quaternion `[x, y, z, w]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,10 +19,14 @@ pub struct LegGeometry {
 
 impl LegGeometry {
     pub fn of(subject: &Subject) -> Self {
+        Self::of_segments(&subject.segments)
+    }
+
+    pub fn of_segments(s: &Segments) -> Self {
         Self {
-            thigh_length: subject.segments.thigh_length_m,
-            shank_length: subject.segments.shank_length_m,
-            foot_length: subject.segments.foot_length_m,
+            thigh_length: s.thigh_length_m,
+            shank_length: s.shank_length_m,
+            foot_length: s.foot_length_m,
         }
     }
 

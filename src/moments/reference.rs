@@ -123,6 +123,18 @@ pub struct Fatigue {
     pub recovery_time_s: f64,
 }
 
+/// Illustrative values, not identified from data: held at half activation, fitness falls
+/// towards 0.47 with a 40 s time constant (0.59 after a minute).
+impl Default for Fatigue {
+    fn default() -> Self {
+        Self {
+            min_fitness: 0.2,
+            fatigue_time_s: 30.0,
+            recovery_time_s: 60.0,
+        }
+    }
+}
+
 /// Active FES moment: Ding recruitment, delay, first-order activation, angle and velocity
 /// factors (SPEC §4.2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

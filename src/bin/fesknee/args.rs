@@ -97,41 +97,7 @@ pub enum Command {
     /// identified complete model (the design side) or on a truth subject's reference plant
     /// (--truth, the evaluation), from rest, the pulsewidth updated at 25 Hz from an online
     /// goniometer. Prints the RMS and largest error (and overshoot and 2 % settling for steps).
-    Control {
-        /// Complete model file (from `fesknee fit active`).
-        #[arg(long)]
-        model: PathBuf,
-        /// Run on this truth subject's reference plant instead of the model.
-        #[arg(long)]
-        truth: Option<PathBuf>,
-        /// step:DEG, sine:HZ:LOW:HIGH or hold:DEG.
-        #[arg(long, default_value = "step:45")]
-        task: String,
-        /// PID gains (JSON: kp, ki, kd, derivative_tau_s, bias_us); built-in defaults if absent.
-        /// With --tune: where the tuned gains are written.
-        #[arg(long)]
-        gains: Option<PathBuf>,
-        /// Tune the gains first, on the model (never on --truth): CMA-ES minimising the task's
-        /// RMS, from the built-in (or --gains) values, seeded; then run the tuned gains.
-        #[arg(long)]
-        tune: bool,
-        /// Seconds to run.
-        #[arg(long, default_value_t = 10.0)]
-        duration: f64,
-        /// Goniometer noise σ (deg).
-        #[arg(long, default_value_t = 1.0)]
-        noise_deg: f64,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        #[arg(long, default_value = "urdf/leg.urdf")]
-        urdf: PathBuf,
-        /// The run at the pulses as CSV (time_s, reference_deg, measured_deg, angle_deg,
-        /// pulsewidth_us).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        #[arg(long)]
-        json: bool,
-    },
+    Control(ControlArgs),
     /// Convert a lab file into a trial CSV: an OpenSim motion file (.mot, .sto), whose knee
     /// coordinate (flexion negative, 0 at full extension) becomes the knee angle from the
     /// hanging vertical, θ = 90° + knee_angle; radians (inDegrees=no) are converted.
@@ -445,4 +411,70 @@ pub enum FisCommand {
 pub enum Part {
     Passive,
     Active,
+}
+
+#[derive(clap::Args)]
+pub struct ControlArgs {
+    /// Complete model file (from `fesknee fit active`): the design side (tuning, feedforward).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Run on the model itself (the default without --truth).
+    #[arg(long, value_enum, conflicts_with = "truth")]
+    pub plant: Option<PlantArg>,
+    /// Run on this truth subject's reference plant instead of the model.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// pid (filtered derivative, anti-windup), fuzzy (fuzzy PD on the Mamdani engine) or ffpid
+    /// (inverse-model feedforward from --model plus PID feedback).
+    #[arg(long, value_enum, default_value = "pid")]
+    pub controller: ControllerArg,
+    /// step:DEG (from rest), sine:HZ:LOW:HIGH, chirp:F0:F1:LOW:HIGH (F0 → F1 over --duration)
+    /// or hold:DEG.
+    #[arg(long, default_value = "step:45")]
+    pub task: String,
+    /// The controller's gains (JSON; pid/ffpid: kp, ki, kd, derivative_tau_s, bias_us;
+    /// fuzzy: s_error, s_rate, s_output_us, bias_us, derivative_tau_s); built-in defaults if
+    /// absent. With --tune: where the tuned gains are written.
+    #[arg(long)]
+    pub gains: Option<PathBuf>,
+    /// Tune the gains first, on the model (never on --truth): CMA-ES minimising the task's
+    /// RMS, from the built-in (or --gains) values, seeded; then run the tuned gains.
+    #[arg(long)]
+    pub tune: bool,
+    /// Muscle fatigue in the truth plant (SPEC §4.2): the truth file's [active_reference.fatigue]
+    /// or the built-in one. Needs --truth.
+    #[arg(long, requires = "truth")]
+    pub fatigue: bool,
+    /// Seconds to run (1 ms steps, pulses at 25 Hz).
+    #[arg(long, default_value_t = 10.0)]
+    pub duration: f64,
+    /// Goniometer noise σ (deg).
+    #[arg(long, default_value_t = 1.0)]
+    pub noise_deg: f64,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[arg(long, default_value = "urdf/leg.urdf")]
+    pub urdf: PathBuf,
+    /// The run at the pulses as CSV (time_s, reference_deg, measured_deg, angle_deg,
+    /// pulsewidth_us, activation).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Rerun recording: reference, measured and true angle, pulsewidth, activation, the leg.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Print the scores as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum PlantArg {
+    Model,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum ControllerArg {
+    Pid,
+    Fuzzy,
+    Ffpid,
 }

@@ -1,9 +1,11 @@
 //! `fesknee`: the command line. Parses, calls the library, prints.
 
 mod args;
+mod control;
 mod fit;
 
 use args::*;
+use control::cmd_control;
 use fit::{cmd_fit_active, cmd_fit_passive};
 use std::path::Path;
 
@@ -97,24 +99,7 @@ fn run(command: Command) -> Result<()> {
             leg,
             json,
         } => cmd_validate(&model, &data, stimulation.as_deref(), &leg, json),
-        Command::Control {
-            model,
-            truth,
-            task,
-            gains,
-            tune,
-            duration,
-            noise_deg,
-            seed,
-            urdf,
-            out,
-            json,
-        } => cmd_control(
-            (&model, truth.as_deref(), &urdf),
-            (&task, gains.as_deref(), duration),
-            (tune, noise_deg, seed),
-            (out.as_deref(), json),
-        ),
+        Command::Control(args) => cmd_control(&args),
         Command::Import {
             file,
             coordinate,
@@ -253,116 +238,6 @@ fn write_recording(path: &Path, scene: &Scene, traj: &Trajectory, rate: f64) -> 
 #[cfg(not(feature = "record"))]
 fn write_recording(_: &Path, _: &Scene, _: &Trajectory, _: f64) -> Result<()> {
     bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
-}
-
-fn cmd_control(
-    (model, truth, urdf): (&Path, Option<&Path>, &Path),
-    (task, gains, duration): (&str, Option<&Path>, f64),
-    (tune, noise_deg, seed): (bool, f64, u64),
-    (out, json): (Option<&Path>, bool),
-) -> Result<()> {
-    use fesknee::control::{self, OnlineGoniometer, Pid, PidGains, Score, Task};
-    let task_text = task;
-    let max = fesknee::sim::MAX_DURATION_S;
-    if !(duration > 0.0 && duration <= max) {
-        bail!("--duration must be in (0, {max}] s, got {duration}");
-    }
-    if !(0.0..=10.0).contains(&noise_deg) {
-        bail!("--noise-deg must be in [0, 10]°, got {noise_deg}");
-    }
-    let leg = LegModel::load(urdf)?;
-    let stepping = fesknee::experiment::STEPPING;
-    let model_file = ModelFile::load(model)?;
-    let design = control::model_plant(&model_file, &leg, stepping)?;
-    let design_rest = design.rest_deg;
-    let mut plant = match truth {
-        Some(s) => control::truth_plant(&Subject::load(s)?, &leg, stepping)?,
-        None => design,
-    };
-    let given = gains.filter(|p| !tune || p.exists());
-    let mut pid: PidGains = match given {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read {}", p.display()))?;
-            let g: PidGains = serde_json::from_str(&text)
-                .with_context(|| format!("{}: not PID gains", p.display()))?;
-            g.check()
-                .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-            g
-        }
-        None => PidGains::default(),
-    };
-    let task = Task::parse(task, plant.rest_deg)?;
-    if tune {
-        // Always on the model (a step from the model's own rest): the plant only evaluates.
-        let task = Task::parse(task_text, design_rest)?;
-        let tuning = control::Tuning::new(
-            &model_file,
-            &leg,
-            stepping,
-            task,
-            duration,
-            (noise_deg, seed),
-            pid,
-        );
-        let generations = 30;
-        let mut progress = Progress::new(generations, "tuning on the model");
-        let before = tuning.rms(pid)?;
-        pid = tuning.tune(generations, seed, &mut progress)?;
-        progress.finish();
-        eprintln!(
-            "tuned on the model: kp {:.3}, ki {:.3}, kd {:.3}, bias {:.1} µs; model RMS {before:.2}° → {:.2}°",
-            pid.kp,
-            pid.ki,
-            pid.kd,
-            pid.bias_us,
-            tuning.rms(pid)?
-        );
-        if let Some(p) = gains {
-            std::fs::write(p, serde_json::to_string_pretty(&pid)?)
-                .with_context(|| format!("cannot write {}", p.display()))?;
-            eprintln!("wrote {}", p.display());
-        }
-    }
-    let run = control::run(
-        &mut plant.leg,
-        &mut plant.moments,
-        &mut Pid::new(pid),
-        &task,
-        &mut OnlineGoniometer::new(noise_deg, seed),
-        duration,
-    )?;
-    let score = Score::of(&run, &task);
-    if let Some(p) = out {
-        let mut csv = String::from("time_s,reference_deg,measured_deg,angle_deg,pulsewidth_us\n");
-        for i in 0..run.time_s.len() {
-            csv.push_str(&format!(
-                "{},{:.3},{:.2},{:.3},{}\n",
-                run.time_s[i],
-                run.reference_deg[i],
-                run.measured_deg[i],
-                run.angle_deg[i],
-                run.pulsewidth_us[i]
-            ));
-        }
-        std::fs::write(p, csv).with_context(|| format!("cannot write {}", p.display()))?;
-    }
-    if json {
-        println!("{}", serde_json::to_string_pretty(&score)?);
-    } else {
-        print!(
-            "RMS {:.2}°, max error {:.2}°, mean pulsewidth {:.0} µs",
-            score.rms_deg, score.max_error_deg, score.mean_pulsewidth_us
-        );
-        if let (Some(o), Some(s)) = (score.overshoot_pct, score.settling_s) {
-            match s.is_finite() {
-                true => print!(", overshoot {o:.1} %, settling {s:.2} s"),
-                false => print!(", overshoot {o:.1} %, not settled within the run"),
-            }
-        }
-        println!();
-    }
-    Ok(())
 }
 
 fn cmd_import(file: &Path, coordinate: Option<&str>, out: &Path) -> Result<()> {

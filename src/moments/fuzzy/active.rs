@@ -320,6 +320,11 @@ pub struct FuzzyActive {
 }
 
 impl FuzzyActive {
+    /// The activation stage in front of the fuzzy system; `None` for the papers' static model.
+    pub fn activation(&self) -> Option<&Activation> {
+        self.stage.as_ref().map(|(a, _)| a)
+    }
+
     /// Active moment (Nm) at pulsewidth (µs; behind an activation stage: the activation),
     /// angle (deg) and velocity (deg/s).
     pub fn eval_units(&self, pw_us: f64, angle_deg: f64, velocity_deg_s: f64) -> f64 {

@@ -1,0 +1,134 @@
+//! Inverse-model feedforward: from the identified model, the pulsewidth that produces the
+//! moment the reference trajectory needs. The equation of motion (SPEC §2.1) solved for the
+//! active moment along the reference `r(t)`,
+//! `M_a = I_k r̈ − M_g(r) − M_p(r, ṙ)`,
+//! then the fuzzy active model inverted for its input at `(r, ṙ)`: the pulsewidth itself
+//! (static model), or the activation `a*`, whose lag `τ ȧ = r(PW(t − δ)) − a` is undone as
+//! `r(PW(t)) = a*(t + δ) + τ ȧ*(t + δ)` and the recruitment curve inverted (SPEC §3.6).
+
+use crate::dynamics::RigidBody;
+use crate::model::ModelFile;
+use crate::moments::activation::Activation;
+use crate::moments::fuzzy::{FuzzyActive, FuzzyPassive};
+use crate::stimulation::MAX_PULSEWIDTH_US;
+
+use super::{ControlError, Task};
+
+/// Time step of the reference's numerical derivatives (s).
+const H: f64 = 1e-3;
+/// Largest recruitment the inverse asks for: `r⁻¹` grows without bound towards 1.
+const MAX_RECRUITMENT: f64 = 0.995;
+
+/// The feedforward pulsewidth of a task on an identified model.
+pub struct FeedForward {
+    body: RigidBody,
+    passive: FuzzyPassive,
+    active: FuzzyActive,
+    task: Task,
+}
+
+impl FeedForward {
+    pub fn new(model: &ModelFile, task: Task) -> Result<Self, ControlError> {
+        let incomplete = || ControlError::Incomplete(model.subject.clone());
+        let body = model.body.ok_or_else(incomplete)?;
+        Ok(Self {
+            body: RigidBody::new(body),
+            passive: model.passive.as_ref().ok_or_else(incomplete)?.moment()?,
+            active: model
+                .active
+                .as_ref()
+                .ok_or_else(incomplete)?
+                .knee_moment(model.activation.as_ref())?,
+            task,
+        })
+    }
+
+    /// The reference angle (rad) and its first two derivatives at `t`, by central differences.
+    fn reference(&self, t: f64) -> [f64; 3] {
+        let r = |t: f64| self.task.reference(t).to_radians();
+        let (before, now, after) = (r(t - H), r(t), r(t + H));
+        [
+            now,
+            (after - before) / (2.0 * H),
+            (after - 2.0 * now + before) / (H * H),
+        ]
+    }
+
+    /// `M_a = I_k r̈ − M_g(r) − M_p(r, ṙ)` (Nm, SPEC §2.1 solved for the active moment): what the
+    /// muscle must add for the leg to follow the reference at `t`.
+    pub fn needed_moment(&self, t: f64) -> f64 {
+        let [r, rd, rdd] = self.reference(t);
+        self.body.body.knee_inertia() * rdd
+            - self.body.gravity_moment(r)
+            - self.passive.eval_deg(r.to_degrees(), rd.to_degrees())
+    }
+
+    /// The fuzzy active model's input (activation, or pulsewidth for the static model) that
+    /// gives the needed moment at `t`.
+    fn input(&self, t: f64, hi: f64) -> f64 {
+        let [r, rd, _] = self.reference(t);
+        let (deg, rate) = (r.to_degrees(), rd.to_degrees());
+        let staged = self.active.activation().is_some();
+        let moment = |x: f64| {
+            if staged && x <= 0.0 {
+                0.0
+            } else {
+                self.active.eval_units(x, deg, rate)
+            }
+        };
+        invert(moment, self.needed_moment(t), hi)
+    }
+
+    /// The feedforward pulsewidth (µs, within 0–500) for the pulse at `t`.
+    pub fn pulsewidth(&self, t: f64) -> f64 {
+        match self.active.activation() {
+            None => self.input(t, MAX_PULSEWIDTH_US),
+            Some(stage) => {
+                let ahead = t + stage.delay_s;
+                let (a, before, after) = (
+                    self.input(ahead, 1.0),
+                    self.input(ahead - H, 1.0),
+                    self.input(ahead + H, 1.0),
+                );
+                let recruitment = a + stage.time_constant_s * (after - before) / (2.0 * H);
+                inverse_recruitment(stage, recruitment)
+            }
+        }
+    }
+}
+
+/// The pulsewidth (µs, ≤ 500) whose recruitment is `u`: `PW_thr − PW_s ln(1 − u)`; 0 for u ≤ 0.
+pub fn inverse_recruitment(stage: &Activation, u: f64) -> f64 {
+    if u <= 0.0 {
+        return 0.0;
+    }
+    let u = u.min(MAX_RECRUITMENT);
+    (stage.threshold_us - stage.scale_us * (1.0 - u).ln()).min(MAX_PULSEWIDTH_US)
+}
+
+/// The input `x ∈ [0, hi]` at which `f(x) = target`: the first crossing from 0 upwards (100
+/// intervals, then bisection), else the grid point nearest the target.
+fn invert(f: impl Fn(f64) -> f64, target: f64, hi: f64) -> f64 {
+    const N: usize = 100;
+    let xs: Vec<f64> = (0..=N).map(|i| hi * i as f64 / N as f64).collect();
+    let gaps: Vec<f64> = xs.iter().map(|&x| f(x) - target).collect();
+    if gaps[0] >= 0.0 {
+        return 0.0;
+    }
+    if let Some(i) = gaps.windows(2).position(|w| w[1] >= 0.0) {
+        let (mut lo, mut up) = (xs[i], xs[i + 1]);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + up);
+            if f(mid) - target >= 0.0 {
+                up = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        return 0.5 * (lo + up);
+    }
+    let nearest = (0..=N)
+        .min_by(|&a, &b| gaps[a].abs().total_cmp(&gaps[b].abs()))
+        .expect("a grid");
+    xs[nearest]
+}
