@@ -12,6 +12,7 @@
 //! Conventions (SPEC §1): knee angle `θ` from the hanging vertical, extension positive;
 //! moments positive when they extend; SI units inside, degrees and µs at file boundaries.
 
+pub mod anthropometry;
 pub mod bench;
 pub mod compare;
 pub mod control;
@@ -22,6 +23,7 @@ pub mod experiment;
 pub mod fuzzy;
 pub mod identify;
 pub mod import;
+pub mod limb_scene;
 pub mod model;
 pub mod moments;
 pub mod optim;

@@ -8,6 +8,7 @@
 //! - `trial/<name>/angle_deg`: measured trials (goniometer samples)
 //! - control runs: `control/{reference,measured,true}_deg`, `control/pulsewidth_us`,
 //!   `control/activation`, and the leg's link transforms
+//! - limb scenes: `body/<link>` transforms with their boxes, `joints/<joint>_deg`
 //! - fits: `fit/best_mse`, `fit/mean_mse` on the `generation` timeline; `fit/measured_deg`,
 //!   `fit/simulated_deg` on `sim_time`; `fit/mf/<variable>/<term>` on the `mf_x` timeline
 //!   (x = −1…1 in 201 steps); `fit/surface`: the passive moment over (angle, velocity) as points
@@ -136,6 +137,52 @@ impl Recorder {
             self.scalar("moments/total", t, total)?;
             for (name, column) in &traj.internal {
                 self.scalar(&format!("muscle/{name}"), t, column[i])?;
+            }
+        }
+        Ok(())
+    }
+
+    /// A limb scene's run, thinned to at most `rate_hz` frames per second: every rigid body
+    /// with its boxes, every joint's angle.
+    pub fn limb(
+        &self,
+        boxes: &[crate::engine::VisualBox],
+        traj: &crate::limb_scene::JointTrajectory,
+        rate_hz: f64,
+    ) -> Result<(), RecordError> {
+        let f32s = |v: [f64; 3]| v.map(|c| c as f32);
+        for link in &traj.links {
+            let (centers, sizes): (Vec<[f32; 3]>, Vec<[f32; 3]>) = boxes
+                .iter()
+                .filter(|b| b.body == *link)
+                .map(|b| (f32s(b.center), f32s(b.size)))
+                .unzip();
+            let color = match link.as_str() {
+                "pelvis" => Color::from_rgb(150, 150, 150),
+                l if l.ends_with("thigh") => Color::from_rgb(120, 120, 200),
+                _ => Color::from_rgb(200, 120, 80),
+            };
+            let b = Boxes3D::from_centers_and_sizes(centers, sizes).with_colors([color]);
+            self.rec
+                .log_static(format!("body/{link}/box"), &b)
+                .map_err(log_err)?;
+        }
+        let mut next = f64::NEG_INFINITY;
+        for (i, &t) in traj.time.iter().enumerate() {
+            if t + 1e-9 < next {
+                continue;
+            }
+            next = t + 1.0 / rate_hz;
+            self.rec.set_duration_secs(TIMELINE, t);
+            for (link, p) in traj.links.iter().zip(&traj.poses[i]) {
+                let tf = Transform3D::from_translation_rotation(
+                    p.translation,
+                    Quaternion::from_xyzw(p.rotation_xyzw),
+                );
+                self.rec.log(format!("body/{link}"), &tf).map_err(log_err)?;
+            }
+            for (name, angles) in traj.names.iter().zip(&traj.angles) {
+                self.scalar(&format!("joints/{name}_deg"), t, angles[i].to_degrees())?;
             }
         }
         Ok(())

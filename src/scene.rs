@@ -85,7 +85,7 @@ pub enum MomentSpec {
 
 /// A moment with its parameters resolved from the subject and model files.
 #[derive(Debug, Clone, PartialEq)]
-enum Resolved {
+pub(crate) enum Resolved {
     SpringDamper(SpringDamper),
     Constant(ConstantMoment),
     PassiveReference(PassiveReference),
@@ -95,7 +95,7 @@ enum Resolved {
 }
 
 impl Resolved {
-    fn build(&self) -> Box<dyn KneeMoment> {
+    pub(crate) fn build(&self) -> Box<dyn KneeMoment> {
         match self {
             Resolved::SpringDamper(m) => Box::new(*m),
             Resolved::Constant(m) => Box::new(*m),
@@ -212,30 +212,13 @@ impl Scene {
             }
             None => subject.body(),
         };
-        let stimulation = match &file.stimulation {
-            None => None,
-            Some(StimulationSpec::Training { scale }) => Some(
-                Fes::default_training(*scale)
-                    .map_err(|e| invalid("stimulation.scale", e.to_string()))?
-                    .programme,
-            ),
-            Some(StimulationSpec::Csv { path }) => Some(PulseTrain::load_csv(&dir.join(path))?),
-        };
-        let theta0 = match &file.initial_angle_deg {
-            InitialAngle::Degrees(d) if d.is_finite() && d.abs() <= 180.0 => d.to_radians(),
-            InitialAngle::Named(n) if n == "passive_equilibrium" => {
-                passive_equilibrium(&subject)
-                    .map_err(|e: ExperimentError| invalid("initial_angle_deg", e.to_string()))?
-            }
-            other => {
-                return Err(invalid(
-                    "initial_angle_deg",
-                    format!(
-                        "must be degrees within ±180 or \"passive_equilibrium\", got {other:?}"
-                    ),
-                ));
-            }
-        };
+        let stimulation = file
+            .stimulation
+            .as_ref()
+            .map(|spec| programme(spec, path, "stimulation"))
+            .transpose()?;
+        let theta0 = initial_angle(&file.initial_angle_deg, &subject)
+            .map_err(|m| invalid("initial_angle_deg", m))?;
         let scene = Self {
             path: path.to_path_buf(),
             file,
@@ -252,30 +235,7 @@ impl Scene {
 
     fn validate(&self) -> Result<(), SceneError> {
         let f = &self.file;
-        let invalid = |field: &str, message: String| SceneError::Invalid {
-            path: self.path.clone(),
-            field: field.into(),
-            message,
-        };
-        if !(MIN_DT_S..=0.01).contains(&f.dt_s) {
-            return Err(invalid(
-                "dt_s",
-                format!("must lie in [{MIN_DT_S}, 0.01] s, got {}", f.dt_s),
-            ));
-        }
-        if !(f.duration_s > 0.0 && f.duration_s <= MAX_DURATION_S) {
-            return Err(invalid(
-                "duration_s",
-                format!("must lie in (0, {MAX_DURATION_S}] s, got {}", f.duration_s),
-            ));
-        }
-        if !(1..=100).contains(&f.substeps) {
-            return Err(invalid(
-                "substeps",
-                format!("must be 1 to 100, got {}", f.substeps),
-            ));
-        }
-        Ok(())
+        check_stepping(&self.path, f.dt_s, f.duration_s, f.substeps)
     }
 
     pub fn stepping(&self) -> Stepping {
@@ -324,9 +284,79 @@ impl Scene {
     }
 }
 
+/// `dt_s` in [0.1 ms, 10 ms], `duration_s` in (0, 1 h], `substeps` 1–100; errors name the
+/// scene and the field.
+pub(crate) fn check_stepping(
+    path: &Path,
+    dt_s: f64,
+    duration_s: f64,
+    substeps: usize,
+) -> Result<(), SceneError> {
+    let invalid = |field: &str, message: String| SceneError::Invalid {
+        path: path.to_path_buf(),
+        field: field.into(),
+        message,
+    };
+    if !(MIN_DT_S..=0.01).contains(&dt_s) {
+        return Err(invalid(
+            "dt_s",
+            format!("must lie in [{MIN_DT_S}, 0.01] s, got {dt_s}"),
+        ));
+    }
+    if !(duration_s > 0.0 && duration_s <= MAX_DURATION_S) {
+        return Err(invalid(
+            "duration_s",
+            format!("must lie in (0, {MAX_DURATION_S}] s, got {duration_s}"),
+        ));
+    }
+    if !(1..=100).contains(&substeps) {
+        return Err(invalid(
+            "substeps",
+            format!("must be 1 to 100, got {substeps}"),
+        ));
+    }
+    Ok(())
+}
+
+/// The pulsewidth programme of `spec`; paths are relative to the scene file `scene`, errors
+/// name `field`.
+pub(crate) fn programme(
+    spec: &StimulationSpec,
+    scene: &Path,
+    field: &str,
+) -> Result<PulseTrain, SceneError> {
+    let dir = scene.parent().unwrap_or(Path::new("."));
+    Ok(match spec {
+        StimulationSpec::Training { scale } => {
+            Fes::default_training(*scale)
+                .map_err(|e| SceneError::Invalid {
+                    path: scene.to_path_buf(),
+                    field: format!("{field}.scale"),
+                    message: e.to_string(),
+                })?
+                .programme
+        }
+        StimulationSpec::Csv { path } => PulseTrain::load_csv(&dir.join(path))?,
+    })
+}
+
+/// An initial angle (rad): degrees within ±180, or the subject's passive equilibrium with the
+/// thigh horizontal.
+pub(crate) fn initial_angle(angle: &InitialAngle, subject: &Subject) -> Result<f64, String> {
+    match angle {
+        InitialAngle::Degrees(d) if d.is_finite() && d.abs() <= 180.0 => Ok(d.to_radians()),
+        InitialAngle::Named(n) if n == "passive_equilibrium" => {
+            passive_equilibrium(subject).map_err(|e: ExperimentError| e.to_string())
+        }
+        other => Err(format!(
+            "must be degrees within ±180 or \"passive_equilibrium\", got {other:?}"
+        )),
+    }
+}
+
 /// Resolves a moment against the subject and the scene's folder (`scene` labels errors), with
 /// the identified body of its model file, if any (checked against the subject's segments).
-fn resolve(
+pub(crate) fn resolve(
     m: &MomentSpec,
     subject: &Subject,
     scene: &Path,

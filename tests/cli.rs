@@ -372,3 +372,71 @@ fn control_runs_each_controller_and_names_a_bad_gains_file() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--truth"));
 }
+
+#[test]
+fn a_subject_with_a_0_36_m_shank_fits_and_validates_without_touching_the_urdf() {
+    // The default truth and subject files with a 0.36 m shank (the URDF is drawn at 0.4256 m).
+    let short = |from: &str, to: &str| {
+        let text = std::fs::read_to_string(from)
+            .unwrap()
+            .replace("shank_length_m = 0.4256", "shank_length_m = 0.36");
+        assert!(text.contains("shank_length_m = 0.36"));
+        let path = tmp(to);
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let truth = short("scenes/subjects/s1-truth.toml", "truth-036.toml");
+    let subject = short("scenes/subjects/s1.toml", "s1-036.toml");
+    let trial = tmp("pendulum-036.csv");
+    let run = |args: &[&str]| {
+        let out = fesknee(args);
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    run(&[
+        "experiment",
+        "pendulum",
+        "--subject",
+        truth.to_str().unwrap(),
+        "--duration",
+        "4",
+        "--out",
+        trial.to_str().unwrap(),
+    ]);
+    let model = tmp("fit-036.json");
+    run(&[
+        "fit",
+        "passive",
+        "--data",
+        trial.to_str().unwrap(),
+        "--subject",
+        subject.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+        "--optimizer",
+        "cmaes",
+        "--generations",
+        "2",
+        "--dt",
+        "0.002",
+    ]);
+    let file = ModelFile::load(&model).unwrap();
+    assert_eq!(file.segments.as_ref().unwrap().shank_length_m, 0.36);
+    assert_eq!(file.body.unwrap().q2, 0.36);
+    let report = run(&[
+        "validate",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        trial.to_str().unwrap(),
+        "--subject",
+        subject.to_str().unwrap(),
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&report).unwrap();
+    assert!(v["mse"].as_f64().unwrap().is_finite(), "{v}");
+}

@@ -231,10 +231,10 @@ fn urdf_errors_are_typed() {
 
 #[test]
 fn one_urdf_serves_a_subject_of_another_shank_length() {
-    // A shorter shank than the URDF was drawn with (0.39 m, not 0.4256): the leg follows the
+    // A shorter shank than the URDF was drawn with (0.36 m, not 0.4256): the leg follows the
     // subject, and still swings as the exact rigid body of that subject does.
     let short = BodyParams {
-        q2: 0.39,
+        q2: 0.36,
         ..subject().body()
     };
     let none = MomentSet::default;
@@ -246,7 +246,7 @@ fn one_urdf_serves_a_subject_of_another_shank_length() {
     );
     let exact = rigid_angles(&short, 70.0, none, 5_000);
     let d = max_abs_diff_deg(&scaled, &exact);
-    println!("0.39 m shank: rapier vs rigid body max |dθ| = {d:.4}°");
+    println!("0.36 m shank: rapier vs rigid body max |dθ| = {d:.4}°");
     assert!(d <= 0.1, "{d}");
     // A URDF whose ankle sits at the knee gives no shank direction.
     let at_knee = std::fs::read_to_string("urdf/leg.urdf")

@@ -114,3 +114,40 @@ fn a_control_recording_holds_the_angles_pulsewidth_activation_and_leg() {
     assert!(found.iter().any(|(e, _)| e == "/leg/shank"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_limb_recording_holds_every_body_its_boxes_and_every_joint() {
+    let scene = fesknee::limb_scene::LimbScene::load(Path::new("scenes/harness.toml")).unwrap();
+    let traj = scene.run().unwrap();
+    let dir = std::env::temp_dir().join(format!("fesknee-record-limb-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("harness.rrd");
+    let rec = Recorder::create(&path).unwrap();
+    let boxes = scene.limb.visual_boxes(&scene.setup).unwrap();
+    // Pelvis, and per side a thigh, a shank and a foot riding on the shank.
+    assert_eq!(boxes.len(), 7);
+    assert_eq!(boxes.iter().filter(|b| b.body == "left_shank").count(), 2);
+    rec.limb(&boxes, &traj, 20.0).unwrap();
+    rec.finish().unwrap();
+    let found = entities(&path);
+    let rows = |e: &str| found.iter().find(|(n, _)| n == e).map(|(_, r)| *r);
+    // 29 s at 20 frames/s, both ends included.
+    for joint in ["left_knee", "right_knee", "left_hip", "right_hip"] {
+        assert_eq!(
+            rows(&format!("/joints/{joint}_deg")),
+            Some(581),
+            "{found:?}"
+        );
+    }
+    for link in [
+        "pelvis",
+        "left_thigh",
+        "left_shank",
+        "right_thigh",
+        "right_shank",
+    ] {
+        assert_eq!(rows(&format!("/body/{link}")), Some(581), "{link}");
+        assert!(rows(&format!("/body/{link}/box")).is_some(), "{link}/box");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -3,12 +3,15 @@
 
 mod batch;
 mod leg;
+mod limb;
 pub mod plugin;
 mod urdf;
 
 pub use batch::{LegBatch, LegSetup};
 pub use leg::{EngineLeg, LinkMass, Stepping};
+pub use limb::{InsertedLimb, LimbModel, LimbSetup, SIDES, SideBody, VisualBox};
 pub use plugin::{
-    KneeActuator, KneeDrive, KneeJoint, MidpointPredictor, PluginError, step_knees, step_with_knees,
+    KneeActuator, KneeDrive, KneeJoint, MidpointPredictor, PluginError, apply_knees, clear_torques,
+    settle_knees, step_knees, step_with_knees,
 };
 pub use urdf::{InsertedLeg, KNEE_JOINT, LegModel, UrdfError};

@@ -227,13 +227,29 @@ pub fn step_knees(
     pulsewidths: &[f64],
     states: &mut Vec<KneeState>,
 ) -> Result<(), PluginError> {
+    clear_torques(world);
+    apply_knees(world, knees, t, pulsewidths, states)?;
+    world.step();
+    settle_knees(world, knees, states);
+    Ok(())
+}
+
+/// The plugin's half of a step before the world steps: every knee adds its moment (at its
+/// predicted midpoint state) to the user torques, beside whatever other actuators added since
+/// the torques were cleared ([`clear_torques`], once per step).
+pub fn apply_knees(
+    world: &mut PhysicsWorld,
+    knees: &mut [KneeActuator],
+    t: f64,
+    pulsewidths: &[f64],
+    states: &mut Vec<KneeState>,
+) -> Result<(), PluginError> {
     if pulsewidths.len() != knees.len() {
         return Err(PluginError::Inputs {
             knees: knees.len(),
             pulsewidths: pulsewidths.len(),
         });
     }
-    clear_torques(world);
     states.clear();
     states.extend(
         knees
@@ -246,15 +262,19 @@ pub fn step_knees(
         knee.failed =
             knee.failed || !finite || !knee.drive.apply(world, &knee.moments, s).is_finite();
     }
-    world.step();
+    Ok(())
+}
+
+/// The plugin's half of a step after the world stepped from `states`: predictors and the
+/// moments' internal states advance.
+pub fn settle_knees(world: &PhysicsWorld, knees: &mut [KneeActuator], states: &[KneeState]) {
     let dt = world.integration_parameters.dt as f64;
-    for (knee, s) in knees.iter_mut().zip(states.iter()) {
+    for (knee, s) in knees.iter_mut().zip(states) {
         if !knee.failed {
             knee.drive.settle(world, s);
             knee.moments.advance(s, dt);
         }
     }
-    Ok(())
 }
 
 /// [`step_knees`] returning the states at the step's start.

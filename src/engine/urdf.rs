@@ -55,7 +55,7 @@ pub struct LegModel {
     ankle_in_shank: [f64; 3],
 }
 
-fn loader_options() -> UrdfLoaderOptions {
+pub(crate) fn loader_options() -> UrdfLoaderOptions {
     UrdfLoaderOptions {
         // The swinging leg needs no contacts: the mass properties come from <inertial>.
         create_colliders_from_collision_shapes: false,
@@ -65,6 +65,54 @@ fn loader_options() -> UrdfLoaderOptions {
         rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
         squeeze_empty_fixed_links: false,
         ..Default::default()
+    }
+}
+
+/// The shank–foot's mass properties in the shank frame (SPEC §2.1), the ankle at `ankle`
+/// (m, `q2` from the knee): shank mass `m1` at `r1` along the shank with inertia `I1` about its
+/// COM, plus the foot's point mass `m2` at the ankle and `r2` along the foot (+x).
+pub(crate) fn shank_foot_mass(body: &BodyParams, [ax, ay, az]: [f64; 3]) -> MassProperties {
+    let q2 = body.q2;
+    let along = Vector::new((ax / q2) as f32, (ay / q2) as f32, (az / q2) as f32);
+    let ankle = Vector::new(ax as f32, ay as f32, az as f32);
+    let shank = MassProperties::new(
+        along * body.r1 as f32,
+        body.m1 as f32,
+        Vector::splat(body.i1 as f32),
+    );
+    let foot = MassProperties::new(
+        ankle + Vector::new(body.r2 as f32, 0.0, 0.0),
+        body.m2 as f32,
+        Vector::ZERO,
+    );
+    shank + foot
+}
+
+/// Removes link `link` and the joints into it from a blueprint, renumbering the later links.
+pub(crate) fn remove_link(robot: &mut UrdfRobot, link: usize) {
+    robot.joints.retain(|j| j.link2 != link);
+    robot.links.remove(link);
+    let after = |i: usize| if i > link { i - 1 } else { i };
+    for j in &mut robot.joints {
+        j.link1 = after(j.link1);
+        j.link2 = after(j.link2);
+    }
+}
+
+/// Zeroes the default joint damping of the multibodies holding `joints` (SPEC §2.3: multibody
+/// joints start with an implicit 0.1 Nm·s/rad) and makes the links' mass properties current
+/// (they read as zero until recomputed).
+pub(crate) fn settle_multibodies(
+    world: &mut PhysicsWorld,
+    joints: &[MultibodyJointHandle],
+    links: &[RigidBodyHandle],
+) {
+    for &joint in joints {
+        let (multibody, _) = world.multibody_joints.get_mut(joint).expect("live joint");
+        multibody.damping_mut().fill(0.0);
+    }
+    for &h in links {
+        world.bodies[h].recompute_mass_properties_from_colliders(&world.colliders);
     }
 }
 
@@ -153,13 +201,8 @@ impl LegModel {
         // The foot is fixed to the shank (SPEC §2.1), so the engine carries the shank–foot as
         // one rigid body (`robot_with` gives it both inertials): a multibody link less makes a
         // step about a third cheaper, and the foot's own inertia may be exactly 0.
-        robot.joints.retain(|j| j.link2 != foot);
-        robot.links.remove(foot);
+        remove_link(&mut robot, foot);
         let after_foot = |i: usize| if i > foot { i - 1 } else { i };
-        for j in &mut robot.joints {
-            j.link1 = after_foot(j.link1);
-            j.link2 = after_foot(j.link2);
-        }
         let knee = robot
             .joints
             .iter()
@@ -189,30 +232,15 @@ impl LegModel {
         (x * x + y * y + z * z).sqrt()
     }
 
-    /// The rapier blueprint with the shank–foot's inertials from `body` (SPEC §2.1): shank
-    /// mass `m1` at `r1` along the shank with inertia `I1` about its COM, plus the foot's point
-    /// mass `m2` at the ankle, `q2` from the knee, and `r2` along the foot (own inertia `If` =
-    /// 0). The shank runs from the knee towards the URDF's ankle; the foot's +x is "forward
-    /// along the foot".
+    /// The rapier blueprint with the shank–foot's inertials from `body` ([`shank_foot_mass`],
+    /// the foot's own inertia `If` = 0). The shank runs from the knee towards the URDF's ankle;
+    /// the foot's +x is "forward along the foot".
     pub fn robot_with(&self, body: &BodyParams) -> UrdfRobot {
         let mut robot = self.robot.clone();
-        let [ax, ay, az] = self.ankle_in_shank(body.q2);
-        let q2 = body.q2;
-        let along = Vector::new((ax / q2) as f32, (ay / q2) as f32, (az / q2) as f32);
-        let ankle = Vector::new(ax as f32, ay as f32, az as f32);
-        let shank = MassProperties::new(
-            along * body.r1 as f32,
-            body.m1 as f32,
-            Vector::splat(body.i1 as f32),
+        robot.links[self.shank].body.set_additional_mass_properties(
+            shank_foot_mass(body, self.ankle_in_shank(body.q2)),
+            false,
         );
-        let foot = MassProperties::new(
-            ankle + Vector::new(body.r2 as f32, 0.0, 0.0),
-            body.m2 as f32,
-            Vector::ZERO,
-        );
-        robot.links[self.shank]
-            .body
-            .set_additional_mass_properties(shank + foot, false);
         robot
     }
 
@@ -243,14 +271,8 @@ impl LegModel {
         let knee = handles.joints[self.knee]
             .joint
             .expect("the knee joins two links of one multibody");
-        let (multibody, _) = world.multibody_joints.get_mut(knee).expect("knee");
-        // Multibody joints start with an implicit 0.1 Nm·s/rad damping (SPEC §2.3).
-        multibody.damping_mut().fill(0.0);
         let links = [self.thigh, self.shank].map(|i| handles.links[i].body);
-        // Mass properties read as zero until recomputed (SPEC §2.3).
-        for &h in &links {
-            world.bodies[h].recompute_mass_properties_from_colliders(&world.colliders);
-        }
+        settle_multibodies(world, &[knee], &links);
         Ok(InsertedLeg { knee, links })
     }
 }

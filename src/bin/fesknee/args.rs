@@ -30,7 +30,8 @@ pub enum Command {
     Pipeline(PipelineArgs),
     /// Simulate a scene and write its knee-angle trajectory as a trial CSV.
     Simulate {
-        /// Scene file (TOML), e.g. scenes/pendulum.toml.
+        /// Scene file (TOML), e.g. scenes/pendulum.toml, or a limb scene (scenes/seated.toml,
+        /// scenes/harness.toml: one column per joint, time_s,left_knee_deg,…).
         scene: PathBuf,
         /// Dynamics: rapier (URDF multibody), rigid (exact, RK4) or kane (paper, RK4).
         #[arg(long, default_value = "rapier")]

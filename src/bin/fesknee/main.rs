@@ -178,6 +178,17 @@ fn cmd_simulate(
     if !(rate > 0.0 && rate <= 10_000.0) {
         bail!("--rate must be in (0, 10000] Hz, got {rate}");
     }
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    if fesknee::limb_scene::is_limb_scene(&text) {
+        if backend != Backend::Rapier || stimulation.is_some() {
+            bail!(
+                "{}: a limb scene runs on rapier only and names each joint's stimulation itself (no --dynamics, --stimulation)",
+                path.display()
+            );
+        }
+        return simulate_limb(path, rate, out, record);
+    }
     let mut scene = Scene::load(path)?;
     if let Some(p) = stimulation {
         scene.stimulation = Some(PulseTrain::load_csv(p)?);
@@ -205,6 +216,50 @@ fn cmd_simulate(
         eprintln!("recorded {}", p.display());
     }
     Ok(())
+}
+
+/// `simulate` of a limb scene: one column per joint.
+fn simulate_limb(path: &Path, rate: f64, out: Option<&Path>, record: Option<&Path>) -> Result<()> {
+    let scene = fesknee::limb_scene::LimbScene::load(path)?;
+    let traj = scene
+        .run()
+        .with_context(|| format!("simulating {}", path.display()))?;
+    let csv = traj.to_csv(rate);
+    match out {
+        Some(p) => {
+            std::fs::write(p, &csv).with_context(|| format!("cannot write {}", p.display()))?;
+            eprintln!("wrote {} to {}", traj.names.join(", "), p.display());
+        }
+        None => print!("{csv}"),
+    }
+    if let Some(p) = record {
+        record_limb(p, &scene, &traj, rate)?;
+        eprintln!("recorded {}", p.display());
+    }
+    Ok(())
+}
+
+#[cfg(feature = "record")]
+fn record_limb(
+    path: &Path,
+    scene: &fesknee::limb_scene::LimbScene,
+    traj: &fesknee::limb_scene::JointTrajectory,
+    rate: f64,
+) -> Result<()> {
+    let rec = fesknee::record::Recorder::create(path)?;
+    rec.limb(&scene.limb.visual_boxes(&scene.setup)?, traj, rate)?;
+    rec.finish()?;
+    Ok(())
+}
+
+#[cfg(not(feature = "record"))]
+fn record_limb(
+    _: &Path,
+    _: &fesknee::limb_scene::LimbScene,
+    _: &fesknee::limb_scene::JointTrajectory,
+    _: f64,
+) -> Result<()> {
+    bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
 }
 
 /// Samples a simulated trajectory at `rate` into a trial (with pulsewidth when stimulated).

@@ -1,0 +1,406 @@
+//! Multi-joint scenes (issue 12): the lower limb in one rapier world, every hip and knee
+//! driven through the same plugin as the single leg and the identification batches
+//! (`engine::apply_knees`/`settle_knees`): user torques cleared once per step, then a user's
+//! own actuator and each joint's plugin add theirs, so they coexist. One column per joint.
+//! Relative paths are relative to the scene file.
+//!
+//! ```toml
+//! subject = "subjects/s1-truth.toml"
+//! urdf = "../urdf/lower_limb.urdf"
+//! duration_s = 10.0
+//! dt_s = 0.001
+//! substeps = 4
+//! [[joints]]
+//! name = "left_hip"
+//! locked = true                 # held at initial_angle_deg
+//! initial_angle_deg = 0.0
+//! [[joints]]
+//! name = "left_knee"
+//! initial_angle_deg = "passive_equilibrium"
+//! moments = [{ type = "passive_reference" }, { type = "active_reference" }]
+//! stimulation = { type = "training" }
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::anthropometry::THIGH;
+use crate::dynamics::LinkPose;
+use crate::engine::{
+    KneeActuator, KneeJoint, LimbModel, LimbSetup, SIDES, SideBody, Stepping, apply_knees,
+    clear_torques, settle_knees,
+};
+use crate::moments::{KneeState, MomentSet};
+use crate::scene::{
+    InitialAngle, MomentSpec, Resolved, SceneError, StimulationSpec, check_stepping, initial_angle,
+    programme, resolve,
+};
+use crate::sim::Diverged;
+use crate::stimulation::PulseTrain;
+use crate::subject::{BodyParams, Subject};
+
+/// One joint of a limb scene as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointSpec {
+    /// A revolute joint of the URDF (`left_hip`, `right_knee`, …).
+    pub name: String,
+    /// Held fixed at `initial_angle_deg` (no degree of freedom, no moments).
+    #[serde(default)]
+    pub locked: bool,
+    /// Degrees, or (knees) `"passive_equilibrium"`: the subject's rest with the thigh
+    /// horizontal.
+    pub initial_angle_deg: InitialAngle,
+    #[serde(default)]
+    pub initial_velocity_deg_s: f64,
+    #[serde(default)]
+    pub moments: Vec<MomentSpec>,
+    #[serde(default)]
+    pub stimulation: Option<StimulationSpec>,
+}
+
+/// A limb scene file as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimbSceneFile {
+    pub subject: PathBuf,
+    pub urdf: PathBuf,
+    /// Height of the pelvis above the ground (m): where the body is drawn.
+    #[serde(default = "pelvis_height")]
+    pub pelvis_height_m: f64,
+    pub duration_s: f64,
+    pub dt_s: f64,
+    pub substeps: usize,
+    pub joints: Vec<JointSpec>,
+}
+
+fn pelvis_height() -> f64 {
+    1.0
+}
+
+/// A resolved joint.
+#[derive(Debug, Clone)]
+struct Joint {
+    name: String,
+    theta0: f64,
+    omega0: f64,
+    moments: Vec<Resolved>,
+    stimulation: Option<PulseTrain>,
+}
+
+/// A limb scene ready to run.
+#[derive(Debug, Clone)]
+pub struct LimbScene {
+    pub path: PathBuf,
+    pub file: LimbSceneFile,
+    pub subject: Subject,
+    pub limb: LimbModel,
+    pub setup: LimbSetup,
+    joints: Vec<Joint>,
+}
+
+/// Every joint's angle over time.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct JointTrajectory {
+    pub time: Vec<f64>,
+    /// The free joints, in the scene's order.
+    pub names: Vec<String>,
+    /// `angles[k][i]`: joint `k` (rad) at sample `i`.
+    pub angles: Vec<Vec<f64>>,
+    /// `velocities[k][i]` (rad/s).
+    pub velocities: Vec<Vec<f64>>,
+    /// The rigid bodies' link names.
+    pub links: Vec<String>,
+    /// Every link's pose at each sample, in `links` order.
+    pub poses: Vec<Vec<LinkPose>>,
+}
+
+impl JointTrajectory {
+    /// CSV `time_s,<joint>_deg,…` at `rate_hz` (nearest step at or before each sample).
+    pub fn to_csv(&self, rate_hz: f64) -> String {
+        let mut out = String::from("time_s");
+        for n in &self.names {
+            out += &format!(",{n}_deg");
+        }
+        out.push('\n');
+        let mut next = f64::NEG_INFINITY;
+        for (i, &t) in self.time.iter().enumerate() {
+            if t + 1e-9 < next {
+                continue;
+            }
+            next = t + 1.0 / rate_hz;
+            out += &format!("{t:.4}");
+            for a in &self.angles {
+                out += &format!(",{:.4}", a[i].to_degrees());
+            }
+            out.push('\n');
+        }
+        out
+    }
+}
+
+/// Whether a scene file is a limb scene (it has `[[joints]]`).
+pub fn is_limb_scene(text: &str) -> bool {
+    toml::from_str::<toml::Table>(text).is_ok_and(|t| t.contains_key("joints"))
+}
+
+impl LimbScene {
+    pub fn load(path: &Path) -> Result<Self, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let file: LimbSceneFile = toml::from_str(&text).map_err(|e| SceneError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        check_stepping(path, file.dt_s, file.duration_s, file.substeps)?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let subject = Subject::load(&dir.join(&file.subject))?;
+        let limb = LimbModel::load(&dir.join(&file.urdf))?;
+        let invalid = |field: String, message: String| SceneError::Invalid {
+            path: path.to_path_buf(),
+            field,
+            message,
+        };
+        if !(file.pelvis_height_m.is_finite() && (0.0..=10.0).contains(&file.pelvis_height_m)) {
+            return Err(invalid(
+                "pelvis_height_m".into(),
+                format!("must lie in [0, 10] m, got {}", file.pelvis_height_m),
+            ));
+        }
+        let revolute = limb.revolute_joints();
+        let mut joints = Vec::new();
+        let mut locked = Vec::new();
+        // The shank–foot of each side: the identified body of its knee's model files, else
+        // the subject's nominal one.
+        let mut shank_foot = [subject.body(); 2];
+        for (k, spec) in file.joints.iter().enumerate() {
+            let field = |f: &str| format!("joints[{k}].{f}");
+            if !revolute.contains(&spec.name) {
+                return Err(invalid(
+                    field("name"),
+                    format!(
+                        "`{}` is not a revolute joint of the URDF ({})",
+                        spec.name,
+                        revolute.join(", ")
+                    ),
+                ));
+            }
+            if file.joints[..k].iter().any(|j| j.name == spec.name) {
+                return Err(invalid(
+                    field("name"),
+                    format!("`{}` appears twice", spec.name),
+                ));
+            }
+            let theta0 = initial_angle(&spec.initial_angle_deg, &subject)
+                .map_err(|m| invalid(field("initial_angle_deg"), m))?;
+            if spec.locked {
+                if !spec.moments.is_empty() || spec.stimulation.is_some() {
+                    return Err(invalid(
+                        field("locked"),
+                        "a locked joint takes no moments or stimulation".into(),
+                    ));
+                }
+                locked.push((spec.name.clone(), theta0));
+                continue;
+            }
+            if !spec.initial_velocity_deg_s.is_finite() {
+                return Err(invalid(
+                    field("initial_velocity_deg_s"),
+                    "must be finite".into(),
+                ));
+            }
+            let (moments, bodies): (Vec<Resolved>, Vec<Option<BodyParams>>) = spec
+                .moments
+                .iter()
+                .filter(|m| **m != MomentSpec::None)
+                .map(|m| resolve(m, &subject, path))
+                .collect::<Result<Vec<_>, _>>()?
+                .into_iter()
+                .unzip();
+            if let Some(b) = bodies.into_iter().flatten().next() {
+                let side = SIDES.iter().position(|s| spec.name.starts_with(s));
+                match side {
+                    Some(i) if spec.name.ends_with("_knee") => shank_foot[i] = b,
+                    _ => {
+                        return Err(invalid(
+                            field("moments"),
+                            "model files drive knees only".into(),
+                        ));
+                    }
+                }
+            }
+            joints.push(Joint {
+                name: spec.name.clone(),
+                theta0,
+                omega0: spec.initial_velocity_deg_s.to_radians(),
+                moments,
+                stimulation: spec
+                    .stimulation
+                    .as_ref()
+                    .map(|s| programme(s, path, &field("stimulation")))
+                    .transpose()?,
+            });
+        }
+        let thigh_length_m = subject.segments.thigh_length_m;
+        let side = |shank_foot: BodyParams| SideBody {
+            thigh_length_m,
+            thigh: THIGH.segment(subject.mass_kg, thigh_length_m),
+            shank_foot,
+        };
+        let setup = LimbSetup {
+            left: side(shank_foot[0]),
+            right: side(shank_foot[1]),
+            locked,
+            placement: Pose::from_translation(Vector::new(0.0, 0.0, file.pelvis_height_m as Real)),
+        };
+        Ok(Self {
+            path: path.to_path_buf(),
+            file,
+            subject,
+            limb,
+            setup,
+            joints,
+        })
+    }
+
+    pub fn stepping(&self) -> Stepping {
+        Stepping {
+            dt: self.file.dt_s,
+            substeps: self.file.substeps,
+        }
+    }
+
+    /// Number of steps covering the duration.
+    pub fn steps(&self) -> usize {
+        (self.file.duration_s / self.file.dt_s).round() as usize
+    }
+
+    /// The free joints' names, in the scene's order.
+    pub fn joint_names(&self) -> Vec<String> {
+        self.joints.iter().map(|j| j.name.clone()).collect()
+    }
+
+    /// Builds the world: the limb, each free joint at its initial state with its actuator.
+    pub fn world(&self) -> Result<LimbWorld, SceneError> {
+        let mut world = self.stepping().world();
+        let inserted = self.limb.insert_into(&mut world, &self.setup)?;
+        let mut actuators = Vec::new();
+        for j in &self.joints {
+            let handle = inserted
+                .joints
+                .iter()
+                .find(|(n, _)| *n == j.name)
+                .map(|(_, h)| *h)
+                .expect("a free joint of the scene is a free joint of the limb");
+            let joint = KneeJoint::new(&mut world, handle).expect("URDF revolute joint");
+            joint.set_state(&mut world, j.theta0, j.omega0);
+            let moments = MomentSet::new(j.moments.iter().map(Resolved::build).collect());
+            actuators.push(KneeActuator::new(joint, moments));
+        }
+        Ok(LimbWorld {
+            world,
+            pulsewidths: vec![0.0; actuators.len()],
+            states: Vec::with_capacity(actuators.len()),
+            actuators,
+            links: inserted.links,
+            t: 0.0,
+        })
+    }
+
+    /// Runs the scene, sampling every step.
+    pub fn run(&self) -> Result<JointTrajectory, SceneError> {
+        let mut w = self.world()?;
+        let mut traj = JointTrajectory {
+            names: self.joint_names(),
+            links: w.links.iter().map(|(n, _)| n.clone()).collect(),
+            angles: vec![vec![]; self.joints.len()],
+            velocities: vec![vec![]; self.joints.len()],
+            ..Default::default()
+        };
+        for step in 0..=self.steps() {
+            traj.time.push(w.t);
+            for (k, a) in w.actuators.iter().enumerate() {
+                traj.angles[k].push(a.drive.joint.angle(&w.world));
+                traj.velocities[k].push(a.drive.joint.velocity(&w.world));
+            }
+            traj.poses.push(w.poses());
+            if step == self.steps() {
+                break;
+            }
+            for (pw, j) in w.pulsewidths.iter_mut().zip(&self.joints) {
+                *pw = j.stimulation.as_ref().map_or(0.0, |p| p.at(w.t));
+            }
+            w.step().map_err(|d| SceneError::Invalid {
+                path: self.path.clone(),
+                field: "joints".into(),
+                message: d.to_string(),
+            })?;
+        }
+        Ok(traj)
+    }
+}
+
+/// A limb scene's world while it runs.
+pub struct LimbWorld {
+    pub world: PhysicsWorld,
+    /// One per free joint, in the scene's order.
+    pub actuators: Vec<KneeActuator>,
+    /// The pulsewidth each joint's moments see this step (µs).
+    pub pulsewidths: Vec<f64>,
+    states: Vec<KneeState>,
+    /// Every rigid body by link name.
+    pub links: Vec<(String, RigidBodyHandle)>,
+    pub t: f64,
+}
+
+impl LimbWorld {
+    /// One step of every joint through the plugin.
+    pub fn step(&mut self) -> Result<(), Diverged> {
+        self.step_with(|_| {})
+    }
+
+    /// One step with a user's own actuator beside the plugin: the torques are cleared once,
+    /// `actuator` adds its own, every joint's plugin adds its moments, the world steps.
+    pub fn step_with(&mut self, actuator: impl FnOnce(&mut PhysicsWorld)) -> Result<(), Diverged> {
+        clear_torques(&mut self.world);
+        actuator(&mut self.world);
+        apply_knees(
+            &mut self.world,
+            &mut self.actuators,
+            self.t,
+            &self.pulsewidths,
+            &mut self.states,
+        )
+        .expect("one pulsewidth per joint");
+        self.world.step();
+        settle_knees(&self.world, &mut self.actuators, &self.states);
+        if let Some((k, _)) = self.actuators.iter().enumerate().find(|(_, a)| a.failed) {
+            let s = self.states[k];
+            return Err(Diverged {
+                t: s.t,
+                theta_deg: s.theta.to_degrees(),
+            });
+        }
+        self.t += self.world.integration_parameters.dt as f64;
+        Ok(())
+    }
+
+    /// Every link's world pose, in [`LimbWorld::links`] order.
+    pub fn poses(&self) -> Vec<LinkPose> {
+        self.links
+            .iter()
+            .map(|(_, h)| {
+                let p = self.world.bodies[*h].position();
+                let (t, r) = (p.translation, p.rotation);
+                LinkPose {
+                    translation: [t.x, t.y, t.z],
+                    rotation_xyzw: [r.x, r.y, r.z, r.w],
+                }
+            })
+            .collect()
+    }
+}
