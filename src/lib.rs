@@ -20,6 +20,7 @@ pub mod csv_table;
 pub mod dynamics;
 pub mod engine;
 pub mod experiment;
+pub mod figures;
 pub mod fuzzy;
 pub mod identify;
 pub mod import;

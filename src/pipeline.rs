@@ -13,7 +13,7 @@ use crate::engine::LegModel;
 use crate::experiment::{Fes, Goniometer, Pendulum, programme_path};
 use crate::identify::stage1::{self, Candidate, PassiveProblem, Stage1Fit, Stage1Settings};
 use crate::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem, Stage2Result};
-use crate::identify::validate::{Validation, validate_fes, validate_passive};
+use crate::identify::validate::{Validation, predict_passive, validate_fes, validate_passive};
 use crate::identify::{Evaluator, TrialSeries};
 use crate::model::Stage2Settings;
 use crate::optim::Observer;
@@ -50,6 +50,8 @@ pub struct ActiveReport {
     pub validation: Validation,
     pub seconds: f64,
     pub file: PathBuf,
+    /// The MOGA's Pareto front (MSE, Σ weights); empty for other optimisers.
+    pub front: Vec<[f64; 2]>,
 }
 
 /// What the pipeline found.
@@ -163,6 +165,7 @@ impl Pipeline {
         // Stage 2: each requested fit, validated on the ×1.1 trial.
         let mut active = Vec::new();
         let mut complete: Option<(ActiveProblem, Stage2Result)> = None;
+        let mut fes_predicted: Option<Vec<Vec<f64>>> = None;
         for (i, settings) in self.active.iter().enumerate() {
             let t0 = std::time::Instant::now();
             let problem = ActiveProblem::new(
@@ -207,8 +210,14 @@ impl Pipeline {
                 validation: v,
                 seconds: t0.elapsed().as_secs_f64(),
                 file,
+                front: result.fit.front.clone(),
             });
             if complete.is_none() {
+                let predicted = [
+                    problem.predict(&result.active, result.activation.as_ref()),
+                    check.predict(&result.active, result.activation.as_ref()),
+                ];
+                fes_predicted = predicted.into_iter().collect::<Option<Vec<_>>>();
                 complete = Some((problem, result));
             }
         }
@@ -223,17 +232,41 @@ impl Pipeline {
             stage1_seconds,
         );
         markdown.push_str(&active_report(&active));
+        let pendulum_predicted = [
+            stage1::pendulum_leg(&candidate.body, &candidate.passive, candidate.release_deg)
+                .and_then(|leg| problem.evaluator.predict(leg)),
+            predict_passive(&evaluator, &candidate.body, &candidate.passive).map(|(_, p)| p),
+        ];
+        let [Some(train_predicted), Some(valid_predicted)] = pendulum_predicted else {
+            anyhow::bail!("the fitted passive model does not simulate the pendulum trials");
+        };
+        let figures = Figures {
+            pendulum: [
+                (&train, train_predicted.as_slice()),
+                (&valid, valid_predicted.as_slice()),
+            ],
+            fes: fes_predicted.as_ref().map(|p| {
+                [
+                    (&fes_train, p[0].as_slice(), &programmes[0]),
+                    (&fes_valid, p[1].as_slice(), &programmes[1]),
+                ]
+            }),
+            stage1: &fit,
+            passive: &candidate.passive,
+            complete: complete.as_ref().map(|(_, r)| r),
+            front: active
+                .iter()
+                .map(|r| r.front.as_slice())
+                .find(|f| !f.is_empty()),
+        };
+        markdown.push_str(&figures.write(out)?);
         std::fs::write(out.join("report.md"), &markdown)?;
         #[cfg(feature = "record")]
         {
-            let predicted =
-                stage1::pendulum_leg(&candidate.body, &candidate.passive, candidate.release_deg)
-                    .and_then(|leg| problem.evaluator.predict(leg))
-                    .context("best model")?;
             record(
                 out,
                 &truth,
-                (&fit, &problem.evaluator.trial, &predicted, &candidate),
+                (&fit, &problem.evaluator.trial, &train_predicted, &candidate),
                 [
                     (&train_traj, &train, "pendulum-train"),
                     (&valid_traj, &valid, "pendulum-validation"),
@@ -347,6 +380,108 @@ fn record(
         rec.finish()?;
     }
     Ok(())
+}
+
+/// What the report's figures show.
+struct Figures<'a> {
+    /// Training and validation pendulum trials with the stage-1 model's prediction.
+    pendulum: [(&'a Trial, &'a [f64]); 2],
+    /// Training and validation FES trials with the complete model's prediction.
+    fes: Option<[(&'a Trial, &'a [f64], &'a PulseTrain); 2]>,
+    stage1: &'a Stage1Fit,
+    passive: &'a crate::moments::fuzzy::PassiveModel,
+    complete: Option<&'a Stage2Result>,
+    /// The first Pareto front of the stage-2 fits (MOGA).
+    front: Option<&'a [[f64; 2]]>,
+}
+
+impl Figures<'_> {
+    /// Writes the figures to `out/figures/` and returns the report's section embedding them.
+    fn write(&self, out: &Path) -> Result<String> {
+        use crate::figures;
+        let dir = out.join("figures");
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let mut md = String::from("\n# Figures\n\n");
+        let mut add = |file: &str, caption: &str| {
+            let _ = writeln!(md, "![{caption}](figures/{file})\n\n*{caption}.*\n");
+        };
+        for ((trial, predicted), name) in self
+            .pendulum
+            .iter()
+            .zip(["pendulum-train", "pendulum-validation"])
+        {
+            let file = format!("{name}.svg");
+            let series = TrialSeries::of(trial);
+            figures::trial(
+                &dir.join(&file),
+                &format!("{name}: measured and simulated (stage 1)"),
+                &series.time_s,
+                &series.angle_deg,
+                predicted,
+                None,
+            )?;
+            add(
+                &file,
+                &format!("{name}: measured and simulated knee angle, residual"),
+            );
+        }
+        if let Some(fes) = &self.fes {
+            for ((trial, predicted, programme), name) in
+                fes.iter().zip(["fes-train", "fes-validation"])
+            {
+                let file = format!("{name}.svg");
+                let series = TrialSeries::of(trial);
+                let pw: Vec<f64> = trial.time_s.iter().map(|&t| programme.at(t)).collect();
+                figures::trial(
+                    &dir.join(&file),
+                    &format!("{name}: measured and simulated (complete model)"),
+                    &series.time_s,
+                    &series.angle_deg,
+                    predicted,
+                    Some(&pw),
+                )?;
+                add(
+                    &file,
+                    &format!("{name}: measured and simulated knee angle, pulsewidth, residual"),
+                );
+            }
+        }
+        let mut runs = vec![("stage 1", self.stage1.history.as_slice())];
+        if let Some(r) = self.complete {
+            runs.push(("stage 2", r.fit.history.as_slice()));
+        }
+        figures::convergence(&dir.join("convergence.svg"), &runs)?;
+        add(
+            "convergence.svg",
+            "best MSE against evaluations, stage 1 and stage 2",
+        );
+        figures::passive_slices(&dir.join("passive.svg"), &self.passive.moment()?)?;
+        add(
+            "passive.svg",
+            "the identified fuzzy passive moment, as slices",
+        );
+        if let Some(r) = self.complete {
+            figures::active_slices(
+                &dir.join("active.svg"),
+                &r.active.knee_moment(r.activation.as_ref())?,
+            )?;
+            add(
+                "active.svg",
+                "the identified fuzzy active moment at rest, as slices (002 Fig. 13–15)",
+            );
+        }
+        if let Some(front) = self.front {
+            let points: Vec<(f64, f64)> = front.iter().map(|p| (p[0], p[1])).collect();
+            figures::front(
+                &dir.join("pareto.svg"),
+                "stage 2 Pareto front (MOGA)",
+                ("MSE (deg²)", "Σ rule weights"),
+                &points,
+            )?;
+            add("pareto.svg", "the MOGA's Pareto front");
+        }
+        Ok(md)
+    }
 }
 
 /// The markdown report of stage 1: truth vs identified, the identifiable combinations, MSEs.

@@ -279,6 +279,47 @@ fn pipeline_writes_everything_to_one_folder() {
         report.contains("| validation") && report.contains("I_k") && report.contains("Stage 2"),
         "{report}"
     );
+    // Every figure the report embeds is an SVG of the figures' size with lines in it.
+    let figures: Vec<&str> = report
+        .split("](figures/")
+        .skip(1)
+        .map(|rest| &rest[..rest.find(')').unwrap()])
+        .collect();
+    assert_eq!(
+        figures,
+        [
+            "pendulum-train.svg",
+            "pendulum-validation.svg",
+            "fes-train.svg",
+            "fes-validation.svg",
+            "convergence.svg",
+            "passive.svg",
+            "active.svg"
+        ]
+    );
+    let (w, h) = fesknee::figures::SIZE;
+    for f in figures {
+        let svg = std::fs::read_to_string(dir.join("figures").join(f)).unwrap();
+        assert!(
+            svg.starts_with(&format!(
+                r#"<svg width="{w}" height="{h}" viewBox="0 0 {w} {h}""#
+            )),
+            "{f}"
+        );
+        assert!(svg.trim_end().ends_with("</svg>"), "{f}");
+        // Data lines: polylines of many points (the grid's are two-point lines).
+        let long = svg
+            .split("<polyline")
+            .skip(1)
+            .filter(|p| {
+                p.split("points=\"")
+                    .nth(1)
+                    .is_some_and(|pts| pts.split('"').next().unwrap().split(' ').count() >= 3)
+            })
+            .count();
+        assert!(long >= 2, "{f}: {long} data lines");
+        assert!(!svg.contains("NaN"), "{f}");
+    }
 }
 
 #[test]

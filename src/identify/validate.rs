@@ -37,6 +37,22 @@ pub fn validate_passive(
     body: &crate::subject::BodyParams,
     passive: &crate::moments::fuzzy::PassiveModel,
 ) -> Option<Validation> {
+    let (release_deg, predicted) = predict_passive(evaluator, body, passive)?;
+    Some(measure(
+        Protocol::Pendulum,
+        &evaluator.trial.angle_deg,
+        &predicted,
+        release_deg,
+    ))
+}
+
+/// The release angle (deg) [`validate_passive`] finds and the angles (deg) it predicts at the
+/// trial's times.
+pub fn predict_passive(
+    evaluator: &Evaluator,
+    body: &crate::subject::BodyParams,
+    passive: &crate::moments::fuzzy::PassiveModel,
+) -> Option<(f64, Vec<f64>)> {
     let a0 = evaluator.trial.angle_deg[0];
     let (mut lo, mut hi) = (a0 - RELEASE_WINDOW_DEG, a0 + RELEASE_WINDOW_DEG);
     let g = (5f64.sqrt() - 1.0) / 2.0;
@@ -54,12 +70,7 @@ pub fn validate_passive(
     }
     let release_deg = 0.5 * (lo + hi);
     let predicted = evaluator.predict(pendulum_leg(body, passive, release_deg)?)?;
-    Some(measure(
-        Protocol::Pendulum,
-        &evaluator.trial.angle_deg,
-        &predicted,
-        release_deg,
-    ))
+    Some((release_deg, predicted))
 }
 
 /// MSE and largest error of `predicted` against `measured`.
