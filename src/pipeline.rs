@@ -13,7 +13,7 @@ use crate::engine::LegModel;
 use crate::experiment::{Fes, Goniometer, Pendulum, programme_path};
 use crate::identify::stage1::{self, Candidate, PassiveProblem, Stage1Fit, Stage1Settings};
 use crate::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem, Stage2Result};
-use crate::identify::validate::{Validation, predict_passive, validate_fes, validate_passive};
+use crate::identify::validate::{Validation, predict_fes, predict_passive, validate_passive};
 use crate::identify::{Evaluator, TrialSeries};
 use crate::model::Stage2Settings;
 use crate::optim::Observer;
@@ -201,8 +201,9 @@ impl Pipeline {
                 &stage1_model,
                 settings,
             )?;
-            let v = validate_fes(&check, &result.active, result.activation.as_ref())
-                .context("the fitted model does not simulate the FES validation trial")?;
+            let (v, valid_predicted) =
+                predict_fes(&check, &result.active, result.activation.as_ref())
+                    .context("the fitted model does not simulate the FES validation trial")?;
             active.push(ActiveReport {
                 settings: settings.clone(),
                 training_mse: result.fit.mse,
@@ -213,11 +214,9 @@ impl Pipeline {
                 front: result.fit.front.clone(),
             });
             if complete.is_none() {
-                let predicted = [
-                    problem.predict(&result.active, result.activation.as_ref()),
-                    check.predict(&result.active, result.activation.as_ref()),
-                ];
-                fes_predicted = predicted.into_iter().collect::<Option<Vec<_>>>();
+                fes_predicted = problem
+                    .predict(&result.active, result.activation.as_ref())
+                    .map(|train_predicted| vec![train_predicted, valid_predicted]);
                 complete = Some((problem, result));
             }
         }

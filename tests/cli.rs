@@ -216,6 +216,25 @@ fn fit_validate_and_export_a_passive_model_on_a_tiny_budget() {
         .status
         .success()
     );
+    // One figure of the model on its trial.
+    let svg = tmp("fit.svg");
+    let out = fesknee(&[
+        "plot",
+        model.to_str().unwrap(),
+        "--data",
+        trial.to_str().unwrap(),
+        "--out",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (w, h) = fesknee::figures::SIZE;
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with(&format!(r#"<svg width="{w}" height="{h}""#)));
+    assert!(text.contains("measured") && text.contains("residual"));
     // A checkpoint holds one run: several runs with one are refused clearly.
     let out = fesknee(&[
         "fit",
@@ -480,4 +499,55 @@ fn a_subject_with_a_0_36_m_shank_fits_and_validates_without_touching_the_urdf() 
     ]);
     let v: serde_json::Value = serde_json::from_str(&report).unwrap();
     assert!(v["mse"].as_f64().unwrap().is_finite(), "{v}");
+}
+
+#[test]
+fn export_writes_a_motion_file_opensim_reads_as_the_knee_coordinate() {
+    let model = tmp("export-model.json");
+    complete_model().save(&model).unwrap();
+    let mot = tmp("export.mot");
+    let out = fesknee(&[
+        "export",
+        "--model",
+        model.to_str().unwrap(),
+        "--duration",
+        "2",
+        "--rate",
+        "50",
+        "--out",
+        mot.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // From the model's own rest (no stimulation in the first second of the training
+    // programme), knee_angle_r = θ − 90° (flexion negative), read back by `import`.
+    let leg = fesknee::engine::LegModel::load(std::path::Path::new("urdf/leg.urdf")).unwrap();
+    let rest =
+        fesknee::control::model_plant(&complete_model(), &leg, fesknee::experiment::STEPPING)
+            .unwrap()
+            .rest_deg;
+    let text = std::fs::read_to_string(&mot).unwrap();
+    assert!(text.contains("nRows=101") && text.contains("time\tknee_angle_r"));
+    let trial = fesknee::import::load_mot(&mot, None).unwrap();
+    assert_eq!(trial.len(), 101);
+    assert!(
+        (trial.knee_angle_deg[0] - rest).abs() < 1e-9,
+        "{} vs {rest}",
+        trial.knee_angle_deg[0]
+    );
+    assert!((trial.knee_angle_deg[49] - rest).abs() < 0.01);
+    // Only OpenSim's format is offered.
+    let out = fesknee(&[
+        "export",
+        "--model",
+        model.to_str().unwrap(),
+        "--format",
+        "c3d",
+        "--out",
+        mot.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
 }

@@ -99,13 +99,23 @@ pub fn validate_fes(
     active: &crate::moments::fuzzy::ActiveModel,
     activation: Option<&crate::moments::activation::Activation>,
 ) -> Option<Validation> {
+    predict_fes(problem, active, activation).map(|(v, _)| v)
+}
+
+/// [`validate_fes`] with the predicted angles (deg) at the trial's samples.
+pub fn predict_fes(
+    problem: &super::stage2::ActiveProblem,
+    active: &crate::moments::fuzzy::ActiveModel,
+    activation: Option<&crate::moments::activation::Activation>,
+) -> Option<(Validation, Vec<f64>)> {
     let predicted = problem.predict(active, activation)?;
-    Some(measure(
+    let v = measure(
         Protocol::Fes,
         &problem.evaluator.trial.angle_deg,
         &predicted,
         problem.rest.to_degrees(),
-    ))
+    );
+    Some((v, predicted))
 }
 
 /// What keeps a model from being validated on a trial.
@@ -133,12 +143,23 @@ pub fn validate_model(
     subject: &crate::subject::Subject,
     leg: crate::engine::LegModel,
 ) -> Result<Validation, ValidateError> {
+    Ok(predict_model(file, trial, programme, subject, leg)?.0)
+}
+
+/// [`validate_model`] with the predicted angles (deg) at the trial's samples.
+pub fn predict_model(
+    file: &crate::model::ModelFile,
+    trial: &crate::trial::Trial,
+    programme: Option<crate::stimulation::PulseTrain>,
+    subject: &crate::subject::Subject,
+    leg: crate::engine::LegModel,
+) -> Result<(Validation, Vec<f64>), ValidateError> {
     let series = super::TrialSeries::of(trial);
     if let Some(programme) = programme.or_else(|| super::stage2::programme_of(trial)) {
         let problem =
             super::stage2::ActiveProblem::for_model(series, programme, subject, leg, file)?;
         let active = file.active.as_ref().ok_or(ValidateError::Failed)?;
-        return validate_fes(&problem, active, file.activation.as_ref())
+        return predict_fes(&problem, active, file.activation.as_ref())
             .ok_or(ValidateError::Failed);
     }
     let (Some(body), Some(passive), Some(fit)) = (&file.body, &file.passive, &file.stage1) else {
@@ -152,5 +173,13 @@ pub fn validate_model(
         fit.settings.dynamics,
         fit.settings.stepping(),
     )?;
-    validate_passive(&evaluator, body, passive).ok_or(ValidateError::Failed)
+    let (release_deg, predicted) =
+        predict_passive(&evaluator, body, passive).ok_or(ValidateError::Failed)?;
+    let v = measure(
+        Protocol::Pendulum,
+        &evaluator.trial.angle_deg,
+        &predicted,
+        release_deg,
+    );
+    Ok((v, predicted))
 }

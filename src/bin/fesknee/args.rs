@@ -94,10 +94,54 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Track a knee-angle task with a PID on the stimulation (issue 13's first slice): on the
-    /// identified complete model (the design side) or on a truth subject's reference plant
-    /// (--truth, the evaluation), from rest, the pulsewidth updated at 25 Hz from an online
-    /// goniometer. Prints the RMS and largest error (and overshoot and 2 % settling for steps).
+    /// Simulate a model file and write the trajectory for OpenSim (a `.mot` whose
+    /// `knee_angle_r` a standard gait model's knee coordinate reads: flexion negative, 0 at
+    /// full extension). A complete model runs from its own rest under --stimulation (default:
+    /// the training programme of SPEC §4.4); --release-deg runs a pendulum release instead.
+    Export {
+        #[arg(long)]
+        model: PathBuf,
+        /// Output format.
+        #[arg(long, value_enum, default_value = "mot")]
+        format: ExportFormat,
+        /// Pulsewidth programme CSV (time_s, pulsewidth_us).
+        #[arg(long, conflicts_with = "release_deg")]
+        stimulation: Option<PathBuf>,
+        /// Release the leg at this angle (deg) with no stimulation.
+        #[arg(long)]
+        release_deg: Option<f64>,
+        /// Seconds to simulate (default: the programme's length, or 12 s for a release).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Output sample rate (Hz).
+        #[arg(long, default_value_t = 100.0)]
+        rate: f64,
+        #[arg(long, default_value = "urdf/leg.urdf")]
+        urdf: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Plot a model on a trial as an SVG figure: measured and simulated knee angle, the
+    /// residual and, for an FES trial, the pulsewidth (the trial is simulated as `validate` does).
+    Plot {
+        /// Model file from `fesknee fit passive` or `fesknee fit active`.
+        model: PathBuf,
+        /// Trial CSV, or an OpenSim motion file (.mot/.sto).
+        #[arg(long)]
+        data: PathBuf,
+        /// The delivered programme of an FES trial (time_s, pulsewidth_us).
+        #[arg(long)]
+        stimulation: Option<PathBuf>,
+        #[command(flatten)]
+        leg: LegFiles,
+        /// SVG file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Track a knee-angle task with a controller on the stimulation: on the identified
+    /// complete model (the design side) or on a truth subject's reference plant (--truth, the
+    /// evaluation), from rest, the pulsewidth updated at 25 Hz from an online goniometer.
+    /// Prints the RMS and largest error, overshoot and 2 % settling (steps), lag (sine, chirp).
     Control(ControlArgs),
     /// Convert a lab file into a trial CSV: an OpenSim motion file (.mot, .sto), whose knee
     /// coordinate (flexion negative, 0 at full extension) becomes the knee angle from the
@@ -478,4 +522,10 @@ pub enum ControllerArg {
     Pid,
     Fuzzy,
     Ffpid,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum ExportFormat {
+    /// OpenSim motion file.
+    Mot,
 }

@@ -99,6 +99,29 @@ fn run(command: Command) -> Result<()> {
             leg,
             json,
         } => cmd_validate(&model, &data, stimulation.as_deref(), &leg, json),
+        Command::Export {
+            model,
+            format: ExportFormat::Mot,
+            stimulation,
+            release_deg,
+            duration,
+            rate,
+            urdf,
+            out,
+        } => cmd_export(
+            &model,
+            (stimulation.as_deref(), release_deg, duration),
+            rate,
+            &urdf,
+            &out,
+        ),
+        Command::Plot {
+            model,
+            data,
+            stimulation,
+            leg,
+            out,
+        } => cmd_plot(&model, &data, stimulation.as_deref(), &leg, &out),
         Command::Control(args) => cmd_control(&args),
         Command::Import {
             file,
@@ -442,6 +465,113 @@ fn cmd_validate(
             v.start_deg
         );
     }
+    Ok(())
+}
+
+fn cmd_export(
+    model: &Path,
+    (stimulation, release_deg, duration): (Option<&Path>, Option<f64>, Option<f64>),
+    rate: f64,
+    urdf: &Path,
+    out: &Path,
+) -> Result<()> {
+    use fesknee::engine::EngineLeg;
+    use fesknee::moments::MomentSet;
+    if !(rate > 0.0 && rate <= 10_000.0) {
+        bail!("--rate must be in (0, 10000] Hz, got {rate}");
+    }
+    let file = ModelFile::load(model)?;
+    let leg = LegModel::load(urdf)?;
+    let stepping = fesknee::experiment::STEPPING;
+    let (mut plant, mut moments, programme, default_s) = match release_deg {
+        Some(r) => {
+            if !(r.is_finite() && r.abs() <= 180.0) {
+                bail!("--release-deg must be within ±180°, got {r}");
+            }
+            let (Some(body), Some(passive)) = (&file.body, &file.passive) else {
+                bail!("{}: no body and passive model to swing", model.display());
+            };
+            let plant = EngineLeg::new(&leg, body, r.to_radians(), 0.0, stepping)?;
+            let moments = MomentSet::new(vec![Box::new(passive.moment()?)]);
+            (plant, moments, None, 12.0)
+        }
+        None => {
+            let programme = match stimulation {
+                Some(p) => PulseTrain::load_csv(p)?,
+                None => PulseTrain::default_training(1.0),
+            };
+            let p = fesknee::control::model_plant(&file, &leg, stepping)?;
+            let end = programme.duration();
+            (p.leg, p.moments, Some(programme), end)
+        }
+    };
+    let duration = duration.unwrap_or(default_s);
+    let max = fesknee::sim::MAX_DURATION_S;
+    if !(duration > 0.0 && duration <= max) {
+        bail!("--duration must be in (0, {max}] s, got {duration}");
+    }
+    let pw = |t: f64| programme.as_ref().map_or(0.0, |p| p.at(t));
+    let steps = (duration / stepping.dt).round() as usize;
+    let traj = simulate(&mut plant, &mut moments, &pw, steps)
+        .with_context(|| format!("simulating {}", model.display()))?;
+    let n = (duration * rate).floor() as usize + 1;
+    let times: Vec<f64> = (0..n).map(|i| i as f64 / rate).collect();
+    let trial = Trial {
+        knee_angle_deg: traj.angles_deg_at(&times),
+        time_s: times,
+        ..Default::default()
+    };
+    let name = format!("fesknee export {}", model.display());
+    std::fs::write(out, fesknee::import::to_mot(&trial, &name))
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    eprintln!(
+        "wrote {} samples to {} (OpenSim)",
+        trial.len(),
+        out.display()
+    );
+    Ok(())
+}
+
+fn cmd_plot(
+    model: &Path,
+    data: &Path,
+    stimulation: Option<&Path>,
+    files: &LegFiles,
+    out: &Path,
+) -> Result<()> {
+    use fesknee::identify::{TrialSeries, validate::predict_model};
+    let file = ModelFile::load(model)?;
+    let trial = fesknee::import::load_trial(data)?;
+    let programme = stimulation.map(PulseTrain::load_csv).transpose()?;
+    let (v, predicted) = predict_model(
+        &file,
+        &trial,
+        programme.clone(),
+        &Subject::load(&files.subject)?,
+        LegModel::load(&files.urdf)?,
+    )
+    .with_context(|| format!("simulating {} on {}", model.display(), data.display()))?;
+    let series = TrialSeries::of(&trial);
+    let pulsewidth: Option<Vec<f64>> = match (&programme, &trial.pulsewidth_us) {
+        (Some(p), _) => Some(trial.time_s.iter().map(|&t| p.at(t)).collect()),
+        (None, Some(pw)) => Some(pw.clone()),
+        (None, None) => None,
+    };
+    let title = format!(
+        "{} on {}: MSE {:.3} deg²",
+        model.display(),
+        data.display(),
+        v.mse
+    );
+    fesknee::figures::trial(
+        out,
+        &title,
+        &series.time_s,
+        &series.angle_deg,
+        &predicted,
+        pulsewidth.as_deref(),
+    )?;
+    eprintln!("wrote {}", out.display());
     Ok(())
 }
 
