@@ -533,8 +533,9 @@ fn export_writes_a_motion_file_opensim_reads_as_the_knee_coordinate() {
     assert!(text.contains("nRows=101") && text.contains("time\tknee_angle_r"));
     let trial = fesknee::import::load_mot(&mot, None).unwrap();
     assert_eq!(trial.len(), 101);
+    // (Rapier holds the angle in f32.)
     assert!(
-        (trial.knee_angle_deg[0] - rest).abs() < 1e-9,
+        (trial.knee_angle_deg[0] - rest).abs() < 1e-6,
         "{} vs {rest}",
         trial.knee_angle_deg[0]
     );
