@@ -168,6 +168,26 @@ pub fn trial(
     })
 }
 
+/// [`trial`] of a prediction of `series` (the trial's samples from its first, at 0 s) under
+/// `programme`, run from 0 s as the simulation did (none: a pendulum trial).
+pub fn prediction(
+    path: &Path,
+    title: &str,
+    series: &crate::identify::TrialSeries,
+    predicted: &[f64],
+    programme: Option<&crate::stimulation::PulseTrain>,
+) -> Result<(), FigureError> {
+    let pw = programme.map(|p| series.time_s.iter().map(|&t| p.at(t)).collect::<Vec<_>>());
+    trial(
+        path,
+        title,
+        &series.time_s,
+        &series.angle_deg,
+        predicted,
+        pw.as_deref(),
+    )
+}
+
 /// Lines on one panel (convergence, surfaces as slices, a front).
 pub fn lines(
     path: &Path,

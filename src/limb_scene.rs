@@ -26,7 +26,7 @@ use std::path::{Path, PathBuf};
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::anthropometry::THIGH;
+use crate::anthropometry::{PELVIS_MASS, THIGH};
 use crate::dynamics::LinkPose;
 use crate::engine::{
     KneeActuator, KneeJoint, LimbModel, LimbSetup, SIDES, SideBody, Stepping, apply_knees,
@@ -50,11 +50,14 @@ pub struct JointSpec {
     /// Held fixed at `initial_angle_deg` (no degree of freedom, no moments).
     #[serde(default)]
     pub locked: bool,
-    /// Degrees, or (knees) `"passive_equilibrium"`: the subject's rest with the thigh
-    /// horizontal.
+    /// Degrees within ±180, or (knees only) `"passive_equilibrium"`: the subject's rest with
+    /// the thigh horizontal.
     pub initial_angle_deg: InitialAngle,
+    /// Within ±3600 deg/s; 0 for a locked joint.
     #[serde(default)]
     pub initial_velocity_deg_s: f64,
+    /// Knees: any knee moment; hips: `spring_damper`, `constant` or `none` (the reference and
+    /// fuzzy moments are knee models).
     #[serde(default)]
     pub moments: Vec<MomentSpec>,
     #[serde(default)]
@@ -109,8 +112,6 @@ pub struct JointTrajectory {
     pub names: Vec<String>,
     /// `angles[k][i]`: joint `k` (rad) at sample `i`.
     pub angles: Vec<Vec<f64>>,
-    /// `velocities[k][i]` (rad/s).
-    pub velocities: Vec<Vec<f64>>,
     /// The rigid bodies' link names.
     pub links: Vec<String>,
     /// Every link's pose at each sample, in `links` order.
@@ -118,22 +119,43 @@ pub struct JointTrajectory {
 }
 
 impl JointTrajectory {
-    /// CSV `time_s,<joint>_deg,…` at `rate_hz` (nearest step at or before each sample).
+    /// The sample times `k / rate_hz` within the run.
+    pub fn sample_times(&self, rate_hz: f64) -> Vec<f64> {
+        let end = self.time.last().copied().unwrap_or(0.0);
+        let n = (end * rate_hz + 1e-9).floor() as usize + 1;
+        (0..n).map(|k| k as f64 / rate_hz).collect()
+    }
+
+    /// The step nearest each of `times`.
+    pub fn nearest_steps(&self, times: &[f64]) -> Vec<usize> {
+        let dt = match self.time.as_slice() {
+            [t0, t1, ..] => t1 - t0,
+            _ => return vec![0; times.len()],
+        };
+        times
+            .iter()
+            .map(|t| ((t / dt).round() as usize).min(self.time.len() - 1))
+            .collect()
+    }
+
+    /// CSV `time_s,<joint>_deg,…` at the times `k / rate_hz`, each joint's angle interpolated
+    /// linearly between steps.
     pub fn to_csv(&self, rate_hz: f64) -> String {
+        let times = self.sample_times(rate_hz);
+        let columns: Vec<Vec<f64>> = self
+            .angles
+            .iter()
+            .map(|a| crate::sim::interpolate(&self.time, a, &times))
+            .collect();
         let mut out = String::from("time_s");
         for n in &self.names {
             out += &format!(",{n}_deg");
         }
         out.push('\n');
-        let mut next = f64::NEG_INFINITY;
-        for (i, &t) in self.time.iter().enumerate() {
-            if t + 1e-9 < next {
-                continue;
-            }
-            next = t + 1.0 / rate_hz;
+        for (i, t) in times.iter().enumerate() {
             out += &format!("{t:.4}");
-            for a in &self.angles {
-                out += &format!(",{:.4}", a[i].to_degrees());
+            for c in &columns {
+                out += &format!(",{:.4}", c[i].to_degrees());
             }
             out.push('\n');
         }
@@ -195,8 +217,38 @@ impl LimbScene {
                     format!("`{}` appears twice", spec.name),
                 ));
             }
+            // Which side's knee this is (`None`: a hip, or any other joint of the URDF).
+            let knee_side = SIDES.iter().position(|s| spec.name == format!("{s}_knee"));
+            let knee = knee_side.is_some();
+            if !knee && matches!(spec.initial_angle_deg, InitialAngle::Named(_)) {
+                return Err(invalid(
+                    field("initial_angle_deg"),
+                    "must be degrees: \"passive_equilibrium\" is a knee's rest".into(),
+                ));
+            }
             let theta0 = initial_angle(&spec.initial_angle_deg, &subject)
                 .map_err(|m| invalid(field("initial_angle_deg"), m))?;
+            let v = spec.initial_velocity_deg_s;
+            if !(v.is_finite() && v.abs() <= 3600.0) || (spec.locked && v != 0.0) {
+                return Err(invalid(
+                    field("initial_velocity_deg_s"),
+                    format!("must lie within ±3600 deg/s, and be 0 for a locked joint, got {v}"),
+                ));
+            }
+            let knee_model = |m: &MomentSpec| {
+                !matches!(
+                    m,
+                    MomentSpec::None
+                        | MomentSpec::SpringDamper { .. }
+                        | MomentSpec::Constant { .. }
+                )
+            };
+            if !knee && spec.moments.iter().any(knee_model) {
+                return Err(invalid(
+                    field("moments"),
+                    "a hip (or any joint but a knee) takes spring_damper, constant or none: the reference and fuzzy moments are knee models".into(),
+                ));
+            }
             if spec.locked {
                 if !spec.moments.is_empty() || spec.stimulation.is_some() {
                     return Err(invalid(
@@ -221,17 +273,8 @@ impl LimbScene {
                 .collect::<Result<Vec<_>, _>>()?
                 .into_iter()
                 .unzip();
-            if let Some(b) = bodies.into_iter().flatten().next() {
-                let side = SIDES.iter().position(|s| spec.name.starts_with(s));
-                match side {
-                    Some(i) if spec.name.ends_with("_knee") => shank_foot[i] = b,
-                    _ => {
-                        return Err(invalid(
-                            field("moments"),
-                            "model files drive knees only".into(),
-                        ));
-                    }
-                }
+            if let (Some(b), Some(side)) = (bodies.into_iter().flatten().next(), knee_side) {
+                shank_foot[side] = b;
             }
             joints.push(Joint {
                 name: spec.name.clone(),
@@ -245,6 +288,16 @@ impl LimbScene {
                     .transpose()?,
             });
         }
+        // Every joint is said: a joint nobody drives or holds would swing unseen.
+        if let Some(missing) = revolute
+            .iter()
+            .find(|r| !file.joints.iter().any(|j| j.name == **r))
+        {
+            return Err(invalid(
+                "joints".into(),
+                format!("`{missing}` is not listed: list every joint (`locked = true` holds one)"),
+            ));
+        }
         let thigh_length_m = subject.segments.thigh_length_m;
         let side = |shank_foot: BodyParams| SideBody {
             thigh_length_m,
@@ -256,6 +309,7 @@ impl LimbScene {
             right: side(shank_foot[1]),
             locked,
             placement: Pose::from_translation(Vector::new(0.0, 0.0, file.pelvis_height_m as Real)),
+            pelvis_mass_kg: PELVIS_MASS * subject.mass_kg,
         };
         Ok(Self {
             path: path.to_path_buf(),
@@ -296,7 +350,11 @@ impl LimbScene {
                 .find(|(n, _)| *n == j.name)
                 .map(|(_, h)| *h)
                 .expect("a free joint of the scene is a free joint of the limb");
-            let joint = KneeJoint::new(&mut world, handle).expect("URDF revolute joint");
+            let joint = KneeJoint::new(&mut world, handle).map_err(|e| SceneError::Invalid {
+                path: self.path.clone(),
+                field: "joints".into(),
+                message: format!("`{}`: {e}", j.name),
+            })?;
             joint.set_state(&mut world, j.theta0, j.omega0);
             let moments = MomentSet::new(j.moments.iter().map(Resolved::build).collect());
             actuators.push(KneeActuator::new(joint, moments));
@@ -318,21 +376,20 @@ impl LimbScene {
             names: self.joint_names(),
             links: w.links.iter().map(|(n, _)| n.clone()).collect(),
             angles: vec![vec![]; self.joints.len()],
-            velocities: vec![vec![]; self.joints.len()],
             ..Default::default()
         };
         for step in 0..=self.steps() {
             traj.time.push(w.t);
             for (k, a) in w.actuators.iter().enumerate() {
                 traj.angles[k].push(a.drive.joint.angle(&w.world));
-                traj.velocities[k].push(a.drive.joint.velocity(&w.world));
             }
             traj.poses.push(w.poses());
             if step == self.steps() {
                 break;
             }
-            for (pw, j) in w.pulsewidths.iter_mut().zip(&self.joints) {
-                *pw = j.stimulation.as_ref().map_or(0.0, |p| p.at(w.t));
+            for (k, j) in self.joints.iter().enumerate() {
+                let pw = j.stimulation.as_ref().map_or(0.0, |p| p.at(w.t));
+                w.set_pulsewidth(k, pw);
             }
             w.step().map_err(|d| SceneError::Invalid {
                 path: self.path.clone(),
@@ -350,7 +407,7 @@ pub struct LimbWorld {
     /// One per free joint, in the scene's order.
     pub actuators: Vec<KneeActuator>,
     /// The pulsewidth each joint's moments see this step (µs).
-    pub pulsewidths: Vec<f64>,
+    pulsewidths: Vec<f64>,
     states: Vec<KneeState>,
     /// Every rigid body by link name.
     pub links: Vec<(String, RigidBodyHandle)>,
@@ -358,6 +415,11 @@ pub struct LimbWorld {
 }
 
 impl LimbWorld {
+    /// Sets the pulsewidth (µs) joint `k`'s moments see from the next step on.
+    pub fn set_pulsewidth(&mut self, k: usize, pw_us: f64) {
+        self.pulsewidths[k] = pw_us;
+    }
+
     /// One step of every joint through the plugin.
     pub fn step(&mut self) -> Result<(), Diverged> {
         self.step_with(|_| {})

@@ -13,7 +13,7 @@ use crate::engine::LegModel;
 use crate::experiment::{Fes, Goniometer, Pendulum, programme_path};
 use crate::identify::stage1::{self, Candidate, PassiveProblem, Stage1Fit, Stage1Settings};
 use crate::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem, Stage2Result};
-use crate::identify::validate::{Validation, predict_fes, predict_passive, validate_passive};
+use crate::identify::validate::{Validation, predict_fes, predict_passive};
 use crate::identify::{Evaluator, TrialSeries};
 use crate::model::Stage2Settings;
 use crate::optim::Observer;
@@ -159,8 +159,9 @@ impl Pipeline {
             self.settings.dynamics,
             stepping,
         )?;
-        let validation = validate_passive(&evaluator, &candidate.body, &candidate.passive)
-            .context("the fitted model does not simulate the validation trial")?;
+        let (validation, valid_predicted) =
+            predict_passive(&evaluator, &candidate.body, &candidate.passive)
+                .context("the fitted model does not simulate the validation trial")?;
 
         // Stage 2: each requested fit, validated on the ×1.1 trial.
         let mut active = Vec::new();
@@ -201,7 +202,7 @@ impl Pipeline {
                 &stage1_model,
                 settings,
             )?;
-            let (v, valid_predicted) =
+            let (v, fes_valid_predicted) =
                 predict_fes(&check, &result.active, result.activation.as_ref())
                     .context("the fitted model does not simulate the FES validation trial")?;
             active.push(ActiveReport {
@@ -216,7 +217,7 @@ impl Pipeline {
             if complete.is_none() {
                 fes_predicted = problem
                     .predict(&result.active, result.activation.as_ref())
-                    .map(|train_predicted| vec![train_predicted, valid_predicted]);
+                    .map(|train_predicted| vec![train_predicted, fes_valid_predicted]);
                 complete = Some((problem, result));
             }
         }
@@ -231,14 +232,10 @@ impl Pipeline {
             stage1_seconds,
         );
         markdown.push_str(&active_report(&active));
-        let pendulum_predicted = [
+        let train_predicted =
             stage1::pendulum_leg(&candidate.body, &candidate.passive, candidate.release_deg)
-                .and_then(|leg| problem.evaluator.predict(leg)),
-            predict_passive(&evaluator, &candidate.body, &candidate.passive).map(|(_, p)| p),
-        ];
-        let [Some(train_predicted), Some(valid_predicted)] = pendulum_predicted else {
-            anyhow::bail!("the fitted passive model does not simulate the pendulum trials");
-        };
+                .and_then(|leg| problem.evaluator.predict(leg))
+                .context("the fitted model does not simulate its training trial")?;
         let figures = Figures {
             pendulum: [
                 (&train, train_predicted.as_slice()),
@@ -404,46 +401,37 @@ impl Figures<'_> {
         let mut add = |file: &str, caption: &str| {
             let _ = writeln!(md, "![{caption}](figures/{file})\n\n*{caption}.*\n");
         };
-        for ((trial, predicted), name) in self
+        let pendulum = self
             .pendulum
             .iter()
             .zip(["pendulum-train", "pendulum-validation"])
-        {
+            .map(|(&(trial, predicted), name)| (name, trial, predicted, None, "stage 1"));
+        let fes = self
+            .fes
+            .iter()
+            .flatten()
+            .zip(["fes-train", "fes-validation"])
+            .map(|(&(trial, predicted, programme), name)| {
+                (name, trial, predicted, Some(programme), "complete model")
+            });
+        for (name, trial, predicted, programme, model) in pendulum.chain(fes) {
             let file = format!("{name}.svg");
-            let series = TrialSeries::of(trial);
-            figures::trial(
+            figures::prediction(
                 &dir.join(&file),
-                &format!("{name}: measured and simulated (stage 1)"),
-                &series.time_s,
-                &series.angle_deg,
+                &format!("{name}: measured and simulated ({model})"),
+                &TrialSeries::of(trial),
                 predicted,
-                None,
+                programme,
             )?;
+            let pw = if programme.is_some() {
+                ", pulsewidth"
+            } else {
+                ""
+            };
             add(
                 &file,
-                &format!("{name}: measured and simulated knee angle, residual"),
+                &format!("{name}: measured and simulated knee angle{pw}, residual"),
             );
-        }
-        if let Some(fes) = &self.fes {
-            for ((trial, predicted, programme), name) in
-                fes.iter().zip(["fes-train", "fes-validation"])
-            {
-                let file = format!("{name}.svg");
-                let series = TrialSeries::of(trial);
-                let pw: Vec<f64> = trial.time_s.iter().map(|&t| programme.at(t)).collect();
-                figures::trial(
-                    &dir.join(&file),
-                    &format!("{name}: measured and simulated (complete model)"),
-                    &series.time_s,
-                    &series.angle_deg,
-                    predicted,
-                    Some(&pw),
-                )?;
-                add(
-                    &file,
-                    &format!("{name}: measured and simulated knee angle, pulsewidth, residual"),
-                );
-            }
         }
         let mut runs = vec![("stage 1", self.stage1.history.as_slice())];
         if let Some(r) = self.complete {

@@ -142,8 +142,8 @@ impl Recorder {
         Ok(())
     }
 
-    /// A limb scene's run, thinned to at most `rate_hz` frames per second: every rigid body
-    /// with its boxes, every joint's angle.
+    /// A limb scene's run at the times `k / rate_hz` (the nearest step's state): every rigid
+    /// body with its boxes, every joint's angle.
     pub fn limb(
         &self,
         boxes: &[crate::engine::VisualBox],
@@ -167,12 +167,8 @@ impl Recorder {
                 .log_static(format!("body/{link}/box"), &b)
                 .map_err(log_err)?;
         }
-        let mut next = f64::NEG_INFINITY;
-        for (i, &t) in traj.time.iter().enumerate() {
-            if t + 1e-9 < next {
-                continue;
-            }
-            next = t + 1.0 / rate_hz;
+        let times = traj.sample_times(rate_hz);
+        for (&t, i) in times.iter().zip(traj.nearest_steps(&times)) {
             self.rec.set_duration_secs(TIMELINE, t);
             for (link, p) in traj.links.iter().zip(&traj.poses[i]) {
                 let tf = Transform3D::from_translation_rotation(

@@ -213,6 +213,9 @@ fn the_same_seed_gives_the_same_run_on_the_truth_plant() {
         "{e}"
     );
     assert!(Task::parse("ramp:3", 5.0, 10.0).is_err());
+    // A step to where the leg already rests is no step.
+    let e = Task::parse("step:5.5", 5.0, 10.0).unwrap_err().to_string();
+    assert!(e.contains("at least 1° from the rest angle"), "{e}");
 }
 
 #[test]
@@ -279,9 +282,17 @@ fn the_lag_of_a_delayed_sine_is_found_by_cross_correlation() {
     let times: Vec<f64> = (0..500).map(|k| k as f64 * dt).collect();
     let reference: Vec<f64> = times.iter().map(|&t| r(t)).collect();
     let angle: Vec<f64> = times.iter().map(|&t| r(t - 0.3)).collect();
-    let lag = control::lag(&reference, &angle, dt);
+    let lag = control::lag(&reference, &angle, dt, 2.0);
     assert!((lag - 0.3).abs() < 0.01, "{lag}");
-    assert!(control::lag(&reference, &reference, dt).abs() < 1e-12);
+    assert!(control::lag(&reference, &reference, dt, 2.0).abs() < 1e-12);
+    // At 1 Hz the 0.3 s delay recurs every 1 s: the score searches below half a period.
+    let fast = |t: f64| (std::f64::consts::TAU * t).sin();
+    let reference: Vec<f64> = times.iter().map(|&t| fast(t)).collect();
+    let angle: Vec<f64> = times.iter().map(|&t| fast(t - 0.3)).collect();
+    let task = Task::parse("sine:1:20:60", 5.0, 20.0).unwrap();
+    let half = task.shortest_period().unwrap() / 2.0;
+    let lag = control::lag(&reference, &angle, dt, half);
+    assert!((lag - 0.3).abs() < 0.01, "{lag}");
 }
 
 /// MATLAB's sampled centroid of one output term clipped at `alpha`, computed here point by

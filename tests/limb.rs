@@ -190,6 +190,10 @@ moments = [{ type = "spring_damper", stiffness_nm_per_rad = 10.0, damping_nms_pe
 name = "right_hip"
 locked = true
 initial_angle_deg = -90.0
+[[joints]]
+name = "right_knee"
+locked = true
+initial_angle_deg = 90.0
 "#;
 
 #[test]
@@ -275,6 +279,14 @@ initial_angle_deg = -90.0
 name = "left_knee"
 initial_angle_deg = 30.0
 moments = [{ type = "spring_damper", stiffness_nm_per_rad = 20.0, damping_nms_per_rad = 0.0, rest_angle_deg = 90.0 }]
+[[joints]]
+name = "right_hip"
+locked = true
+initial_angle_deg = -90.0
+[[joints]]
+name = "right_knee"
+locked = true
+initial_angle_deg = 90.0
 "#,
         );
         let mut w = limb.world().unwrap();
@@ -326,8 +338,24 @@ fn limb_scene_errors_name_the_field() {
             "field `joints[0].name`: `left_elbow` is not a revolute joint of the URDF",
         ),
         (
-            "[[joints]]\nname = \"left_hip\"\nlocked = true\ninitial_angle_deg = 0.0\nmoments = [{ type = \"passive_reference\" }]\n",
+            "[[joints]]\nname = \"left_knee\"\nlocked = true\ninitial_angle_deg = 0.0\nmoments = [{ type = \"passive_reference\" }]\n",
             "field `joints[0].locked`: a locked joint takes no moments",
+        ),
+        (
+            "[[joints]]\nname = \"left_hip\"\ninitial_angle_deg = 0.0\nmoments = [{ type = \"passive_reference\" }]\n",
+            "field `joints[0].moments`: a hip (or any joint but a knee) takes spring_damper, constant or none",
+        ),
+        (
+            "[[joints]]\nname = \"left_hip\"\ninitial_angle_deg = \"passive_equilibrium\"\n",
+            "field `joints[0].initial_angle_deg`: must be degrees",
+        ),
+        (
+            "[[joints]]\nname = \"left_hip\"\nlocked = true\ninitial_angle_deg = 0.0\ninitial_velocity_deg_s = 10.0\n",
+            "field `joints[0].initial_velocity_deg_s`: must lie within ±3600 deg/s, and be 0 for a locked joint",
+        ),
+        (
+            "[[joints]]\nname = \"left_knee\"\ninitial_angle_deg = 0.0\n",
+            "field `joints`: `left_hip` is not listed",
         ),
         (
             "[[joints]]\nname = \"left_knee\"\ninitial_angle_deg = 0.0\n[[joints]]\nname = \"left_knee\"\ninitial_angle_deg = 0.0\n",

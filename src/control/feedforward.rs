@@ -10,7 +10,7 @@ use crate::dynamics::RigidBody;
 use crate::model::ModelFile;
 use crate::moments::activation::Activation;
 use crate::moments::fuzzy::{FuzzyActive, FuzzyPassive};
-use crate::stimulation::MAX_PULSEWIDTH_US;
+use crate::stimulation::{MAX_PULSEWIDTH_US, PULSE_RATE_HZ};
 
 use super::{ControlError, Task};
 
@@ -29,16 +29,11 @@ pub struct FeedForward {
 
 impl FeedForward {
     pub fn new(model: &ModelFile, task: Task) -> Result<Self, ControlError> {
-        let incomplete = || ControlError::Incomplete(model.subject.clone());
-        let body = model.body.ok_or_else(incomplete)?;
+        let (body, passive, active) = super::complete_parts(model)?;
         Ok(Self {
             body: RigidBody::new(body),
-            passive: model.passive.as_ref().ok_or_else(incomplete)?.moment()?,
-            active: model
-                .active
-                .as_ref()
-                .ok_or_else(incomplete)?
-                .knee_moment(model.activation.as_ref())?,
+            passive,
+            active,
             task,
         })
     }
@@ -79,8 +74,10 @@ impl FeedForward {
         invert(moment, self.needed_moment(t), hi)
     }
 
-    /// The feedforward pulsewidth (µs, within 0–500) for the pulse at `t`.
+    /// The feedforward pulsewidth (µs, within 0–500) for the pulse at `t`: what the middle of
+    /// the 40 ms the pulse holds for needs (half a pulse interval ahead), plus the dead time.
     pub fn pulsewidth(&self, t: f64) -> f64 {
+        let t = t + 0.5 / PULSE_RATE_HZ;
         match self.active.activation() {
             None => self.input(t, MAX_PULSEWIDTH_US),
             Some(stage) => {

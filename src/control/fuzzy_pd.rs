@@ -1,5 +1,6 @@
 //! A fuzzy PD controller on our own Mamdani engine: error `e = r − y` (deg) and its rate `ė`
-//! (deg/s, through the same first-order filter as the PID's derivative), each scaled onto
+//! (deg/s, through a first-order filter like the PID's; unlike the PID's, on the error, so it
+//! also answers changes of the reference), each scaled onto
 //! [−1, 1] and read by five regular triangles NB…PB; the 25 rules of the MacVicar-Whelan
 //! table conclude term `clamp(i + j − 2, 0, 4)` (a larger error or a faster-growing one asks
 //! for more stimulation); `u = b + S_u · FIS(S_e e, S_ė ė)`, clamped to 0–500 µs.

@@ -29,9 +29,11 @@ use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::experiment::{ExperimentError, passive_equilibrium, reference_moments};
 use crate::model::ModelFile;
 use crate::moments::MomentSet;
+use crate::moments::fuzzy::{FuzzyActive, FuzzyPassive};
 use crate::moments::reference::Fatigue;
 use crate::sim::Diverged;
 use crate::stimulation::{PULSE_RATE_HZ, PulseTrain, deliverable};
+use crate::subject::BodyParams;
 use crate::subject::Subject;
 
 #[derive(Debug, thiserror::Error)]
@@ -57,12 +59,10 @@ pub struct Plant {
     pub rest_deg: f64,
 }
 
-/// The identified complete model on the rapier leg (the design side), from its own rest.
-pub fn model_plant(
+/// The parts of a complete model: body, passive and active moment.
+pub(crate) fn complete_parts(
     model: &ModelFile,
-    leg: &LegModel,
-    stepping: Stepping,
-) -> Result<Plant, ControlError> {
+) -> Result<(BodyParams, FuzzyPassive, FuzzyActive), ControlError> {
     let incomplete = || ControlError::Incomplete(model.subject.clone());
     let body = model.body.ok_or_else(incomplete)?;
     let passive = model.passive.as_ref().ok_or_else(incomplete)?.moment()?;
@@ -71,6 +71,16 @@ pub fn model_plant(
         .as_ref()
         .ok_or_else(incomplete)?
         .knee_moment(model.activation.as_ref())?;
+    Ok((body, passive, active))
+}
+
+/// The identified complete model on the rapier leg (the design side), from its own rest.
+pub fn model_plant(
+    model: &ModelFile,
+    leg: &LegModel,
+    stepping: Stepping,
+) -> Result<Plant, ControlError> {
+    let (body, passive, active) = complete_parts(model)?;
     let rest = RigidBody::new(body)
         .rest_angle(|theta| passive.eval_deg(theta.to_degrees(), 0.0), 0.0)
         .ok_or(ControlError::NoRest)?;
@@ -290,9 +300,14 @@ impl Score {
             max_error_deg: errors.iter().fold(0.0f64, |m, e| m.max(e.abs())),
             overshoot_pct,
             settling_s,
-            lag_s: task
-                .oscillates()
-                .then(|| lag(&run.reference_deg, &run.angle_deg, sample_interval(run))),
+            lag_s: task.shortest_period().map(|period| {
+                lag(
+                    &run.reference_deg,
+                    &run.angle_deg,
+                    sample_interval(run),
+                    MAX_LAG_S.min(period / 2.0),
+                )
+            }),
             mean_pulsewidth_us: run.pulsewidth_us.iter().sum::<f64>() / n,
         }
     }
@@ -306,20 +321,21 @@ fn sample_interval(run: &ControlRun) -> f64 {
     }
 }
 
-/// Longest lag the cross-correlation looks at (s).
+/// Longest lag a score looks for (s).
 const MAX_LAG_S: f64 = 2.0;
 
 /// The delay `d ≥ 0` (s) that best aligns `y(t)` with `r(t − d)`: the peak of the correlation
 /// coefficient of the overlapping parts, `ρ(k) = corr(r_0…r_{n−1−k}, y_k…y_{n−1})`, over whole
-/// samples `k ≤ MAX_LAG_S / dt` (and half the run), refined by the parabola through the peak
-/// and its neighbours.
-pub fn lag(reference: &[f64], angle: &[f64], dt: f64) -> f64 {
+/// samples `k ≤ max_lag_s / dt` (and half the run), refined by the parabola through the peak
+/// and its neighbours. Periodic signals repeat their correlation every period: keep
+/// `max_lag_s` below half the shortest one.
+pub fn lag(reference: &[f64], angle: &[f64], dt: f64, max_lag_s: f64) -> f64 {
     let n = reference.len().min(angle.len());
     if n < 4 {
         return 0.0;
     }
     let c = |k: usize| correlation(&reference[..n - k], &angle[k..n]);
-    let kmax = ((MAX_LAG_S / dt) as usize).min(n / 2);
+    let kmax = ((max_lag_s / dt) as usize).min(n / 2);
     let cs: Vec<f64> = (0..=kmax).map(c).collect();
     let best = (0..cs.len())
         .max_by(|&a, &b| cs[a].total_cmp(&cs[b]))

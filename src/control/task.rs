@@ -59,6 +59,9 @@ impl Task {
             }
         };
         match (kind, numbers.as_slice()) {
+            ("step", &[target]) if (target - rest_deg).abs() < 1.0 => Err(err(&format!(
+                "the step must move at least 1° from the rest angle ({rest_deg:.2}°)"
+            ))),
             ("step", &[target]) => Ok(Task::Step {
                 from: rest_deg,
                 target: angle(target)?,
@@ -107,9 +110,14 @@ impl Task {
         }
     }
 
-    /// Whether the task is periodic-like (sine, chirp): its score includes the lag.
-    pub fn oscillates(&self) -> bool {
-        matches!(self, Task::Sine { .. } | Task::Chirp { .. })
+    /// The shortest period of a sine or chirp (s); `None` for steps and holds. A lag is
+    /// unambiguous only below half of it.
+    pub fn shortest_period(&self) -> Option<f64> {
+        match *self {
+            Task::Sine { freq_hz, .. } => Some(1.0 / freq_hz),
+            Task::Chirp { f0_hz, f1_hz, .. } => Some(1.0 / f0_hz.max(f1_hz)),
+            Task::Step { .. } | Task::Hold { .. } => None,
+        }
     }
 
     /// A step's start and target.

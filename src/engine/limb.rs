@@ -36,6 +36,7 @@ pub struct LimbSetup {
     pub locked: Vec<(String, f64)>,
     /// Where the pelvis is.
     pub placement: Pose,
+    pub pelvis_mass_kg: f64,
 }
 
 /// A lower limb in a world.
@@ -112,6 +113,43 @@ impl LimbModel {
             for link in ["thigh", "shank", "foot"] {
                 model.link(&format!("{side}_{link}"))?;
             }
+            // The chain pelvis → thigh → shank → foot, as the joints' names say.
+            for (joint, parent, child) in [
+                ("hip", "pelvis".to_string(), format!("{side}_thigh")),
+                ("knee", format!("{side}_thigh"), format!("{side}_shank")),
+                ("ankle", format!("{side}_shank"), format!("{side}_foot")),
+            ] {
+                let j = &model.robot.joints[model.joint(&format!("{side}_{joint}"))?];
+                if j.parent.link != parent || j.child.link != child {
+                    return Err(structure(
+                        path,
+                        format!("joint `{side}_{joint}` must join `{parent}` to `{child}`"),
+                    ));
+                }
+            }
+            // The thigh runs along its frame's +x (its inertia is laid out so); the ankle sits
+            // away from the knee (it gives the shank's direction).
+            let [x, y, z] = model.robot.joints[model.joint(&format!("{side}_knee"))?]
+                .origin
+                .xyz
+                .0;
+            if !(x > 0.0 && y == 0.0 && z == 0.0) {
+                return Err(structure(
+                    path,
+                    format!("joint `{side}_knee` must sit along the thigh's +x, got {x} {y} {z}"),
+                ));
+            }
+            let ankle = model.robot.joints[model.joint(&format!("{side}_ankle"))?]
+                .origin
+                .xyz
+                .0;
+            let norm = ankle.iter().map(|c| c * c).sum::<f64>().sqrt();
+            if !(norm >= 1e-3 && norm.is_finite()) {
+                return Err(structure(
+                    path,
+                    format!("joint `{side}_ankle` must sit away from the knee"),
+                ));
+            }
         }
         Ok(model)
     }
@@ -137,7 +175,12 @@ impl LimbModel {
         self.robot
             .joints
             .iter()
-            .filter(|j| !matches!(j.joint_type, urdf_rs::JointType::Fixed))
+            .filter(|j| {
+                matches!(
+                    j.joint_type,
+                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous
+                )
+            })
             .map(|j| j.name.clone())
             .collect()
     }
@@ -237,6 +280,9 @@ impl LimbModel {
                 iyz: 0.0,
             };
         }
+        // The pelvis is fixed: only its mass is de Leva's (its inertia does not act).
+        let pelvis = self.link("pelvis")?;
+        robot.links[pelvis].inertial.mass.value = setup.pelvis_mass_kg;
         for (name, angle) in &setup.locked {
             let j = self.joint(name)?;
             let joint = &mut robot.joints[j];
@@ -254,7 +300,6 @@ impl LimbModel {
         // A joint locked onto the fixed pelvis fixes its child to the world: the child becomes
         // a fixed root of its own multibody (what a locked hip is, with fewer links to solve;
         // a seated knee then steps exactly like the single leg's).
-        let pelvis = self.link("pelvis")?;
         let fixed_roots: Vec<usize> = blueprint
             .joints
             .iter()

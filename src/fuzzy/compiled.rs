@@ -118,7 +118,9 @@ pub struct Compiled {
 }
 
 impl Compiled {
-    /// `None` when a rule has a "don't care" or NOT clause, or the grid is too large.
+    /// `None` when a rule has a "don't care" or NOT clause, or the grid is too large (more
+    /// than `MAX_CELLS` antecedents, `INPUTS` inputs, `TERMS` terms per input or `OUTPUTS`
+    /// output terms): the generic path evaluates those.
     pub fn new(inputs: &[Variable], outputs: usize, rules: &[Rule]) -> Option<Self> {
         let terms: Vec<usize> = inputs.iter().map(|v| v.terms.len()).collect();
         let cells: usize = terms.iter().product();

@@ -37,22 +37,15 @@ pub fn validate_passive(
     body: &crate::subject::BodyParams,
     passive: &crate::moments::fuzzy::PassiveModel,
 ) -> Option<Validation> {
-    let (release_deg, predicted) = predict_passive(evaluator, body, passive)?;
-    Some(measure(
-        Protocol::Pendulum,
-        &evaluator.trial.angle_deg,
-        &predicted,
-        release_deg,
-    ))
+    predict_passive(evaluator, body, passive).map(|(v, _)| v)
 }
 
-/// The release angle (deg) [`validate_passive`] finds and the angles (deg) it predicts at the
-/// trial's times.
+/// [`validate_passive`] with the predicted angles (deg) at the trial's samples.
 pub fn predict_passive(
     evaluator: &Evaluator,
     body: &crate::subject::BodyParams,
     passive: &crate::moments::fuzzy::PassiveModel,
-) -> Option<(f64, Vec<f64>)> {
+) -> Option<(Validation, Vec<f64>)> {
     let a0 = evaluator.trial.angle_deg[0];
     let (mut lo, mut hi) = (a0 - RELEASE_WINDOW_DEG, a0 + RELEASE_WINDOW_DEG);
     let g = (5f64.sqrt() - 1.0) / 2.0;
@@ -70,7 +63,13 @@ pub fn predict_passive(
     }
     let release_deg = 0.5 * (lo + hi);
     let predicted = evaluator.predict(pendulum_leg(body, passive, release_deg)?)?;
-    Some((release_deg, predicted))
+    let v = measure(
+        Protocol::Pendulum,
+        &evaluator.trial.angle_deg,
+        &predicted,
+        release_deg,
+    );
+    Some((v, predicted))
 }
 
 /// MSE and largest error of `predicted` against `measured`.
@@ -173,13 +172,5 @@ pub fn predict_model(
         fit.settings.dynamics,
         fit.settings.stepping(),
     )?;
-    let (release_deg, predicted) =
-        predict_passive(&evaluator, body, passive).ok_or(ValidateError::Failed)?;
-    let v = measure(
-        Protocol::Pendulum,
-        &evaluator.trial.angle_deg,
-        &predicted,
-        release_deg,
-    );
-    Ok((v, predicted))
+    predict_passive(&evaluator, body, passive).ok_or(ValidateError::Failed)
 }

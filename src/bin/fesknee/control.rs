@@ -16,9 +16,15 @@ use crate::args::{ControlArgs, ControllerArg};
 const TUNE_GENERATIONS: usize = 30;
 
 pub fn cmd_control(a: &ControlArgs) -> Result<()> {
-    let max = fesknee::sim::MAX_DURATION_S;
-    if !(a.duration > 0.0 && a.duration <= max) {
-        bail!("--duration must be in (0, {max}] s, got {}", a.duration);
+    let (min, max) = (
+        1.0 / fesknee::stimulation::PULSE_RATE_HZ,
+        fesknee::sim::MAX_DURATION_S,
+    );
+    if !(a.duration >= min && a.duration <= max) {
+        bail!(
+            "--duration must be in [{min}, {max}] s (at least one pulse), got {}",
+            a.duration
+        );
     }
     if !(0.0..=10.0).contains(&a.noise_deg) {
         bail!("--noise-deg must be in [0, 10]°, got {}", a.noise_deg);
@@ -32,6 +38,7 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
     let stepping = fesknee::experiment::STEPPING;
     let model = ModelFile::load(&a.model)?;
     let design_plant = control::model_plant(&model, &leg, stepping)?;
+    let design_rest = design_plant.rest_deg;
     let mut plant = match &a.truth {
         Some(s) => {
             let mut truth = Subject::load(s)?;
@@ -41,7 +48,7 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
             }
             control::truth_plant(&truth, &leg, stepping)?
         }
-        None => control::model_plant(&model, &leg, stepping)?,
+        None => design_plant,
     };
     let mut design = match a.gains.as_deref().filter(|p| !a.tune || p.exists()) {
         Some(p) => read_gains(kind, p)?,
@@ -49,7 +56,7 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
     };
     if a.tune {
         // Always on the model (a step from the model's own rest): the plant only evaluates.
-        let task = Task::parse(&a.task, design_plant.rest_deg, a.duration)?;
+        let task = Task::parse(&a.task, design_rest, a.duration)?;
         let tuning = control::Tuning::new(
             &model,
             &leg,

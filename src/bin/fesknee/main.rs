@@ -198,12 +198,16 @@ fn cmd_simulate(
     (out, record): (Option<&Path>, Option<&Path>),
     stimulation: Option<&Path>,
 ) -> Result<()> {
-    if !(rate > 0.0 && rate <= 10_000.0) {
-        bail!("--rate must be in (0, 10000] Hz, got {rate}");
-    }
+    check_rate(rate)?;
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     if fesknee::limb_scene::is_limb_scene(&text) {
+        if out.is_some_and(fesknee::import::is_motion_file) {
+            bail!(
+                "{}: a limb scene writes one column per joint as CSV, not an OpenSim motion file",
+                path.display()
+            );
+        }
         if backend != Backend::Rapier || stimulation.is_some() {
             bail!(
                 "{}: a limb scene runs on rapier only and names each joint's stimulation itself (no --dynamics, --stimulation)",
@@ -468,6 +472,14 @@ fn cmd_validate(
     Ok(())
 }
 
+/// An output sample rate: (0, 10 kHz].
+fn check_rate(rate: f64) -> Result<()> {
+    if !(rate > 0.0 && rate <= 10_000.0) {
+        bail!("--rate must be in (0, 10000] Hz, got {rate}");
+    }
+    Ok(())
+}
+
 fn cmd_export(
     model: &Path,
     (stimulation, release_deg, duration): (Option<&Path>, Option<f64>, Option<f64>),
@@ -477,9 +489,7 @@ fn cmd_export(
 ) -> Result<()> {
     use fesknee::engine::EngineLeg;
     use fesknee::moments::MomentSet;
-    if !(rate > 0.0 && rate <= 10_000.0) {
-        bail!("--rate must be in (0, 10000] Hz, got {rate}");
-    }
+    check_rate(rate)?;
     let file = ModelFile::load(model)?;
     let leg = LegModel::load(urdf)?;
     let stepping = fesknee::experiment::STEPPING;
@@ -505,6 +515,9 @@ fn cmd_export(
             (p.leg, p.moments, Some(programme), end)
         }
     };
+    if default_s <= 0.0 && duration.is_none() {
+        bail!("the programme is empty: give --duration");
+    }
     let duration = duration.unwrap_or(default_s);
     let max = fesknee::sim::MAX_DURATION_S;
     if !(duration > 0.0 && duration <= max) {
@@ -551,25 +564,19 @@ fn cmd_plot(
         LegModel::load(&files.urdf)?,
     )
     .with_context(|| format!("simulating {} on {}", model.display(), data.display()))?;
-    let series = TrialSeries::of(&trial);
-    let pulsewidth: Option<Vec<f64>> = match (&programme, &trial.pulsewidth_us) {
-        (Some(p), _) => Some(trial.time_s.iter().map(|&t| p.at(t)).collect()),
-        (None, Some(pw)) => Some(pw.clone()),
-        (None, None) => None,
-    };
+    let programme = programme.or_else(|| fesknee::identify::stage2::programme_of(&trial));
     let title = format!(
         "{} on {}: MSE {:.3} deg²",
         model.display(),
         data.display(),
         v.mse
     );
-    fesknee::figures::trial(
+    fesknee::figures::prediction(
         out,
         &title,
-        &series.time_s,
-        &series.angle_deg,
+        &TrialSeries::of(&trial),
         &predicted,
-        pulsewidth.as_deref(),
+        programme.as_ref(),
     )?;
     eprintln!("wrote {}", out.display());
     Ok(())
