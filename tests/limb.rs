@@ -177,15 +177,8 @@ fn two_link(w: &LimbWorld, limb: &LimbScene, g: f64) -> TwoLink {
     }
 }
 
-const HARNESS_LEFT: &str = r#"
-[[joints]]
-name = "left_hip"
-initial_angle_deg = -70.0
-moments = [{ type = "spring_damper", stiffness_nm_per_rad = 5.0, damping_nms_per_rad = 1.0, rest_angle_deg = -90.0 }]
-[[joints]]
-name = "left_knee"
-initial_angle_deg = 60.0
-moments = [{ type = "spring_damper", stiffness_nm_per_rad = 10.0, damping_nms_per_rad = 0.5, rest_angle_deg = 80.0 }]
+/// The right leg held hanging straight, out of the way of the left one.
+const RIGHT_LEG_LOCKED: &str = r#"
 [[joints]]
 name = "right_hip"
 locked = true
@@ -196,9 +189,20 @@ locked = true
 initial_angle_deg = 90.0
 "#;
 
+const HARNESS_LEFT: &str = r#"
+[[joints]]
+name = "left_hip"
+initial_angle_deg = -70.0
+moments = [{ type = "spring_damper", stiffness_nm_per_rad = 5.0, damping_nms_per_rad = 1.0, rest_angle_deg = -90.0 }]
+[[joints]]
+name = "left_knee"
+initial_angle_deg = 60.0
+moments = [{ type = "spring_damper", stiffness_nm_per_rad = 10.0, damping_nms_per_rad = 0.5, rest_angle_deg = 80.0 }]
+"#;
+
 #[test]
 fn harness_leg_follows_the_planar_two_link_equations() {
-    let limb = load("harness", HARNESS_LEFT);
+    let limb = load("harness", &format!("{HARNESS_LEFT}{RIGHT_LEG_LOCKED}"));
     let traj = limb.run().unwrap();
     assert_eq!(traj.names, ["left_hip", "left_knee"]);
     let w = limb.world().unwrap();
@@ -238,7 +242,7 @@ fn harness_leg_follows_the_planar_two_link_equations() {
     // gets no moments): both torques act, the motion is the same.
     let own = load(
         "harness-own",
-        &HARNESS_LEFT.replace(
+        &format!("{HARNESS_LEFT}{RIGHT_LEG_LOCKED}").replace(
             "moments = [{ type = \"spring_damper\", stiffness_nm_per_rad = 5.0, damping_nms_per_rad = 1.0, rest_angle_deg = -90.0 }]\n",
             "",
         ),
@@ -271,23 +275,17 @@ fn without_gravity_internal_moments_keep_the_angular_momentum_about_the_hip_at_z
         let limb = load_at(
             "momentum",
             dt,
-            r#"
+            &format!(
+                r#"
 [[joints]]
 name = "left_hip"
 initial_angle_deg = -90.0
 [[joints]]
 name = "left_knee"
 initial_angle_deg = 30.0
-moments = [{ type = "spring_damper", stiffness_nm_per_rad = 20.0, damping_nms_per_rad = 0.0, rest_angle_deg = 90.0 }]
-[[joints]]
-name = "right_hip"
-locked = true
-initial_angle_deg = -90.0
-[[joints]]
-name = "right_knee"
-locked = true
-initial_angle_deg = 90.0
-"#,
+moments = [{{ type = "spring_damper", stiffness_nm_per_rad = 20.0, damping_nms_per_rad = 0.0, rest_angle_deg = 90.0 }}]
+{RIGHT_LEG_LOCKED}"#
+            ),
         );
         let mut w = limb.world().unwrap();
         w.world.gravity = rapier3d::prelude::Vector::ZERO;
