@@ -8,8 +8,10 @@ mod common;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 
-use fesknee::engine::LegModel;
+use fesknee::control::{ControllerKind, Design};
+use fesknee::engine::{LegModel, LimbModel, LimbSetup, SideBody, Stepping};
 use fesknee::fuzzy::fis_file::from_fis;
+use fesknee::limb_scene::LimbScene;
 use fesknee::model::ModelFile;
 use fesknee::moments::KneeState;
 use fesknee::moments::fuzzy::{MfShape, PassiveModel};
@@ -153,6 +155,71 @@ fn data_file_readers_never_panic() {
     never_panics("urdf", &file("urdf/leg.urdf"), 4, |t| {
         LegModel::from_str(t, Path::new("leg.urdf")).is_ok()
     });
+    never_panics(
+        "controller gains",
+        r#"{"kp": 1.5, "ki": 2, "kd": 0.5, "derivative_tau_s": 0.1, "bias_us": 150}"#,
+        9,
+        |t| Design::from_json(ControllerKind::FfPid, t).is_ok(),
+    );
+    never_panics(
+        "fuzzy PD gains",
+        r#"{"s_error": 0.05, "s_rate": 0.01, "s_output_us": 200, "bias_us": 150, "derivative_tau_s": 0.1}"#,
+        10,
+        |t| Design::from_json(ControllerKind::Fuzzy, t).is_ok(),
+    );
+}
+
+#[test]
+fn limb_readers_never_panic() {
+    // The lower-limb URDF, parsed and built into a world with the default subject.
+    let s1 = Subject::load(&here("scenes/subjects/s1.toml")).unwrap();
+    let side = SideBody {
+        thigh_length_m: 0.42,
+        thigh: fesknee::anthropometry::THIGH.segment(80.0, 0.42),
+        shank_foot: s1.body(),
+    };
+    let setup = LimbSetup {
+        left: side,
+        right: side,
+        locked: vec![("right_hip".into(), 0.3)],
+        placement: rapier3d::prelude::Pose::IDENTITY,
+        pelvis_mass_kg: 9.0,
+    };
+    never_panics("lower-limb urdf", &file("urdf/lower_limb.urdf"), 11, |t| {
+        let Ok(limb) = LimbModel::from_str(t, Path::new("limb.urdf")) else {
+            return false;
+        };
+        let mut world = Stepping {
+            dt: 0.001,
+            substeps: 1,
+        }
+        .world();
+        limb.insert_into(&mut world, &setup).is_ok() && limb.visual_boxes(&setup).is_ok()
+    });
+    // A limb scene, built and stepped a little.
+    let dir = std::env::temp_dir().join(format!("fesknee-robust-limb-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let valid = file("scenes/harness.toml")
+        .replace(
+            "\"subjects/s1-truth.toml\"",
+            &format!("{:?}", here("scenes/subjects/s1-truth.toml")),
+        )
+        .replace(
+            "\"../urdf/lower_limb.urdf\"",
+            &format!("{:?}", here("urdf/lower_limb.urdf")),
+        );
+    let path = dir.join("limb.toml");
+    never_panics("limb scene", &valid, 12, |t| {
+        std::fs::write(&path, t).unwrap();
+        let Ok(scene) = LimbScene::load(&path) else {
+            return false;
+        };
+        let Ok(mut w) = scene.world() else {
+            return false;
+        };
+        (0..20).all(|_| w.step().is_ok())
+    });
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

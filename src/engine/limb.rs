@@ -80,7 +80,12 @@ impl LimbModel {
             path: path.to_path_buf(),
             source,
         })?;
-        let robot = urdf_rs::read_from_string(&text).map_err(|e| UrdfError::Malformed {
+        Self::from_str(&text, path)
+    }
+
+    /// Parses lower-limb URDF text; `path` labels errors.
+    pub fn from_str(text: &str, path: &Path) -> Result<Self, UrdfError> {
+        let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Malformed {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
@@ -89,6 +94,16 @@ impl LimbModel {
             robot,
         };
         model.link("pelvis")?;
+        if let Some(j) = model.robot.joints.iter().find(|j| {
+            let o = &j.origin;
+            !(o.xyz.0.iter().chain(&o.rpy.0).all(|v| v.is_finite())
+                && j.axis.xyz.0.iter().all(|v| v.is_finite()))
+        }) {
+            return Err(structure(
+                path,
+                format!("joint `{}` has a non-finite origin or axis", j.name),
+            ));
+        }
         for side in SIDES {
             for (name, revolute) in [("hip", true), ("knee", true), ("ankle", false)] {
                 let j = model.joint(&format!("{side}_{name}"))?;
