@@ -373,7 +373,17 @@ pub(crate) fn resolve(
         move |source| SceneError::Fuzzy { path, source }
     };
     let model = |p: &Path| -> Result<ModelFile, SceneError> {
-        let file = ModelFile::load(&dir.join(p))?;
+        let file = match ModelFile::load(&dir.join(p)) {
+            Err(ModelError::Io { path, source })
+                if source.kind() == std::io::ErrorKind::NotFound =>
+            {
+                return Err(invalid(format!(
+                    "{} does not exist: identify a model first (`fesknee pipeline` writes out/model.json)",
+                    path.display()
+                )));
+            }
+            other => other?,
+        };
         file.check_subject(subject)?;
         Ok(file)
     };

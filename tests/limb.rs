@@ -356,6 +356,10 @@ fn limb_scene_errors_name_the_field() {
             "field `joints`: `left_hip` is not listed",
         ),
         (
+            "[[joints]]\nname = \"left_knee\"\ninitial_angle_deg = 0.0\nmoments = [{ type = \"fuzzy_passive\", model = \"no-such-model.json\" }]\n",
+            "no-such-model.json does not exist: identify a model first (`fesknee pipeline` writes out/model.json)",
+        ),
+        (
             "[[joints]]\nname = \"left_knee\"\ninitial_angle_deg = 0.0\n[[joints]]\nname = \"left_knee\"\ninitial_angle_deg = 0.0\n",
             "field `joints[1].name`: `left_knee` appears twice",
         ),
