@@ -10,7 +10,10 @@ use std::path::{Path, PathBuf};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfMultibodyOptions, UrdfRobot, urdf_rs};
 
-use super::urdf::{UrdfError, loader_options, remove_link, settle_multibodies, shank_foot_mass};
+use super::urdf::{
+    UrdfError, loader_options, parse_urdf, read_urdf, remove_link, settle_multibodies,
+    shank_foot_mass,
+};
 use crate::anthropometry::SegmentInertia;
 use crate::subject::BodyParams;
 
@@ -76,19 +79,12 @@ impl LimbModel {
     /// `<side>_shank`, `<side>_foot` joined by revolute `<side>_hip`, `<side>_knee` and a fixed
     /// `<side>_ankle`.
     pub fn load(path: &Path) -> Result<Self, UrdfError> {
-        let text = std::fs::read_to_string(path).map_err(|source| UrdfError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_str(&text, path)
+        Self::from_str(&read_urdf(path)?, path)
     }
 
     /// Parses lower-limb URDF text; `path` labels errors.
     pub fn from_str(text: &str, path: &Path) -> Result<Self, UrdfError> {
-        let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Malformed {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        let robot = parse_urdf(text, path)?;
         let model = Self {
             path: path.to_path_buf(),
             robot,

@@ -116,22 +116,31 @@ pub(crate) fn settle_multibodies(
     }
 }
 
+/// The text of the URDF file at `path`.
+pub(crate) fn read_urdf(path: &Path) -> Result<String, UrdfError> {
+    std::fs::read_to_string(path).map_err(|source| UrdfError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// URDF text parsed; `path` labels errors.
+pub(crate) fn parse_urdf(text: &str, path: &Path) -> Result<urdf_rs::Robot, UrdfError> {
+    urdf_rs::read_from_string(text).map_err(|e| UrdfError::Malformed {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
 impl LegModel {
     pub fn load(path: &Path) -> Result<Self, UrdfError> {
-        let text = std::fs::read_to_string(path).map_err(|source| UrdfError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_str(&text, path)
+        Self::from_str(&read_urdf(path)?, path)
     }
 
     /// Parses URDF text; `path` labels errors.
     pub fn from_str(text: &str, path: &Path) -> Result<Self, UrdfError> {
         let err_path = || path.to_path_buf();
-        let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Malformed {
-            path: err_path(),
-            message: e.to_string(),
-        })?;
+        let robot = parse_urdf(text, path)?;
         let knee_urdf = robot
             .joints
             .iter()
