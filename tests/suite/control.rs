@@ -1,8 +1,6 @@
 //! The closed loop and the PID, against hand cases and the exact sampled-data response of a
 //! linear plant.
 
-mod common;
-
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
@@ -220,7 +218,7 @@ fn the_same_seed_gives_the_same_run_on_the_truth_plant() {
 
 #[test]
 fn tuning_on_a_model_is_seeded_bounded_and_never_worse_than_its_start() {
-    let model = common::complete_model();
+    let model = crate::common::complete_model();
     let leg = fesknee::engine::LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
     let stepping = fesknee::engine::Stepping {
         dt: 0.002,
@@ -340,7 +338,7 @@ fn the_fuzzy_pd_answers_hand_cases() {
 
 #[test]
 fn the_feedforward_holds_the_model_where_gravity_and_passive_need_it() {
-    let model = common::complete_model();
+    let model = crate::common::complete_model();
     let body = model.body.unwrap();
     let passive = model.passive.as_ref().unwrap().moment().unwrap();
     let task = Task::Hold { target: 40.0 };

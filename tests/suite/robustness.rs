@@ -3,8 +3,6 @@
 //! short; stray characters) returns a typed error or a value that can be used — never a panic.
 //! Seeded and bounded (a thousand cases per reader), so CI stays fast and failures replay.
 
-mod common;
-
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 
@@ -247,7 +245,7 @@ fn scene_reader_never_panics() {
 
 /// A complete model file as `fit active` writes one.
 fn model_json() -> String {
-    serde_json::to_string_pretty(&common::complete_model()).unwrap()
+    serde_json::to_string_pretty(&crate::common::complete_model()).unwrap()
 }
 
 #[test]

@@ -3,7 +3,6 @@
 use fesknee::optim::{GenerationStats, Observer};
 
 /// Interrupts a run (as Ctrl-C does) once `after` generations have been reported.
-#[allow(dead_code)] // not every test file interrupts runs
 pub struct StopAfter {
     pub seen: usize,
     pub after: usize,
@@ -20,7 +19,6 @@ impl Observer for StopAfter {
 
 /// A complete model of the default subject, as `fit active` writes one: regular fuzzy parts
 /// (grid125) whose active moment rises with the activation, and an activation stage.
-#[allow(dead_code)] // not every test file builds models
 pub fn complete_model() -> fesknee::model::ModelFile {
     use fesknee::moments::activation::Activation;
     use fesknee::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};

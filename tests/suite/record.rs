@@ -1,5 +1,4 @@
 //! Recordings are real `.rrd` files that hold the leg and the knee series.
-#![cfg(feature = "record")]
 
 use std::collections::BTreeSet;
 use std::io::BufReader;

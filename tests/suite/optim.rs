@@ -1,7 +1,6 @@
 //! The GA, MOGA and CMA-ES: toolbox operators by hand, benchmark functions, reproducibility.
 
-mod common;
-use common::StopAfter;
+use crate::common::StopAfter;
 
 use fesknee::optim::encoding::bits_to_int;
 use fesknee::optim::moga::{dominates, fitness, hypervolume_2d, pareto_ranks};

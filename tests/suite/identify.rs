@@ -1,8 +1,7 @@
 //! Stage 1 on small budgets: the problem's genes, failure handling, and recovering a known
 //! fuzzy passive model from a trial it generated.
 
-mod common;
-use common::StopAfter;
+use crate::common::StopAfter;
 
 use std::path::Path;
 

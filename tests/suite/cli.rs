@@ -1,11 +1,9 @@
 //! The command line end to end on small inputs.
 
-mod common;
-
 use std::path::PathBuf;
 use std::process::Command;
 
-use common::complete_model;
+use crate::common::complete_model;
 
 use fesknee::model::ModelFile;
 use fesknee::moments::fuzzy::{MfShape, PassiveModel};
