@@ -360,16 +360,16 @@ fn record(
     complete: Option<&(ActiveProblem, Stage2Result)>,
 ) -> Result<()> {
     use crate::record::Recorder;
-    let rec = Recorder::create(&out.join("fit.rrd"))?;
+    let mut rec = Recorder::create(&out.join("fit.rrd"))?;
     rec.stage1_fit(&fit.history, trial, predicted, &c.passive)?;
     rec.finish()?;
     if let Some((problem, result)) = complete {
-        let rec = Recorder::create(&out.join("fit-active.rrd"))?;
+        let mut rec = Recorder::create(&out.join("fit-active.rrd"))?;
         rec.stage2_fit(problem, result)?;
         rec.finish()?;
     }
     for (traj, trial, name) in experiments {
-        let rec = Recorder::create(&out.join(format!("{name}.rrd")))?;
+        let mut rec = Recorder::create(&out.join(format!("{name}.rrd")))?;
         rec.leg_geometry(&crate::dynamics::LegGeometry::of(truth))?;
         rec.trajectory(traj, 100.0)?;
         rec.trial("measured", trial)?;

@@ -191,8 +191,8 @@ fn a_known_active_model_is_recovered_from_its_own_noise_free_trial() {
     assert!(result.fit.mse.is_finite() && result.activation.is_some());
 }
 
-#[test]
-fn the_papers_moga_keeps_a_non_dominated_front_and_prunes_below_the_mean_weight() {
+/// The papers' MOGA (static grid125), 8 × 3, on a square 40° lift under a 250 µs burst.
+pub(crate) fn small_moga_fit() -> (ActiveProblem, stage2::Stage2Result) {
     let subject = subject();
     let s = Stage2Settings {
         population: 8,
@@ -213,6 +213,12 @@ fn the_papers_moga_keeps_a_non_dominated_front_and_prunes_below_the_mean_weight(
         &mut |_: &GenerationStats| {},
     )
     .unwrap();
+    (p, result)
+}
+
+#[test]
+fn the_papers_moga_keeps_a_non_dominated_front_and_prunes_below_the_mean_weight() {
+    let (_, result) = small_moga_fit();
     let front = &result.fit.front;
     assert!(!front.is_empty());
     for a in front {

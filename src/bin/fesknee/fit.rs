@@ -234,7 +234,7 @@ pub fn record_active_fit(
     problem: &fesknee::identify::stage2::ActiveProblem,
     result: &fesknee::identify::stage2::Stage2Result,
 ) -> Result<()> {
-    let rec = fesknee::record::Recorder::create(path)?;
+    let mut rec = fesknee::record::Recorder::create(path)?;
     rec.stage2_fit(problem, result)?;
     rec.finish()?;
     Ok(())
@@ -257,7 +257,7 @@ pub fn record_fit(
     predicted: &[f64],
     passive: &fesknee::moments::fuzzy::PassiveModel,
 ) -> Result<()> {
-    let rec = fesknee::record::Recorder::create(path)?;
+    let mut rec = fesknee::record::Recorder::create(path)?;
     rec.stage1_fit(history, trial, predicted, passive)?;
     rec.finish()?;
     Ok(())

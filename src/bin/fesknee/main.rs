@@ -273,7 +273,7 @@ fn record_limb(
     traj: &fesknee::limb_scene::JointTrajectory,
     rate: f64,
 ) -> Result<()> {
-    let rec = fesknee::record::Recorder::create(path)?;
+    let mut rec = fesknee::record::Recorder::create(path)?;
     rec.limb(&scene.limb.visual_boxes(&scene.setup)?, traj, rate)?;
     rec.finish()?;
     Ok(())
@@ -310,7 +310,7 @@ fn to_trial(scene: &Scene, backend: Backend, traj: &Trajectory, rate: f64) -> Tr
 
 #[cfg(feature = "record")]
 fn write_recording(path: &Path, scene: &Scene, traj: &Trajectory, rate: f64) -> Result<()> {
-    let rec = fesknee::record::Recorder::create(path)?;
+    let mut rec = fesknee::record::Recorder::create(path)?;
     rec.leg_geometry(&fesknee::dynamics::LegGeometry::of(&scene.subject))?;
     rec.trajectory(traj, rate)?;
     rec.finish()?;
@@ -421,7 +421,7 @@ fn record_experiment(
     traj: &Trajectory,
     trial: &Trial,
 ) -> Result<()> {
-    let rec = fesknee::record::Recorder::create(path)?;
+    let mut rec = fesknee::record::Recorder::create(path)?;
     rec.leg_geometry(&fesknee::dynamics::LegGeometry::of(subject))?;
     rec.trajectory(traj, 100.0)?;
     rec.trial("measured", trial)?;

@@ -10,18 +10,29 @@
 //!   `control/activation`, and the leg's link transforms
 //! - limb scenes: `body/<link>` transforms with their boxes, `joints/<joint>_deg`
 //! - fits: `fit/best_mse`, `fit/mean_mse` on the `generation` timeline; `fit/measured_deg`,
-//!   `fit/simulated_deg` on `sim_time`; `fit/mf/<variable>/<term>` on the `mf_x` timeline
-//!   (x = −1…1 in 201 steps); `fit/surface`: the passive moment over (angle, velocity) as points
+//!   `fit/simulated_deg` on `sim_time`; `fit/mf/<variable>`: the five membership functions
+//!   over the normalised universe as lines (static); `fit/surface`: the passive moment over
+//!   (angle, velocity) as points; stage 2: `fit/pareto_front`, `fit/active_surface/<slice>`
+//!
+//! Every recording carries a blueprint ([`layout`]) built from what was logged.
+
+mod layout;
 
 use std::path::{Path, PathBuf};
 
-use re_sdk::{RecordingStream, RecordingStreamBuilder};
-use re_sdk_types::archetypes::{Boxes3D, Points3D, Scalars, Transform3D};
+use re_sdk::RecordingStream;
+use re_sdk::RecordingStreamBuilder;
+use re_sdk_types::archetypes::{
+    Boxes3D, LineStrips2D, Points2D, Points3D, Scalars, Transform3D, ViewCoordinates,
+};
 use re_sdk_types::components::Color;
 use re_sdk_types::datatypes::Quaternion;
 
 use crate::dynamics::{LegGeometry, LinkPose};
+use crate::fuzzy::Mf;
 use crate::sim::Trajectory;
+pub use layout::GENERATION;
+use layout::Shown;
 
 /// The timeline every series is logged on.
 pub const TIMELINE: &str = "sim_time";
@@ -40,10 +51,20 @@ fn log_err(e: impl std::fmt::Display) -> RecordError {
     RecordError::Log(e.to_string())
 }
 
-/// An open recording.
+/// An open recording: the stream, and what it holds so far (for its blueprint).
 pub struct Recorder {
     rec: RecordingStream,
+    shown: Shown,
 }
+
+/// Term colours NB…PB, cold to warm.
+const TERM_COLORS: [[u8; 3]; 5] = [
+    [60, 90, 200],
+    [80, 170, 220],
+    [120, 120, 120],
+    [230, 150, 60],
+    [200, 50, 50],
+];
 
 impl Recorder {
     /// A recording written to `path` (`.rrd`).
@@ -54,12 +75,18 @@ impl Recorder {
                 path: path.to_path_buf(),
                 message: e.to_string(),
             })?;
-        Ok(Self { rec })
+        Ok(Self {
+            rec,
+            shown: Shown::default(),
+        })
     }
 
-    /// A recording over an existing stream (e.g. an in-memory one in tests).
-    pub fn from_stream(rec: RecordingStream) -> Self {
-        Self { rec }
+    /// Marks `path` as a 3D space with z up (the leg hangs along −z): the viewer then shows it
+    /// upright rather than from below.
+    fn z_up(&self, path: &str) -> Result<(), RecordError> {
+        self.rec
+            .log_static(path, &ViewCoordinates::RIGHT_HAND_Z_UP())
+            .map_err(log_err)
     }
 
     /// Logs one scalar `value` at `path` at time `t` (s).
@@ -69,7 +96,9 @@ impl Recorder {
     }
 
     /// The segment boxes in their link frames (static), after SPEC §2.1's geometry.
-    pub fn leg_geometry(&self, g: &LegGeometry) -> Result<(), RecordError> {
+    pub fn leg_geometry(&mut self, g: &LegGeometry) -> Result<(), RecordError> {
+        self.z_up("leg")?;
+        self.shown.scene = Some("leg");
         let (l1, q2, lf) = (
             g.thigh_length as f32,
             g.shank_length as f32,
@@ -115,7 +144,17 @@ impl Recorder {
     }
 
     /// A whole trajectory, thinned to at most `rate_hz` frames per second.
-    pub fn trajectory(&self, traj: &Trajectory, rate_hz: f64) -> Result<(), RecordError> {
+    pub fn trajectory(&mut self, traj: &Trajectory, rate_hz: f64) -> Result<(), RecordError> {
+        let stimulated = traj.pulsewidth.iter().any(|&p| p > 0.0);
+        self.shown.angle("knee/angle_deg");
+        self.shown.velocity = true;
+        self.shown.moments = true;
+        if stimulated {
+            self.shown.pulsewidth("knee/pulsewidth_us");
+        }
+        for (name, _) in &traj.internal {
+            self.shown.activation(&format!("muscle/{name}"));
+        }
         let mut next = f64::NEG_INFINITY;
         for i in 0..traj.time.len() {
             let t = traj.time[i];
@@ -128,7 +167,9 @@ impl Recorder {
             }
             self.scalar("knee/angle_deg", t, traj.theta[i].to_degrees())?;
             self.scalar("knee/velocity_deg_s", t, traj.omega[i].to_degrees())?;
-            self.scalar("knee/pulsewidth_us", t, traj.pulsewidth[i])?;
+            if stimulated {
+                self.scalar("knee/pulsewidth_us", t, traj.pulsewidth[i])?;
+            }
             let mut total = 0.0;
             for (name, column) in traj.moment_names.iter().zip(&traj.moments) {
                 self.scalar(&format!("moments/{name}"), t, column[i])?;
@@ -145,11 +186,14 @@ impl Recorder {
     /// A limb scene's run at the times `k / rate_hz` (the nearest step's state): every rigid
     /// body with its boxes, every joint's angle.
     pub fn limb(
-        &self,
+        &mut self,
         boxes: &[crate::engine::VisualBox],
         traj: &crate::limb_scene::JointTrajectory,
         rate_hz: f64,
     ) -> Result<(), RecordError> {
+        self.z_up("body")?;
+        self.shown.scene = Some("body");
+        self.shown.joints = true;
         let f32s = |v: [f64; 3]| v.map(|c| c as f32);
         for link in &traj.links {
             let (centers, sizes): (Vec<[f32; 3]>, Vec<[f32; 3]>) = boxes
@@ -187,10 +231,19 @@ impl Recorder {
     /// A closed-loop run at its pulses: reference, measured and true angle, pulsewidth,
     /// activation, and the leg (when its geometry is known) at the true angle.
     pub fn control_run(
-        &self,
+        &mut self,
         run: &crate::control::ControlRun,
         geometry: Option<&LegGeometry>,
     ) -> Result<(), RecordError> {
+        for path in [
+            "control/reference_deg",
+            "control/measured_deg",
+            "control/true_deg",
+        ] {
+            self.shown.angle(path);
+        }
+        self.shown.pulsewidth("control/pulsewidth_us");
+        self.shown.activation("control/activation");
         if let Some(g) = geometry {
             self.leg_geometry(g)?;
         }
@@ -208,26 +261,35 @@ impl Recorder {
     }
 
     /// A measured trial's angles (and pulsewidths) as `trial/<name>/...` series.
-    pub fn trial(&self, name: &str, trial: &crate::trial::Trial) -> Result<(), RecordError> {
+    pub fn trial(&mut self, name: &str, trial: &crate::trial::Trial) -> Result<(), RecordError> {
+        let angle = format!("trial/{name}/angle_deg");
+        let pulsewidth = format!("trial/{name}/pulsewidth_us");
+        let pw = trial
+            .pulsewidth_us
+            .as_ref()
+            .filter(|pw| pw.iter().any(|&p| p > 0.0));
+        self.shown.angle(&angle);
+        if pw.is_some() {
+            self.shown.pulsewidth(&pulsewidth);
+        }
         for (i, &t) in trial.time_s.iter().enumerate() {
-            self.scalar(
-                &format!("trial/{name}/angle_deg"),
-                t,
-                trial.knee_angle_deg[i],
-            )?;
-            if let Some(pw) = &trial.pulsewidth_us {
-                self.scalar(&format!("trial/{name}/pulsewidth_us"), t, pw[i])?;
+            self.scalar(&angle, t, trial.knee_angle_deg[i])?;
+            if let Some(pw) = pw {
+                self.scalar(&pulsewidth, t, pw[i])?;
             }
         }
         Ok(())
     }
 
     /// A fit's convergence (best and mean objective) on the `generation` timeline.
-    fn convergence(&self, history: &[crate::optim::GenerationStats]) -> Result<(), RecordError> {
+    fn convergence(
+        &mut self,
+        history: &[crate::optim::GenerationStats],
+    ) -> Result<(), RecordError> {
+        self.shown.convergence = vec!["fit/best_mse".into(), "fit/mean_mse".into()];
         self.rec.reset_time();
         for h in history {
-            self.rec
-                .set_time_sequence("generation", h.generation as i64);
+            self.rec.set_time_sequence(GENERATION, h.generation as i64);
             for (path, v) in [("fit/best_mse", h.best_ever), ("fit/mean_mse", h.mean)] {
                 if v.is_finite() {
                     self.rec.log(path, &Scalars::single(v)).map_err(log_err)?;
@@ -238,15 +300,16 @@ impl Recorder {
         Ok(())
     }
 
-    /// Measured and simulated angles of a fitted trial, on `sim_time`.
-    fn measured_and_simulated(
-        &self,
-        measured: &crate::identify::TrialSeries,
-        simulated_deg: &[f64],
+    /// An angle series (deg) at `times`, on `sim_time`, in the knee-angle plot.
+    fn angle_series(
+        &mut self,
+        path: &str,
+        times: &[f64],
+        angles_deg: &[f64],
     ) -> Result<(), RecordError> {
-        for (i, &t) in measured.time_s.iter().enumerate() {
-            self.scalar("fit/measured_deg", t, measured.angle_deg[i])?;
-            self.scalar("fit/simulated_deg", t, simulated_deg[i])?;
+        self.shown.angle(path);
+        for (&t, &a) in times.iter().zip(angles_deg) {
+            self.scalar(path, t, a)?;
         }
         Ok(())
     }
@@ -254,32 +317,22 @@ impl Recorder {
     /// A stage-1 fit: convergence, measured vs simulated angle, membership functions and the
     /// passive-moment surface (the papers' Fig. 6, 7 and 9).
     pub fn stage1_fit(
-        &self,
+        &mut self,
         history: &[crate::optim::GenerationStats],
         measured: &crate::identify::TrialSeries,
         simulated_deg: &[f64],
         passive: &crate::moments::fuzzy::PassiveModel,
     ) -> Result<(), RecordError> {
         self.convergence(history)?;
-        self.measured_and_simulated(measured, simulated_deg)?;
-        self.rec.reset_time();
-        let names = crate::moments::fuzzy::TERM_NAMES;
+        self.angle_series("fit/measured_deg", &measured.time_s, &measured.angle_deg)?;
+        self.angle_series("fit/simulated_deg", &measured.time_s, simulated_deg)?;
         for (var, terms) in [
             ("angle", &passive.angle_terms),
             ("velocity", &passive.velocity_terms),
             ("moment", &passive.moment_terms),
         ] {
-            for k in 0..=200 {
-                let x = -1.0 + k as f64 / 100.0;
-                self.rec.set_time_sequence("mf_x", k as i64);
-                for (name, mf) in names.iter().zip(terms.iter()) {
-                    self.rec
-                        .log(format!("fit/mf/{var}/{name}"), &Scalars::single(mf.eval(x)))
-                        .map_err(log_err)?;
-                }
-            }
+            self.membership_functions(var, terms)?;
         }
-        self.rec.reset_time();
         if let Ok(m) = passive.moment() {
             let (amax, vmax) = (1.0 / passive.s_angle, 1.0 / passive.s_velocity);
             let mut points = Vec::new();
@@ -295,19 +348,71 @@ impl Recorder {
                     ]);
                 }
             }
-            self.rec
-                .log_static("fit/surface", &Points3D::new(points))
-                .map_err(log_err)?;
+            self.surface(
+                "fit/surface",
+                "Passive moment (normalised, 001 Fig. 9)",
+                points,
+            )?;
         }
+        Ok(())
+    }
+
+    /// The five terms of `var` over its normalised universe [−1, 1] as lines, one plot. (2D
+    /// views point y down: a membership grade μ is drawn at −μ, so peaks point up.)
+    fn membership_functions(&mut self, var: &str, terms: &[Mf]) -> Result<(), RecordError> {
+        let strips: Vec<Vec<[f32; 2]>> = terms
+            .iter()
+            .map(|mf| {
+                (0..=200)
+                    .map(|k| {
+                        let x = -1.0 + k as f64 / 100.0;
+                        [x as f32, -mf.eval(x) as f32]
+                    })
+                    .collect()
+            })
+            .collect();
+        let n = strips.len();
+        let path = format!("fit/mf/{var}");
+        let lines = LineStrips2D::new(strips)
+            .with_colors(
+                TERM_COLORS
+                    .iter()
+                    .take(n)
+                    .map(|c| Color::from_rgb(c[0], c[1], c[2])),
+            )
+            .with_labels(crate::moments::fuzzy::TERM_NAMES.iter().take(n).copied())
+            .with_radii([0.005f32]);
+        self.rec
+            .log_static(path.as_str(), &lines)
+            .map_err(log_err)?;
+        self.shown
+            .plots2d
+            .push((path, format!("Membership functions: {var} (normalised)")));
+        Ok(())
+    }
+
+    /// A static 3D point surface shown in its own view.
+    fn surface(
+        &mut self,
+        path: &str,
+        title: &str,
+        points: Vec<[f32; 3]>,
+    ) -> Result<(), RecordError> {
+        self.z_up(path)?;
+        self.rec
+            .log_static(path, &Points3D::new(points).with_radii([0.008f32]))
+            .map_err(log_err)?;
+        self.shown.surfaces.push((path.into(), title.into()));
         Ok(())
     }
 
     /// A stage-2 fit: convergence, measured vs simulated angle, the whole simulated trial (leg,
     /// pulsewidth, activation, moments), the Pareto front (MOGA) and slices of the active
     /// moment surface (002 Fig. 13–15: over pulsewidth × angle at rest, pulsewidth × velocity
-    /// at 30°, angle × velocity at 300 µs).
+    /// at 30°, angle × velocity at 300 µs; behind an activation stage, the activation stands
+    /// for the pulsewidth and full activation for 300 µs).
     pub fn stage2_fit(
-        &self,
+        &mut self,
         problem: &crate::identify::stage2::ActiveProblem,
         result: &crate::identify::stage2::Stage2Result,
     ) -> Result<(), RecordError> {
@@ -317,65 +422,132 @@ impl Recorder {
             self.leg_geometry(&problem.evaluator.geometry)?;
             self.trajectory(&traj, 50.0)?;
         }
-        if let Some(simulated) = problem.predict(&result.active, activation) {
-            self.measured_and_simulated(&problem.evaluator.trial, &simulated)?;
-        }
+        // The simulated angle is the trajectory's `knee/angle_deg`; the measured one beside it.
+        let trial = &problem.evaluator.trial;
+        self.angle_series("fit/measured_deg", &trial.time_s, &trial.angle_deg)?;
         self.rec.reset_time();
-        if !result.fit.front.is_empty() {
-            let points: Vec<[f32; 3]> = result
-                .fit
-                .front
-                .iter()
-                .map(|&[mse, w]| [mse as f32, w as f32, 0.0])
-                .collect();
-            self.rec
-                .log_static("fit/pareto_front", &Points3D::new(points))
-                .map_err(log_err)?;
+        let a = &result.active;
+        let input = if activation.is_some() {
+            "activation"
+        } else {
+            "pulsewidth"
+        };
+        for (var, terms) in [
+            (input, &a.pulsewidth_terms),
+            ("angle", &a.angle_terms),
+            ("velocity", &a.velocity_terms),
+            ("moment", &a.moment_terms),
+        ] {
+            self.membership_functions(var, terms)?;
         }
-        if let Ok(m) = result.active.moment() {
-            let a = &result.active;
+        if !result.fit.front.is_empty() {
+            self.pareto_front(&result.fit.front)?;
+        }
+        if let Ok(m) = a.moment() {
             let (pw_max, angle_max, vel_max) =
                 (1.0 / a.s_pulsewidth, 1.0 / a.s_angle, 1.0 / a.s_velocity);
-            let grid = |f: &dyn Fn(f64, f64) -> [f64; 3]| -> Vec<[f32; 3]> {
+            // Normalised axes as in 002 Fig. 13–15: inputs over [0, 1] (velocity [−1, 1]),
+            // moment / S4.
+            let grid = |f: &dyn Fn(f64, f64) -> f64, signed: bool| -> Vec<[f32; 3]> {
                 (0..=30)
                     .flat_map(|i| (0..=30).map(move |j| (i as f64 / 30.0, j as f64 / 30.0)))
-                    .map(|(u, v)| f(u, v).map(|c| c as f32))
+                    .map(|(u, v)| {
+                        let v = if signed { 2.0 * v - 1.0 } else { v };
+                        [u as f32, v as f32, (f(u, v) / a.s_moment) as f32]
+                    })
                     .collect()
             };
-            let slices: [(&str, Vec<[f32; 3]>); 3] = [
+            let slices = [
                 (
-                    "fit/active_surface/pulsewidth_angle",
-                    grid(&|u, v| {
-                        let (pw, th) = (u * pw_max, v * angle_max);
-                        [pw, th, m.eval_units(pw, th, 0.0)]
-                    }),
+                    "fit/active_surface/input_angle",
+                    format!("Active moment over {input} × angle, at rest (002 Fig. 13)"),
+                    grid(&|u, v| m.eval_units(u * pw_max, v * angle_max, 0.0), false),
                 ),
                 (
-                    "fit/active_surface/pulsewidth_velocity",
-                    grid(&|u, v| {
-                        let (pw, w) = (u * pw_max, (2.0 * v - 1.0) * vel_max);
-                        [pw, w, m.eval_units(pw, 30.0, w)]
-                    }),
+                    "fit/active_surface/input_velocity",
+                    format!("Active moment over {input} × velocity, at 30° (002 Fig. 14)"),
+                    grid(&|u, v| m.eval_units(u * pw_max, 30.0, v * vel_max), true),
                 ),
                 (
                     "fit/active_surface/angle_velocity",
-                    grid(&|u, v| {
-                        let (th, w) = (u * angle_max, (2.0 * v - 1.0) * vel_max);
-                        [th, w, m.eval_units(300.0, th, w)]
-                    }),
+                    format!(
+                        "Active moment over angle × velocity, at {} (002 Fig. 15)",
+                        if activation.is_some() {
+                            "full activation"
+                        } else {
+                            "300 µs"
+                        }
+                    ),
+                    grid(
+                        &|u, v| {
+                            let full = if activation.is_some() { 1.0 } else { 300.0 };
+                            m.eval_units(full, u * angle_max, v * vel_max)
+                        },
+                        true,
+                    ),
                 ),
             ];
-            for (path, points) in slices {
-                self.rec
-                    .log_static(path, &Points3D::new(points))
-                    .map_err(log_err)?;
+            for (path, title, points) in slices {
+                self.surface(path, &title, points)?;
             }
         }
         Ok(())
     }
 
-    /// Flushes everything to the sink.
+    /// MOGA's Pareto front (MSE, Σw), each objective normalised to the front's range, the two
+    /// ends labelled with their values.
+    fn pareto_front(&mut self, front: &[[f64; 2]]) -> Result<(), RecordError> {
+        let range = |k: usize| {
+            let lo = front.iter().map(|f| f[k]).fold(f64::INFINITY, f64::min);
+            let hi = front.iter().map(|f| f[k]).fold(f64::NEG_INFINITY, f64::max);
+            (lo, (hi - lo).max(f64::MIN_POSITIVE))
+        };
+        let ((mse0, mse_span), (w0, w_span)) = (range(0), range(1));
+        let mut sorted = front.to_vec();
+        sorted.sort_by(|a, b| a[0].total_cmp(&b[0]));
+        let points: Vec<[f32; 2]> = sorted
+            .iter()
+            .map(|f| {
+                [
+                    ((f[0] - mse0) / mse_span) as f32,
+                    // 2D views point y down: a larger Σw is drawn higher.
+                    (-(f[1] - w0) / w_span) as f32,
+                ]
+            })
+            .collect();
+        let last = sorted.len() - 1;
+        let labels: Vec<String> = (0..sorted.len())
+            .map(|i| {
+                if i == 0 || i == last {
+                    format!("MSE {:.3}, Σw {:.1}", sorted[i][0], sorted[i][1])
+                } else {
+                    String::new()
+                }
+            })
+            .collect();
+        let path = "fit/pareto_front";
+        self.rec
+            .log_static(
+                path,
+                &Points2D::new(points)
+                    .with_labels(labels)
+                    .with_radii([0.015f32]),
+            )
+            .map_err(log_err)?;
+        self.shown.plots2d.push((
+            path.into(),
+            "Pareto front: MSE (right) vs Σ weights (up), normalised".into(),
+        ));
+        Ok(())
+    }
+
+    /// Sends the blueprint of what was logged and flushes everything to the sink.
     pub fn finish(self) -> Result<(), RecordError> {
+        if let Some(blueprint) = self.shown.blueprint() {
+            blueprint
+                .send(&self.rec, re_sdk::blueprint::BlueprintActivation::default())
+                .map_err(log_err)?;
+        }
         self.rec.flush_blocking().map_err(log_err)
     }
 }
