@@ -550,3 +550,125 @@ fn export_writes_a_motion_file_opensim_reads_as_the_knee_coordinate() {
     ]);
     assert!(!out.status.success());
 }
+
+#[test]
+fn a_mat_pendulum_measured_from_the_horizontal_fits_and_validates_directly() {
+    use crate::import::mat5;
+    // A pendulum trial, saved as MATLAB would: [time, q] with q from the horizontal.
+    let csv = tmp("mat-source.csv");
+    let out = fesknee(&[
+        "experiment",
+        "pendulum",
+        "--duration",
+        "3",
+        "--seed",
+        "8",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let trial = fesknee::trial::Trial::load(&csv).unwrap();
+    let values: Vec<f64> = trial
+        .time_s
+        .iter()
+        .copied()
+        .chain(trial.knee_angle_deg.iter().map(|a| a - 90.0))
+        .collect();
+    let mat = tmp("pendulum.mat");
+    std::fs::write(
+        &mat,
+        mat5::file(&[mat5::double("pendulum", trial.len(), 2, &values)]),
+    )
+    .unwrap();
+    let model = tmp("mat-fit.json");
+    let from_mat = [
+        "--data",
+        mat.to_str().unwrap(),
+        "--angle-from",
+        "horizontal",
+    ];
+    let mut args = vec![
+        "fit",
+        "passive",
+        "--out",
+        model.to_str().unwrap(),
+        "--dynamics",
+        "rigid",
+        "--optimizer",
+        "cmaes",
+        "--generations",
+        "2",
+        "--dt",
+        "0.002",
+    ];
+    args.extend(from_mat);
+    let out = fesknee(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let validate = |data: &[&str]| -> serde_json::Value {
+        let mut args = vec!["validate", "--model", model.to_str().unwrap(), "--json"];
+        args.extend(data);
+        let out = fesknee(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    // The .mat and the CSV are the same samples: the same validation, to rounding of q ± 90°.
+    let (m, c) = (
+        validate(&from_mat),
+        validate(&["--data", csv.to_str().unwrap()]),
+    );
+    let (m, c) = (m["mse"].as_f64().unwrap(), c["mse"].as_f64().unwrap());
+    assert!(
+        m.is_finite() && (m - c).abs() <= 1e-9 * c.max(1.0),
+        "{m} vs {c}"
+    );
+    // `import` writes the same trial, with where it came from.
+    let out_csv = tmp("imported.csv");
+    let out = fesknee(&[
+        "import",
+        mat.to_str().unwrap(),
+        "--angle-from",
+        "horizontal",
+        "--out",
+        out_csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let imported = fesknee::trial::Trial::load(&out_csv).unwrap();
+    assert_eq!(imported.meta("angle"), Some("pendulum:2"));
+    assert_eq!(imported.meta("angle_from"), Some("horizontal"));
+    for (a, b) in imported.knee_angle_deg.iter().zip(&trial.knee_angle_deg) {
+        assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+    }
+    // A wrong variable name is named, with what the file holds.
+    let out = fesknee(&[
+        "import",
+        mat.to_str().unwrap(),
+        "--angle",
+        "knee",
+        "--out",
+        out_csv.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(
+            "pendulum.mat: --angle: no numeric variable `knee` (its numeric variables: pendulum ("
+        ),
+        "{err}"
+    );
+}

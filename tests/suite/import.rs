@@ -1,9 +1,9 @@
-//! Lab files in: OpenSim motion files (`.mot`, `.sto`) to trials, by hand-computed cases and
-//! a round trip.
+//! Lab files in: OpenSim motion files (`.mot`, `.sto`) and MATLAB `.mat` files to trials, by
+//! hand-computed cases and a round trip.
 
 use std::path::Path;
 
-use fesknee::import::{read_mot, to_mot};
+use fesknee::import::{AngleFrom, ImportOptions, read_mot, to_mot};
 use fesknee::trial::Trial;
 
 fn read(text: &str, coordinate: Option<&str>) -> Result<Trial, String> {
@@ -84,4 +84,261 @@ fn a_trial_round_trips_through_a_motion_file() {
     for (a, b) in back.knee_angle_deg.iter().zip(&trial.knee_angle_deg) {
         assert!((a - b).abs() < 1e-12, "{a} vs {b}");
     }
+}
+
+/// A MATLAB level-5 `.mat` file, encoded here from the MathWorks format description ("MAT-File
+/// Format", level 5): a 128-byte header, then one `miMATRIX` element per variable (array
+/// flags, dimensions, name, real part), each sub-element padded to 8 bytes. Independent of
+/// the reader under test (`matfile` only reads).
+pub(crate) mod mat5 {
+    const MI_INT8: u32 = 1;
+    const MI_UINT16: u32 = 4;
+    const MI_INT32: u32 = 5;
+    const MI_UINT32: u32 = 6;
+    const MI_DOUBLE: u32 = 9;
+    const MI_MATRIX: u32 = 14;
+    const MX_CHAR_CLASS: u32 = 4;
+    const MX_DOUBLE_CLASS: u32 = 6;
+
+    fn element(kind: u32, data: &[u8]) -> Vec<u8> {
+        let mut e = Vec::new();
+        e.extend(kind.to_le_bytes());
+        e.extend((data.len() as u32).to_le_bytes());
+        e.extend(data);
+        e.resize(e.len().div_ceil(8) * 8, 0);
+        e
+    }
+
+    fn matrix(
+        class: u32,
+        name: &str,
+        rows: usize,
+        cols: usize,
+        real: Vec<u8>,
+        kind: u32,
+    ) -> Vec<u8> {
+        let mut flags = Vec::new();
+        flags.extend(class.to_le_bytes());
+        flags.extend(0u32.to_le_bytes());
+        let mut dims = Vec::new();
+        dims.extend((rows as i32).to_le_bytes());
+        dims.extend((cols as i32).to_le_bytes());
+        let mut body = element(MI_UINT32, &flags);
+        body.extend(element(MI_INT32, &dims));
+        body.extend(element(MI_INT8, name.as_bytes()));
+        body.extend(element(kind, &real));
+        element(MI_MATRIX, &body)
+    }
+
+    /// A double matrix `rows × cols` from its values in column-major order.
+    pub fn double(name: &str, rows: usize, cols: usize, column_major: &[f64]) -> Vec<u8> {
+        assert_eq!(rows * cols, column_major.len());
+        let real = column_major.iter().flat_map(|v| v.to_le_bytes()).collect();
+        matrix(MX_DOUBLE_CLASS, name, rows, cols, real, MI_DOUBLE)
+    }
+
+    /// A text (char) row vector.
+    pub fn text(name: &str, s: &str) -> Vec<u8> {
+        let real = s.encode_utf16().flat_map(|c| c.to_le_bytes()).collect();
+        matrix(MX_CHAR_CLASS, name, 1, s.len(), real, MI_UINT16)
+    }
+
+    /// The file: header, then the variables.
+    pub fn file(variables: &[Vec<u8>]) -> Vec<u8> {
+        let mut header = b"MATLAB 5.0 MAT-file, written by fesknee's tests".to_vec();
+        header.resize(116, b' ');
+        header.extend([0u8; 8]);
+        header.extend(0x0100u16.to_le_bytes());
+        header.extend(b"IM");
+        for v in variables {
+            header.extend(v);
+        }
+        header
+    }
+}
+
+/// A two-column matrix `[time, q]` (column-major).
+fn two_columns(name: &str, time: &[f64], q: &[f64]) -> Vec<u8> {
+    let values: Vec<f64> = time.iter().chain(q).copied().collect();
+    mat5::double(name, time.len(), 2, &values)
+}
+
+fn read_mat(bytes: &[u8], options: &ImportOptions) -> Result<Trial, String> {
+    fesknee::import::mat::read_mat(bytes, Path::new("lab.mat"), options).map_err(|e| e.to_string())
+}
+
+#[test]
+fn a_two_column_mat_matrix_measured_from_the_horizontal_becomes_a_trial() {
+    let time = [0.0, 0.05, 0.1, 0.15];
+    // From the horizontal, extension positive: released 20° below horizontal, swinging down.
+    let q = [-20.0, -25.5, -40.25, -90.0];
+    let bytes = mat5::file(&[
+        mat5::text("subject", "S7"),
+        two_columns("pendulum", &time, &q),
+    ]);
+    let options = ImportOptions {
+        angle_from: AngleFrom::Horizontal,
+        ..Default::default()
+    };
+    let t = read_mat(&bytes, &options).unwrap();
+    assert_eq!(t.time_s, time.to_vec());
+    // θ = q + 90°: 20° below horizontal is 70° from the hanging vertical.
+    assert_eq!(t.knee_angle_deg, vec![70.0, 64.5, 49.75, 0.0]);
+    assert_eq!(t.pulsewidth_us, None);
+    assert_eq!(t.meta("source"), Some("lab.mat"));
+    assert_eq!(t.meta("time"), Some("pendulum:1"));
+    assert_eq!(t.meta("angle"), Some("pendulum:2"));
+    assert_eq!(t.meta("angle_from"), Some("horizontal"));
+    // Flexion positive from the horizontal: hanging is +90° of flexion, θ = 90° − q.
+    let flexion: Vec<f64> = q.iter().map(|v| -v).collect();
+    let bytes = mat5::file(&[two_columns("pendulum", &time, &flexion)]);
+    let t = read_mat(
+        &bytes,
+        &ImportOptions {
+            flexion_positive: true,
+            ..options.clone()
+        },
+    )
+    .unwrap();
+    assert_eq!(t.knee_angle_deg, vec![70.0, 64.5, 49.75, 0.0]);
+}
+
+#[test]
+fn mat_columns_come_from_named_vectors_rows_or_columns() {
+    let t = [0.0, 0.04, 0.08, 0.12];
+    // Named row and column vectors, a pulsewidth among them.
+    let bytes = mat5::file(&[
+        mat5::double("t", 1, 4, &t),
+        mat5::double("knee", 4, 1, &[5.0, 12.0, 30.0, 41.0]),
+        mat5::double("pw", 1, 4, &[0.0, 150.0, 250.0, 250.0]),
+    ]);
+    let options = ImportOptions {
+        time: Some("t".into()),
+        angle: Some("knee".into()),
+        pulsewidth: Some("pw".into()),
+        ..Default::default()
+    };
+    let trial = read_mat(&bytes, &options).unwrap();
+    assert_eq!(trial.knee_angle_deg, vec![5.0, 12.0, 30.0, 41.0]);
+    assert_eq!(trial.pulsewidth_us, Some(vec![0.0, 150.0, 250.0, 250.0]));
+    // A 3×4 matrix saved as [t; q; pw] holds rows; columns picked by VAR:K.
+    let rows = mat5::double(
+        "d",
+        3,
+        4,
+        // column-major of [[0, .04, .08, .12], [5, 12, 30, 41], [0, 150, 250, 250]]
+        &[
+            0.0, 5.0, 0.0, 0.04, 12.0, 150.0, 0.08, 30.0, 250.0, 0.12, 41.0, 250.0,
+        ],
+    );
+    let options = ImportOptions {
+        time: Some("d:1".into()),
+        angle: Some("d:2".into()),
+        pulsewidth: Some("d:3".into()),
+        ..Default::default()
+    };
+    let from_rows = read_mat(&mat5::file(&[rows]), &options).unwrap();
+    assert_eq!(from_rows.time_s, trial.time_s);
+    assert_eq!(from_rows.knee_angle_deg, trial.knee_angle_deg);
+    assert_eq!(from_rows.pulsewidth_us, trial.pulsewidth_us);
+}
+
+#[test]
+fn bad_mat_files_name_the_file_and_the_variable() {
+    let time = [0.0, 0.05, 0.1];
+    let good = two_columns("data", &time, &[1.0, 2.0, 3.0]);
+    let named = |angle: &str| ImportOptions {
+        angle: Some(angle.into()),
+        ..Default::default()
+    };
+    let cases: Vec<(Vec<u8>, ImportOptions, &str)> = vec![
+        (
+            mat5::file(std::slice::from_ref(&good)),
+            named("knee"),
+            "lab.mat: --angle: no numeric variable `knee` (its numeric variables: data (3×2)",
+        ),
+        (
+            mat5::file(&[good.clone(), mat5::text("label", "left knee")]),
+            named("label"),
+            "lab.mat: --angle: no numeric variable `label` (its numeric variables: data (3×2); \
+             text, cell and struct variables are not read)",
+        ),
+        (
+            mat5::file(std::slice::from_ref(&good)),
+            named("data"),
+            "lab.mat: --angle: variable `data` is a 3×2 matrix; name one of its 2 columns, e.g. \
+             --angle data:1",
+        ),
+        (
+            mat5::file(std::slice::from_ref(&good)),
+            named("data:3"),
+            "lab.mat: --angle: variable `data` (3×2) has 2 columns, not 3",
+        ),
+        (
+            mat5::file(std::slice::from_ref(&good)),
+            named("data:0"),
+            "lab.mat: --angle `data:0`: the column must be a whole number from 1, got `0`",
+        ),
+        (
+            mat5::file(&[
+                mat5::double("t", 1, 3, &time),
+                mat5::double("q", 1, 3, &time),
+            ]),
+            ImportOptions::default(),
+            "lab.mat: no matrix of two or more columns to read by column number; name the \
+             variables with --time and --angle (its numeric variables: t (1×3), q (1×3))",
+        ),
+        (
+            mat5::file(&[two_columns("data", &[0.0, 0.1, 0.1], &[1.0, 2.0, 3.0])]),
+            ImportOptions::default(),
+            "lab.mat: sample 3 (time 0.1): time_s: 0.1 does not increase (previous 0.1)",
+        ),
+        (
+            b"time,angle\n0,1\n".to_vec(),
+            ImportOptions::default(),
+            "lab.mat: not a MATLAB level-5 .mat file",
+        ),
+        (
+            mat5::file(std::slice::from_ref(&good))[..170].to_vec(),
+            ImportOptions::default(),
+            "lab.mat: cut short: variable 1 (at byte 128) needs 112 bytes, the file has 42",
+        ),
+    ];
+    for (bytes, options, want) in cases {
+        let err = read_mat(&bytes, &options).unwrap_err();
+        assert!(err.starts_with(want), "got: {err}\nwant: {want}");
+    }
+}
+
+#[test]
+fn options_that_do_not_apply_are_refused_by_name() {
+    let dir = std::env::temp_dir().join(format!("fesknee-import-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("trial.csv");
+    std::fs::write(&csv, "time_s,knee_angle_deg\n0,10\n0.05,11\n").unwrap();
+    let err = fesknee::import::load_trial(
+        &csv,
+        &ImportOptions {
+            angle_from: AngleFrom::Horizontal,
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.ends_with(
+            "trial.csv: --angle-from does not apply to trial CSV files (it is already a trial)"
+        ),
+        "{err}"
+    );
+    let c3d = dir.join("gait.c3d");
+    std::fs::write(&c3d, [0u8; 512]).unwrap();
+    let err = fesknee::import::load_trial(&c3d, &ImportOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("gait.c3d: C3D files are not read yet"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -288,3 +288,61 @@ fn model_and_fis_readers_never_panic_and_what_they_accept_evaluates() {
         true
     });
 }
+
+/// One to three random edits of binary `bytes`: a byte set to a random or extreme value, a
+/// 32-bit field (tags, sizes, dimensions) set to 0, −1 or a huge count, the file cut short, a
+/// range duplicated.
+fn mutate_bytes(bytes: &[u8], rng: &mut ChaCha8Rng) -> Vec<u8> {
+    let mut b = bytes.to_vec();
+    for _ in 0..rng.random_range(1..=3) {
+        if b.is_empty() {
+            break;
+        }
+        let at = rng.random_range(0..b.len());
+        match rng.random_range(0..4) {
+            0 => b[at] = rng.random(),
+            1 => {
+                let word = [0u32, u32::MAX, 0x7fff_ffff, 1 << 20][rng.random_range(0..4)];
+                let at = at & !3;
+                if at + 4 <= b.len() {
+                    b[at..at + 4].copy_from_slice(&word.to_le_bytes());
+                }
+            }
+            2 => b.truncate(at),
+            _ => {
+                let end = (at + rng.random_range(1..64)).min(b.len());
+                let piece = b[at..end].to_vec();
+                b.splice(at..at, piece);
+            }
+        }
+    }
+    b
+}
+
+#[test]
+fn the_mat_reader_never_panics() {
+    use crate::import::mat5;
+    use fesknee::import::ImportOptions;
+    let time: Vec<f64> = (0..6).map(|i| i as f64 * 0.05).collect();
+    let values: Vec<f64> = time
+        .iter()
+        .chain(&[1.0, 2.0, 4.0, 8.0, 9.0, 9.5])
+        .copied()
+        .collect();
+    let valid = mat5::file(&[mat5::text("who", "S1"), mat5::double("data", 6, 2, &values)]);
+    let read = |b: &[u8]| {
+        fesknee::import::mat::read_mat(b, Path::new("lab.mat"), &ImportOptions::default()).is_ok()
+    };
+    assert!(read(&valid), "the valid file is refused");
+    let mut rng = ChaCha8Rng::seed_from_u64(10);
+    let mut accepted = 0;
+    for case in 0..CASES {
+        let bytes = mutate_bytes(&valid, &mut rng);
+        match catch_unwind(AssertUnwindSafe(|| read(&bytes))) {
+            Ok(ok) => accepted += usize::from(ok),
+            Err(_) => panic!("mat: case {case} panicked on {bytes:?}"),
+        }
+    }
+    println!("mat: {accepted} of {CASES} mutations accepted");
+    assert!(accepted > 0 && accepted < CASES, "mat: {accepted} accepted");
+}

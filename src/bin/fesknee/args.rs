@@ -83,9 +83,12 @@ pub enum Command {
         /// Model file from `fesknee fit passive` or `fesknee fit active`.
         #[arg(long)]
         model: PathBuf,
-        /// Trial CSV, or an OpenSim motion file (.mot/.sto, its knee coordinate).
+        /// Trial CSV, or a lab file read with the import options: OpenSim .mot/.sto,
+        /// MATLAB .mat.
         #[arg(long)]
         data: PathBuf,
+        #[command(flatten)]
+        import: ImportArgs,
         /// The delivered programme of an FES trial (time_s, pulsewidth_us).
         #[arg(long)]
         stimulation: Option<PathBuf>,
@@ -126,9 +129,11 @@ pub enum Command {
     Plot {
         /// Model file from `fesknee fit passive` or `fesknee fit active`.
         model: PathBuf,
-        /// Trial CSV, or an OpenSim motion file (.mot/.sto).
+        /// Trial CSV, or a lab file (.mot/.sto, .mat) read with the import options.
         #[arg(long)]
         data: PathBuf,
+        #[command(flatten)]
+        import: ImportArgs,
         /// The delivered programme of an FES trial (time_s, pulsewidth_us).
         #[arg(long)]
         stimulation: Option<PathBuf>,
@@ -143,15 +148,19 @@ pub enum Command {
     /// evaluation), from rest, the pulsewidth updated at 25 Hz from an online goniometer.
     /// Prints the RMS and largest error, overshoot and 2 % settling (steps), lag (sine, chirp).
     Control(ControlArgs),
-    /// Convert a lab file into a trial CSV: an OpenSim motion file (.mot, .sto), whose knee
-    /// coordinate (flexion negative, 0 at full extension) becomes the knee angle from the
-    /// hanging vertical, θ = 90° + knee_angle; radians (inDegrees=no) are converted.
+    /// Convert a lab file into a trial CSV (`fit` and `validate` read the same files directly,
+    /// with the same options): an OpenSim motion file (.mot, .sto), whose knee coordinate
+    /// (flexion negative, 0 at full extension) becomes the knee angle from the hanging
+    /// vertical, θ = 90° + knee_angle, radians (inDegrees=no) converted; a MATLAB .mat file
+    /// (level 5: `save` with -v7 or -v6), columns from numeric variables (a two-column matrix
+    /// needs no options: time, angle). --angle-from and --flexion-positive convert a .mat
+    /// angle to ours (from the hanging vertical, extension positive). Samples are kept as they
+    /// are: a trial need not be uniform in time. C3D files are not read yet.
     Import {
-        /// The lab file (.mot or .sto).
+        /// The lab file (.mot, .sto or .mat).
         file: PathBuf,
-        /// The coordinate to read (default: knee_angle_r, else knee_angle_l).
-        #[arg(long)]
-        coordinate: Option<String>,
+        #[command(flatten)]
+        import: ImportArgs,
         /// Trial CSV to write.
         #[arg(long)]
         out: PathBuf,
@@ -271,9 +280,12 @@ pub enum FitCommand {
 
 #[derive(clap::Args)]
 pub struct FitActiveArgs {
-    /// FES trial CSV (time_s, knee_angle_deg, pulsewidth_us).
+    /// FES trial CSV (time_s, knee_angle_deg, pulsewidth_us), or a lab file (.mot/.sto,
+    /// .mat) read with the import options.
     #[arg(long)]
     pub data: PathBuf,
+    #[command(flatten)]
+    pub import: ImportArgs,
     /// Stage-1 model file (from `fesknee fit passive`).
     #[arg(long)]
     pub model: PathBuf,
@@ -320,6 +332,56 @@ pub struct FitActiveArgs {
     pub json: bool,
 }
 
+/// How a lab file's columns are read (`import`, and `--data` of `fit` and `validate`).
+#[derive(clap::Args, Clone, Default)]
+pub struct ImportArgs {
+    /// The knee angle: a .mot coordinate (default knee_angle_r, else knee_angle_l); a .mat
+    /// variable (a vector), VAR:K (column K of matrix VAR) or K (column K of the file's only
+    /// matrix; default 2).
+    #[arg(long, visible_alias = "coordinate", help_heading = "Lab files")]
+    pub angle: Option<String>,
+    /// The time (s) of a .mat file: a variable, VAR:K or K (default 1).
+    #[arg(long, help_heading = "Lab files")]
+    pub time: Option<String>,
+    /// The pulsewidth (µs) of an FES trial in a .mat file, named as --angle.
+    #[arg(long, help_heading = "Lab files")]
+    pub pulsewidth: Option<String>,
+    /// What the file's angle is measured from: vertical (0° hanging, ours) or horizontal (0°
+    /// with the shank horizontal: θ = q + 90°). .mat only.
+    #[arg(
+        long,
+        value_enum,
+        default_value = "vertical",
+        help_heading = "Lab files"
+    )]
+    pub angle_from: AngleFromArg,
+    /// The file's angle grows with flexion (ours grows with extension). .mat only.
+    #[arg(long, help_heading = "Lab files")]
+    pub flexion_positive: bool,
+}
+
+#[derive(Clone, Copy, Default, clap::ValueEnum)]
+pub enum AngleFromArg {
+    #[default]
+    Vertical,
+    Horizontal,
+}
+
+impl ImportArgs {
+    pub fn options(&self) -> fesknee::import::ImportOptions {
+        fesknee::import::ImportOptions {
+            angle: self.angle.clone(),
+            time: self.time.clone(),
+            pulsewidth: self.pulsewidth.clone(),
+            angle_from: match self.angle_from {
+                AngleFromArg::Vertical => fesknee::import::AngleFrom::Vertical,
+                AngleFromArg::Horizontal => fesknee::import::AngleFrom::Horizontal,
+            },
+            flexion_positive: self.flexion_positive,
+        }
+    }
+}
+
 #[derive(Clone, Copy, clap::ValueEnum)]
 pub enum RulesArg {
     Grid125,
@@ -352,9 +414,12 @@ pub struct LegFiles {
 
 #[derive(clap::Args)]
 pub struct FitPassiveArgs {
-    /// Pendulum trial CSV (time_s, knee_angle_deg), or an OpenSim motion file (.mot/.sto).
+    /// Pendulum trial CSV (time_s, knee_angle_deg), or a lab file (.mot/.sto, .mat)
+    /// read with the import options.
     #[arg(long)]
     pub data: PathBuf,
+    #[command(flatten)]
+    pub import: ImportArgs,
     #[command(flatten)]
     pub leg: LegFiles,
     /// Model file (JSON) to write.

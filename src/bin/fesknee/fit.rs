@@ -24,7 +24,7 @@ fn file_name(path: &Path) -> String {
 pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
-    let trial = fesknee::import::load_trial(&a.data)?;
+    let trial = fesknee::import::load_trial(&a.data, &a.import.options())?;
     let optimizer = match a.optimizer {
         OptimizerArg::Ga => Optimizer::Ga,
         OptimizerArg::Cmaes => Optimizer::Cmaes,
@@ -140,7 +140,7 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
     let stage1 = ModelFile::load(&a.model)?;
-    let trial = fesknee::import::load_trial(&a.data)?;
+    let trial = fesknee::import::load_trial(&a.data, &a.import.options())?;
     let (programme, source) = match &a.stimulation {
         Some(p) => (PulseTrain::load_csv(p)?, p.display().to_string()),
         None => (

@@ -95,10 +95,17 @@ fn run(command: Command) -> Result<()> {
         Command::Validate {
             model,
             data,
+            import,
             stimulation,
             leg,
             json,
-        } => cmd_validate(&model, &data, stimulation.as_deref(), &leg, json),
+        } => cmd_validate(
+            &model,
+            (&data, &import.options()),
+            stimulation.as_deref(),
+            &leg,
+            json,
+        ),
         Command::Export {
             model,
             format: ExportFormat::Mot,
@@ -118,16 +125,19 @@ fn run(command: Command) -> Result<()> {
         Command::Plot {
             model,
             data,
+            import,
             stimulation,
             leg,
             out,
-        } => cmd_plot(&model, &data, stimulation.as_deref(), &leg, &out),
+        } => cmd_plot(
+            &model,
+            (&data, &import.options()),
+            stimulation.as_deref(),
+            &leg,
+            &out,
+        ),
         Command::Control(args) => cmd_control(&args),
-        Command::Import {
-            file,
-            coordinate,
-            out,
-        } => cmd_import(&file, coordinate.as_deref(), &out),
+        Command::Import { file, import, out } => cmd_import(&file, &import.options(), &out),
         Command::Bench {
             scene,
             truth,
@@ -322,14 +332,14 @@ fn write_recording(_: &Path, _: &Scene, _: &Trajectory, _: f64) -> Result<()> {
     bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
 }
 
-fn cmd_import(file: &Path, coordinate: Option<&str>, out: &Path) -> Result<()> {
-    if !fesknee::import::is_motion_file(file) {
+fn cmd_import(file: &Path, options: &fesknee::import::ImportOptions, out: &Path) -> Result<()> {
+    if fesknee::import::FileKind::of(file) == fesknee::import::FileKind::TrialCsv {
         bail!(
-            "{}: cannot import this file type (supported: OpenSim .mot and .sto)",
+            "{}: cannot import this file type (supported: OpenSim .mot and .sto, MATLAB .mat)",
             file.display()
         );
     }
-    let trial = fesknee::import::load_mot(file, coordinate)?;
+    let trial = fesknee::import::load_trial(file, options)?;
     trial.save(out)?;
     eprintln!("wrote {} samples to {}", trial.len(), out.display());
     Ok(())
@@ -436,14 +446,14 @@ fn record_experiment(_: &Path, _: &Subject, _: &Trajectory, _: &Trial) -> Result
 
 fn cmd_validate(
     model: &Path,
-    data: &Path,
+    (data, options): (&Path, &fesknee::import::ImportOptions),
     stimulation: Option<&Path>,
     files: &LegFiles,
     json: bool,
 ) -> Result<()> {
     use fesknee::identify::validate::{Protocol, validate_model};
     let file = ModelFile::load(model)?;
-    let trial = fesknee::import::load_trial(data)?;
+    let trial = fesknee::import::load_trial(data, options)?;
     let programme = stimulation.map(PulseTrain::load_csv).transpose()?;
     let v = validate_model(
         &file,
@@ -547,14 +557,14 @@ fn cmd_export(
 
 fn cmd_plot(
     model: &Path,
-    data: &Path,
+    (data, options): (&Path, &fesknee::import::ImportOptions),
     stimulation: Option<&Path>,
     files: &LegFiles,
     out: &Path,
 ) -> Result<()> {
     use fesknee::identify::{TrialSeries, validate::predict_model};
     let file = ModelFile::load(model)?;
-    let trial = fesknee::import::load_trial(data)?;
+    let trial = fesknee::import::load_trial(data, options)?;
     let programme = stimulation.map(PulseTrain::load_csv).transpose()?;
     let (v, predicted) = predict_model(
         &file,

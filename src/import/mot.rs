@@ -1,46 +1,14 @@
-//! Trials from the files labs have: OpenSim motion files (`.mot`, `.sto`). A header of
+//! OpenSim motion files (`.mot`, `.sto`), in and out. A header of
 //! `key=value` lines ends at `endheader`; then a tab- (or space-) separated table with a `time`
 //! column and one column per coordinate. OpenSim's knee coordinate (`knee_angle_r`/`_l`) is
 //! 0 at full extension with flexion negative, so the knee angle of SPEC §1 (from the hanging
 //! vertical, extension positive) is `θ = 90° + knee_angle`.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
+use super::ImportError;
 use crate::trial::Trial;
-
-#[derive(Debug, thiserror::Error)]
-pub enum ImportError {
-    #[error("{path}: cannot read: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("{path}:{line}: {reason}")]
-    Invalid {
-        path: PathBuf,
-        line: usize,
-        reason: String,
-    },
-    #[error(transparent)]
-    Csv(#[from] crate::trial::TrialError),
-}
-
-/// Whether `path` names an OpenSim motion file (`.mot`, `.sto`, any case).
-pub fn is_motion_file(path: &Path) -> bool {
-    path.extension()
-        .is_some_and(|e| matches!(e.to_string_lossy().to_lowercase().as_str(), "mot" | "sto"))
-}
-
-/// A trial from a trial CSV or, by its extension, an OpenSim motion file (its knee
-/// coordinate, see [`read_mot`]).
-pub fn load_trial(path: &Path) -> Result<Trial, ImportError> {
-    if is_motion_file(path) {
-        load_mot(path, None)
-    } else {
-        Ok(Trial::load(path)?)
-    }
-}
 
 /// The knee coordinates tried, in order, when none is named.
 pub const KNEE_COORDINATES: [&str; 2] = ["knee_angle_r", "knee_angle_l"];
@@ -91,7 +59,7 @@ pub fn read_mot(text: &str, path: &Path, coordinate: Option<&str>) -> Result<Tri
                 invalid(
                     names_line,
                     format!(
-                        "no knee coordinate ({}); name one with --coordinate",
+                        "no knee coordinate ({}); name one with --angle",
                         KNEE_COORDINATES.join(", ")
                     ),
                 )

@@ -1,0 +1,264 @@
+//! MATLAB `.mat` files (level 5, as MATLAB's `save` writes them by default, compressed or not),
+//! read with the `matfile` crate. Each column comes from a numeric variable: a vector, or one
+//! column of a matrix (an `N×k` matrix holds k columns; a `k×N` one with k < N, as `[t; q]`
+//! saves it, holds k rows, read the same way). With no `--time`/`--angle`, a file holding one
+//! matrix of two or more columns reads time from column 1 and the angle from column 2.
+
+use std::path::Path;
+
+use super::{Columns, ImportError, ImportOptions};
+use crate::trial::Trial;
+
+/// Where one column of the trial comes from.
+#[derive(Debug, Clone, PartialEq)]
+enum Source<'a> {
+    /// A vector variable.
+    Variable(&'a str),
+    /// Column `k` (from 1) of the named matrix, or of the file's only matrix.
+    Column(Option<&'a str>, usize),
+}
+
+fn parse_source<'a>(option: &str, text: &'a str) -> Result<Source<'a>, String> {
+    let column = |k: &str| match k.parse::<usize>() {
+        Ok(k) if k >= 1 => Ok(k),
+        _ => Err(format!(
+            "{option} `{text}`: the column must be a whole number from 1, got `{k}`"
+        )),
+    };
+    if let Some((name, k)) = text.rsplit_once(':') {
+        Ok(Source::Column(Some(name), column(k)?))
+    } else if !text.is_empty() && text.bytes().all(|b| b.is_ascii_digit()) {
+        Ok(Source::Column(None, column(text)?))
+    } else if text.is_empty() {
+        Err(format!("{option}: empty variable name"))
+    } else {
+        Ok(Source::Variable(text))
+    }
+}
+
+/// A numeric variable as channels of samples.
+struct Variable {
+    name: String,
+    shape: String,
+    /// `channels[c][i]`: sample `i` of channel `c`.
+    channels: Vec<Vec<f64>>,
+}
+
+fn real_values(a: &matfile::Array) -> Result<Vec<f64>, String> {
+    use matfile::NumericData as N;
+    fn f<T: Copy + Into<f64>>(real: &[T], imag: &Option<Vec<T>>) -> Result<Vec<f64>, String> {
+        match imag {
+            Some(_) => Err("is complex".into()),
+            None => Ok(real.iter().map(|&v| v.into()).collect()),
+        }
+    }
+    match a.data() {
+        N::Double { real, imag } => f(real, imag),
+        N::Single { real, imag } => f(real, imag),
+        N::Int8 { real, imag } => f(real, imag),
+        N::UInt8 { real, imag } => f(real, imag),
+        N::Int16 { real, imag } => f(real, imag),
+        N::UInt16 { real, imag } => f(real, imag),
+        N::Int32 { real, imag } => f(real, imag),
+        N::UInt32 { real, imag } => f(real, imag),
+        N::Int64 { .. } | N::UInt64 { .. } => Err("holds 64-bit integers".into()),
+    }
+}
+
+impl Variable {
+    fn of(a: &matfile::Array) -> Result<Self, String> {
+        let size = a.size();
+        let shape = size
+            .iter()
+            .map(|d| d.to_string())
+            .collect::<Vec<_>>()
+            .join("×");
+        let values = real_values(a).map_err(|e| format!("variable `{}` {e}", a.name()))?;
+        let (rows, cols) = match size.as_slice() {
+            [r, c] => (*r, *c),
+            _ => {
+                return Err(format!(
+                    "variable `{}` is {shape}: only vectors and matrices hold columns",
+                    a.name()
+                ));
+            }
+        };
+        if rows.checked_mul(cols) != Some(values.len()) {
+            return Err(format!(
+                "variable `{}` is {shape} but holds {} values",
+                a.name(),
+                values.len()
+            ));
+        }
+        // Column-major: element (r, c) at r + c·rows.
+        let column = |c: usize| values[c * rows..(c + 1) * rows].to_vec();
+        let row = |r: usize| (0..cols).map(|c| values[r + c * rows]).collect();
+        let channels = if rows >= cols {
+            (0..cols).map(column).collect()
+        } else {
+            (0..rows).map(row).collect()
+        };
+        Ok(Self {
+            name: a.name().to_string(),
+            shape,
+            channels,
+        })
+    }
+}
+
+/// `miCOMPRESSED`: a zlib-compressed element, not padded.
+const MI_COMPRESSED: u32 = 15;
+
+/// The level-5 elements (a tag of type and byte count, then the bytes) tile the file after
+/// its 128-byte header. The reader stops quietly at a cut-short element, so a file cut short
+/// (an interrupted copy) is refused here rather than read without its last variables.
+fn check_complete(bytes: &[u8]) -> Result<(), String> {
+    let big_endian = &bytes[126..128] == b"MI";
+    let u32_at = |o: usize| {
+        let b: [u8; 4] = bytes[o..o + 4].try_into().expect("four bytes");
+        if big_endian {
+            u32::from_be_bytes(b)
+        } else {
+            u32::from_le_bytes(b)
+        }
+    };
+    let mut offset = 128;
+    let mut k = 1;
+    while offset < bytes.len() {
+        let left = bytes.len() - offset;
+        let cut = |need: u64| {
+            format!(
+                "cut short: variable {k} (at byte {offset}) needs {need} bytes, the file has {left}"
+            )
+        };
+        if left < 8 {
+            return Err(cut(8));
+        }
+        let (kind, size) = (u32_at(offset), u64::from(u32_at(offset + 4)));
+        let padded = if kind == MI_COMPRESSED {
+            size
+        } else {
+            size.div_ceil(8) * 8
+        };
+        if 8 + size > left as u64 {
+            return Err(cut(8 + padded));
+        }
+        offset += (8 + padded).min(left as u64) as usize;
+        k += 1;
+    }
+    Ok(())
+}
+
+/// Reads a `.mat` file's `bytes` into a trial (see the module docs); `path` names it in errors.
+pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Trial, ImportError> {
+    let content = |reason: String| ImportError::Content {
+        path: path.to_path_buf(),
+        reason,
+    };
+    if bytes.len() < 128 || !bytes.starts_with(b"MATLAB 5.0 MAT-file") {
+        return Err(content(
+            "not a MATLAB level-5 .mat file (it must start with `MATLAB 5.0 MAT-file`; \
+             MATLAB's -v7.3 HDF5 files are not read: save with -v7)"
+                .into(),
+        ));
+    }
+    check_complete(bytes).map_err(content)?;
+    let file = matfile::MatFile::parse(bytes)
+        .map_err(|e| content(format!("cannot read as a .mat file: {e}")))?;
+    let variables: Vec<Variable> = file
+        .arrays()
+        .iter()
+        .map(Variable::of)
+        .collect::<Result<_, _>>()
+        .map_err(content)?;
+    let listing = || {
+        if variables.is_empty() {
+            "it holds no numeric variable".to_string()
+        } else {
+            let names: Vec<String> = variables
+                .iter()
+                .map(|v| format!("{} ({})", v.name, v.shape))
+                .collect();
+            format!("its numeric variables: {}", names.join(", "))
+        }
+    };
+    let only_matrix = || -> Result<&Variable, String> {
+        let matrices: Vec<&Variable> = variables.iter().filter(|v| v.channels.len() >= 2).collect();
+        match matrices.as_slice() {
+            [m] => Ok(m),
+            [] => Err(format!(
+                "no matrix of two or more columns to read by column number; name the \
+                 variables with --time and --angle ({})",
+                listing()
+            )),
+            _ => Err(format!(
+                "several matrices; name one, e.g. --angle {}:2 ({})",
+                matrices[0].name,
+                listing()
+            )),
+        }
+    };
+    let read = |option: &str, text: &str| -> Result<(String, Vec<f64>), String> {
+        let find = |name: &str| {
+            variables.iter().find(|v| v.name == name).ok_or_else(|| {
+                format!(
+                    "{option}: no numeric variable `{name}` ({}; text, cell and struct \
+                     variables are not read)",
+                    listing()
+                )
+            })
+        };
+        match parse_source(option, text)? {
+            Source::Variable(name) => {
+                let v = find(name)?;
+                match v.channels.as_slice() {
+                    [c] => Ok((name.to_string(), c.clone())),
+                    _ => Err(format!(
+                        "{option}: variable `{name}` is a {} matrix; name one of its {} \
+                         columns, e.g. {option} {name}:1",
+                        v.shape,
+                        v.channels.len()
+                    )),
+                }
+            }
+            Source::Column(name, k) => {
+                let v = match name {
+                    Some(name) => find(name)?,
+                    None => only_matrix()?,
+                };
+                v.channels
+                    .get(k - 1)
+                    .map(|c| (format!("{}:{k}", v.name), c.clone()))
+                    .ok_or_else(|| {
+                        format!(
+                            "{option}: variable `{}` ({}) has {} columns, not {k}",
+                            v.name,
+                            v.shape,
+                            v.channels.len()
+                        )
+                    })
+            }
+        }
+    };
+    let (time_name, time_s) =
+        read("--time", options.time.as_deref().unwrap_or("1")).map_err(content)?;
+    let (angle_name, angle_deg) =
+        read("--angle", options.angle.as_deref().unwrap_or("2")).map_err(content)?;
+    let pulsewidth = options
+        .pulsewidth
+        .as_deref()
+        .map(|p| read("--pulsewidth", p))
+        .transpose()
+        .map_err(content)?;
+    let mut comments = vec![format!("time={time_name}"), format!("angle={angle_name}")];
+    if let Some((name, _)) = &pulsewidth {
+        comments.push(format!("pulsewidth={name}"));
+    }
+    Columns {
+        comments,
+        time_s,
+        angle_deg,
+        pulsewidth_us: pulsewidth.map(|(_, v)| v),
+    }
+    .into_trial(path, options)
+}

@@ -1,0 +1,256 @@
+//! Trials from the files labs have, each read by a well-kept crate or a small text reader:
+//! OpenSim motion files ([`mot`]: `.mot`, `.sto`) and MATLAB files ([`mat`]: `.mat`, level
+//! 5). C3D motion capture is recognised and refused with the reason: the one Rust reader
+//! (`c3dio` 0.8) panics on about 2 % of damaged files. Every import ends in a trial of SPEC §6: time from its
+//! first sample, the knee angle from the hanging vertical with extension positive (SPEC §1),
+//! and the trial reader's checks (time increasing, angles within ±180°, an hour at most).
+//! Samples are kept as the file has them: a trial need not be uniform, so nothing is resampled.
+
+pub mod mat;
+pub mod mot;
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+pub use mot::{KNEE_COORDINATES, load_mot, read_mot, to_mot};
+
+use crate::trial::Trial;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}:{line}: {reason}")]
+    Invalid {
+        path: PathBuf,
+        line: usize,
+        reason: String,
+    },
+    /// A binary file whose content is not what was asked for (a variable or channel missing,
+    /// not numeric, of the wrong shape) or cannot be read as its format.
+    #[error("{path}: {reason}")]
+    Content { path: PathBuf, reason: String },
+    #[error(
+        "{path}: C3D files are not read yet (the one Rust C3D reader, c3dio 0.8, panics on \
+         damaged files); export the knee angle to .mat, .mot or our trial CSV"
+    )]
+    C3dUnsupported { path: PathBuf },
+    #[error("{path}: {option} does not apply to {kind} files ({reason})")]
+    Option {
+        path: PathBuf,
+        option: &'static str,
+        kind: &'static str,
+        reason: &'static str,
+    },
+    #[error(transparent)]
+    Csv(#[from] crate::trial::TrialError),
+}
+
+/// Where the knee angle of a `.mat` file is measured from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum AngleFrom {
+    /// 0° with the shank hanging (SPEC §1).
+    #[default]
+    Vertical,
+    /// 0° with the shank horizontal (full extension when seated): `θ = q + 90°`.
+    Horizontal,
+}
+
+/// How to read a lab file into a trial. `angle`, `time` and `pulsewidth` name the source of
+/// each column in the file's own terms: an OpenSim coordinate (`angle` only); a `.mat`
+/// variable (a vector), a column `VAR:K` of a matrix, or a column `K` of the file's only
+/// matrix.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ImportOptions {
+    pub angle: Option<String>,
+    pub time: Option<String>,
+    pub pulsewidth: Option<String>,
+    pub angle_from: AngleFrom,
+    /// The file's angle grows with flexion (ours grows with extension).
+    pub flexion_positive: bool,
+}
+
+impl ImportOptions {
+    /// The knee angle of SPEC §1 (deg) from the file's angle `q` (deg).
+    pub fn knee_angle_deg(&self, q: f64) -> f64 {
+        let sign = if self.flexion_positive { -1.0 } else { 1.0 };
+        let offset = match self.angle_from {
+            AngleFrom::Vertical => 0.0,
+            AngleFrom::Horizontal => 90.0,
+        };
+        sign * q + offset
+    }
+
+    /// The convention as metadata (`angle_from=…`, `flexion_positive=…`).
+    fn convention(&self) -> [String; 2] {
+        [
+            format!(
+                "angle_from={}",
+                match self.angle_from {
+                    AngleFrom::Vertical => "vertical",
+                    AngleFrom::Horizontal => "horizontal",
+                }
+            ),
+            format!("flexion_positive={}", self.flexion_positive),
+        ]
+    }
+
+    /// Refuses the options a file kind has no use for, naming them.
+    fn only(
+        &self,
+        path: &Path,
+        kind: &'static str,
+        allowed: &[&'static str],
+    ) -> Result<(), ImportError> {
+        let given = [
+            ("--angle", self.angle.is_some()),
+            ("--time", self.time.is_some()),
+            ("--pulsewidth", self.pulsewidth.is_some()),
+            ("--angle-from", self.angle_from != AngleFrom::Vertical),
+            ("--flexion-positive", self.flexion_positive),
+        ];
+        match given
+            .iter()
+            .find(|(name, on)| *on && !allowed.contains(name))
+        {
+            Some(&(option, _)) => Err(ImportError::Option {
+                path: path.to_path_buf(),
+                option,
+                kind,
+                reason: match kind {
+                    "trial CSV" => "it is already a trial",
+                    _ => "its convention is fixed by the format",
+                },
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
+/// The kinds of file a trial is read from, by extension (any case).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FileKind {
+    TrialCsv,
+    Motion,
+    Matlab,
+    C3d,
+}
+
+impl FileKind {
+    pub fn of(path: &Path) -> Self {
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_lowercase())
+            .unwrap_or_default();
+        match ext.as_str() {
+            "mot" | "sto" => FileKind::Motion,
+            "mat" => FileKind::Matlab,
+            "c3d" => FileKind::C3d,
+            _ => FileKind::TrialCsv,
+        }
+    }
+}
+
+/// Whether `path` names an OpenSim motion file (`.mot`, `.sto`, any case).
+pub fn is_motion_file(path: &Path) -> bool {
+    FileKind::of(path) == FileKind::Motion
+}
+
+/// A trial from a trial CSV or, by its extension, a lab file read with `options`.
+pub fn load_trial(path: &Path, options: &ImportOptions) -> Result<Trial, ImportError> {
+    match FileKind::of(path) {
+        FileKind::TrialCsv => {
+            options.only(path, "trial CSV", &[])?;
+            Ok(Trial::load(path)?)
+        }
+        FileKind::Motion => {
+            options.only(path, "OpenSim motion", &["--angle"])?;
+            load_mot(path, options.angle.as_deref())
+        }
+        FileKind::Matlab => mat::read_mat(&read_bytes(path)?, path, options),
+        FileKind::C3d => Err(ImportError::C3dUnsupported {
+            path: path.to_path_buf(),
+        }),
+    }
+}
+
+fn read_bytes(path: &Path) -> Result<Vec<u8>, ImportError> {
+    std::fs::read(path).map_err(|source| ImportError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Columns read from a binary lab file, before the trial's checks.
+pub(crate) struct Columns {
+    /// `key=value` metadata: where each column came from.
+    pub comments: Vec<String>,
+    pub time_s: Vec<f64>,
+    /// In the file's convention (deg).
+    pub angle_deg: Vec<f64>,
+    pub pulsewidth_us: Option<Vec<f64>>,
+}
+
+impl Columns {
+    /// The trial of SPEC §6, with the trial reader's checks; a failing sample is named by
+    /// its index and time.
+    pub(crate) fn into_trial(
+        self,
+        path: &Path,
+        options: &ImportOptions,
+    ) -> Result<Trial, ImportError> {
+        let content = |reason: String| ImportError::Content {
+            path: path.to_path_buf(),
+            reason,
+        };
+        let n = self.time_s.len();
+        if self.angle_deg.len() != n || self.pulsewidth_us.as_ref().is_some_and(|p| p.len() != n) {
+            return Err(content(format!(
+                "the columns differ in length (time {n}, angle {}{})",
+                self.angle_deg.len(),
+                self.pulsewidth_us
+                    .as_ref()
+                    .map_or(String::new(), |p| format!(", pulsewidth {}", p.len()))
+            )));
+        }
+        let mut csv = String::new();
+        let _ = writeln!(csv, "# source={}", path.display());
+        for c in self.comments.iter().chain(&options.convention()) {
+            let _ = writeln!(csv, "# {c}");
+        }
+        let header_lines = csv.lines().count() + 1;
+        csv.push_str("time_s,knee_angle_deg");
+        csv.push_str(if self.pulsewidth_us.is_some() {
+            ",pulsewidth_us\n"
+        } else {
+            "\n"
+        });
+        for i in 0..n {
+            let _ = write!(
+                csv,
+                "{},{}",
+                self.time_s[i],
+                options.knee_angle_deg(self.angle_deg[i])
+            );
+            if let Some(pw) = &self.pulsewidth_us {
+                let _ = write!(csv, ",{}", pw[i]);
+            }
+            csv.push('\n');
+        }
+        Trial::parse(&csv, path).map_err(|e| match e {
+            crate::trial::TrialError::Invalid { line, reason, .. } if line > header_lines => {
+                let i = line - header_lines - 1;
+                content(format!(
+                    "sample {} (time {}): {reason}",
+                    i + 1,
+                    self.time_s.get(i).copied().unwrap_or(f64::NAN)
+                ))
+            }
+            crate::trial::TrialError::Invalid { reason, .. } => content(reason),
+            other => ImportError::Csv(other),
+        })
+    }
+}
