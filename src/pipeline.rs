@@ -17,7 +17,6 @@ use crate::identify::validate::{Validation, predict_fes, predict_passive};
 use crate::identify::{Evaluator, TrialSeries};
 use crate::model::Stage2Settings;
 use crate::optim::Observer;
-use crate::sim::Trajectory;
 use crate::stimulation::PulseTrain;
 use crate::subject::{BodyParams, Subject};
 use crate::trial::Trial;
@@ -356,7 +355,7 @@ fn record(
     out: &std::path::Path,
     truth: &Subject,
     (fit, trial, predicted, c): (&Stage1Fit, &TrialSeries, &[f64], &Candidate),
-    experiments: [(&Trajectory, &Trial, &str); 4],
+    experiments: [(&crate::sim::Trajectory, &Trial, &str); 4],
     complete: Option<&(ActiveProblem, Stage2Result)>,
 ) -> Result<()> {
     use crate::record::Recorder;
