@@ -83,6 +83,9 @@ impl Variable {
                 ));
             }
         };
+        if values.is_empty() {
+            return Err(format!("variable `{}` ({shape}) is empty", a.name()));
+        }
         if rows.checked_mul(cols) != Some(values.len()) {
             return Err(format!(
                 "variable `{}` is {shape} but holds {} values",
@@ -109,10 +112,11 @@ impl Variable {
 /// `miCOMPRESSED`: a zlib-compressed element, not padded.
 const MI_COMPRESSED: u32 = 15;
 
-/// The level-5 elements (a tag of type and byte count, then the bytes) tile the file after
-/// its 128-byte header. The reader stops quietly at a cut-short element, so a file cut short
-/// (an interrupted copy) is refused here rather than read without its last variables.
-fn check_complete(bytes: &[u8]) -> Result<(), String> {
+/// The file's top-level elements (a tag of type and byte count, then the bytes), as byte
+/// ranges: they must tile the file after its 128-byte header. `matfile` stops quietly at a
+/// cut-short element, so a file cut short (an interrupted copy) is refused here rather than
+/// read without its last variables.
+fn elements(bytes: &[u8]) -> Result<Vec<std::ops::Range<usize>>, String> {
     let big_endian = &bytes[126..128] == b"MI";
     let u32_at = |o: usize| {
         let b: [u8; 4] = bytes[o..o + 4].try_into().expect("four bytes");
@@ -122,10 +126,11 @@ fn check_complete(bytes: &[u8]) -> Result<(), String> {
             u32::from_le_bytes(b)
         }
     };
+    let mut out = Vec::new();
     let mut offset = 128;
-    let mut k = 1;
     while offset < bytes.len() {
         let left = bytes.len() - offset;
+        let k = out.len() + 1;
         let cut = |need: u64| {
             format!(
                 "cut short: variable {k} (at byte {offset}) needs {need} bytes, the file has {left}"
@@ -143,10 +148,47 @@ fn check_complete(bytes: &[u8]) -> Result<(), String> {
         if 8 + size > left as u64 {
             return Err(cut(8 + padded));
         }
-        offset += (8 + padded).min(left as u64) as usize;
-        k += 1;
+        let end = offset + (8 + padded).min(left as u64) as usize;
+        out.push(offset..end);
+        offset = end;
     }
-    Ok(())
+    Ok(out)
+}
+
+/// The file's variables, each parsed on its own (behind a copy of the header) so that one
+/// `matfile` cannot read (a MATLAB object: string, table, datetime…) or that holds no
+/// columns (a 3-D array, complex values) only matters when it is asked for. Text, cell and
+/// struct variables are skipped by `matfile` and never listed.
+/// Unreadable variables: (name when known, why).
+type Unreadable = Vec<(Option<String>, String)>;
+
+fn variables(bytes: &[u8]) -> Result<(Vec<Variable>, Unreadable), String> {
+    let mut readable = Vec::new();
+    let mut unreadable = Vec::new();
+    for (k, range) in elements(bytes)?.into_iter().enumerate() {
+        let mut one = bytes[..128].to_vec();
+        one.extend_from_slice(&bytes[range.clone()]);
+        match matfile::MatFile::parse(one.as_slice()) {
+            Ok(file) => {
+                for a in file.arrays() {
+                    match Variable::of(a) {
+                        Ok(v) => readable.push(v),
+                        Err(reason) => unreadable.push((Some(a.name().to_string()), reason)),
+                    }
+                }
+            }
+            Err(e) => unreadable.push((
+                None,
+                format!(
+                    "variable {} (at byte {}) cannot be read ({e}; MATLAB objects such as \
+                     string, table or datetime are not read)",
+                    k + 1,
+                    range.start
+                ),
+            )),
+        }
+    }
+    Ok((readable, unreadable))
 }
 
 /// Reads a `.mat` file's `bytes` into a trial (see the module docs); `path` names it in errors.
@@ -162,17 +204,9 @@ pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
                 .into(),
         ));
     }
-    check_complete(bytes).map_err(content)?;
-    let file = matfile::MatFile::parse(bytes)
-        .map_err(|e| content(format!("cannot read as a .mat file: {e}")))?;
-    let variables: Vec<Variable> = file
-        .arrays()
-        .iter()
-        .map(Variable::of)
-        .collect::<Result<_, _>>()
-        .map_err(content)?;
+    let (variables, unreadable) = variables(bytes).map_err(content)?;
     let listing = || {
-        if variables.is_empty() {
+        let mut s = if variables.is_empty() {
             "it holds no numeric variable".to_string()
         } else {
             let names: Vec<String> = variables
@@ -180,7 +214,12 @@ pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
                 .map(|v| format!("{} ({})", v.name, v.shape))
                 .collect();
             format!("its numeric variables: {}", names.join(", "))
+        };
+        if !unreadable.is_empty() {
+            let why: Vec<&str> = unreadable.iter().map(|(_, r)| r.as_str()).collect();
+            s += &format!("; not read: {}", why.join("; "));
         }
+        s
     };
     let only_matrix = || -> Result<&Variable, String> {
         let matrices: Vec<&Variable> = variables.iter().filter(|v| v.channels.len() >= 2).collect();
@@ -201,11 +240,14 @@ pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
     let read = |option: &str, text: &str| -> Result<(String, Vec<f64>), String> {
         let find = |name: &str| {
             variables.iter().find(|v| v.name == name).ok_or_else(|| {
-                format!(
-                    "{option}: no numeric variable `{name}` ({}; text, cell and struct \
-                     variables are not read)",
-                    listing()
-                )
+                match unreadable.iter().find(|(n, _)| n.as_deref() == Some(name)) {
+                    Some((_, why)) => format!("{option}: {why}"),
+                    None => format!(
+                        "{option}: no numeric variable `{name}` ({}; text, cell and struct \
+                         variables are not read)",
+                        listing()
+                    ),
+                }
             })
         };
         match parse_source(option, text)? {
@@ -224,7 +266,7 @@ pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
             Source::Column(name, k) => {
                 let v = match name {
                     Some(name) => find(name)?,
-                    None => only_matrix()?,
+                    None => only_matrix().map_err(|e| format!("{option}: {e}"))?,
                 };
                 v.channels
                     .get(k - 1)
@@ -240,10 +282,24 @@ pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
             }
         }
     };
-    let (time_name, time_s) =
-        read("--time", options.time.as_deref().unwrap_or("1")).map_err(content)?;
-    let (angle_name, angle_deg) =
-        read("--angle", options.angle.as_deref().unwrap_or("2")).map_err(content)?;
+    let (time_name, time_s) = read(
+        if options.time.is_some() {
+            "--time"
+        } else {
+            "--time (default 1)"
+        },
+        options.time.as_deref().unwrap_or("1"),
+    )
+    .map_err(content)?;
+    let (angle_name, angle_deg) = read(
+        if options.angle.is_some() {
+            "--angle"
+        } else {
+            "--angle (default 2)"
+        },
+        options.angle.as_deref().unwrap_or("2"),
+    )
+    .map_err(content)?;
     let pulsewidth = options
         .pulsewidth
         .as_deref()
@@ -257,7 +313,8 @@ pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
     Columns {
         comments,
         time_s,
-        angle_deg,
+        angle_source: angle_name,
+        angle: angle_deg,
         pulsewidth_us: pulsewidth.map(|(_, v)| v),
     }
     .into_trial(path, options)

@@ -71,11 +71,15 @@ pub struct ImportOptions {
     pub angle_from: AngleFrom,
     /// The file's angle grows with flexion (ours grows with extension).
     pub flexion_positive: bool,
+    /// The file's angle is in radians.
+    pub radians: bool,
 }
 
 impl ImportOptions {
-    /// The knee angle of SPEC §1 (deg) from the file's angle `q` (deg).
+    /// The knee angle of SPEC §1 (deg) from the file's angle `q` (deg, or rad with
+    /// `radians`).
     pub fn knee_angle_deg(&self, q: f64) -> f64 {
+        let q = if self.radians { q.to_degrees() } else { q };
         let sign = if self.flexion_positive { -1.0 } else { 1.0 };
         let offset = match self.angle_from {
             AngleFrom::Vertical => 0.0,
@@ -84,8 +88,8 @@ impl ImportOptions {
         sign * q + offset
     }
 
-    /// The convention as metadata (`angle_from=…`, `flexion_positive=…`).
-    fn convention(&self) -> [String; 2] {
+    /// The convention as metadata (`angle_from=…`, `flexion_positive=…`, `angle_unit=…`).
+    fn convention(&self) -> [String; 3] {
         [
             format!(
                 "angle_from={}",
@@ -95,6 +99,7 @@ impl ImportOptions {
                 }
             ),
             format!("flexion_positive={}", self.flexion_positive),
+            format!("angle_unit={}", if self.radians { "rad" } else { "deg" }),
         ]
     }
 
@@ -111,6 +116,7 @@ impl ImportOptions {
             ("--pulsewidth", self.pulsewidth.is_some()),
             ("--angle-from", self.angle_from != AngleFrom::Vertical),
             ("--flexion-positive", self.flexion_positive),
+            ("--radians", self.radians),
         ];
         match given
             .iter()
@@ -122,7 +128,10 @@ impl ImportOptions {
                 kind,
                 reason: match kind {
                     "trial CSV" => "it is already a trial",
-                    _ => "its convention is fixed by the format",
+                    _ => {
+                        "it holds time and coordinates by name, in OpenSim's convention; \
+                         --angle names the coordinate"
+                    }
                 },
             }),
             None => Ok(()),
@@ -189,8 +198,10 @@ pub(crate) struct Columns {
     /// `key=value` metadata: where each column came from.
     pub comments: Vec<String>,
     pub time_s: Vec<f64>,
-    /// In the file's convention (deg).
-    pub angle_deg: Vec<f64>,
+    /// Where the angle came from (for messages).
+    pub angle_source: String,
+    /// In the file's convention.
+    pub angle: Vec<f64>,
     pub pulsewidth_us: Option<Vec<f64>>,
 }
 
@@ -207,10 +218,10 @@ impl Columns {
             reason,
         };
         let n = self.time_s.len();
-        if self.angle_deg.len() != n || self.pulsewidth_us.as_ref().is_some_and(|p| p.len() != n) {
+        if self.angle.len() != n || self.pulsewidth_us.as_ref().is_some_and(|p| p.len() != n) {
             return Err(content(format!(
                 "the columns differ in length (time {n}, angle {}{})",
-                self.angle_deg.len(),
+                self.angle.len(),
                 self.pulsewidth_us
                     .as_ref()
                     .map_or(String::new(), |p| format!(", pulsewidth {}", p.len()))
@@ -233,15 +244,17 @@ impl Columns {
                 csv,
                 "{},{}",
                 self.time_s[i],
-                options.knee_angle_deg(self.angle_deg[i])
+                options.knee_angle_deg(self.angle[i])
             );
             if let Some(pw) = &self.pulsewidth_us {
                 let _ = write!(csv, ",{}", pw[i]);
             }
             csv.push('\n');
         }
+        let angle = format!("the knee angle from `{}`", self.angle_source);
         Trial::parse(&csv, path).map_err(|e| match e {
             crate::trial::TrialError::Invalid { line, reason, .. } if line > header_lines => {
+                let reason = reason.replace(crate::trial::ANGLE, &angle);
                 let i = line - header_lines - 1;
                 content(format!(
                     "sample {} (time {}): {reason}",

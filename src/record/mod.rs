@@ -9,8 +9,9 @@
 //! - control runs: `control/{reference,measured,true}_deg`, `control/pulsewidth_us`,
 //!   `control/activation`, and the leg's link transforms
 //! - limb scenes: `body/<link>` transforms with their boxes, `joints/<joint>_deg`
-//! - fits: `fit/best_mse`, `fit/mean_mse` on the `generation` timeline; `fit/measured_deg`,
-//!   `fit/simulated_deg` on `sim_time`; `fit/mf/<variable>`: the five membership functions
+//! - fits: `fit/best_mse`, `fit/mean_mse` on the `generation` timeline; `fit/measured_deg`
+//!   on `sim_time` beside the simulated angle (stage 1: `fit/simulated_deg`; stage 2: the
+//!   simulated trial's `knee/angle_deg`); `fit/mf/<variable>`: the five membership functions
 //!   over the normalised universe as lines (static); `fit/surface`: the passive moment over
 //!   (angle, velocity) as points; stage 2: `fit/pareto_front`, `fit/active_surface/<slice>`
 //!
@@ -67,9 +68,25 @@ const TERM_COLORS: [[u8; 3]; 5] = [
 ];
 
 impl Recorder {
-    /// A recording written to `path` (`.rrd`).
+    /// A recording written to `path` (`.rrd`). Its application id is `fesknee-<file stem>`:
+    /// the viewer keeps one blueprint per application, so recordings opened together (a
+    /// pendulum trial beside a fit, say) each keep their own layout.
     pub fn create(path: &Path) -> Result<Self, RecordError> {
-        let rec = RecordingStreamBuilder::new("fesknee")
+        let stem: String = path
+            .file_stem()
+            .map_or("recording".into(), |s| s.to_string_lossy())
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        let app = re_sdk::ApplicationId::try_new(format!("fesknee-{stem}"))
+            .unwrap_or_else(|_| re_sdk::ApplicationId::from("fesknee"));
+        let rec = RecordingStreamBuilder::new(app)
             .save(path)
             .map_err(|e| RecordError::Create {
                 path: path.to_path_buf(),
@@ -90,7 +107,7 @@ impl Recorder {
     }
 
     /// Logs one scalar `value` at `path` at time `t` (s).
-    pub fn scalar(&self, path: &str, t: f64, value: f64) -> Result<(), RecordError> {
+    fn scalar(&self, path: &str, t: f64, value: f64) -> Result<(), RecordError> {
         self.rec.set_duration_secs(TIMELINE, t);
         self.rec.log(path, &Scalars::single(value)).map_err(log_err)
     }
@@ -131,7 +148,7 @@ impl Recorder {
     }
 
     /// Link transforms at time `t`.
-    pub fn poses(&self, t: f64, poses: &[LinkPose; 3]) -> Result<(), RecordError> {
+    fn poses(&self, t: f64, poses: &[LinkPose; 3]) -> Result<(), RecordError> {
         self.rec.set_duration_secs(TIMELINE, t);
         for (link, p) in LINKS.iter().zip(poses) {
             let tf = Transform3D::from_translation_rotation(

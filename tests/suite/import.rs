@@ -88,72 +88,134 @@ fn a_trial_round_trips_through_a_motion_file() {
 
 /// A MATLAB level-5 `.mat` file, encoded here from the MathWorks format description ("MAT-File
 /// Format", level 5): a 128-byte header, then one `miMATRIX` element per variable (array
-/// flags, dimensions, name, real part), each sub-element padded to 8 bytes. Independent of
-/// the reader under test (`matfile` only reads).
+/// flags, dimensions, name, real part), each sub-element padded to 8 bytes; little- or
+/// big-endian, each variable optionally zlib-compressed into an `miCOMPRESSED` element (as
+/// MATLAB's default `save -v7` writes). Independent of the reader under test (`matfile` only
+/// reads).
 pub(crate) mod mat5 {
+    use std::io::Write as _;
+
     const MI_INT8: u32 = 1;
     const MI_UINT16: u32 = 4;
     const MI_INT32: u32 = 5;
     const MI_UINT32: u32 = 6;
     const MI_DOUBLE: u32 = 9;
     const MI_MATRIX: u32 = 14;
+    const MI_COMPRESSED: u32 = 15;
     const MX_CHAR_CLASS: u32 = 4;
     const MX_DOUBLE_CLASS: u32 = 6;
 
-    fn element(kind: u32, data: &[u8]) -> Vec<u8> {
-        let mut e = Vec::new();
-        e.extend(kind.to_le_bytes());
-        e.extend((data.len() as u32).to_le_bytes());
-        e.extend(data);
-        e.resize(e.len().div_ceil(8) * 8, 0);
-        e
+    /// Byte order and compression of a file.
+    #[derive(Clone, Copy)]
+    pub struct Writer {
+        pub big_endian: bool,
+        pub compressed: bool,
     }
 
-    fn matrix(
-        class: u32,
-        name: &str,
-        rows: usize,
-        cols: usize,
-        real: Vec<u8>,
-        kind: u32,
-    ) -> Vec<u8> {
-        let mut flags = Vec::new();
-        flags.extend(class.to_le_bytes());
-        flags.extend(0u32.to_le_bytes());
-        let mut dims = Vec::new();
-        dims.extend((rows as i32).to_le_bytes());
-        dims.extend((cols as i32).to_le_bytes());
-        let mut body = element(MI_UINT32, &flags);
-        body.extend(element(MI_INT32, &dims));
-        body.extend(element(MI_INT8, name.as_bytes()));
-        body.extend(element(kind, &real));
-        element(MI_MATRIX, &body)
-    }
+    pub const PLAIN: Writer = Writer {
+        big_endian: false,
+        compressed: false,
+    };
 
-    /// A double matrix `rows × cols` from its values in column-major order.
-    pub fn double(name: &str, rows: usize, cols: usize, column_major: &[f64]) -> Vec<u8> {
-        assert_eq!(rows * cols, column_major.len());
-        let real = column_major.iter().flat_map(|v| v.to_le_bytes()).collect();
-        matrix(MX_DOUBLE_CLASS, name, rows, cols, real, MI_DOUBLE)
-    }
-
-    /// A text (char) row vector.
-    pub fn text(name: &str, s: &str) -> Vec<u8> {
-        let real = s.encode_utf16().flat_map(|c| c.to_le_bytes()).collect();
-        matrix(MX_CHAR_CLASS, name, 1, s.len(), real, MI_UINT16)
-    }
-
-    /// The file: header, then the variables.
-    pub fn file(variables: &[Vec<u8>]) -> Vec<u8> {
-        let mut header = b"MATLAB 5.0 MAT-file, written by fesknee's tests".to_vec();
-        header.resize(116, b' ');
-        header.extend([0u8; 8]);
-        header.extend(0x0100u16.to_le_bytes());
-        header.extend(b"IM");
-        for v in variables {
-            header.extend(v);
+    impl Writer {
+        fn u32(self, v: u32) -> [u8; 4] {
+            if self.big_endian {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            }
         }
-        header
+
+        fn element(self, kind: u32, data: &[u8]) -> Vec<u8> {
+            let mut e = Vec::new();
+            e.extend(self.u32(kind));
+            e.extend(self.u32(data.len() as u32));
+            e.extend(data);
+            e.resize(e.len().div_ceil(8) * 8, 0);
+            e
+        }
+
+        fn matrix(self, class: u32, name: &str, dims: &[usize], real: (u32, Vec<u8>)) -> Vec<u8> {
+            let mut flags = self.u32(class).to_vec();
+            flags.extend(self.u32(0));
+            let dims: Vec<u8> = dims.iter().flat_map(|&d| self.u32(d as u32)).collect();
+            let mut body = self.element(MI_UINT32, &flags);
+            body.extend(self.element(MI_INT32, &dims));
+            body.extend(self.element(MI_INT8, name.as_bytes()));
+            body.extend(self.element(real.0, &real.1));
+            let matrix = self.element(MI_MATRIX, &body);
+            if !self.compressed {
+                return matrix;
+            }
+            let mut z = libflate::zlib::Encoder::new(Vec::new()).unwrap();
+            z.write_all(&matrix).unwrap();
+            let z = z.finish().into_result().unwrap();
+            let mut e = self.u32(MI_COMPRESSED).to_vec();
+            e.extend(self.u32(z.len() as u32));
+            e.extend(z);
+            e
+        }
+
+        /// A double array of size `dims` from its values in column-major order.
+        pub fn array(self, name: &str, dims: &[usize], column_major: &[f64]) -> Vec<u8> {
+            assert_eq!(dims.iter().product::<usize>(), column_major.len());
+            let real = column_major
+                .iter()
+                .flat_map(|v| {
+                    if self.big_endian {
+                        v.to_be_bytes()
+                    } else {
+                        v.to_le_bytes()
+                    }
+                })
+                .collect();
+            self.matrix(MX_DOUBLE_CLASS, name, dims, (MI_DOUBLE, real))
+        }
+
+        /// A text (char) row vector.
+        pub fn text(self, name: &str, s: &str) -> Vec<u8> {
+            let real = s
+                .encode_utf16()
+                .flat_map(|c| {
+                    if self.big_endian {
+                        c.to_be_bytes()
+                    } else {
+                        c.to_le_bytes()
+                    }
+                })
+                .collect();
+            self.matrix(MX_CHAR_CLASS, name, &[1, s.len()], (MI_UINT16, real))
+        }
+
+        /// The file: header, then the variables.
+        pub fn file(self, variables: &[Vec<u8>]) -> Vec<u8> {
+            let mut header = b"MATLAB 5.0 MAT-file, written by fesknee's tests".to_vec();
+            header.resize(116, b' ');
+            header.extend([0u8; 8]);
+            // Version 0x0100 and the endian indicator "IM", in the writer's byte order.
+            if self.big_endian {
+                header.extend([0x01, 0x00, b'M', b'I']);
+            } else {
+                header.extend([0x00, 0x01, b'I', b'M']);
+            }
+            for v in variables {
+                header.extend(v);
+            }
+            header
+        }
+    }
+
+    /// A little-endian, uncompressed double matrix `rows × cols`.
+    pub fn double(name: &str, rows: usize, cols: usize, column_major: &[f64]) -> Vec<u8> {
+        PLAIN.array(name, &[rows, cols], column_major)
+    }
+
+    pub fn text(name: &str, s: &str) -> Vec<u8> {
+        PLAIN.text(name, s)
+    }
+
+    pub fn file(variables: &[Vec<u8>]) -> Vec<u8> {
+        PLAIN.file(variables)
     }
 }
 
@@ -285,8 +347,9 @@ fn bad_mat_files_name_the_file_and_the_variable() {
                 mat5::double("q", 1, 3, &time),
             ]),
             ImportOptions::default(),
-            "lab.mat: no matrix of two or more columns to read by column number; name the \
-             variables with --time and --angle (its numeric variables: t (1×3), q (1×3))",
+            "lab.mat: --time (default 1): no matrix of two or more columns to read by column \
+             number; name the variables with --time and --angle (its numeric variables: t \
+             (1×3), q (1×3))",
         ),
         (
             mat5::file(&[two_columns("data", &[0.0, 0.1, 0.1], &[1.0, 2.0, 3.0])]),
@@ -341,4 +404,89 @@ fn options_that_do_not_apply_are_refused_by_name() {
         "{err}"
     );
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn compressed_and_big_endian_mat_files_read_the_same() {
+    let time = [0.0, 0.05, 0.1, 0.15];
+    let q = [-20.0, -25.5, -40.25, -90.0];
+    let values: Vec<f64> = time.iter().chain(&q).copied().collect();
+    let options = ImportOptions {
+        angle_from: AngleFrom::Horizontal,
+        ..Default::default()
+    };
+    for (big_endian, compressed) in [(false, true), (true, false), (true, true)] {
+        let w = mat5::Writer {
+            big_endian,
+            compressed,
+        };
+        let bytes = w.file(&[w.text("who", "S7"), w.array("pendulum", &[4, 2], &values)]);
+        let t = read_mat(&bytes, &options).unwrap();
+        assert_eq!(
+            t.time_s,
+            time.to_vec(),
+            "big-endian {big_endian}, compressed {compressed}"
+        );
+        assert_eq!(t.knee_angle_deg, vec![70.0, 64.5, 49.75, 0.0]);
+    }
+}
+
+#[test]
+fn a_mat_variable_without_columns_matters_only_when_named() {
+    let time = [0.0, 0.05, 0.1];
+    let bytes = mat5::file(&[
+        mat5::PLAIN.array("cube", &[2, 2, 2], &[0.0; 8]),
+        two_columns("data", &time, &[0.5, 0.6, 0.7]),
+    ]);
+    // In radians, converted: 0.5 rad = 28.6479°.
+    let t = read_mat(
+        &bytes,
+        &ImportOptions {
+            radians: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!((t.knee_angle_deg[0] - 0.5f64.to_degrees()).abs() < 1e-12);
+    assert_eq!(t.meta("angle_unit"), Some("rad"));
+    let err = read_mat(
+        &bytes,
+        &ImportOptions {
+            angle: Some("cube".into()),
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    assert_eq!(
+        err,
+        "lab.mat: --angle: variable `cube` is 2×2×2: only vectors and matrices hold columns"
+    );
+    // The defaults are named when they fail.
+    let vectors = mat5::file(&[mat5::double("t", 1, 3, &time)]);
+    let err = read_mat(
+        &vectors,
+        &ImportOptions {
+            time: Some("t".into()),
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    assert!(
+        err.starts_with("lab.mat: --angle (default 2): no matrix of two or more columns"),
+        "{err}"
+    );
+    // A converted angle out of range names its source.
+    let wild = mat5::file(&[two_columns("data", &time, &[10.0, 120.0, 150.0])]);
+    let err = read_mat(
+        &wild,
+        &ImportOptions {
+            angle_from: AngleFrom::Horizontal,
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    assert_eq!(
+        err,
+        "lab.mat: sample 2 (time 0.05): the knee angle from `data:2`: 210 is outside ±180°"
+    );
 }

@@ -206,6 +206,15 @@ fn a_fit_recording_opens_on_its_convergence_with_the_membership_functions_as_lin
 
     let (timeline, views) = blueprint(&path);
     assert_eq!(timeline.as_deref(), Some("generation"));
+    // One application per file, so each recording opened beside others keeps its layout.
+    let file = BufReader::new(std::fs::File::open(&path).unwrap());
+    let apps: BTreeSet<String> = re_log_encoding::DecoderApp::decode_lazy(file)
+        .filter_map(|m| match m.unwrap() {
+            LogMsg::ArrowMsg(store, _) => Some(store.application_id().to_string()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(apps, BTreeSet::from(["fesknee-fit".to_string()]));
     assert_view(
         &views,
         "Convergence (MSE, deg²)",

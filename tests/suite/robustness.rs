@@ -329,20 +329,26 @@ fn the_mat_reader_never_panics() {
         .chain(&[1.0, 2.0, 4.0, 8.0, 9.0, 9.5])
         .copied()
         .collect();
-    let valid = mat5::file(&[mat5::text("who", "S1"), mat5::double("data", 6, 2, &values)]);
     let read = |b: &[u8]| {
         fesknee::import::mat::read_mat(b, Path::new("lab.mat"), &ImportOptions::default()).is_ok()
     };
-    assert!(read(&valid), "the valid file is refused");
-    let mut rng = ChaCha8Rng::seed_from_u64(10);
-    let mut accepted = 0;
-    for case in 0..CASES {
-        let bytes = mutate_bytes(&valid, &mut rng);
-        match catch_unwind(AssertUnwindSafe(|| read(&bytes))) {
-            Ok(ok) => accepted += usize::from(ok),
-            Err(_) => panic!("mat: case {case} panicked on {bytes:?}"),
+    for (seed, compressed) in [(13, false), (14, true)] {
+        let w = mat5::Writer {
+            big_endian: false,
+            compressed,
+        };
+        let valid = w.file(&[w.text("who", "S1"), w.array("data", &[6, 2], &values)]);
+        assert!(read(&valid), "the valid file is refused");
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut accepted = 0;
+        for case in 0..CASES {
+            let bytes = mutate_bytes(&valid, &mut rng);
+            match catch_unwind(AssertUnwindSafe(|| read(&bytes))) {
+                Ok(ok) => accepted += usize::from(ok),
+                Err(_) => panic!("mat: case {case} (seed {seed}) panicked on {bytes:?}"),
+            }
         }
+        println!("mat (compressed {compressed}): {accepted} of {CASES} mutations accepted");
+        assert!(accepted > 0 && accepted < CASES, "mat: {accepted} accepted");
     }
-    println!("mat: {accepted} of {CASES} mutations accepted");
-    assert!(accepted > 0 && accepted < CASES, "mat: {accepted} accepted");
 }

@@ -148,8 +148,8 @@ pub enum Command {
     /// evaluation), from rest, the pulsewidth updated at 25 Hz from an online goniometer.
     /// Prints the RMS and largest error, overshoot and 2 % settling (steps), lag (sine, chirp).
     Control(ControlArgs),
-    /// Convert a lab file into a trial CSV (`fit` and `validate` read the same files directly,
-    /// with the same options): an OpenSim motion file (.mot, .sto), whose knee coordinate
+    /// Convert a lab file into a trial CSV (`fit`, `validate` and `plot` read the same files
+    /// directly, with the same options): an OpenSim motion file (.mot, .sto), whose knee coordinate
     /// (flexion negative, 0 at full extension) becomes the knee angle from the hanging
     /// vertical, θ = 90° + knee_angle, radians (inDegrees=no) converted; a MATLAB .mat file
     /// (level 5: `save` with -v7 or -v6), columns from numeric variables (a two-column matrix
@@ -332,7 +332,7 @@ pub struct FitActiveArgs {
     pub json: bool,
 }
 
-/// How a lab file's columns are read (`import`, and `--data` of `fit` and `validate`).
+/// How a lab file's columns are read (`import`, and `--data` of `fit`, `validate`, `plot`).
 #[derive(clap::Args, Clone, Default)]
 pub struct ImportArgs {
     /// The knee angle: a .mot coordinate (default knee_angle_r, else knee_angle_l); a .mat
@@ -358,6 +358,9 @@ pub struct ImportArgs {
     /// The file's angle grows with flexion (ours grows with extension). .mat only.
     #[arg(long, help_heading = "Lab files")]
     pub flexion_positive: bool,
+    /// The file's angle is in radians (default degrees). .mat only.
+    #[arg(long, help_heading = "Lab files")]
+    pub radians: bool,
 }
 
 #[derive(Clone, Copy, Default, clap::ValueEnum)]
@@ -378,6 +381,7 @@ impl ImportArgs {
                 AngleFromArg::Horizontal => fesknee::import::AngleFrom::Horizontal,
             },
             flexion_positive: self.flexion_positive,
+            radians: self.radians,
         }
     }
 }
