@@ -33,8 +33,8 @@ pub(super) struct Shown {
     pub activations: Vec<String>,
     /// A limb scene's joint angles (`joints/**`).
     pub joints: bool,
-    /// Convergence series on the `generation` timeline.
-    pub convergence: Vec<String>,
+    /// A fit's convergence (`fit/best_mse`, `fit/mean_mse`) on the `generation` timeline.
+    pub convergence: bool,
     /// Static 2D plots: (entity, title) of membership functions and the Pareto front.
     pub plots2d: Vec<(String, String)>,
     /// Static 3D surfaces: (entity, title).
@@ -111,10 +111,14 @@ impl Shown {
 
     /// The fit: convergence, 2D plots and surfaces; `None` if this is no fit.
     fn fit(&self) -> Option<ContainerLike> {
-        if self.convergence.is_empty() {
+        if !self.convergence {
             return None;
         }
-        let mut views = vec![series("Convergence (MSE, deg²)", &self.convergence)];
+        // Apart: the population's mean starts orders of magnitude above the best.
+        let mut views = vec![
+            series("Convergence: best MSE (deg²)", &["fit/best_mse".into()]),
+            series("Population mean MSE (deg²)", &["fit/mean_mse".into()]),
+        ];
         for (path, title) in &self.plots2d {
             views.push(
                 Spatial2DView::new(title.as_str())

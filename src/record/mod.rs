@@ -303,7 +303,7 @@ impl Recorder {
         &mut self,
         history: &[crate::optim::GenerationStats],
     ) -> Result<(), RecordError> {
-        self.shown.convergence = vec!["fit/best_mse".into(), "fit/mean_mse".into()];
+        self.shown.convergence = true;
         self.rec.reset_time();
         for h in history {
             self.rec.set_time_sequence(GENERATION, h.generation as i64);
@@ -374,17 +374,21 @@ impl Recorder {
         Ok(())
     }
 
-    /// The five terms of `var` over its normalised universe [−1, 1] as lines, one plot. (2D
-    /// views point y down: a membership grade μ is drawn at −μ, so peaks point up.)
+    /// The five terms of `var` over its normalised universe [−1, 1] as lines, one plot, each
+    /// drawn over its support within the universe (so that its label sits on it). (2D views
+    /// point y down: a membership grade μ is drawn at −μ, so peaks point up.)
     fn membership_functions(&mut self, var: &str, terms: &[Mf]) -> Result<(), RecordError> {
+        let x = |k: usize| -1.0 + k as f64 / 100.0;
         let strips: Vec<Vec<[f32; 2]>> = terms
             .iter()
             .map(|mf| {
-                (0..=200)
-                    .map(|k| {
-                        let x = -1.0 + k as f64 / 100.0;
-                        [x as f32, -mf.eval(x) as f32]
-                    })
+                let on: Vec<usize> = (0..=200).filter(|&k| mf.eval(x(k)) > 0.0).collect();
+                let (first, last) = match (on.first(), on.last()) {
+                    (Some(&a), Some(&b)) => (a.saturating_sub(1), (b + 1).min(200)),
+                    _ => (0, 200),
+                };
+                (first..=last)
+                    .map(|k| [x(k) as f32, -mf.eval(x(k)) as f32])
                     .collect()
             })
             .collect();

@@ -217,9 +217,15 @@ fn a_fit_recording_opens_on_its_convergence_with_the_membership_functions_as_lin
     assert_eq!(apps, BTreeSet::from(["fesknee-fit".to_string()]));
     assert_view(
         &views,
-        "Convergence (MSE, deg²)",
+        "Convergence: best MSE (deg²)",
         "TimeSeries",
-        &["/fit/best_mse", "/fit/mean_mse"],
+        &["/fit/best_mse"],
+    );
+    assert_view(
+        &views,
+        "Population mean MSE (deg²)",
+        "TimeSeries",
+        &["/fit/mean_mse"],
     );
     // Measured and simulated angle in one plot.
     assert_view(
@@ -236,7 +242,7 @@ fn a_fit_recording_opens_on_its_convergence_with_the_membership_functions_as_lin
         );
     }
     assert_eq!(views["Passive moment (normalised, 001 Fig. 9)"].class, "3D");
-    assert_eq!(views.len(), 6, "{:?}", views.keys());
+    assert_eq!(views.len(), 7, "{:?}", views.keys());
     // The membership functions are five lines of one static entity per variable, on no
     // timeline (the first version put them on a fake `mf_x` timeline).
     let recording = chunks(&path, StoreKind::Recording);
@@ -386,9 +392,15 @@ fn a_stage2_fit_recording_shows_the_front_the_slices_and_the_trial_in_its_own_ta
     assert_eq!(timeline.as_deref(), Some("generation"));
     assert_view(
         &views,
-        "Convergence (MSE, deg²)",
+        "Convergence: best MSE (deg²)",
         "TimeSeries",
-        &["/fit/best_mse", "/fit/mean_mse"],
+        &["/fit/best_mse"],
+    );
+    assert_view(
+        &views,
+        "Population mean MSE (deg²)",
+        "TimeSeries",
+        &["/fit/mean_mse"],
     );
     let front = &views["Pareto front: MSE (right) vs Σ weights (up), normalised"];
     assert_eq!(
@@ -422,6 +434,6 @@ fn a_stage2_fit_recording_shows_the_front_the_slices_and_the_trial_in_its_own_ta
     );
     assert_eq!(views["Leg"].origin, "/leg");
     assert!(!views.contains_key("Activation"));
-    assert_eq!(views.len(), 14, "{:?}", views.keys());
+    assert_eq!(views.len(), 15, "{:?}", views.keys());
     std::fs::remove_dir_all(&dir).ok();
 }
