@@ -92,6 +92,15 @@ fn blueprint(path: &Path) -> (Option<String>, BTreeMap<String, View>) {
     (timeline, by_name)
 }
 
+/// A fit's two convergence plots on the `generation` timeline: the best and, apart, the
+/// population's mean.
+fn assert_convergence_views(views: &BTreeMap<String, View>) {
+    let best = "Convergence: best MSE (deg²)";
+    assert_view(views, best, "TimeSeries", &["/fit/best_mse"]);
+    let mean = "Population mean MSE (deg²)";
+    assert_view(views, mean, "TimeSeries", &["/fit/mean_mse"]);
+}
+
 /// The view named `name`, of class `class`, showing exactly `contents`.
 fn assert_view(views: &BTreeMap<String, View>, name: &str, class: &str, contents: &[&str]) {
     let v = views
@@ -215,18 +224,7 @@ fn a_fit_recording_opens_on_its_convergence_with_the_membership_functions_as_lin
         })
         .collect();
     assert_eq!(apps, BTreeSet::from(["fesknee-fit".to_string()]));
-    assert_view(
-        &views,
-        "Convergence: best MSE (deg²)",
-        "TimeSeries",
-        &["/fit/best_mse"],
-    );
-    assert_view(
-        &views,
-        "Population mean MSE (deg²)",
-        "TimeSeries",
-        &["/fit/mean_mse"],
-    );
+    assert_convergence_views(&views);
     // Measured and simulated angle in one plot.
     assert_view(
         &views,
@@ -390,18 +388,7 @@ fn a_stage2_fit_recording_shows_the_front_the_slices_and_the_trial_in_its_own_ta
     rec.finish().unwrap();
     let (timeline, views) = blueprint(&path);
     assert_eq!(timeline.as_deref(), Some("generation"));
-    assert_view(
-        &views,
-        "Convergence: best MSE (deg²)",
-        "TimeSeries",
-        &["/fit/best_mse"],
-    );
-    assert_view(
-        &views,
-        "Population mean MSE (deg²)",
-        "TimeSeries",
-        &["/fit/mean_mse"],
-    );
+    assert_convergence_views(&views);
     let front = &views["Pareto front: MSE (right) vs Σ weights (up), normalised"];
     assert_eq!(
         (front.class.as_str(), front.origin.as_str()),
