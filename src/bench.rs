@@ -200,8 +200,10 @@ pub fn default_fit(
     ])
 }
 
-/// ns per evaluation of the 25-rule passive model and the 125- and 625-rule active models.
+/// ns per evaluation of the 25-rule passive model and the 125- and 625-rule active models
+/// (min/max; 625 rules also with product inference, the default active model's).
 pub fn fuzzy() -> Vec<Timing> {
+    use crate::fuzzy::Inference;
     use crate::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
     let n = 200_000;
     let passive = PassiveModel::regular(MfShape::Tri, 1.0 / 70.0, 1.0 / 300.0, 10.0, 0.9)
@@ -219,23 +221,31 @@ pub fn fuzzy() -> Vec<Timing> {
         seconds / n as f64 * 1e9,
         "ns/eval",
     ));
-    for base in [RuleBase::Grid125, RuleBase::Full625] {
-        let active = ActiveModel::regular(
+    for (base, inference) in [
+        (RuleBase::Grid125, Inference::MinMax),
+        (RuleBase::Full625, Inference::MinMax),
+        (RuleBase::Full625, Inference::Product),
+    ] {
+        let mut active = ActiveModel::regular(
             base,
             [1.0 / 400.0, 1.0 / 70.0, 1.0 / 300.0, 20.0],
             0.5,
             |t| t[0],
-        )
-        .moment()
-        .expect("regular model");
+        );
+        active.inference = inference;
+        let active = active.moment().expect("regular model");
         let seconds = best_of(7, || {
             for i in 0..n {
                 let x = (i % 1000) as f64 * 0.14 - 70.0;
                 std::hint::black_box(active.eval_units(300.0 + x, x, x * 3.0));
             }
         });
+        let operators = match inference {
+            Inference::MinMax => "",
+            Inference::Product => ", product inference",
+        };
         out.push(timing(
-            format!("fuzzy active, {} rules", base.rule_count()),
+            format!("fuzzy active, {} rules{operators}", base.rule_count()),
             seconds / n as f64 * 1e9,
             "ns/eval",
         ));

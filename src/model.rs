@@ -366,6 +366,24 @@ pub enum ActiveOptimizer {
     Ga,
 }
 
+/// Default [`Stage2Settings::ridge`]: a 1 Nm move of one active node costs as much as about
+/// 0.07 deg² of MSE on a trial of 800 samples.
+pub const ACTIVE_RIDGE: f64 = 8.5e-5;
+/// Default [`Stage2Settings::passive_ridge`]: a 1 Nm correction at one node costs as much as
+/// about 7 deg² on a trial of 800 samples, so only what both trials need moves it.
+pub const PASSIVE_RIDGE: f64 = 8.5e-3;
+
+/// What stage 2 does with the stage-1 passive model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum PassiveFit {
+    /// Kept as stage 1 left it (the papers).
+    #[default]
+    Held,
+    /// Corrected where the FES trial needs it, under the pendulum trial too (project method).
+    Refined,
+}
+
 /// Settings of a stage-2 fit, stored in the model file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -376,15 +394,27 @@ pub struct Stage2Settings {
     pub seed: u64,
     /// MOGA/GA population.
     pub population: usize,
-    /// MOGA/GA generations; `lm`: iterations at `dt_s`.
+    /// MOGA/GA generations; `lm`: iterations on the smooth muscle form.
     pub generations: usize,
     pub dt_s: f64,
     pub substeps: usize,
-    /// `lm`: the coarse step (s) of the first iterations, and how many.
+    /// `lm`: the coarse step (s) the start's candidates are simulated at.
     pub search_dt_s: f64,
-    pub search_iterations: usize,
-    /// `lm`: ridge weight `ρ` pulling each gene towards the equation-error start.
+    /// `lm`: iterations on the fuzzy model after those on the smooth form (older files'
+    /// `search_iterations` reads here: it only records how a finished fit ran).
+    #[serde(default, alias = "search_iterations")]
+    pub render_iterations: usize,
+    /// `lm`: ridge weight pulling each node moment of the active map towards the
+    /// equation-error start, per trial sample and Nm².
     pub ridge: f64,
+    /// Whether the stage-1 passive model is held, or refined by a correction table fitted
+    /// with the active model on the FES and pendulum trials together (`lm` only).
+    #[serde(default)]
+    pub passive: PassiveFit,
+    /// `lm` with a refined passive model: ridge weight pulling each node of the correction
+    /// towards 0, per trial sample and Nm².
+    #[serde(default)]
+    pub passive_ridge: f64,
     /// `lm`: points of the start's grid over the activation stage: `τ`, `δ`, recruitment
     /// threshold and scale (each spans the subject's range).
     pub prior_grid: [usize; 4],
@@ -408,6 +438,13 @@ impl Stage2Settings {
             check_generations(self.generations)?;
         }
         check_ridge(self.ridge)?;
+        check_ridge(self.passive_ridge)?;
+        setting(
+            self.passive == PassiveFit::Held || self.optimizer == ActiveOptimizer::Lm,
+            "--passive",
+            "held with --optimizer moga or ga (refined needs lm)",
+            format!("{:?}", self.passive).to_lowercase(),
+        )?;
         setting(
             self.prior_grid.iter().all(|&n| (1..=50).contains(&n)),
             "prior_grid",
@@ -419,7 +456,7 @@ impl Stage2Settings {
     /// The defaults of `optimizer` (the papers' settings for `moga` and `ga`).
     pub fn defaults(optimizer: ActiveOptimizer, activation: ActivationMode, seed: u64) -> Self {
         let (rule_base, population, generations) = match optimizer {
-            ActiveOptimizer::Lm => (RuleBase::Full625, 0, 8),
+            ActiveOptimizer::Lm => (RuleBase::Full625, 0, 15),
             ActiveOptimizer::Moga => (RuleBase::Grid125, 50, 200),
             ActiveOptimizer::Ga => (RuleBase::Full625, 50, 170),
         };
@@ -433,8 +470,14 @@ impl Stage2Settings {
             dt_s: 0.001,
             substeps: 1,
             search_dt_s: 0.004,
-            search_iterations: 20,
-            ridge: 500.0,
+            render_iterations: 3,
+            ridge: ACTIVE_RIDGE,
+            passive: if optimizer == ActiveOptimizer::Lm {
+                PassiveFit::Refined
+            } else {
+                PassiveFit::Held
+            },
+            passive_ridge: PASSIVE_RIDGE,
             prior_grid: [6, 5, 8, 6],
         }
     }
@@ -449,7 +492,7 @@ impl Stage2Settings {
     /// Generations and iterations the progress bar counts.
     pub fn progress_length(&self) -> usize {
         match self.optimizer {
-            ActiveOptimizer::Lm => self.search_iterations + self.generations,
+            ActiveOptimizer::Lm => self.generations + self.render_iterations,
             _ => self.generations,
         }
     }
@@ -479,6 +522,11 @@ pub struct Stage2Fit {
     pub stimulation: String,
     /// Training MSE (deg²) of the model as saved.
     pub mse: f64,
+    /// With a refined passive model: the pendulum trial fitted with it, and its MSE (deg²).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pendulum: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pendulum_mse: Option<f64>,
     /// The model's own rest angle the trial starts from (deg).
     pub rest_deg: f64,
     pub evaluations: usize,

@@ -12,7 +12,9 @@ use anyhow::{Context, Result};
 use crate::engine::LegModel;
 use crate::experiment::{Fes, Goniometer, Pendulum, programme_path};
 use crate::identify::stage1::{self, Candidate, PassiveProblem, Stage1Fit, Stage1Settings};
-use crate::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem, Stage2Result};
+use crate::identify::stage2::{
+    self, ActivationMode, ActiveOptimizer, ActiveProblem, PendulumTrial, Stage2Result,
+};
 use crate::identify::validate::{Validation, predict_fes, predict_passive};
 use crate::identify::{Evaluator, TrialSeries};
 use crate::model::Stage2Settings;
@@ -47,6 +49,8 @@ pub struct ActiveReport {
     pub training_mse: f64,
     pub rules: usize,
     pub validation: Validation,
+    /// With a refined passive model: its pendulum training MSE and validation.
+    pub pendulum: Option<(f64, Validation)>,
     pub seconds: f64,
     pub file: PathBuf,
     /// The MOGA's Pareto front (MSE, Σ weights); empty for other optimisers.
@@ -158,6 +162,7 @@ impl Pipeline {
             self.settings.dynamics,
             stepping,
         )?;
+        let evaluator_train = problem.evaluator.clone();
         let (validation, valid_predicted) =
             predict_passive(&evaluator, &candidate.body, &candidate.passive)
                 .context("the fitted model does not simulate the validation trial")?;
@@ -179,26 +184,43 @@ impl Pipeline {
             let label = format!("stage 2 fit ({})", stage2_label(settings));
             let mut observer = progress(&label, settings.progress_length());
             let programme_file = programme_path(&fes_train_path).display().to_string();
+            let pendulum_trial = PendulumTrial {
+                evaluator: evaluator_train.with_stepping(settings.stepping()),
+                release_deg: candidate.release_deg,
+            };
             let result = stage2::fit(
                 &problem,
+                Some((&pendulum_trial, &train_path.display().to_string())),
                 &subject,
                 settings,
                 (&fes_train_path.display().to_string(), &programme_file),
                 observer.as_mut(),
             )?;
             drop(observer);
+            let model = result.model(&stage1_model);
+            let problem = problem.refined(model.passive.as_ref().expect("stage 1's or refined"))?;
+            let pendulum_validation = match &result.passive {
+                Some(passive) => Some(
+                    predict_passive(&evaluator, &candidate.body, passive)
+                        .context(
+                            "the refined model does not simulate the pendulum validation trial",
+                        )?
+                        .0,
+                ),
+                None => None,
+            };
             let file = out.join(if i == 0 {
                 "model.json".to_string()
             } else {
                 format!("model-{}.json", stage2_label(settings).replace(", ", "-"))
             });
-            result.model(&stage1_model).save(&file)?;
+            model.save(&file)?;
             let check = ActiveProblem::new(
                 TrialSeries::of(&fes_valid),
                 programmes[1].clone(),
                 &subject,
                 leg.clone(),
-                &stage1_model,
+                &model,
                 settings,
             )?;
             let (v, fes_valid_predicted) =
@@ -209,6 +231,7 @@ impl Pipeline {
                 training_mse: result.fit.mse,
                 rules: result.active.rules.len(),
                 validation: v,
+                pendulum: result.fit.pendulum_mse.zip(pendulum_validation),
                 seconds: t0.elapsed().as_secs_f64(),
                 file,
                 front: result.fit.front.clone(),
@@ -322,12 +345,18 @@ fn active_report(rows: &[ActiveReport]) -> String {
     );
     let _ = writeln!(
         s,
-        "| fit | training MSE (deg²) | validation MSE (deg²) | max error (°) | rules | time (s) | file |\n|---|---|---|---|---|---|---|"
+        "| fit | training MSE (deg²) | validation MSE (deg²) | max error (°) | pendulum training / validation MSE (deg²) | rules | time (s) | file |\n|---|---|---|---|---|---|---|---|"
     );
     for r in rows {
+        let pendulum = r
+            .pendulum
+            .as_ref()
+            .map_or("held (stage 1's)".to_string(), |(t, v)| {
+                format!("{t:.4} / {:.4}", v.mse)
+            });
         let _ = writeln!(
             s,
-            "| {} | {:.4} | {:.4} | {:.2} | {} | {:.0} | {} |",
+            "| {} | {:.4} | {:.4} | {:.2} | {pendulum} | {} | {:.0} | {} |",
             stage2_label(&r.settings),
             r.training_mse,
             r.validation.mse,
@@ -341,7 +370,7 @@ fn active_report(rows: &[ActiveReport]) -> String {
     }
     let _ = writeln!(
         s,
-        "| papers: MOGA grid125 (000) | 1.88 | 3.25 | | 125 → 55 | | |\n| papers: GA full625 (002) | 2.5 | | | 625 | | |\n"
+        "| papers: MOGA grid125 (000) | 1.88 | 3.25 | | | 125 → 55 | | |\n| papers: GA full625 (002) | 2.5 | | | | 625 | | |\n"
     );
     let _ = writeln!(
         s,

@@ -5,7 +5,7 @@
 //! the same firing strength as the rules one by one; triangles are evaluated without branches
 //! or divisions, within an ulp of `trimf`.
 
-use super::{Clause, Connective, MAX_TERMS, Mf, Rule, Variable};
+use super::{Clause, Connective, Inference, MAX_TERMS, Mf, Rule, Variable};
 
 /// Most antecedent combinations a compiled system may have (5 terms × 3 inputs is 125).
 const MAX_CELLS: usize = 4096;
@@ -108,20 +108,29 @@ pub struct Compiled {
     terms: Vec<usize>,
     /// Output terms.
     outputs: usize,
-    /// `and_w[cell · OUTPUTS + c]`: largest weight of the AND rules on antecedent `cell`
-    /// (mixed radix over the inputs' terms, first input slowest) that conclude `c`.
+    /// `and_w[cell · OUTPUTS + c]`: largest weight (product inference: sum of the weights) of
+    /// the AND rules on antecedent `cell` (mixed radix over the inputs' terms, first input
+    /// slowest) that conclude `c`.
     and_w: Vec<f64>,
     /// `or_w[(c · inputs + i) · MAX_TERMS + t]`: largest weight of the OR rules concluding `c`
     /// whose clause on input `i` is term `t` (an OR rule fires `w · max_i μ_i`).
     or_w: Vec<f64>,
     has_or: bool,
+    product: bool,
 }
 
 impl Compiled {
     /// `None` when a rule has a "don't care" or NOT clause, or the grid is too large (more
     /// than `MAX_CELLS` antecedents, `INPUTS` inputs, `TERMS` terms per input or `OUTPUTS`
     /// output terms): the generic path evaluates those.
-    pub fn new(inputs: &[Variable], outputs: usize, rules: &[Rule]) -> Option<Self> {
+    /// With product inference, OR rules are left to the generic path too.
+    pub fn new(
+        inputs: &[Variable],
+        outputs: usize,
+        rules: &[Rule],
+        inference: Inference,
+    ) -> Option<Self> {
+        let product = inference == Inference::Product;
         let terms: Vec<usize> = inputs.iter().map(|v| v.terms.len()).collect();
         let cells: usize = terms.iter().product();
         if cells > MAX_CELLS
@@ -148,8 +157,9 @@ impl Compiled {
                 Connective::And => {
                     let cell = (0..n).fold(0, |acc, i| acc * terms[i] + idx[i]);
                     let w = &mut and_w[cell * OUTPUTS + c];
-                    *w = w.max(rule.weight);
+                    *w = inference.aggregate(*w, rule.weight);
                 }
+                Connective::Or if product => return None,
                 Connective::Or => {
                     has_or = true;
                     for (i, &t) in idx[..n].iter().enumerate() {
@@ -171,25 +181,53 @@ impl Compiled {
             and_w,
             or_w,
             has_or,
+            product,
         })
     }
 
     /// Raise the AND rules' firing strengths by antecedent `cell` fired to `degree`. Plain
     /// comparisons: weights and degrees are finite and ≥ 0, a zero weight changes nothing.
     #[inline(always)]
-    fn fire(&self, cell: usize, degree: f64, alpha: &mut [f64; OUTPUTS]) {
+    fn fire<const PRODUCT: bool>(&self, cell: usize, degree: f64, alpha: &mut [f64; OUTPUTS]) {
         let w: &[f64; OUTPUTS] = self.and_w[cell * OUTPUTS..][..OUTPUTS]
             .try_into()
             .expect("a row of OUTPUTS weights");
         for (a, &wc) in alpha.iter_mut().zip(w) {
             let v = wc * degree;
-            *a = if v > *a { v } else { *a };
+            *a = if PRODUCT {
+                *a + v
+            } else if v > *a {
+                v
+            } else {
+                *a
+            };
+        }
+    }
+
+    /// AND of two degrees.
+    #[inline(always)]
+    fn and<const PRODUCT: bool>(a: f64, b: f64) -> f64 {
+        if PRODUCT {
+            a * b
+        } else if a < b {
+            a
+        } else {
+            b
         }
     }
 
     /// Firing strength per output term at the inputs `x`.
     #[inline]
     pub fn strengths(&self, x: &[f64]) -> [f64; MAX_TERMS] {
+        if self.product {
+            self.strengths_with::<true>(x)
+        } else {
+            self.strengths_with::<false>(x)
+        }
+    }
+
+    #[inline(always)]
+    fn strengths_with<const PRODUCT: bool>(&self, x: &[f64]) -> [f64; MAX_TERMS] {
         let n = self.terms.len();
         let mut alpha = [0.0f64; MAX_TERMS];
         let mut and_alpha = [0.0f64; OUTPUTS];
@@ -218,9 +256,8 @@ impl Compiled {
             for &t0 in &firing[0][..count[0]] {
                 let (m0, base) = (mu[0][t0 as usize], t0 as usize * self.terms[1]);
                 for &t1 in &firing[1][..count[1]] {
-                    let m1 = mu[1][t1 as usize];
-                    let degree = if m1 < m0 { m1 } else { m0 };
-                    self.fire(base + t1 as usize, degree, &mut and_alpha);
+                    let degree = Self::and::<PRODUCT>(mu[1][t1 as usize], m0);
+                    self.fire::<PRODUCT>(base + t1 as usize, degree, &mut and_alpha);
                 }
             }
         } else if count[..n].iter().all(|&c| c > 0) {
@@ -231,10 +268,9 @@ impl Compiled {
                 for i in 0..n {
                     let t = firing[i][pos[i]] as usize;
                     cell = cell * self.terms[i] + t;
-                    let m = mu[i][t];
-                    degree = if m < degree { m } else { degree };
+                    degree = Self::and::<PRODUCT>(mu[i][t], degree);
                 }
-                self.fire(cell, degree, &mut and_alpha);
+                self.fire::<PRODUCT>(cell, degree, &mut and_alpha);
                 let mut i = n;
                 loop {
                     if i == 0 {

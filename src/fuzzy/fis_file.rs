@@ -1,10 +1,11 @@
 //! MATLAB `.fis` text files: export with MATLAB's keys in MATLAB's order (so MATLAB,
 //! fuzzylite and scikit-fuzzy read them), import of the subset this engine runs
-//! (mamdani; trimf, gaussmf, trapmf; AND/OR; weights; min/max/min/max/centroid).
+//! (mamdani; trimf, gaussmf, trapmf; AND/OR; weights; min/max/min/max or prod/max/prod/sum;
+//! centroid).
 
 use std::fmt::Write as _;
 
-use super::{Clause, Connective, Fis, FisError, Mf, Rule, Term, Variable};
+use super::{Clause, Connective, Fis, FisError, Inference, Mf, Rule, Term, Variable};
 
 /// The `.fis` text of `fis`. Numbers are written in their shortest exact form, so an import
 /// gives back the same system bit for bit.
@@ -18,10 +19,11 @@ pub fn to_fis(fis: &Fis) -> String {
     let _ = writeln!(w, "NumInputs={}", fis.inputs().len());
     let _ = writeln!(w, "NumOutputs=1");
     let _ = writeln!(w, "NumRules={}", fis.rules().len());
-    let _ = writeln!(w, "AndMethod='min'");
+    let [and, imp, agg] = fis.inference().fis_methods();
+    let _ = writeln!(w, "AndMethod='{and}'");
     let _ = writeln!(w, "OrMethod='max'");
-    let _ = writeln!(w, "ImpMethod='min'");
-    let _ = writeln!(w, "AggMethod='max'");
+    let _ = writeln!(w, "ImpMethod='{imp}'");
+    let _ = writeln!(w, "AggMethod='{agg}'");
     let _ = writeln!(w, "DefuzzMethod='centroid'");
     for (i, v) in fis.inputs().iter().enumerate() {
         write_variable(w, &format!("Input{}", i + 1), v);
@@ -147,10 +149,7 @@ pub fn from_fis(text: &str, path: &str) -> Result<Fis, FisError> {
     let (name, _) = system.get("Name", &err)?;
     for (key, want) in [
         ("Type", "mamdani"),
-        ("AndMethod", "min"),
         ("OrMethod", "max"),
-        ("ImpMethod", "min"),
-        ("AggMethod", "max"),
         ("DefuzzMethod", "centroid"),
     ] {
         if let Ok((v, line)) = system.get(key, &err)
@@ -162,6 +161,29 @@ pub fn from_fis(text: &str, path: &str) -> Result<Fis, FisError> {
             ));
         }
     }
+    // The operator set: min/min/max or prod/prod/sum (absent keys take MATLAB's defaults).
+    let keys = ["AndMethod", "ImpMethod", "AggMethod"];
+    let mut methods = Inference::MinMax.fis_methods().map(String::from);
+    let mut method_line = system.line;
+    for (m, key) in methods.iter_mut().zip(keys) {
+        if let Ok((v, line)) = system.get(key, &err) {
+            *m = unquote(v).to_string();
+            method_line = line;
+        }
+    }
+    let inference = [Inference::MinMax, Inference::Product]
+        .into_iter()
+        .find(|i| i.fis_methods() == [&*methods[0], &*methods[1], &*methods[2]])
+        .ok_or_else(|| {
+            err(
+                method_line,
+                format!(
+                    "AndMethod/ImpMethod/AggMethod '{}'/'{}'/'{}' are not supported (only \
+                     'min'/'min'/'max' or 'prod'/'prod'/'sum')",
+                    methods[0], methods[1], methods[2]
+                ),
+            )
+        })?;
     let count = |key: &str| -> Result<usize, FisError> {
         let (v, line) = system.get(key, &err)?;
         v.parse()
@@ -229,7 +251,9 @@ pub fn from_fis(text: &str, path: &str) -> Result<Fis, FisError> {
             format!("NumRules={n} but [Rules] has {}", rules.len()),
         ));
     }
-    Fis::new(unquote(name), inputs, output, rules).map_err(|e| err(system.line, e.to_string()))
+    Fis::new(unquote(name), inputs, output, rules)
+        .and_then(|f| f.with_inference(inference))
+        .map_err(|e| err(system.line, e.to_string()))
 }
 
 /// `1 -2 0, 3 (0.5) : 1` → antecedent terms (0 = any, negative = not), consequent, weight,

@@ -7,12 +7,14 @@ pub mod cases;
 mod compiled;
 pub mod defuzz;
 pub mod fis_file;
+pub mod inference;
 pub mod rules;
 pub mod system;
 pub mod table;
 pub mod terms;
 
 pub use defuzz::Defuzz;
+pub use inference::Inference;
 pub use rules::{Clause, Connective, Rule};
 pub use system::{Fis, FisError, Term, Variable};
 pub use terms::Mf;

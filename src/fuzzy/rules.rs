@@ -34,6 +34,12 @@ impl Rule {
     /// AND = min, OR = max, weight × antecedent).
     #[inline]
     pub fn firing(&self, mu: &[[f64; super::MAX_TERMS]]) -> f64 {
+        self.firing_with(mu, super::Inference::MinMax)
+    }
+
+    /// [`Rule::firing`] with the AND of `inference` (OR stays max).
+    #[inline]
+    pub fn firing_with(&self, mu: &[[f64; super::MAX_TERMS]], inference: super::Inference) -> f64 {
         let degree = |(i, clause): (usize, &Clause)| match *clause {
             Clause::Any => None,
             Clause::Is(t) => Some(mu[i][t]),
@@ -41,7 +47,7 @@ impl Rule {
         };
         let clauses = self.antecedent.iter().enumerate().filter_map(degree);
         let antecedent = match self.connective {
-            Connective::And => clauses.fold(1.0, f64::min),
+            Connective::And => clauses.fold(1.0, |a, b| inference.and(a, b)),
             Connective::Or => clauses.fold(0.0, f64::max),
         };
         self.weight * antecedent

@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::compiled::Compiled;
 use super::defuzz::{Defuzz, exact_centroid, sampled_centroid};
-use super::{Clause, MAX_INPUTS, MAX_TERMS, Mf, Rule, SAMPLES};
+use super::{Clause, Inference, MAX_INPUTS, MAX_TERMS, Mf, Rule, SAMPLES};
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FisError {
@@ -40,6 +40,9 @@ pub struct Fis {
     output: Variable,
     rules: Vec<Rule>,
     defuzz: Defuzz,
+    inference: Inference,
+    /// `(S_j, M_j)`: sampled area and first moment of output term `j` (product inference).
+    moments: Vec<(f64, f64)>,
     /// The centroid's sample points over the output range.
     points: [f64; SAMPLES],
     /// `table[j][k]`: output term `j` at sample point `k`.
@@ -135,13 +138,23 @@ impl Fis {
                 (lo, hi.max(lo))
             })
             .collect();
-        let compiled = Compiled::new(&inputs, output.terms.len(), &rules);
+        let compiled = Compiled::new(&inputs, output.terms.len(), &rules, Inference::MinMax);
+        let moments = table
+            .iter()
+            .map(|row| {
+                let area: f64 = row.iter().sum();
+                let moment: f64 = row.iter().zip(&points).map(|(m, y)| m * y).sum();
+                (area, moment)
+            })
+            .collect();
         Ok(Self {
             name: name.into(),
             inputs,
             output,
             rules,
             defuzz: Defuzz::Sampled,
+            inference: Inference::MinMax,
+            moments,
             points,
             table,
             support,
@@ -149,8 +162,40 @@ impl Fis {
         })
     }
 
-    /// Selects the defuzzifier. [`Defuzz::Exact`] needs piecewise-linear output terms.
+    /// Selects the operators (the default is [`Inference::MinMax`]). Product inference takes
+    /// the sampled centroid.
+    pub fn with_inference(mut self, inference: Inference) -> Result<Self, FisError> {
+        if inference == Inference::Product && self.defuzz == Defuzz::Exact {
+            return Err(invalid(
+                "product inference takes the sampled centroid, not the exact one".into(),
+            ));
+        }
+        self.compiled = Compiled::new(
+            &self.inputs,
+            self.output.terms.len(),
+            &self.rules,
+            inference,
+        );
+        self.inference = inference;
+        Ok(self)
+    }
+
+    pub fn inference(&self) -> Inference {
+        self.inference
+    }
+
+    /// `(S_j, M_j)`: sampled area and first moment of each output term (product inference's
+    /// centroid is `Σ α_j M_j / Σ α_j S_j`).
+    pub fn output_moments(&self) -> &[(f64, f64)] {
+        &self.moments
+    }
+
+    /// Selects the defuzzifier. [`Defuzz::Exact`] needs piecewise-linear output terms and
+    /// min/max inference.
     pub fn with_defuzz(mut self, defuzz: Defuzz) -> Result<Self, FisError> {
+        if defuzz == Defuzz::Exact && self.inference == Inference::Product {
+            return Err(invalid("the exact centroid needs min/max inference".into()));
+        }
         if defuzz == Defuzz::Exact
             && self
                 .output
@@ -182,8 +227,8 @@ impl Fis {
         self.defuzz
     }
 
-    /// Firing strength per output term: max over the rules that conclude it (the shortcut of
-    /// SPEC §3.1; it leaves max-of-min aggregation unchanged). `x.len()` must equal the
+    /// Firing strength per output term: max (product inference: sum) over the rules that
+    /// conclude it (the shortcut of SPEC §3.1; it leaves the aggregation unchanged). `x.len()` must equal the
     /// number of inputs. Inputs outside their range are evaluated as given (MATLAB warns only).
     pub fn term_strengths(&self, x: &[f64]) -> [f64; MAX_TERMS] {
         match &self.compiled {
@@ -221,9 +266,9 @@ impl Fis {
     fn rule_by_rule(&self, mu: &[[f64; MAX_TERMS]; MAX_INPUTS]) -> [f64; MAX_TERMS] {
         let mut alpha = [0.0f64; MAX_TERMS];
         for rule in &self.rules {
-            let w = rule.firing(mu);
+            let w = rule.firing_with(mu, self.inference);
             let a = &mut alpha[rule.consequent];
-            *a = a.max(w);
+            *a = self.inference.aggregate(*a, w);
         }
         alpha
     }
@@ -242,6 +287,19 @@ impl Fis {
     /// defuzzify).
     pub fn defuzzify(&self, alpha: &[f64; MAX_TERMS]) -> f64 {
         let alpha = &alpha[..self.output.terms.len()];
+        if self.inference == Inference::Product {
+            // Σ_k Σ_j α_j μ_j(y_k) y_k / Σ_k Σ_j α_j μ_j(y_k), summed term by term.
+            let (mut num, mut den) = (0.0, 0.0);
+            for (&a, &(area, moment)) in alpha.iter().zip(&self.moments) {
+                num += a * moment;
+                den += a * area;
+            }
+            return if den > 0.0 {
+                num / den
+            } else {
+                0.5 * (self.output.range[0] + self.output.range[1])
+            };
+        }
         match self.defuzz {
             Defuzz::Sampled => sampled_centroid(
                 self.output.range,

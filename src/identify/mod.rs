@@ -4,6 +4,7 @@
 
 pub mod evaluate;
 pub mod genes;
+pub mod muscle;
 pub mod prior;
 pub mod stage1;
 pub mod stage2;

@@ -18,6 +18,7 @@ use super::TrialSeries;
 use crate::dynamics::RigidBody;
 use crate::moments::activation::Activation;
 use crate::moments::fuzzy::FuzzyPassive;
+use crate::moments::table::bilinear;
 use crate::stimulation::PulseTrain;
 use crate::subject::BodyParams;
 
@@ -109,25 +110,7 @@ impl NodeGrid {
 
     /// The bilinear weights of the 4 nodes around `x` (clamped to the grid).
     fn weights(&self, x: [f64; 2]) -> [(usize, f64); 4] {
-        let mut lower = [0usize; 2];
-        let mut frac = [0.0f64; 2];
-        for d in 0..2 {
-            let n = &self.nodes[d];
-            let v = x[d].clamp(n[0], n[n.len() - 1]);
-            let j = n.partition_point(|&c| c <= v).clamp(1, n.len() - 1) - 1;
-            lower[d] = j;
-            frac[d] = (v - n[j]) / (n[j + 1] - n[j]);
-        }
-        std::array::from_fn(|c| {
-            let mut w = 1.0;
-            let mut i = [0usize; 2];
-            for d in 0..2 {
-                let up = (c >> d) & 1 == 1;
-                i[d] = lower[d] + usize::from(up);
-                w *= if up { frac[d] } else { 1.0 - frac[d] };
-            }
-            (self.index(i), w)
-        })
+        bilinear([&self.nodes[0], &self.nodes[1]], x)
     }
 
     /// Node values `F` minimising `Σ (gain_i F(x_i) − b_i)² + λ₂ Σ (second differences)² +

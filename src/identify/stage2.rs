@@ -7,11 +7,12 @@
 //! stage (SPEC §3.6), `τ`, `δ`, the recruitment threshold and scale within the subject's
 //! `[activation]` ranges.
 
+pub use super::muscle::PendulumTrial;
 use super::prior::{self, NodeGrid};
 use super::{Evaluator, TrialSeries};
 use crate::dynamics::RigidBody;
 use crate::engine::{LegModel, LegSetup, Stepping, UrdfError};
-use crate::fuzzy::{Connective, Mf};
+use crate::fuzzy::{Connective, Inference, Mf};
 use crate::model::ModelFile;
 pub use crate::model::{ActivationMode, ActiveOptimizer, Pruning, Stage2Fit, Stage2Settings};
 use crate::moments::MomentSet;
@@ -19,10 +20,7 @@ use crate::moments::activation::Activation;
 use crate::moments::fuzzy::{ActiveModel, PassiveModel, RuleBase};
 use crate::optim::checkpoint::CheckpointError;
 use crate::optim::problem::mean_square;
-use crate::optim::{
-    Anchored, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, MogaConfig, MultiProblem,
-    Observer, Outcome, Problem, polish,
-};
+use crate::optim::{GaConfig, Gene, LeastSquares, MeanSquare, MogaConfig, MultiProblem, Observer};
 use crate::sim::Backend;
 use crate::stimulation::PulseTrain;
 use crate::subject::{BodyParams, Subject};
@@ -43,6 +41,10 @@ pub enum Stage2Error {
     Urdf(#[from] UrdfError),
     #[error("{0} has no active model: run `fesknee fit active` first")]
     NoActive(String),
+    #[error(
+        "refining the passive model needs the pendulum trial it was fitted on: give it with --pendulum, or hold the stage-1 passive model with --passive held"
+    )]
+    NoPendulum,
     #[error("the trial is not stimulated: no pulsewidth above 0 µs in the programme")]
     Unstimulated,
     #[error("{0}")]
@@ -161,6 +163,20 @@ impl ActiveProblem {
         Self::new(trial, programme, subject, leg, model, &settings)
     }
 
+    /// The same problem with another passive model (a refined one): its own rest angle.
+    pub fn refined(&self, passive: &PassiveModel) -> Result<Self, Stage2Error> {
+        let moment = passive.moment()?;
+        let near = self.evaluator.trial.angle_deg[0].to_radians();
+        let rest = RigidBody::new(self.body)
+            .rest_angle(|theta| moment.eval_deg(theta.to_degrees(), 0.0), near)
+            .ok_or(Stage2Error::NoRest)?;
+        Ok(Self {
+            passive: passive.clone(),
+            rest,
+            ..self.clone()
+        })
+    }
+
     /// The same problem simulated at another stepping.
     pub fn with_stepping(&self, stepping: Stepping) -> Self {
         Self {
@@ -192,13 +208,39 @@ impl ActiveProblem {
     /// The leg of the FES trial for a model: at the model's rest angle, passive and active
     /// moments; `None` if the active model is invalid.
     pub fn leg(&self, active: &ActiveModel, activation: Option<&Activation>) -> Option<LegSetup> {
+        self.leg_on(&self.passive, active, activation)
+    }
+
+    /// The same with another passive model (a refined one), from its own rest angle; `None`
+    /// if a model is invalid or gravity and `passive` never balance.
+    pub fn leg_on(
+        &self,
+        passive: &PassiveModel,
+        active: &ActiveModel,
+        activation: Option<&Activation>,
+    ) -> Option<LegSetup> {
+        self.leg_with(passive, Box::new(active.knee_moment(activation).ok()?))
+    }
+
+    /// The leg of the FES trial under `passive` and any active moment, from the rest angle of
+    /// `passive`.
+    pub fn leg_with(
+        &self,
+        passive: &PassiveModel,
+        active: Box<dyn crate::moments::KneeMoment>,
+    ) -> Option<LegSetup> {
+        let moment = passive.moment().ok()?;
+        let theta0 = if *passive == self.passive {
+            self.rest
+        } else {
+            let near = self.evaluator.trial.angle_deg[0].to_radians();
+            RigidBody::new(self.body)
+                .rest_angle(|theta| moment.eval_deg(theta.to_degrees(), 0.0), near)?
+        };
         Some(LegSetup {
             body: self.body,
-            moments: MomentSet::new(vec![
-                Box::new(self.passive.moment().ok()?),
-                Box::new(active.knee_moment(activation).ok()?),
-            ]),
-            theta0: self.rest,
+            moments: MomentSet::new(vec![Box::new(moment), active]),
+            theta0,
             omega0: 0.0,
         })
     }
@@ -250,9 +292,24 @@ impl ActiveProblem {
     pub fn prior_candidates(
         &self,
         subject: &Subject,
+        regularisation: (f64, f64),
+        grid: [usize; 4],
+    ) -> Vec<Vec<f64>> {
+        let (frame, nodes) = self.prior_nodes(subject, regularisation, grid);
+        nodes
+            .iter()
+            .map(|(stage, f)| self.prior_model(*stage, f, &frame))
+            .collect()
+    }
+
+    /// The equation-error maps behind [`ActiveProblem::prior_candidates`]: the frame they share
+    /// and, for each activation stage of the grid, the node values `F`.
+    pub fn prior_nodes(
+        &self,
+        subject: &Subject,
         (smoothness, flatness): (f64, f64),
         [n_tau, n_delay, n_threshold, n_scale]: [usize; 4],
-    ) -> Vec<Vec<f64>> {
+    ) -> (PriorFrame, Vec<(Activation, Vec<f64>)>) {
         let trial = &self.evaluator.trial;
         let d = prior::derivatives(trial);
         let passive = self.passive.moment().expect("checked in new");
@@ -315,19 +372,22 @@ impl ActiveProblem {
         };
         let per_node = trial.time_s.len() as f64 / 25.0;
         let weights = (smoothness * per_node, flatness * per_node);
-        let stages: Vec<((f64, f64), (f64, f64))> = lags
+        let stages: Vec<Activation> = lags
             .iter()
-            .flat_map(|&lag| recruitments.iter().map(move |&rec| (lag, rec)))
+            .flat_map(|&(tau, delay)| {
+                recruitments
+                    .iter()
+                    .map(move |&(threshold, scale)| Activation {
+                        time_constant_s: tau,
+                        delay_s: delay,
+                        threshold_us: threshold,
+                        scale_us: scale,
+                    })
+            })
             .collect();
-        stages
+        let nodes = stages
             .into_par_iter()
-            .map(|((tau, delay), (threshold, scale))| {
-                let stage = Activation {
-                    time_constant_s: tau,
-                    delay_s: delay,
-                    threshold_us: threshold,
-                    scale_us: scale,
-                };
+            .map(|stage| {
                 let gain = if dynamic {
                     prior::activation_at(&self.programme, &trial.time_s, &stage, 0.001)
                 } else {
@@ -337,29 +397,51 @@ impl ActiveProblem {
                         .map(|&t| stage.recruitment(self.programme.at(t)))
                         .collect()
                 };
-                let (f, _) = grid.fit(&x, &gain, &needed, weights);
-                self.prior_model(
-                    dynamic,
-                    stage,
-                    &f,
-                    (s_input, s_angle, s_velocity, peak),
-                    &grid,
-                )
+                (stage, grid.fit(&x, &gain, &needed, weights).0)
             })
+            .collect();
+        let frame = PriorFrame {
+            s_input,
+            s_angle,
+            s_velocity,
+            // Node moments up to 0.8 S4 ≈ 2.7 × the peak: room for a map divided by an
+            // activation well below 1.
+            s_moment: bound(n - 1, peak / 0.3),
+            grid,
+        };
+        (frame, nodes)
+    }
+
+    /// The genes of the (min/max) fuzzy model whose node (j, k) gives `a_j · F_k` (node
+    /// moments `F` in Nm, clamped to ±0.8 `S4`).
+    pub fn prior_model(&self, stage: Activation, f: &[f64], frame: &PriorFrame) -> Vec<f64> {
+        let model = self.prior_active(stage, f, frame, Inference::MinMax);
+        let dynamic = self.activation == ActivationMode::Dynamic;
+        let x = self.encode(&model, dynamic.then_some(&stage));
+        x.iter()
+            .zip(&self.genes)
+            .map(|(&v, g)| g.clamp(v))
             .collect()
     }
 
-    /// The fuzzy model whose node (j, k) gives `a_j · F_k`.
-    fn prior_model(
+    /// The fuzzy model with `inference` whose node (j, k) gives `a_j · F_k` (node moments `F`
+    /// in Nm, clamped to ±0.8 `S4`). With product inference it is exact between the nodes
+    /// too (multilinear), along the activation as well: `a · F`.
+    pub fn prior_active(
         &self,
-        dynamic: bool,
         stage: Activation,
         f: &[f64],
-        (s_input, s_angle, s_velocity, peak): (f64, f64, f64, f64),
-        grid: &NodeGrid,
-    ) -> Vec<f64> {
-        let n = self.rule_base.gene_count();
-        let bound = |i: usize, v: f64| self.genes[i].clamp(v);
+        frame: &PriorFrame,
+        inference: Inference,
+    ) -> ActiveModel {
+        let dynamic = self.activation == ActivationMode::Dynamic;
+        let PriorFrame {
+            s_input,
+            s_angle,
+            s_velocity,
+            s_moment,
+            ref grid,
+        } = *frame;
         let input_nodes: Vec<f64> = (0..5).map(|j| j as f64 / 4.0).collect();
         // Node value of input node j: a_j · F, a_j the activation (dynamic) or r(PW_j).
         let gain_at = |j: usize| {
@@ -369,7 +451,6 @@ impl ActiveProblem {
                 stage.recruitment(input_nodes[j] / s_input)
             }
         };
-        let s_moment = bound(n - 1, peak / 0.75);
         let tri = |c: &[f64]| -> Vec<Mf> {
             let w = c[1] - c[0];
             c.iter()
@@ -389,12 +470,16 @@ impl ActiveProblem {
         model.pulsewidth_terms = tri(&input_nodes);
         model.angle_terms = tri(&grid.nodes[0]);
         model.velocity_terms = tri(&grid.nodes[1]);
+        model.inference = inference;
         let output = model.fis().expect("a regular model");
         for j in 0..5 {
             for (k, &v) in f.iter().enumerate() {
                 let cell = j * 25 + k;
                 let target = (gain_at(j) * v / s_moment).clamp(-0.8, 0.8);
-                let weights = cell_weights(&output, target);
+                let weights = match inference {
+                    Inference::MinMax => cell_weights(&output, target),
+                    Inference::Product => product_weights(&output, target),
+                };
                 match self.rule_base {
                     RuleBase::Full625 => {
                         for (c, w) in weights.iter().enumerate() {
@@ -414,84 +499,35 @@ impl ActiveProblem {
                 }
             }
         }
-        let x = self.encode(&model, dynamic.then_some(&stage));
-        x.iter()
-            .zip(&self.genes)
-            .map(|(&v, g)| g.clamp(v))
-            .collect()
+        model
     }
+}
 
-    /// The start of the fit: of the equation-error candidates (one per activation stage of
-    /// the grid), the one whose simulated trial (on `search`, a coarse stepping of this
-    /// problem) fits best. The equation error alone cannot tell recruitment from the angle
-    /// dependence along the trial; the simulated swing can.
-    pub fn prior(
-        &self,
-        subject: &Subject,
-        regularisation: (f64, f64),
-        grid: [usize; 4],
-        search: &ActiveProblem,
-    ) -> Vec<f64> {
-        let candidates = self.prior_candidates(subject, regularisation, grid);
-        let scores = MeanSquare(search).objectives(&candidates);
-        let best = (0..candidates.len())
-            .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
-            .expect("at least one candidate");
-        candidates[best].clone()
-    }
+/// What every equation-error map of one problem shares: the fuzzy model's scales (`S4` from
+/// the moments the data needed) and the node grid of angle and velocity (normalised).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PriorFrame {
+    pub s_input: f64,
+    pub s_angle: f64,
+    pub s_velocity: f64,
+    pub s_moment: f64,
+    pub grid: NodeGrid,
+}
 
-    /// Genes the data can move from the prior: scales, activation, membership functions, and
-    /// the rules of every antecedent cell the prior fires on some sample, except the cells of
-    /// zero activation (dynamic), which stay at zero moment.
-    pub fn visited(&self, x: &[f64]) -> Vec<bool> {
-        let (model, activation) = self.decode(x);
-        let trial = &self.evaluator.trial;
-        let d = prior::derivatives(trial);
-        let u: Vec<f64> = match &activation {
-            Some(a) => prior::activation_at(&self.programme, &trial.time_s, a, 0.001),
-            None => trial.time_s.iter().map(|&t| self.programme.at(t)).collect(),
-        };
-        let mut cells = [false; 125];
-        let terms = [
-            &model.pulsewidth_terms,
-            &model.angle_terms,
-            &model.velocity_terms,
-        ];
-        let scales = [model.s_pulsewidth, model.s_angle, model.s_velocity];
-        for (&u, &[theta, omega, _]) in u.iter().zip(&d) {
-            let x = [u, theta.to_degrees(), omega.to_degrees()];
-            let firing: Vec<Vec<usize>> = (0..3)
-                .map(|i| {
-                    let xn = (scales[i] * x[i]).clamp(-1.0, 1.0);
-                    (0..5).filter(|&t| terms[i][t].eval(xn) > 0.0).collect()
-                })
-                .collect();
-            for &a in &firing[0] {
-                for &b in &firing[1] {
-                    for &c in &firing[2] {
-                        cells[a * 25 + b * 5 + c] = true;
-                    }
-                }
-            }
-        }
-        let n = self.rule_base.gene_count();
-        (0..self.genes.len())
-            .map(|i| {
-                if i < 60 || i >= n - 4 {
-                    return true;
-                }
-                let r = i - 60;
-                let cell = match self.rule_base {
-                    RuleBase::Full625 => r / 5,
-                    RuleBase::Grid125 => r / 3,
-                };
-                let resting = self.activation == ActivationMode::Dynamic && cell < 25;
-                // grid125: consequent and connective stay (integers); the weight may move.
-                let movable = self.rule_base == RuleBase::Full625 || r % 3 == 2;
-                movable && cells[cell] && !resting
-            })
-            .collect()
-    }
+/// Weights of the five consequents of one cell whose output under product inference is
+/// `target`: the two terms whose centroids `ȳ_c = M_c/S_c` bracket it, mixed linearly with
+/// `Σ_c w_c S_c` the same for every cell (the smallest `S_c`), so that between cells the
+/// output interpolates the cells' targets multilinearly.
+fn product_weights(output: &crate::fuzzy::Fis, target: f64) -> [f64; 5] {
+    let m = output.output_moments();
+    let centroid = |c: usize| m[c].1 / m[c].0;
+    let d = m.iter().map(|t| t.0).fold(f64::INFINITY, f64::min);
+    let c = (0..4).find(|&c| target <= centroid(c + 1)).unwrap_or(3);
+    let lambda = ((target - centroid(c)) / (centroid(c + 1) - centroid(c))).clamp(0.0, 1.0);
+    let mut w = [0.0; 5];
+    w[c] = (1.0 - lambda) * d / m[c].0;
+    w[c + 1] = lambda * d / m[c + 1].0;
+    w
 }
 
 /// Weights of the five consequents of one cell whose output (centroid, where only that cell
@@ -573,13 +609,17 @@ impl MultiProblem for ActiveProblem {
 pub struct Stage2Result {
     pub active: ActiveModel,
     pub activation: Option<Activation>,
+    /// The refined passive model (stage 1's with a correction), if it was refined.
+    pub passive: Option<PassiveModel>,
     pub fit: Stage2Fit,
 }
 
 impl Stage2Result {
-    /// The complete model: `stage1`'s body and passive part with this active part.
+    /// The complete model: `stage1`'s body and (unless refined) passive part with this
+    /// active part.
     pub fn model(&self, stage1: &ModelFile) -> ModelFile {
         ModelFile {
+            passive: self.passive.clone().or_else(|| stage1.passive.clone()),
             active: Some(self.active.clone()),
             activation: self.activation,
             stage2: Some(self.fit.clone()),
@@ -591,9 +631,11 @@ impl Stage2Result {
 /// Smoothness and flatness of the equation-error map, relative to the data's weight per node.
 pub const PRIOR_SMOOTHNESS: (f64, f64) = (0.5, 0.05);
 
-/// Runs the chosen optimiser. `data` and `stimulation` name the sources in the record.
+/// Runs the chosen optimiser. `data` and `stimulation` name the sources in the record;
+/// `pendulum` is the pendulum trial a refined passive model keeps fitting.
 pub fn fit(
     problem: &ActiveProblem,
+    pendulum: Option<(&PendulumTrial, &str)>,
     subject: &Subject,
     settings: &Stage2Settings,
     (data, stimulation): (&str, &str),
@@ -602,38 +644,21 @@ pub fn fit(
     settings.check()?;
     let mut front = Vec::new();
     let mut pruning = None;
-    let outcome = match settings.optimizer {
+    let mut refined = None;
+    let (mut active, activation, evaluations, history, stop) = match settings.optimizer {
         ActiveOptimizer::Lm => {
-            let search = problem.with_stepping(Stepping {
-                dt: settings.search_dt_s,
-                substeps: settings.substeps,
-            });
-            let start = problem.prior(subject, PRIOR_SMOOTHNESS, settings.prior_grid, &search);
-            let free = problem.visited(&start);
-            let ridge = vec![settings.ridge; start.len()];
-            let config = |iterations| LmConfig {
-                max_iterations: iterations,
-                ..Default::default()
-            };
-            let coarse = polish(
-                &Anchored::new(&search, start.clone(), &free, ridge.clone()),
-                &config(settings.search_iterations),
-                &start,
-                (0, 0),
-                None,
-                observer,
-            )?;
-            let fine = polish(
-                &Anchored::new(problem, start.clone(), &free, ridge),
-                &config(settings.generations),
-                &coarse.best_x,
-                (coarse.generations, coarse.evaluations),
-                None,
-                observer,
-            )?;
-            let mut history = coarse.history;
-            history.extend(fine.history.iter().cloned());
-            Outcome { history, ..fine }
+            let (c, out) =
+                super::muscle::fit(problem, pendulum.map(|p| p.0), subject, settings, observer)?;
+            if settings.passive == crate::model::PassiveFit::Refined {
+                refined = Some((c.passive, c.release_deg));
+            }
+            (
+                c.active,
+                c.activation,
+                out.evaluations,
+                out.history,
+                out.stop,
+            )
         }
         ActiveOptimizer::Ga => {
             let config = GaConfig {
@@ -642,7 +667,9 @@ pub fn fit(
                 seed: settings.seed,
                 ..Default::default()
             };
-            crate::optim::minimise(&MeanSquare(problem), &config, &[], None, observer)?
+            let out = crate::optim::minimise(&MeanSquare(problem), &config, &[], None, observer)?;
+            let (a, s) = problem.decode(&out.best_x);
+            (a, s, out.evaluations, out.history, out.stop)
         }
         ActiveOptimizer::Moga => {
             let config = MogaConfig {
@@ -659,26 +686,26 @@ pub fn fit(
                     .map(|e| (e.f[0], e.f[1]))
                     .collect::<Vec<_>>(),
             );
-            let best = &out.front[chosen];
-            Outcome {
-                best_x: best.x.clone(),
-                best_f: best.f[0],
-                generations: out.generations,
-                evaluations: out.evaluations,
-                history: out.history,
-                stop: crate::optim::StopReason::Generations,
-            }
+            let (a, s) = problem.decode(&out.front[chosen].x);
+            (
+                a,
+                s,
+                out.evaluations,
+                out.history,
+                crate::optim::StopReason::Generations,
+            )
         }
     };
-    if outcome.stop == crate::optim::StopReason::Interrupted || observer.interrupted() {
+    if stop == crate::optim::StopReason::Interrupted || observer.interrupted() {
         return Err(CheckpointError::Interrupted { path: None }.into());
     }
-    let (mut active, activation) = problem.decode(&outcome.best_x);
-    let mut mse = problem.mse(&active, activation.as_ref());
+    let passive = refined.as_ref().map_or(&problem.passive, |r| &r.0);
+    let final_problem = problem.refined(passive)?;
+    let mut mse = final_problem.mse(&active, activation.as_ref());
     if settings.optimizer == ActiveOptimizer::Moga {
         let rules_before = active.rules.len();
         let mean_weight = active.prune();
-        let mse_after = problem.mse(&active, activation.as_ref());
+        let mse_after = final_problem.mse(&active, activation.as_ref());
         pruning = Some(Pruning {
             rules_before,
             rules_after: active.rules.len(),
@@ -688,18 +715,32 @@ pub fn fit(
         });
         mse = mse_after;
     }
-    super::FitError::check(mse, outcome.evaluations)?;
+    super::FitError::check(mse, evaluations)?;
+    let pendulum_mse = match (&refined, pendulum) {
+        (Some((passive, release)), Some((p, _))) => {
+            let r = p.evaluator.residuals_all(vec![super::stage1::pendulum_leg(
+                &problem.body,
+                passive,
+                *release,
+            )]);
+            Some(mean_square(r[0].as_deref()))
+        }
+        _ => None,
+    };
     Ok(Stage2Result {
         active,
         activation,
+        passive: refined.map(|r| r.0),
         fit: Stage2Fit {
             settings: settings.clone(),
             data: data.to_string(),
             stimulation: stimulation.to_string(),
             mse,
-            rest_deg: problem.rest.to_degrees(),
-            evaluations: outcome.evaluations,
-            history: outcome.history,
+            pendulum: pendulum_mse.and(pendulum.map(|p| p.1.to_string())),
+            pendulum_mse,
+            rest_deg: final_problem.rest.to_degrees(),
+            evaluations,
+            history,
             front,
             pruning,
         },

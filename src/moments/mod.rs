@@ -7,6 +7,7 @@ pub mod activation;
 pub mod fuzzy;
 pub mod reference;
 mod simple;
+pub mod table;
 
 pub use simple::{ConstantMoment, SpringDamper};
 

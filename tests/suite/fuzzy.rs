@@ -1,9 +1,12 @@
 //! The Mamdani engine against hand-computed cases and integrals (SPEC §3.1–3.3).
 
 use fesknee::fuzzy::fis_file::{from_fis, to_fis};
-use fesknee::fuzzy::{Clause, Connective, Defuzz, Fis, FisError, Mf, Rule, Term, Variable};
+use fesknee::fuzzy::{
+    Clause, Connective, Defuzz, Fis, FisError, Inference, Mf, Rule, Term, Variable,
+};
 use fesknee::identify::genes::{active_genes, passive_genes};
 use fesknee::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
+use fesknee::moments::table::MomentTable;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -559,4 +562,133 @@ fn compiled_rule_tables_agree_with_the_rule_by_rule_evaluation() {
     // A rule with a "don't care" clause keeps the generic path.
     let fis = two_input([Clause::Is(0), Clause::Any], Connective::And);
     assert!(!fis.is_compiled());
+}
+
+/// One input over [0, 1] with A0 = trimf(−1, 0, 1), A1 = trimf(0, 1, 2) (a partition of
+/// unity); output [0, 1] with B0 = trimf(.1, .3, .5), B1 = trimf(.5, .7, .9); A_j → B_j.
+fn two_cells(weights: [f64; 2], inference: Inference) -> Fis {
+    let t = |a, b, c| Mf::Trimf { a, b, c };
+    Fis::new(
+        "cells",
+        vec![var("x", [0.0, 1.0], &[t(-1.0, 0.0, 1.0), t(0.0, 1.0, 2.0)])],
+        var("y", [0.0, 1.0], &[t(0.1, 0.3, 0.5), t(0.5, 0.7, 0.9)]),
+        (0..2)
+            .map(|j| Rule {
+                antecedent: vec![Clause::Is(j)],
+                connective: Connective::And,
+                weight: weights[j],
+                consequent: j,
+            })
+            .collect(),
+    )
+    .unwrap()
+    .with_inference(inference)
+    .unwrap()
+}
+
+#[test]
+fn product_inference_interpolates_the_cells_by_hand() {
+    // prod/prod/sum: α = (1 − x, x) and both output terms have the same area and their
+    // centroids at 0.3 and 0.7, so y = 0.3 + 0.4 x exactly.
+    let f = two_cells([1.0, 1.0], Inference::Product);
+    for x in [0.0, 0.1, 0.25, 0.5, 0.8, 1.0] {
+        assert!(close(f.eval(&[x]), 0.3 + 0.4 * x, 1e-12), "{x}");
+    }
+    // Weighted: y = (0.3 (1 − x) + 0.7 · 0.5 x) / ((1 − x) + 0.5 x).
+    let g = two_cells([1.0, 0.5], Inference::Product);
+    let x: f64 = 0.4;
+    let want = (0.3 * (1.0 - x) + 0.35 * x) / ((1.0 - x) + 0.5 * x);
+    assert!(close(g.eval(&[x]), want, 1e-12));
+    // min/max clips instead: at x = 0.25, B0 clipped at 0.75 is a trapezoid of area
+    // 0.75 (0.4 + 0.1)/2 = 0.1875 about 0.3, B1 clipped at 0.25 one of 0.25 (0.4 + 0.3)/2 =
+    // 0.0875 about 0.7, so y = 0.1175/0.275 = 0.4273, not the linear 0.4.
+    let m = two_cells([1.0, 1.0], Inference::MinMax);
+    assert!(
+        close(m.eval(&[0.25]), 0.1175 / 0.275, 1e-12),
+        "{}",
+        m.eval(&[0.25])
+    );
+    // Sum aggregation: two rules on one term add.
+    let mut rules = f.rules().to_vec();
+    rules.push(Rule {
+        consequent: 1,
+        ..rules[1].clone()
+    });
+    let twice = Fis::new("t", f.inputs().to_vec(), f.output().clone(), rules)
+        .unwrap()
+        .with_inference(Inference::Product)
+        .unwrap();
+    assert!(close(twice.term_strengths(&[0.5])[1], 1.0, 1e-15));
+    // Product inference takes the sampled centroid only.
+    assert!(f.clone().with_defuzz(Defuzz::Exact).is_err());
+    assert!(
+        two_cells([1.0, 1.0], Inference::MinMax)
+            .with_defuzz(Defuzz::Exact)
+            .unwrap()
+            .with_inference(Inference::Product)
+            .is_err()
+    );
+}
+
+#[test]
+fn product_inference_round_trips_through_fis_files_and_compiles() {
+    let f = two_cells([1.0, 0.5], Inference::Product);
+    let text = to_fis(&f);
+    for line in ["AndMethod='prod'", "ImpMethod='prod'", "AggMethod='sum'"] {
+        assert!(text.contains(line), "{text}");
+    }
+    let back = from_fis(&text, "cells.fis").unwrap();
+    assert_eq!(back, f);
+    assert_eq!(back.eval(&[0.3]).to_bits(), f.eval(&[0.3]).to_bits());
+    // A mixed operator set is refused with its line.
+    let mixed = text.replace("AggMethod='sum'", "AggMethod='max'");
+    let err = from_fis(&mixed, "mixed.fis").unwrap_err().to_string();
+    assert!(
+        err.starts_with("mixed.fis:") && err.contains("'prod'/'prod'/'max'"),
+        "{err}"
+    );
+    // The compiled full625 tables under product inference agree with the rules one by one.
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let genes = active_genes(RuleBase::Full625, 400.0, 70.0, 300.0);
+    for _ in 0..10 {
+        let g: Vec<f64> = genes
+            .iter()
+            .map(|b| b.clamp(rng.random_range(b.lo()..=b.hi())))
+            .collect();
+        let mut model = ActiveModel::from_genes(RuleBase::Full625, &g);
+        model.inference = Inference::Product;
+        let fis = model.fis().unwrap();
+        assert!(fis.is_compiled() && fis.inference() == Inference::Product);
+        for _ in 0..100 {
+            let x: Vec<f64> = (0..3).map(|_| rng.random_range(-1.2..1.2)).collect();
+            let (a, b) = (fis.eval(&x), fis.eval_generic(&x));
+            assert!((a - b).abs() <= 1e-12, "{a} vs {b} at {x:?}");
+        }
+    }
+}
+
+#[test]
+fn a_moment_table_is_bilinear_between_its_nodes_and_held_beyond() {
+    let t = MomentTable {
+        angle_deg: vec![0.0, 10.0],
+        velocity_deg_s: vec![0.0, 100.0],
+        // (0°, 0), (0°, 100), (10°, 0), (10°, 100)
+        moment_nm: vec![0.0, 1.0, 2.0, 3.0],
+    };
+    assert!(t.validate().is_ok());
+    assert!(close(t.eval_deg(5.0, 50.0), 1.5, 1e-15));
+    assert!(close(t.eval_deg(2.5, 100.0), 1.5, 1e-15));
+    assert_eq!(t.eval_deg(10.0, 0.0), 2.0);
+    assert_eq!(t.eval_deg(20.0, 200.0), 3.0);
+    assert_eq!(t.eval_deg(-5.0, -50.0), 0.0);
+    let bad = MomentTable {
+        angle_deg: vec![10.0, 0.0],
+        ..t.clone()
+    };
+    assert!(bad.validate().unwrap_err().contains("angle_deg"));
+    let short = MomentTable {
+        moment_nm: vec![0.0; 3],
+        ..t
+    };
+    assert!(short.validate().unwrap_err().contains("4 values"));
 }

@@ -6,10 +6,13 @@ use std::path::Path;
 use fesknee::dynamics::RigidBody;
 use fesknee::engine::LegModel;
 use fesknee::experiment::Fes;
+use fesknee::fuzzy::Inference;
 use fesknee::identify::TrialSeries;
+use fesknee::identify::muscle::MuscleProblem;
 use fesknee::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem};
-use fesknee::model::{ModelFile, Stage2Settings};
+use fesknee::model::{ModelFile, PassiveFit, Stage2Settings};
 use fesknee::moments::fuzzy::{MfShape, PassiveModel, RuleBase};
+use fesknee::moments::table::MomentTable;
 use fesknee::optim::GenerationStats;
 use fesknee::optim::moga::dominates;
 use fesknee::stimulation::PulseTrain;
@@ -129,8 +132,9 @@ fn a_known_active_model_is_recovered_from_its_own_noise_free_trial() {
     let subject = subject();
     let s = Stage2Settings {
         prior_grid: [2, 2, 2, 2],
-        search_iterations: 4,
-        generations: 0,
+        generations: 6,
+        render_iterations: 1,
+        passive: PassiveFit::Held,
         ..settings(ActiveOptimizer::Lm, ActivationMode::Dynamic)
     };
     let programme = PulseTrain::from_fn(8.0, |t| {
@@ -154,28 +158,28 @@ fn a_known_active_model_is_recovered_from_its_own_noise_free_trial() {
         &s,
     )
     .unwrap();
-    // The known model: a start candidate with a slower, later activation and other rules.
-    let mut x = placeholder
-        .prior_candidates(&subject, stage2::PRIOR_SMOOTHNESS, [1; 4])
-        .remove(0);
-    let (mut known, mut act) = placeholder.decode(&x);
-    let a = act.as_mut().unwrap();
-    (a.time_constant_s, a.delay_s, a.threshold_us, a.scale_us) = (0.25, 0.04, 110.0, 250.0);
-    known.s_moment = 12.0;
-    for (i, r) in known.rules.iter_mut().enumerate().skip(125) {
-        r.weight = (r.weight + 0.3 * ((i % 7) as f64 / 7.0)).min(1.0);
+    // The known model, in the muscle form the default fit searches: a start's map made
+    // stronger, behind a slower, later activation with another recruitment.
+    let (form, mut x) = MuscleProblem::new(&placeholder, None, &subject, &s);
+    let k = x.len() - 4;
+    for f in &mut x[..k] {
+        *f = 1.3 * *f + 0.5;
     }
-    x = placeholder.encode(&known, act.as_ref());
-    let (known, act) = placeholder.decode(&x);
-    let truth = placeholder.predict(&known, act.as_ref()).unwrap();
+    x[k..].copy_from_slice(&[0.25, 0.04, 110.0, 250.0]);
+    let known = form.decode(&x);
+    assert_eq!(known.active.inference, Inference::Product);
+    let truth = placeholder
+        .predict(&known.active, known.activation.as_ref())
+        .unwrap();
     let mut trial = times(8.0);
     trial.angle_deg = truth;
     let p = ActiveProblem::new(trial, programme, &subject, leg(), &stage1(), &s).unwrap();
-    let start = p.prior(&subject, stage2::PRIOR_SMOOTHNESS, s.prior_grid, &p);
-    let (a0, s0) = p.decode(&start);
-    let start_mse = p.mse(&a0, s0.as_ref());
+    let (form, start) = MuscleProblem::new(&p, None, &subject, &s);
+    let c0 = form.decode(&start);
+    let start_mse = p.mse(&c0.active, c0.activation.as_ref());
     let result = stage2::fit(
         &p,
+        None,
         &subject,
         &s,
         ("known", "burst"),
@@ -189,6 +193,49 @@ fn a_known_active_model_is_recovered_from_its_own_noise_free_trial() {
     assert!(start_mse > 1.0);
     assert!(result.fit.mse < 0.1 * start_mse, "{}", result.fit.mse);
     assert!(result.fit.mse.is_finite() && result.activation.is_some());
+    assert!(result.passive.is_none(), "the passive model was held");
+}
+
+#[test]
+fn a_refined_passive_model_starts_the_trial_at_its_own_rest_and_needs_the_pendulum() {
+    // A correction of +0.5 Nm everywhere moves the rest to where M_g + M_p + 0.5 = 0.
+    let model = stage1();
+    let s = settings(ActiveOptimizer::Lm, ActivationMode::Dynamic);
+    let p = ActiveProblem::new(times(8.0), burst(250.0), &subject(), leg(), &model, &s).unwrap();
+    let mut passive = model.passive.clone().unwrap();
+    passive.correction = Some(MomentTable {
+        angle_deg: vec![-90.0, 90.0],
+        velocity_deg_s: vec![-500.0, 500.0],
+        moment_nm: vec![0.5; 4],
+    });
+    let refined = p.refined(&passive).unwrap();
+    let fuzzy = model.passive.unwrap().moment().unwrap();
+    let rigid = RigidBody::new(body());
+    let net =
+        |theta: f64| rigid.gravity_moment(theta) + fuzzy.eval_deg(theta.to_degrees(), 0.0) + 0.5;
+    assert!(
+        net(refined.rest).abs() < 1e-9,
+        "net {} Nm",
+        net(refined.rest)
+    );
+    assert!(
+        refined.rest > p.rest,
+        "an extending correction raises the rest"
+    );
+    // The default fit refines the passive model, which needs the pendulum trial.
+    assert_eq!(s.passive, PassiveFit::Refined);
+    let err = stage2::fit(
+        &p,
+        None,
+        &subject(),
+        &s,
+        ("x", "y"),
+        &mut |_: &GenerationStats| {},
+    )
+    .err()
+    .unwrap();
+    assert!(matches!(err, stage2::Stage2Error::NoPendulum), "{err}");
+    assert!(err.to_string().contains("--pendulum"));
 }
 
 /// The papers' MOGA (static grid125), 8 × 3, on a square 40° lift under a 250 µs burst.
@@ -207,6 +254,7 @@ pub(crate) fn small_moga_fit() -> (ActiveProblem, stage2::Stage2Result) {
     let p = ActiveProblem::new(trial, burst(250.0), &subject, leg(), &stage1(), &s).unwrap();
     let result = stage2::fit(
         &p,
+        None,
         &subject,
         &s,
         ("steps", "burst"),

@@ -299,6 +299,15 @@ pub struct FitActiveArgs {
     /// pulsewidth_us column, held between samples.
     #[arg(long)]
     pub stimulation: Option<PathBuf>,
+    /// The pendulum trial the stage-1 model was fitted on, which a refined passive model must
+    /// keep fitting (default: the stage-1 model's training trial, if the file is there).
+    #[arg(long)]
+    pub pendulum: Option<PathBuf>,
+    /// refined (default with lm: a correction of the stage-1 passive moment fitted with the
+    /// active model on the FES and pendulum trials together, where the pendulum did not reach)
+    /// or held (stage 1's as it is, the papers; default with moga and ga).
+    #[arg(long, value_enum)]
+    pub passive: Option<PassiveArg>,
     /// Rule base: full625 (default for lm and ga) or grid125 (default for moga).
     #[arg(long, value_enum)]
     pub rules: Option<RulesArg>,
@@ -306,20 +315,24 @@ pub struct FitActiveArgs {
     /// (the papers' map of the pulsewidth now).
     #[arg(long, value_enum, default_value = "dynamic")]
     pub activation: ActivationArg,
-    /// lm (default: equation-error start, then Levenberg–Marquardt), moga (the papers' MOGA,
+    /// lm (default: equation-error start, then Levenberg–Marquardt on the muscle's form
+    /// activation × map of angle and velocity (29 genes, and 26 of the passive correction),
+    /// first smooth, then as the product-inference fuzzy model that reproduces it),
+    /// moga (the papers' MOGA,
     /// 50 × 200, grid125, pruned) or ga (the papers' GA, 50 × 170, full625).
     #[arg(long, value_enum, default_value = "lm")]
     pub optimizer: ActiveOptimizerArg,
     /// MOGA/GA population (default 50).
     #[arg(long)]
     pub population: Option<usize>,
-    /// MOGA/GA generations (200/170), or lm iterations at the accurate step (8).
+    /// MOGA/GA generations (200/170), or lm iterations on the smooth muscle form (15).
     #[arg(long)]
     pub generations: Option<usize>,
-    /// lm: iterations at the coarse 4 ms step first (20).
+    /// lm: iterations on the fuzzy model after those on the smooth form (3).
     #[arg(long)]
-    pub search_iterations: Option<usize>,
-    /// lm: ridge ρ pulling every gene towards the equation-error start (500).
+    pub render_iterations: Option<usize>,
+    /// lm: ridge ρ pulling each active node moment towards the equation-error start, per
+    /// sample and Nm² (8.5e-5).
     #[arg(long)]
     pub ridge: Option<f64>,
     #[arg(long, default_value_t = 1)]
@@ -390,6 +403,12 @@ impl ImportArgs {
 pub enum RulesArg {
     Grid125,
     Full625,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum PassiveArg {
+    Refined,
+    Held,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]

@@ -7,13 +7,13 @@ use fesknee::engine::LegModel;
 use fesknee::identify::TrialSeries;
 use fesknee::identify::stage1::{self, Optimizer, PassiveProblem, Stage1Settings};
 use fesknee::model::ModelFile;
-use fesknee::model::Stage2Settings;
+use fesknee::model::{PassiveFit, Stage2Settings};
 use fesknee::moments::fuzzy::MfShape;
 use fesknee::moments::fuzzy::RuleBase;
 use fesknee::optim::Progress;
 use fesknee::stimulation::PulseTrain;
 use fesknee::subject::Subject;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The last component of `path`, for files named after it.
 fn file_name(path: &Path) -> String {
@@ -171,9 +171,19 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
     }
     settings.population = a.population.unwrap_or(settings.population);
     settings.generations = a.generations.unwrap_or(settings.generations);
-    settings.search_iterations = a.search_iterations.unwrap_or(settings.search_iterations);
+    settings.render_iterations = a.render_iterations.unwrap_or(settings.render_iterations);
     settings.ridge = a.ridge.unwrap_or(settings.ridge);
+    if let Some(p) = a.passive {
+        settings.passive = match p {
+            PassiveArg::Refined => PassiveFit::Refined,
+            PassiveArg::Held => PassiveFit::Held,
+        };
+    }
     settings.check()?;
+    let pendulum = match settings.passive {
+        PassiveFit::Held => None,
+        PassiveFit::Refined => Some(pendulum_trial(a, &stage1, &subject, &leg, &settings)?),
+    };
     let problem = ActiveProblem::new(
         TrialSeries::of(&trial),
         programme,
@@ -187,6 +197,7 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
         Progress::new(settings.progress_length(), "stage 2 fit").interruptible(on_ctrl_c()?);
     let result = stage2::fit(
         &problem,
+        pendulum.as_ref().map(|(p, name)| (p, name.as_str())),
         &subject,
         &settings,
         (&a.data.display().to_string(), &source),
@@ -197,7 +208,11 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
     let model = result.model(&stage1);
     model.save(&a.out)?;
     if let Some(p) = &a.record {
-        record_active_fit(p, &problem, &result)?;
+        let passive = model
+            .passive
+            .as_ref()
+            .context("the model has no passive part")?;
+        record_active_fit(p, &problem.refined(passive)?, &result)?;
     }
     let fit = &result.fit;
     if a.json {
@@ -217,6 +232,9 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
             fit.evaluations,
             problem.evaluator.failures()
         );
+        if let (Some(name), Some(mse)) = (&fit.pendulum, fit.pendulum_mse) {
+            println!("passive model refined: pendulum {name} MSE {mse:.4} deg²");
+        }
         if let Some(p) = &fit.pruning {
             println!(
                 "pruned below the mean weight {:.3}: {} → {} rules, MSE {:.4} → {:.4} deg²",
@@ -226,6 +244,47 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
     }
     eprintln!("wrote {}", a.out.display());
     Ok(())
+}
+
+/// The pendulum trial a refined passive model keeps fitting: `--pendulum`, else the stage-1
+/// model's training trial; its release starts at stage 1's when it is that trial.
+fn pendulum_trial(
+    a: &FitActiveArgs,
+    stage1: &ModelFile,
+    subject: &Subject,
+    leg: &LegModel,
+    settings: &Stage2Settings,
+) -> Result<(fesknee::identify::stage2::PendulumTrial, String)> {
+    let fit = stage1.stage1.as_ref();
+    let path = match (&a.pendulum, fit) {
+        (Some(p), _) => p.clone(),
+        (None, Some(f)) if Path::new(&f.data).is_file() => PathBuf::from(&f.data),
+        _ => bail!(
+            "{}: refining the passive model needs the pendulum trial of stage 1 and its file \
+             is not there: give it with --pendulum, or use --passive held",
+            a.model.display()
+        ),
+    };
+    let trial = TrialSeries::of(&fesknee::import::load_trial(&path, &a.import.options())?);
+    let name = path.display().to_string();
+    let release_deg = match fit {
+        Some(f) if Path::new(&f.data) == path => f.release_deg,
+        _ => trial.angle_deg[0],
+    };
+    let evaluator = fesknee::identify::Evaluator::new(
+        trial,
+        subject,
+        leg.clone(),
+        fesknee::sim::Backend::Rapier,
+        settings.stepping(),
+    )?;
+    Ok((
+        fesknee::identify::stage2::PendulumTrial {
+            evaluator,
+            release_deg,
+        },
+        name,
+    ))
 }
 
 #[cfg(feature = "record")]

@@ -19,7 +19,7 @@ use fesknee::fuzzy::table::describe;
 use fesknee::fuzzy::{Defuzz, Fis, fis_file};
 use fesknee::identify::stage1::{Optimizer, Stage1Settings};
 use fesknee::model::ModelFile;
-use fesknee::model::Stage2Settings;
+use fesknee::model::{PassiveFit, Stage2Settings};
 use fesknee::optim::Progress;
 use fesknee::optim::checkpoint::CheckpointError;
 use fesknee::scene::Scene;
@@ -157,15 +157,20 @@ fn cmd_pipeline(a: PipelineArgs) -> Result<()> {
     let mut settings = settings;
     let mut active = vec![
         Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Dynamic, a.seed),
-        Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Static, a.seed),
+        // The static map beside it on stage 1's passive model: a correction fitted with it
+        // would absorb what a static map misses, at the pendulum's cost.
+        Stage2Settings {
+            passive: PassiveFit::Held,
+            ..Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Static, a.seed)
+        },
     ];
     if a.quick {
         settings.generations = settings.generations.min(3);
         settings.lm_iterations = 1;
         for s in &mut active {
             s.prior_grid = [2; 4];
-            s.search_iterations = 1;
-            s.generations = 0;
+            s.render_iterations = 1;
+            s.generations = 1;
         }
     }
     if a.papers {

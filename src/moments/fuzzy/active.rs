@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{MfShape, check_scales, normalise, physical, variable};
-use crate::fuzzy::{Clause, Connective, Fis, FisError, Mf, Rule};
+use crate::fuzzy::{Clause, Connective, Fis, FisError, Inference, Mf, Rule};
 use crate::moments::activation::{Activation, DelayedLag};
 use crate::moments::{KneeMoment, KneeState};
 
@@ -63,6 +63,14 @@ pub struct ActiveModel {
     pub s_velocity: f64,
     /// Output scaling (Nm)
     pub s_moment: f64,
+    /// The operators (SPEC §3.1): the papers' min/max, or product inference (the project's
+    /// muscle form, see `identify::muscle`).
+    #[serde(default, skip_serializing_if = "is_min_max")]
+    pub inference: Inference,
+}
+
+fn is_min_max(i: &Inference) -> bool {
+    *i == Inference::MinMax
 }
 
 /// Antecedent `r` of 125 in pulsewidth-major order.
@@ -110,6 +118,7 @@ impl ActiveModel {
             s_angle: scales[1],
             s_velocity: scales[2],
             s_moment: scales[3],
+            inference: Inference::MinMax,
         }
     }
 
@@ -155,6 +164,7 @@ impl ActiveModel {
             s_angle: s[1],
             s_velocity: s[2],
             s_moment: s[3],
+            inference: Inference::MinMax,
         }
     }
 
@@ -250,7 +260,8 @@ impl ActiveModel {
             ],
             variable("moment", &self.moment_terms),
             rules,
-        )
+        )?
+        .with_inference(self.inference)
     }
 
     /// The system in µs, degrees, deg/s and Nm, for MATLAB.
@@ -273,7 +284,8 @@ impl ActiveModel {
             inputs,
             physical(n.output(), self.s_moment, false),
             n.rules().to_vec(),
-        )
+        )?
+        .with_inference(self.inference)
     }
 
     /// The papers' static knee moment `M_a = S4 · FIS(clamp(S_pw PW), clamp(S_θ θ),

@@ -1,0 +1,393 @@
+//! The default stage-2 fit (project method, SPEC §3.6): the fuzzy active model searched in
+//! the muscle's own form, with the passive model corrected where the pendulum did not reach.
+//!
+//! - **Active:** `M_a = a · F(θ, θ̇)`, the activation `a` (SPEC §3.6's stage; `r(PW)` for the
+//!   static model) times a map of angle and velocity. The genes are the node moments `F_k` of
+//!   the equation-error start's grid ([`super::prior`]) and the activation stage; a gene vector
+//!   decodes into the full625 fuzzy model whose node `(a_j, k)` gives `a_j · F_k`
+//!   ([`ActiveProblem::prior_model`]). Every candidate is a fuzzy model that is zero without
+//!   activation and linear in it at the nodes, so it cannot explain a passive error and it
+//!   extrapolates to stronger pulses.
+//! - **Passive (refined):** the stage-1 fuzzy moment plus a correction table `ΔM(θ, θ̇)`
+//!   ([`MomentTable`]) over the angles and velocities of both trials. The pendulum swings
+//!   through the held, extended positions of the FES trial too fast to tell their moment; the
+//!   FES trial holds the leg there. Both trials are simulated for every candidate (the FES
+//!   trial from the candidate's own rest) and their residuals stacked, so the correction
+//!   moves only as far as the pendulum allows.
+//! - **Objective:** the stacked residuals (deg) plus ridges towards the start (the active
+//!   nodes) and towards 0 (the correction), per sample and Nm² (`Stage2Settings::ridge`,
+//!   `passive_ridge`); Levenberg–Marquardt.
+
+use super::Evaluator;
+use super::stage1::{RELEASE_WINDOW_DEG, pendulum_leg};
+use super::stage2::{ActiveProblem, PRIOR_SMOOTHNESS, PriorFrame, Stage2Error};
+use crate::engine::Stepping;
+use crate::fuzzy::Inference;
+use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
+use crate::moments::activation::Activation;
+use crate::moments::fuzzy::{ActiveModel, PassiveModel};
+use crate::moments::table::{ActivatedTable, MomentTable};
+use crate::optim::Problem;
+use crate::optim::problem::MeanSquare;
+use crate::optim::{Anchored, Gene, LeastSquares, LmConfig, Observer, Outcome, polish};
+use crate::subject::Subject;
+
+/// Nodes of the passive correction per axis.
+const CORRECTION_NODES: usize = 5;
+/// The correction's node moments stay within ±this (Nm).
+const CORRECTION_RANGE_NM: f64 = 5.0;
+/// Margin of the correction's angle nodes beyond the trials' angles (deg).
+const ANGLE_MARGIN_DEG: f64 = 10.0;
+
+/// The pendulum trial a refined passive model must keep fitting.
+#[derive(Clone)]
+pub struct PendulumTrial {
+    pub evaluator: Evaluator,
+    /// The release angle to start from (deg), e.g. stage 1's identified one.
+    pub release_deg: f64,
+}
+
+/// How a candidate's active moment is simulated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rendering {
+    /// `a · F` bilinear between the nodes ([`ActivatedTable`]): smooth, fast to fit.
+    Table,
+    /// The fuzzy model that reproduces it at the nodes (what the model file holds).
+    Fuzzy,
+}
+
+/// The muscle-structured problem over an [`ActiveProblem`].
+#[derive(Clone)]
+pub struct MuscleProblem<'a> {
+    pub problem: &'a ActiveProblem,
+    pub rendering: Rendering,
+    pub pendulum: Option<&'a PendulumTrial>,
+    frame: PriorFrame,
+    /// The activation stage of the static model (its recruitment), fixed at the start's.
+    fixed_stage: Activation,
+    correction_nodes: [Vec<f64>; 2],
+    genes: Vec<Gene>,
+}
+
+/// A decoded candidate.
+pub struct MuscleCandidate {
+    pub active: ActiveModel,
+    pub activation: Option<Activation>,
+    pub passive: PassiveModel,
+    pub release_deg: f64,
+}
+
+impl<'a> MuscleProblem<'a> {
+    /// The problem and its start: the equation-error candidate (one per activation stage of
+    /// `settings.prior_grid`) whose simulated FES trial (smooth form, coarse step) fits best,
+    /// correction 0.
+    pub fn new(
+        problem: &'a ActiveProblem,
+        pendulum: Option<&'a PendulumTrial>,
+        subject: &Subject,
+        settings: &Stage2Settings,
+    ) -> (Self, Vec<f64>) {
+        let (frame, nodes) = problem.prior_nodes(subject, PRIOR_SMOOTHNESS, settings.prior_grid);
+        let dynamic = problem.activation == ActivationMode::Dynamic;
+        let f_max = 0.8 * frame.s_moment;
+        let mut genes = vec![Gene::real(-f_max, f_max); nodes[0].1.len()];
+        let r = subject.activation_ranges();
+        let stage_params = if dynamic {
+            vec![r.time_constant_s, r.delay_s, r.threshold_us, r.scale_us]
+        } else {
+            vec![r.threshold_us, r.scale_us]
+        };
+        genes.extend(
+            stage_params
+                .iter()
+                .map(|p| Gene::real(p.range[0], p.range[1])),
+        );
+        let mut correction_nodes = [Vec::new(), Vec::new()];
+        let mut tail = Vec::new();
+        if let Some(p) = pendulum {
+            correction_nodes = correction_grid(&[&problem.evaluator, &p.evaluator]);
+            genes.extend(vec![
+                Gene::real(-CORRECTION_RANGE_NM, CORRECTION_RANGE_NM);
+                CORRECTION_NODES * CORRECTION_NODES
+            ]);
+            tail.extend(vec![0.0; CORRECTION_NODES * CORRECTION_NODES]);
+            let a0 = p.evaluator.trial.angle_deg[0];
+            genes.push(Gene::real(a0 - RELEASE_WINDOW_DEG, a0 + RELEASE_WINDOW_DEG));
+            tail.push(p.release_deg);
+        }
+        let this = Self {
+            problem,
+            rendering: Rendering::Table,
+            pendulum,
+            frame,
+            fixed_stage: nodes[0].0,
+            correction_nodes,
+            genes,
+        };
+        let candidates: Vec<Vec<f64>> = nodes
+            .iter()
+            .map(|(stage, f)| {
+                let mut x = f.clone();
+                if dynamic {
+                    x.extend([stage.time_constant_s, stage.delay_s]);
+                }
+                x.extend([stage.threshold_us, stage.scale_us]);
+                x.extend(&tail);
+                x.iter()
+                    .zip(&this.genes)
+                    .map(|(&v, g)| g.clamp(v))
+                    .collect()
+            })
+            .collect();
+        let search = problem.with_stepping(Stepping {
+            dt: settings.search_dt_s,
+            substeps: settings.substeps,
+        });
+        let scores = MeanSquare(&MuscleProblem {
+            problem: &search,
+            pendulum: None,
+            ..this.clone()
+        })
+        .objectives(&candidates);
+        let best = (0..candidates.len())
+            .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
+            .expect("at least one candidate");
+        let start = candidates[best].clone();
+        (this, start)
+    }
+
+    /// Node count of the active map.
+    fn nodes(&self) -> usize {
+        self.frame.grid.nodes[0].len() * self.frame.grid.nodes[1].len()
+    }
+
+    /// The active model (product inference) and activation stage of a gene vector.
+    fn fuzzy(&self, x: &[f64]) -> (ActiveModel, Option<Activation>) {
+        let stage = self.stage(x);
+        let active =
+            self.problem
+                .prior_active(stage, &x[..self.nodes()], &self.frame, Inference::Product);
+        let dynamic = self.problem.activation == ActivationMode::Dynamic;
+        (active, dynamic.then_some(stage))
+    }
+
+    /// The active moment of a gene vector, as [`MuscleProblem::rendering`] simulates it.
+    fn active_moment(&self, x: &[f64]) -> Option<Box<dyn crate::moments::KneeMoment>> {
+        match self.rendering {
+            Rendering::Table => {
+                let [a, v] = &self.frame.grid.nodes;
+                let map = MomentTable {
+                    angle_deg: a.iter().map(|n| n / self.frame.s_angle).collect(),
+                    velocity_deg_s: v.iter().map(|n| n / self.frame.s_velocity).collect(),
+                    moment_nm: x[..self.nodes()].to_vec(),
+                };
+                let dynamic = self.problem.activation == ActivationMode::Dynamic;
+                Some(Box::new(ActivatedTable::new(map, self.stage(x), dynamic)))
+            }
+            Rendering::Fuzzy => {
+                let (active, activation) = self.fuzzy(x);
+                Some(Box::new(active.knee_moment(activation.as_ref()).ok()?))
+            }
+        }
+    }
+
+    /// The activation stage: its genes (static: recruitment only).
+    fn stage(&self, x: &[f64]) -> Activation {
+        let g = &x[self.stage_genes()];
+        match self.problem.activation {
+            ActivationMode::Dynamic => Activation {
+                time_constant_s: g[0],
+                delay_s: g[1],
+                threshold_us: g[2],
+                scale_us: g[3],
+            },
+            ActivationMode::Static => Activation {
+                threshold_us: g[0],
+                scale_us: g[1],
+                ..self.fixed_stage
+            },
+        }
+    }
+
+    /// The genes of the activation stage: τ, δ, threshold, scale (static: threshold, scale).
+    fn stage_genes(&self) -> std::ops::Range<usize> {
+        let k = self.nodes();
+        match self.problem.activation {
+            ActivationMode::Dynamic => k..k + 4,
+            ActivationMode::Static => k..k + 2,
+        }
+    }
+
+    /// The passive model (stage 1's, corrected when refined) and pendulum release of a gene
+    /// vector.
+    fn passive(&self, x: &[f64]) -> (PassiveModel, f64) {
+        let mut passive = self.problem.passive.clone();
+        if self.pendulum.is_none() {
+            return (passive, f64::NAN);
+        }
+        let from = self.stage_genes().end;
+        let n = CORRECTION_NODES * CORRECTION_NODES;
+        passive.correction = Some(MomentTable {
+            angle_deg: self.correction_nodes[0].clone(),
+            velocity_deg_s: self.correction_nodes[1].clone(),
+            moment_nm: x[from..from + n].to_vec(),
+        });
+        (passive, x[from + n])
+    }
+
+    /// The candidate as the model file holds it: the fuzzy model, whatever the rendering.
+    pub fn decode(&self, x: &[f64]) -> MuscleCandidate {
+        let (active, activation) = self.fuzzy(x);
+        let (passive, release_deg) = self.passive(x);
+        MuscleCandidate {
+            active,
+            activation,
+            passive,
+            release_deg,
+        }
+    }
+
+    /// The ridge of each gene (see the module's doc): `ρ · samples · span²` on the residual
+    /// `√ρ' (x − prior)/span`, so that `ρ` is per sample and Nm².
+    pub fn ridges(&self, settings: &Stage2Settings) -> Vec<f64> {
+        let samples = self.problem.evaluator.trial.time_s.len()
+            + self.pendulum.map_or(0, |p| p.evaluator.trial.time_s.len());
+        let k = self.nodes();
+        let correction_from = self.stage_genes().end;
+        let correction_to = correction_from
+            + if self.pendulum.is_some() {
+                CORRECTION_NODES * CORRECTION_NODES
+            } else {
+                0
+            };
+        self.genes
+            .iter()
+            .enumerate()
+            .map(|(i, g)| {
+                let rho = if i < k {
+                    settings.ridge
+                } else if (correction_from..correction_to).contains(&i) {
+                    settings.passive_ridge
+                } else {
+                    0.0
+                };
+                rho * samples as f64 * (g.hi() - g.lo()).powi(2)
+            })
+            .collect()
+    }
+}
+
+/// Nodes of the passive correction: angles from the trials' lowest to highest sample, a margin
+/// beyond, velocities ±1.1 × the fastest sample.
+fn correction_grid(evaluators: &[&Evaluator]) -> [Vec<f64>; 2] {
+    let angles = evaluators.iter().flat_map(|e| e.trial.angle_deg.iter());
+    let (lo, hi) = angles.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &a| {
+        (lo.min(a), hi.max(a))
+    });
+    let v = 1.1
+        * evaluators
+            .iter()
+            .map(|e| e.trial.max_abs_velocity())
+            .fold(0.0, f64::max);
+    let spaced = |lo: f64, hi: f64| -> Vec<f64> {
+        (0..CORRECTION_NODES)
+            .map(|j| lo + (hi - lo) * j as f64 / (CORRECTION_NODES - 1) as f64)
+            .collect()
+    };
+    [
+        spaced(lo - ANGLE_MARGIN_DEG, hi + ANGLE_MARGIN_DEG),
+        spaced(-v, v),
+    ]
+}
+
+impl LeastSquares for MuscleProblem<'_> {
+    fn genes(&self) -> &[Gene] {
+        &self.genes
+    }
+
+    fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        let candidates: Vec<(PassiveModel, f64)> = xs.iter().map(|x| self.passive(x)).collect();
+        let fes = || {
+            self.problem.evaluator.residuals_all(
+                candidates
+                    .iter()
+                    .zip(xs)
+                    .map(|((passive, _), x)| self.problem.leg_with(passive, self.active_moment(x)?))
+                    .collect(),
+            )
+        };
+        let Some(p) = self.pendulum else {
+            return fes();
+        };
+        let pendulum = || {
+            p.evaluator.residuals_all(
+                candidates
+                    .iter()
+                    .map(|(passive, release)| pendulum_leg(&self.problem.body, passive, *release))
+                    .collect(),
+            )
+        };
+        let (fes, pendulum) = rayon::join(fes, pendulum);
+        fes.into_iter()
+            .zip(pendulum)
+            .map(|(f, p)| {
+                let mut f = f?;
+                f.extend(p?);
+                Some(f)
+            })
+            .collect()
+    }
+}
+
+/// Runs the fit: `settings.generations` iterations on the smooth form, `render_iterations` on
+/// its fuzzy rendering. `pendulum` is required when the passive model is refined.
+pub fn fit(
+    problem: &ActiveProblem,
+    pendulum: Option<&PendulumTrial>,
+    subject: &Subject,
+    settings: &Stage2Settings,
+    observer: &mut dyn Observer,
+) -> Result<(MuscleCandidate, Outcome), Stage2Error> {
+    let pendulum = match settings.passive {
+        PassiveFit::Held => None,
+        PassiveFit::Refined => Some(pendulum.ok_or(Stage2Error::NoPendulum)?),
+    };
+    let (table, start) = MuscleProblem::new(problem, pendulum, subject, settings);
+    let ridge = table.ridges(settings);
+    let config = |iterations| LmConfig {
+        max_iterations: iterations,
+        ..Default::default()
+    };
+    // 1. The smooth form: every gene free.
+    let free = vec![true; start.len()];
+    let smooth = polish(
+        &Anchored::new(&table, start.clone(), &free, ridge.clone()),
+        &config(settings.generations),
+        &start,
+        (0, 0),
+        None,
+        observer,
+    )?;
+    // 2. Its fuzzy rendering (product inference): the same map between the nodes; it differs
+    //    where the terms end (below the lowest angle node) and, for the static model, in the
+    //    recruitment between pulsewidth nodes. The activation stage stays; the maps follow.
+    let fuzzy = MuscleProblem {
+        rendering: Rendering::Fuzzy,
+        ..table.clone()
+    };
+    let stage = fuzzy.stage_genes();
+    let free: Vec<bool> = (0..start.len()).map(|i| !stage.contains(&i)).collect();
+    let out = polish(
+        &Anchored::new(&fuzzy, smooth.best_x.clone(), &free, ridge),
+        &config(settings.render_iterations),
+        &smooth.best_x,
+        (smooth.generations, smooth.evaluations),
+        None,
+        observer,
+    )?;
+    let mut history = smooth.history;
+    history.extend(out.history.iter().cloned());
+    let candidate = fuzzy.decode(&out.best_x);
+    let out = Outcome { history, ..out };
+    Ok((candidate, out))
+}
