@@ -608,10 +608,20 @@ fn cmd_fis(command: FisCommand) -> Result<()> {
         FisCommand::Export { model, part, out } => {
             let file = ModelFile::load(&model)?;
             let fis = match part {
-                Part::Passive => file
-                    .passive
-                    .with_context(|| format!("{} has no passive model", model.display()))?
-                    .physical_fis()?,
+                Part::Passive => {
+                    let passive = file
+                        .passive
+                        .with_context(|| format!("{} has no passive model", model.display()))?;
+                    if passive.correction.is_some() {
+                        eprintln!(
+                            "note: {} refines the fuzzy passive model with a correction table \
+                             (stage 2), which a .fis cannot hold: the file has the fuzzy part \
+                             only; the table is the model file's passive.correction",
+                            model.display()
+                        );
+                    }
+                    passive.physical_fis()?
+                }
                 Part::Active => file
                     .active
                     .as_ref()
