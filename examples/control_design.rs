@@ -1,12 +1,12 @@
 //! Designs every controller on the default pipeline's identified model and tries it on S1's
 //! truth plant (issue 13): for each controller (PID, fuzzy PD, inverse-model feedforward + PID)
-//! and task (step, sine, chirp, hold), the gains are tuned on the model only (CMA-ES, 30
-//! generations × 8, seeded), then run on the model, on the truth plant, and on the truth plant
-//! with muscle fatigue. Prints the model-vs-plant table.
+//! and task (step, sine, chirp, hold), the gains are tuned on the model only (CMA-ES, 60
+//! generations × 8, over 3 noise realisations, seeded), then run on the model, on the truth
+//! plant, and on the truth plant with muscle fatigue. Prints the model-vs-plant table.
 //!
 //! Run after the pipeline: `cargo run --release -- pipeline`, then
 //! `cargo run --release --example control_design [MODEL.json]` (default `out/model.json`;
-//! about 10 minutes on 2 cores).
+//! about 17 minutes on 2 cores).
 
 use std::path::Path;
 
@@ -51,7 +51,7 @@ fn main() -> Result<()> {
                 Design::default_for(kind),
             );
             let quiet = &mut |_: &fesknee::optim::GenerationStats| {};
-            let design = tuning.tune(30, 1, quiet)?;
+            let design = tuning.tune(60, 1, quiet)?;
             let on_model = tuning.rms(design)?;
             let evaluate = |subject: &Subject| -> Result<Score> {
                 let mut plant = control::truth_plant(subject, &leg, stepping)?;

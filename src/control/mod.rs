@@ -17,7 +17,7 @@ pub use feedforward::{FeedForward, inverse_recruitment};
 pub use fuzzy_pd::{FuzzyPd, FuzzyPdGains, pd_rules};
 pub use pid::{Pid, PidGains};
 pub use task::{Task, TaskError};
-pub use tune::Tuning;
+pub use tune::{Tuning, cost_of};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

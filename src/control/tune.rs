@@ -1,13 +1,23 @@
 //! Tuning a controller on the identified model (never on the plant it is evaluated on): CMA-ES
-//! over the controller's gains, minimising the tracking RMS of the task on the model, every
-//! candidate run with the same goniometer noise (common random numbers, so the search is
-//! deterministic).
+//! over the controller's gains, minimising the tracking RMS of the task on the model (steps:
+//! with their overshoot and settling as penalties, see [`Tuning::cost`]), every
+//! candidate run with the same [`NOISE_REALISATIONS`] of the goniometer noise (common random
+//! numbers, so the search is deterministic).
 
 use crate::engine::{LegModel, Stepping};
 use crate::model::ModelFile;
 use crate::optim::{CmaConfig, Gene, Observer, Problem, minimise_cma};
 
 use super::{ControlError, Design, OnlineGoniometer, Score, Task, model_plant, run};
+
+/// Goniometer noise realisations (seeds `seed`, `seed + 1`, …) each candidate's cost is
+/// averaged over: gains tuned on one realisation learn its noise (a step's settling inside a
+/// 2 % band is decided by it).
+pub const NOISE_REALISATIONS: u64 = 3;
+/// Degrees of cost per % of overshoot beyond 5 % (steps).
+pub const W_OVERSHOOT: f64 = 0.5;
+/// Degrees of cost per second of settling beyond 1.5 s (steps).
+pub const W_SETTLING: f64 = 4.0;
 
 /// The tracking RMS of a task on the model, as a function of the gains.
 pub struct Tuning<'a> {
@@ -48,18 +58,42 @@ impl<'a> Tuning<'a> {
         }
     }
 
-    /// The RMS (deg) of `design` on the model.
+    /// The RMS (deg) of `design` on the model, with the first noise realisation.
     pub fn rms(&self, design: Design) -> Result<f64, ControlError> {
+        Ok(self.score(design)?.rms_deg)
+    }
+
+    /// What the search minimises, averaged over [`NOISE_REALISATIONS`]: the RMS (deg); for a
+    /// step, plus the step's specification
+    /// as penalties, `W_OVERSHOOT · max(0, overshoot − 5 %) + W_SETTLING · max(0, settling −
+    /// 1.5 s)` (a run that never settles counts its whole duration), because the RMS alone
+    /// rewards a fast rise that overshoots and rings at the leg's pendulum frequency.
+    pub fn cost(&self, design: Design) -> Result<f64, ControlError> {
+        let mut sum = 0.0;
+        for k in 0..NOISE_REALISATIONS {
+            sum += cost_of(
+                &self.score_seeded(design, self.noise.1 + k)?,
+                self.duration_s,
+            );
+        }
+        Ok(sum / NOISE_REALISATIONS as f64)
+    }
+
+    fn score(&self, design: Design) -> Result<Score, ControlError> {
+        self.score_seeded(design, self.noise.1)
+    }
+
+    fn score_seeded(&self, design: Design, seed: u64) -> Result<Score, ControlError> {
         let mut plant = model_plant(self.model, self.leg, self.stepping)?;
         let r = run(
             &mut plant.leg,
             &mut plant.moments,
             design.stimulator(self.model, self.task)?.as_mut(),
             &self.task,
-            &mut OnlineGoniometer::new(self.noise.0, self.noise.1),
+            &mut OnlineGoniometer::new(self.noise.0, seed),
             self.duration_s,
         )?;
-        Ok(Score::of(&r, &self.task).rms_deg)
+        Ok(Score::of(&r, &self.task))
     }
 
     /// CMA-ES from the start gains (clamped into the ranges): the gains of the lowest RMS.
@@ -90,12 +124,22 @@ impl<'a> Tuning<'a> {
     }
 }
 
+/// [`Tuning::cost`] of a run's score, the run `duration_s` long.
+pub fn cost_of(s: &Score, duration_s: f64) -> f64 {
+    let overshoot = s.overshoot_pct.map_or(0.0, |o| (o - 5.0).max(0.0));
+    let settling = s
+        .settling_s
+        .map_or(0.0, |t| (t.min(duration_s) - 1.5).max(0.0));
+    s.rms_deg + W_OVERSHOOT * overshoot + W_SETTLING * settling
+}
+
 impl Problem for Tuning<'_> {
     fn genes(&self) -> &[Gene] {
         &self.genes
     }
 
     fn objective(&self, x: &[f64]) -> f64 {
-        self.rms(self.start.with_params(x)).unwrap_or(f64::INFINITY)
+        self.cost(self.start.with_params(x))
+            .unwrap_or(f64::INFINITY)
     }
 }

@@ -5,7 +5,7 @@
 //!   static model) times a map of angle and velocity. The genes are the node moments `F_k` of
 //!   the equation-error start's grid ([`super::prior`]) and the activation stage; a gene vector
 //!   decodes into the full625 fuzzy model whose node `(a_j, k)` gives `a_j · F_k`
-//!   ([`ActiveProblem::prior_model`]). Every candidate is a fuzzy model that is zero without
+//!   ([`ActiveProblem::prior_active`]). Every candidate is a fuzzy model that is zero without
 //!   activation and linear in it at the nodes, so it cannot explain a passive error and it
 //!   extrapolates to stronger pulses.
 //! - **Passive (refined):** the stage-1 fuzzy moment plus a correction table `ΔM(θ, θ̇)`

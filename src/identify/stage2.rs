@@ -197,14 +197,6 @@ impl ActiveProblem {
         (ActiveModel::from_genes(self.rule_base, &x[..n]), activation)
     }
 
-    pub fn encode(&self, active: &ActiveModel, activation: Option<&Activation>) -> Vec<f64> {
-        let mut x = active.to_genes();
-        if let Some(a) = activation.filter(|_| self.activation == ActivationMode::Dynamic) {
-            x.extend([a.time_constant_s, a.delay_s, a.threshold_us, a.scale_us]);
-        }
-        x
-    }
-
     /// The leg of the FES trial for a model: at the model's rest angle, passive and active
     /// moments; `None` if the active model is invalid.
     pub fn leg(&self, active: &ActiveModel, activation: Option<&Activation>) -> Option<LegSetup> {
@@ -285,25 +277,11 @@ impl ActiveProblem {
         mean_square(r[0].as_deref())
     }
 
-    /// The equation-error start (see [`prior`]): membership functions at a physiological
-    /// partition, the activation stage from a grid over the subject's ranges, and rules that
-    /// reproduce `a_j · F` at every node, `F` the smooth angle–velocity map fitted to the moment
-    /// the data needed. The static model gets the same form with `a = r(PW)`, no lag.
-    pub fn prior_candidates(
-        &self,
-        subject: &Subject,
-        regularisation: (f64, f64),
-        grid: [usize; 4],
-    ) -> Vec<Vec<f64>> {
-        let (frame, nodes) = self.prior_nodes(subject, regularisation, grid);
-        nodes
-            .iter()
-            .map(|(stage, f)| self.prior_model(*stage, f, &frame))
-            .collect()
-    }
-
-    /// The equation-error maps behind [`ActiveProblem::prior_candidates`]: the frame they share
-    /// and, for each activation stage of the grid, the node values `F`.
+    /// The equation-error start (see [`prior`]): the frame every map shares (the fuzzy model's
+    /// scales, membership functions at a physiological partition) and, for each activation
+    /// stage of a grid over the subject's ranges, the node values `F` of the smooth
+    /// angle–velocity map fitted to the moment the data needed (`M = a · F`; the static model
+    /// the same with `a = r(PW)`, no lag).
     pub fn prior_nodes(
         &self,
         subject: &Subject,
@@ -410,18 +388,6 @@ impl ActiveProblem {
             grid,
         };
         (frame, nodes)
-    }
-
-    /// The genes of the (min/max) fuzzy model whose node (j, k) gives `a_j · F_k` (node
-    /// moments `F` in Nm, clamped to ±0.8 `S4`).
-    pub fn prior_model(&self, stage: Activation, f: &[f64], frame: &PriorFrame) -> Vec<f64> {
-        let model = self.prior_active(stage, f, frame, Inference::MinMax);
-        let dynamic = self.activation == ActivationMode::Dynamic;
-        let x = self.encode(&model, dynamic.then_some(&stage));
-        x.iter()
-            .zip(&self.genes)
-            .map(|(&v, g)| g.clamp(v))
-            .collect()
     }
 
     /// The fuzzy model with `inference` whose node (j, k) gives `a_j · F_k` (node moments `F`

@@ -432,3 +432,24 @@ fn fatigue_decays_fitness_at_the_rate_of_its_equation() {
     control::with_fatigue(&mut truth).unwrap();
     assert_eq!(truth.active_reference.unwrap().fatigue, Some(fatigue));
 }
+
+#[test]
+fn a_steps_tuning_cost_adds_its_overshoot_and_settling_beyond_the_spec_by_hand() {
+    use fesknee::control::{Score, cost_of};
+    let score = |overshoot_pct, settling_s| Score {
+        rms_deg: 2.0,
+        max_error_deg: 40.0,
+        overshoot_pct,
+        settling_s,
+        lag_s: None,
+        mean_pulsewidth_us: 200.0,
+    };
+    // 15 % overshoot, settled at 3.5 s: 2 + 0.5 (15 − 5) + 4 (3.5 − 1.5) = 15.
+    assert_eq!(cost_of(&score(Some(15.0), Some(3.5)), 10.0), 15.0);
+    // Within the specification: the RMS alone.
+    assert_eq!(cost_of(&score(Some(4.0), Some(1.2)), 10.0), 2.0);
+    // Never settled within a 10 s run: the whole run counts, 2 + 4 (10 − 1.5) = 36.
+    assert_eq!(cost_of(&score(Some(0.0), Some(f64::INFINITY)), 10.0), 36.0);
+    // Not a step (a sine): the RMS.
+    assert_eq!(cost_of(&score(None, None), 10.0), 2.0);
+}

@@ -113,12 +113,12 @@ fn stimulation_below_the_threshold_gives_no_active_moment() {
     // programme's pulsewidth: not one step of active moment.
     let s = settings(ActiveOptimizer::Lm, ActivationMode::Dynamic);
     let p = ActiveProblem::new(times(8.0), burst(120.0), &subject(), leg(), &stage1(), &s).unwrap();
-    let x = p
-        .prior_candidates(&subject(), stage2::PRIOR_SMOOTHNESS, [1; 4])
-        .remove(0);
-    let (active, mut activation) = p.decode(&x);
-    activation.as_mut().unwrap().threshold_us = 150.0;
-    let traj = p.trajectory(&active, activation.as_ref()).unwrap();
+    let (form, x) = MuscleProblem::new(&p, None, &subject(), &s);
+    let mut start = form.decode(&x);
+    start.activation.as_mut().unwrap().threshold_us = 150.0;
+    let traj = p
+        .trajectory(&start.active, start.activation.as_ref())
+        .unwrap();
     let k = traj
         .moment_names
         .iter()

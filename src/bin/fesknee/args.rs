@@ -571,7 +571,8 @@ pub struct ControlArgs {
     #[arg(long)]
     pub gains: Option<PathBuf>,
     /// Tune the gains first, on the model (never on --truth): CMA-ES minimising the task's
-    /// RMS, from the built-in (or --gains) values, seeded; then run the tuned gains.
+    /// RMS (a step's: plus 0.5 per % of overshoot beyond 5 % and 4 per s of settling beyond
+    /// 1.5 s), from the built-in (or --gains) values, seeded; then run the tuned gains.
     #[arg(long)]
     pub tune: bool,
     /// Muscle fatigue in the truth plant (SPEC §4.2): the truth file's [active_reference.fatigue]

@@ -13,7 +13,7 @@ use fesknee::subject::Subject;
 use crate::args::{ControlArgs, ControllerArg};
 
 /// Generations of `--tune` (8 candidates each).
-const TUNE_GENERATIONS: usize = 30;
+const TUNE_GENERATIONS: usize = 60;
 
 pub fn cmd_control(a: &ControlArgs) -> Result<()> {
     let (min, max) = (
@@ -66,14 +66,14 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
             (a.noise_deg, a.seed),
             design,
         );
-        let before = tuning.rms(design)?;
+        let before = tuning.cost(design)?;
         let mut progress = Progress::new(TUNE_GENERATIONS, "tuning on the model");
         design = tuning.tune(TUNE_GENERATIONS, a.seed, &mut progress)?;
         progress.finish();
         eprintln!(
-            "tuned on the model: {}; model RMS {before:.2}° → {:.2}°",
+            "tuned on the model: {}; cost (RMS °, with a step's penalties) {before:.2} → {:.2}",
             design.describe(),
-            tuning.rms(design)?
+            tuning.cost(design)?
         );
         if let Some(p) = &a.gains {
             std::fs::write(p, design.to_json())
