@@ -61,10 +61,12 @@ pub struct ModelFile {
     /// static model.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub activation: Option<Activation>,
-    /// How stage 1 produced `body` and `passive`: settings, seed, MSE, history.
+    /// How stage 1 produced `body` and `passive` (a refined `passive` is stage 1's fuzzy
+    /// model with stage 2's correction): settings, seed, MSE, history.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stage1: Option<Stage1Fit>,
-    /// How stage 2 produced `active` and `activation`.
+    /// How stage 2 produced `active`, `activation` and (when refined) the passive model's
+    /// correction.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stage2: Option<Stage2Fit>,
 }
@@ -108,12 +110,20 @@ impl ModelFile {
         Self::parse(&text, path)
     }
 
-    /// Parses a model file's JSON; `path` labels errors.
+    /// Parses a model file's JSON (and checks the passive correction table's nodes); `path`
+    /// labels errors.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ModelError> {
-        serde_json::from_str(text).map_err(|e| ModelError::Parse {
+        let error = |message: String| ModelError::Parse {
             path: path.to_path_buf(),
-            message: e.to_string(),
-        })
+            message,
+        };
+        let model: Self = serde_json::from_str(text).map_err(|e| error(e.to_string()))?;
+        if let Some(table) = model.passive.as_ref().and_then(|p| p.correction.as_ref()) {
+            table
+                .validate()
+                .map_err(|e| error(format!("passive.correction: {e}")))?;
+        }
+        Ok(model)
     }
 
     pub fn save(&self, path: &Path) -> Result<(), ModelError> {
@@ -262,10 +272,10 @@ fn check_generations(generations: usize) -> Result<(), SettingError> {
     )
 }
 
-fn check_ridge(ridge: f64) -> Result<(), SettingError> {
+fn check_ridge(option: &'static str, ridge: f64) -> Result<(), SettingError> {
     setting(
         ridge.is_finite() && ridge >= 0.0,
-        "--ridge",
+        option,
         "a number >= 0",
         ridge,
     )
@@ -290,7 +300,7 @@ impl Stage1Settings {
             self.population,
         )?;
         check_generations(self.generations)?;
-        check_ridge(self.ridge)
+        check_ridge("--ridge", self.ridge)
     }
 
     /// The defaults of `optimizer` for a fit on `dynamics`.
@@ -366,11 +376,13 @@ pub enum ActiveOptimizer {
     Ga,
 }
 
-/// Default [`Stage2Settings::ridge`]: a 1 Nm move of one active node costs as much as about
-/// 0.07 deg² of MSE on a trial of 800 samples.
+/// Default [`Stage2Settings::ridge`]: a 1 Nm move of one active node from the start costs as
+/// much as 8.5e-5 deg² of the stacked trials' MSE (0.07 deg² of squared error summed over
+/// 800 samples).
 pub const ACTIVE_RIDGE: f64 = 8.5e-5;
 /// Default [`Stage2Settings::passive_ridge`]: a 1 Nm correction at one node costs as much as
-/// about 7 deg² on a trial of 800 samples, so only what both trials need moves it.
+/// 8.5e-3 deg² of the stacked trials' MSE (7 deg² of squared error summed over 800 samples),
+/// so only what both trials need moves it.
 pub const PASSIVE_RIDGE: f64 = 8.5e-3;
 
 /// What stage 2 does with the stage-1 passive model.
@@ -404,15 +416,16 @@ pub struct Stage2Settings {
     /// `search_iterations` reads here: it only records how a finished fit ran).
     #[serde(default, alias = "search_iterations")]
     pub render_iterations: usize,
-    /// `lm`: ridge weight pulling each node moment of the active map towards the
-    /// equation-error start, per trial sample and Nm².
+    /// `lm`: ridge ρ pulling each node moment of the active map towards the equation-error
+    /// start (then, on the fuzzy rendering, towards the smooth form's fit): a 1 Nm move costs
+    /// ρ deg² of the trials' MSE.
     pub ridge: f64,
     /// Whether the stage-1 passive model is held, or refined by a correction table fitted
     /// with the active model on the FES and pendulum trials together (`lm` only).
     #[serde(default)]
     pub passive: PassiveFit,
-    /// `lm` with a refined passive model: ridge weight pulling each node of the correction
-    /// towards 0, per trial sample and Nm².
+    /// `lm` with a refined passive model: ridge ρ pulling each node of the correction towards
+    /// 0 (a 1 Nm correction costs ρ deg² of the trials' MSE).
     #[serde(default)]
     pub passive_ridge: f64,
     /// `lm`: points of the start's grid over the activation stage: `τ`, `δ`, recruitment
@@ -435,10 +448,22 @@ impl Stage2Settings {
                 "2 to 10000",
                 self.population,
             )?;
-            check_generations(self.generations)?;
         }
-        check_ridge(self.ridge)?;
-        check_ridge(self.passive_ridge)?;
+        check_generations(self.generations)?;
+        setting(
+            self.render_iterations <= 1_000,
+            "--render-iterations",
+            "0 to 1000",
+            self.render_iterations,
+        )?;
+        setting(
+            self.rule_base == RuleBase::Full625 || self.optimizer != ActiveOptimizer::Lm,
+            "--rules",
+            "full625 with --optimizer lm (its muscle form a·F needs a consequent mix per cell; grid125 is the papers' MOGA structure: --optimizer moga)",
+            "grid125",
+        )?;
+        check_ridge("--ridge", self.ridge)?;
+        check_ridge("passive_ridge", self.passive_ridge)?;
         setting(
             self.passive == PassiveFit::Held || self.optimizer == ActiveOptimizer::Lm,
             "--passive",

@@ -198,7 +198,11 @@ impl Pipeline {
             )?;
             drop(observer);
             let model = result.model(&stage1_model);
-            let problem = problem.refined(model.passive.as_ref().expect("stage 1's or refined"))?;
+            let passive = model
+                .passive
+                .as_ref()
+                .context("the complete model has no passive part")?;
+            let problem = problem.refined(passive)?;
             let pendulum_validation = match &result.passive {
                 Some(passive) => Some(
                     predict_passive(&evaluator, &candidate.body, passive)

@@ -10,7 +10,7 @@ use crate::optim::{CmaConfig, Gene, Observer, Problem, minimise_cma};
 
 use super::{ControlError, Design, OnlineGoniometer, Score, Task, model_plant, run};
 
-/// Goniometer noise realisations (seeds `seed`, `seed + 1`, …) each candidate's cost is
+/// Goniometer noise realisations (seeds `seed`, `seed + 1`, … wrapping) each candidate's cost is
 /// averaged over: gains tuned on one realisation learn its noise (a step's settling inside a
 /// 2 % band is decided by it).
 pub const NOISE_REALISATIONS: u64 = 3;
@@ -19,7 +19,7 @@ pub const W_OVERSHOOT: f64 = 0.5;
 /// Degrees of cost per second of settling beyond 1.5 s (steps).
 pub const W_SETTLING: f64 = 4.0;
 
-/// The tracking RMS of a task on the model, as a function of the gains.
+/// The tuning cost of a task on the model ([`Tuning::cost`]), as a function of the gains.
 pub struct Tuning<'a> {
     pub model: &'a ModelFile,
     pub leg: &'a LegModel,
@@ -72,7 +72,7 @@ impl<'a> Tuning<'a> {
         let mut sum = 0.0;
         for k in 0..NOISE_REALISATIONS {
             sum += cost_of(
-                &self.score_seeded(design, self.noise.1 + k)?,
+                &self.score_seeded(design, self.noise.1.wrapping_add(k))?,
                 self.duration_s,
             );
         }
@@ -96,7 +96,7 @@ impl<'a> Tuning<'a> {
         Ok(Score::of(&r, &self.task))
     }
 
-    /// CMA-ES from the start gains (clamped into the ranges): the gains of the lowest RMS.
+    /// CMA-ES from the start gains (clamped into the ranges): the gains of the lowest cost.
     pub fn tune(
         &self,
         generations: usize,

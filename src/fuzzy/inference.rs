@@ -1,5 +1,6 @@
-//! The operators of a Mamdani system (SPEC §3.1): how a rule's clauses combine, how its
-//! firing shapes its consequent, how the rules' outputs aggregate.
+//! The operators of a Mamdani system: how a rule's clauses combine, how its firing shapes
+//! its consequent, how the rules' outputs aggregate. SPEC §3.1 fixes the papers' min/max;
+//! product inference is a project extension beyond it (the default stage-2 model's).
 
 use serde::{Deserialize, Serialize};
 
@@ -10,7 +11,7 @@ pub enum Inference {
     /// The toolbox default (SPEC §3.1): AND = min, implication = min (clip), aggregation = max.
     #[default]
     MinMax,
-    /// AND = prod, implication = prod (scale), aggregation = sum (`AndMethod='prod'`,
+    /// Project extension beyond SPEC §3.1: AND = prod, implication = prod (scale), aggregation = sum (`AndMethod='prod'`,
     /// `ImpMethod='prod'`, `AggMethod='sum'`). The centroid is then
     /// `Σ_c α_c M_c / Σ_c α_c S_c`, `α_c` the summed firing of output term `c`, `S_c` and
     /// `M_c` its sampled area and first moment; on a triangular partition the firings are

@@ -30,16 +30,10 @@ pub struct Rule {
 }
 
 impl Rule {
-    /// Firing strength given the membership degrees `mu[input][term]` (SPEC §3.1:
-    /// AND = min, OR = max, weight × antecedent).
+    /// Firing strength given the membership degrees `mu[input][term]`: weight × antecedent,
+    /// AND by `inference` (SPEC §3.1: min; product inference: prod), OR = max.
     #[inline]
-    pub fn firing(&self, mu: &[[f64; super::MAX_TERMS]]) -> f64 {
-        self.firing_with(mu, super::Inference::MinMax)
-    }
-
-    /// [`Rule::firing`] with the AND of `inference` (OR stays max).
-    #[inline]
-    pub fn firing_with(&self, mu: &[[f64; super::MAX_TERMS]], inference: super::Inference) -> f64 {
+    pub fn firing(&self, mu: &[[f64; super::MAX_TERMS]], inference: super::Inference) -> f64 {
         let degree = |(i, clause): (usize, &Clause)| match *clause {
             Clause::Any => None,
             Clause::Is(t) => Some(mu[i][t]),

@@ -266,7 +266,7 @@ impl Fis {
     fn rule_by_rule(&self, mu: &[[f64; MAX_TERMS]; MAX_INPUTS]) -> [f64; MAX_TERMS] {
         let mut alpha = [0.0f64; MAX_TERMS];
         for rule in &self.rules {
-            let w = rule.firing_with(mu, self.inference);
+            let w = rule.firing(mu, self.inference);
             let a = &mut alpha[rule.consequent];
             *a = self.inference.aggregate(*a, w);
         }

@@ -10,10 +10,11 @@ pub fn describe(fis: &Fis) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "system `{}`: {} inputs, {} rules, {:?} centroid",
+        "system `{}`: {} inputs, {} rules, and/implication/aggregation {}, {:?} centroid",
         fis.name,
         fis.inputs().len(),
         fis.rules().len(),
+        fis.inference().fis_methods().join("/"),
         fis.defuzz()
     );
     for (role, v) in fis

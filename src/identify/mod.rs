@@ -2,6 +2,7 @@
 //! the fuzzy passive model to a pendulum trial, stage 2 the active model to an FES trial;
 //! validation measures a model on another trial.
 
+pub mod active_problem;
 pub mod evaluate;
 pub mod genes;
 pub mod muscle;

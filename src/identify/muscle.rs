@@ -14,15 +14,18 @@
 //!   FES trial holds the leg there. Both trials are simulated for every candidate (the FES
 //!   trial from the candidate's own rest) and their residuals stacked, so the correction
 //!   moves only as far as the pendulum allows.
-//! - **Objective:** the stacked residuals (deg) plus ridges towards the start (the active
-//!   nodes) and towards 0 (the correction), per sample and Nm² (`Stage2Settings::ridge`,
-//!   `passive_ridge`); Levenberg–Marquardt.
+//! - **Objective:** the stacked residuals (deg) plus ridges on the active nodes and the
+//!   correction (`Stage2Settings::ridge`, `passive_ridge`: a 1 Nm move of one node costs ρ
+//!   deg² of the stacked trials' MSE); Levenberg–Marquardt, first on the smooth form with the
+//!   ridges towards the start (the equation-error map, correction 0), then on its fuzzy
+//!   rendering with them towards the smooth form's result.
+//! - A refined fit corrects stage 1's fuzzy moment afresh: a correction already in the model
+//!   is replaced, not refined again ([`super::stage2::fit`] drops it first).
 
 use super::Evaluator;
+use super::active_problem::{ActiveProblem, PRIOR_SMOOTHNESS, PriorFrame, Stage2Error};
 use super::stage1::{RELEASE_WINDOW_DEG, pendulum_leg};
-use super::stage2::{ActiveProblem, PRIOR_SMOOTHNESS, PriorFrame, Stage2Error};
 use crate::engine::Stepping;
-use crate::fuzzy::Inference;
 use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
 use crate::moments::activation::Activation;
 use crate::moments::fuzzy::{ActiveModel, PassiveModel};
@@ -63,8 +66,6 @@ pub struct MuscleProblem<'a> {
     pub rendering: Rendering,
     pub pendulum: Option<&'a PendulumTrial>,
     frame: PriorFrame,
-    /// The activation stage of the static model (its recruitment), fixed at the start's.
-    fixed_stage: Activation,
     correction_nodes: [Vec<f64>; 2],
     genes: Vec<Gene>,
 }
@@ -74,7 +75,8 @@ pub struct MuscleCandidate {
     pub active: ActiveModel,
     pub activation: Option<Activation>,
     pub passive: PassiveModel,
-    pub release_deg: f64,
+    /// The pendulum's release (deg) when the passive model is refined.
+    pub release_deg: Option<f64>,
 }
 
 impl<'a> MuscleProblem<'a> {
@@ -120,7 +122,6 @@ impl<'a> MuscleProblem<'a> {
             rendering: Rendering::Table,
             pendulum,
             frame,
-            fixed_stage: nodes[0].0,
             correction_nodes,
             genes,
         };
@@ -164,9 +165,9 @@ impl<'a> MuscleProblem<'a> {
     /// The active model (product inference) and activation stage of a gene vector.
     fn fuzzy(&self, x: &[f64]) -> (ActiveModel, Option<Activation>) {
         let stage = self.stage(x);
-        let active =
-            self.problem
-                .prior_active(stage, &x[..self.nodes()], &self.frame, Inference::Product);
+        let active = self
+            .problem
+            .prior_active(stage, &x[..self.nodes()], &self.frame);
         let dynamic = self.problem.activation == ActivationMode::Dynamic;
         (active, dynamic.then_some(stage))
     }
@@ -191,7 +192,7 @@ impl<'a> MuscleProblem<'a> {
         }
     }
 
-    /// The activation stage: its genes (static: recruitment only).
+    /// The activation stage: its genes (static: recruitment only, no lag).
     fn stage(&self, x: &[f64]) -> Activation {
         let g = &x[self.stage_genes()];
         match self.problem.activation {
@@ -202,9 +203,10 @@ impl<'a> MuscleProblem<'a> {
                 scale_us: g[3],
             },
             ActivationMode::Static => Activation {
+                time_constant_s: 0.0,
+                delay_s: 0.0,
                 threshold_us: g[0],
                 scale_us: g[1],
-                ..self.fixed_stage
             },
         }
     }
@@ -220,10 +222,10 @@ impl<'a> MuscleProblem<'a> {
 
     /// The passive model (stage 1's, corrected when refined) and pendulum release of a gene
     /// vector.
-    fn passive(&self, x: &[f64]) -> (PassiveModel, f64) {
+    fn passive(&self, x: &[f64]) -> (PassiveModel, Option<f64>) {
         let mut passive = self.problem.passive.clone();
         if self.pendulum.is_none() {
-            return (passive, f64::NAN);
+            return (passive, None);
         }
         let from = self.stage_genes().end;
         let n = CORRECTION_NODES * CORRECTION_NODES;
@@ -232,7 +234,7 @@ impl<'a> MuscleProblem<'a> {
             velocity_deg_s: self.correction_nodes[1].clone(),
             moment_nm: x[from..from + n].to_vec(),
         });
-        (passive, x[from + n])
+        (passive, Some(x[from + n]))
     }
 
     /// The candidate as the model file holds it: the fuzzy model, whatever the rendering.
@@ -306,7 +308,8 @@ impl LeastSquares for MuscleProblem<'_> {
     }
 
     fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
-        let candidates: Vec<(PassiveModel, f64)> = xs.iter().map(|x| self.passive(x)).collect();
+        let candidates: Vec<(PassiveModel, Option<f64>)> =
+            xs.iter().map(|x| self.passive(x)).collect();
         let fes = || {
             self.problem.evaluator.residuals_all(
                 candidates
@@ -323,7 +326,9 @@ impl LeastSquares for MuscleProblem<'_> {
             p.evaluator.residuals_all(
                 candidates
                     .iter()
-                    .map(|(passive, release)| pendulum_leg(&self.problem.body, passive, *release))
+                    .map(|(passive, release)| {
+                        pendulum_leg(&self.problem.body, passive, (*release)?)
+                    })
                     .collect(),
             )
         };

@@ -5,7 +5,7 @@
 //! `(θ, θ̇)`.
 //!
 //! Stage 2 fits one as the correction of the stage-1 passive moment where the pendulum did not
-//! reach (held, extended positions), see `identify::stage2`.
+//! reach (held, extended positions), see `identify::muscle`.
 
 use serde::{Deserialize, Serialize};
 
@@ -82,7 +82,8 @@ impl MomentTable {
         Ok(())
     }
 
-    /// The moment (Nm) at `angle_deg`, `velocity_deg_s`.
+    /// The moment (Nm) at `angle_deg`, `velocity_deg_s`, of a valid table
+    /// ([`MomentTable::validate`]; model files are checked when read).
     pub fn eval_deg(&self, angle_deg: f64, velocity_deg_s: f64) -> f64 {
         bilinear(
             [&self.angle_deg, &self.velocity_deg_s],

@@ -7,14 +7,17 @@ use fesknee::dynamics::RigidBody;
 use fesknee::engine::LegModel;
 use fesknee::experiment::Fes;
 use fesknee::fuzzy::Inference;
+use fesknee::identify::Evaluator;
 use fesknee::identify::TrialSeries;
-use fesknee::identify::muscle::MuscleProblem;
+use fesknee::identify::muscle::{MuscleCandidate, MuscleProblem, PendulumTrial};
+use fesknee::identify::stage1::pendulum_leg;
 use fesknee::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem};
 use fesknee::model::{ModelFile, PassiveFit, Stage2Settings};
 use fesknee::moments::fuzzy::{MfShape, PassiveModel, RuleBase};
 use fesknee::moments::table::MomentTable;
 use fesknee::optim::GenerationStats;
 use fesknee::optim::moga::dominates;
+use fesknee::sim::Backend;
 use fesknee::stimulation::PulseTrain;
 use fesknee::subject::{BodyParams, Subject};
 
@@ -127,6 +130,22 @@ fn stimulation_below_the_threshold_gives_no_active_moment() {
     assert!(traj.moments[k].iter().all(|&m| m == 0.0));
 }
 
+/// A known model in the muscle form the default fit searches: the start's map of
+/// `placeholder` made stronger, behind a slower, later activation with another recruitment.
+fn known_model(
+    placeholder: &ActiveProblem,
+    subject: &Subject,
+    s: &Stage2Settings,
+) -> MuscleCandidate {
+    let (form, mut x) = MuscleProblem::new(placeholder, None, subject, s);
+    let k = x.len() - 4;
+    for f in &mut x[..k] {
+        *f = 1.3 * *f + 0.5;
+    }
+    x[k..].copy_from_slice(&[0.25, 0.04, 110.0, 250.0]);
+    form.decode(&x)
+}
+
 #[test]
 fn a_known_active_model_is_recovered_from_its_own_noise_free_trial() {
     let subject = subject();
@@ -158,15 +177,7 @@ fn a_known_active_model_is_recovered_from_its_own_noise_free_trial() {
         &s,
     )
     .unwrap();
-    // The known model, in the muscle form the default fit searches: a start's map made
-    // stronger, behind a slower, later activation with another recruitment.
-    let (form, mut x) = MuscleProblem::new(&placeholder, None, &subject, &s);
-    let k = x.len() - 4;
-    for f in &mut x[..k] {
-        *f = 1.3 * *f + 0.5;
-    }
-    x[k..].copy_from_slice(&[0.25, 0.04, 110.0, 250.0]);
-    let known = form.decode(&x);
+    let known = known_model(&placeholder, &subject, &s);
     assert_eq!(known.active.inference, Inference::Product);
     let truth = placeholder
         .predict(&known.active, known.activation.as_ref())
@@ -194,6 +205,96 @@ fn a_known_active_model_is_recovered_from_its_own_noise_free_trial() {
     assert!(result.fit.mse < 0.1 * start_mse, "{}", result.fit.mse);
     assert!(result.fit.mse.is_finite() && result.activation.is_some());
     assert!(result.passive.is_none(), "the passive model was held");
+}
+
+#[test]
+fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_trials() {
+    // The plant: the known muscle-form model of the test above, on stage 1's passive model
+    // with a flexing −0.3 Nm everywhere the stage-1 fit did not know of.
+    let subject = subject();
+    let s = Stage2Settings {
+        prior_grid: [2, 2, 2, 2],
+        generations: 8,
+        render_iterations: 1,
+        ..settings(ActiveOptimizer::Lm, ActivationMode::Dynamic)
+    };
+    assert_eq!(s.passive, PassiveFit::Refined);
+    let programme = burst(300.0);
+    let placeholder = ActiveProblem::new(
+        times(8.0),
+        programme.clone(),
+        &subject,
+        leg(),
+        &stage1(),
+        &s,
+    )
+    .unwrap();
+    let known = known_model(&placeholder, &subject, &s);
+    let mut true_passive = stage1().passive.unwrap();
+    true_passive.correction = Some(MomentTable {
+        angle_deg: vec![-90.0, 90.0],
+        velocity_deg_s: vec![-2000.0, 2000.0],
+        moment_nm: vec![-0.3; 4],
+    });
+    let fes_truth = placeholder
+        .refined(&true_passive)
+        .unwrap()
+        .predict(&known.active, known.activation.as_ref())
+        .unwrap();
+    let pendulum_evaluator =
+        |trial| Evaluator::new(trial, &subject, leg(), Backend::Rapier, s.stepping()).unwrap();
+    let release = 40.0;
+    let mut pendulum = times(6.0);
+    pendulum.angle_deg = pendulum_evaluator(times(6.0))
+        .predict(pendulum_leg(&body(), &true_passive, release).unwrap())
+        .unwrap();
+    let pendulum = PendulumTrial {
+        evaluator: pendulum_evaluator(pendulum),
+        release_deg: release,
+    };
+    let mut trial = times(8.0);
+    trial.angle_deg = fes_truth;
+    let p = ActiveProblem::new(trial, programme, &subject, leg(), &stage1(), &s).unwrap();
+    // Stage 1's passive model alone misses the pendulum by the correction's swing.
+    let uncorrected = stage1().passive.unwrap();
+    let pendulum_mse = |passive: &PassiveModel| {
+        let r = pendulum
+            .evaluator
+            .residuals_all(vec![pendulum_leg(&body(), passive, release)]);
+        fesknee::optim::problem::mean_square(r[0].as_deref())
+    };
+    let pendulum_start = pendulum_mse(&uncorrected);
+    let (refined_form, start) = MuscleProblem::new(&p, Some(&pendulum), &subject, &s);
+    let c0 = refined_form.decode(&start);
+    let fes_start = p.mse(&c0.active, c0.activation.as_ref());
+    let result = stage2::fit(
+        &p,
+        Some((&pendulum, "pendulum")),
+        &subject,
+        &s,
+        ("known", "burst"),
+        &mut |_: &GenerationStats| {},
+    )
+    .unwrap();
+    let passive = result.passive.as_ref().expect("refined");
+    let correction = passive.correction.as_ref().expect("a correction table");
+    let at_rest = correction.eval_deg(result.fit.rest_deg, 0.0);
+    println!(
+        "refined: FES {fes_start:.3} → {:.4}, pendulum {pendulum_start:.3} → {:.4} deg², \
+         correction at rest {at_rest:.3} Nm, {} evaluations",
+        result.fit.mse,
+        result.fit.pendulum_mse.unwrap(),
+        result.fit.evaluations
+    );
+    assert!(pendulum_start > 1.0 && fes_start > 1.0);
+    assert!(result.fit.mse < 0.1 * fes_start, "{}", result.fit.mse);
+    let fitted_pendulum = result.fit.pendulum_mse.unwrap();
+    assert!(fitted_pendulum < 0.1 * pendulum_start, "{fitted_pendulum}");
+    // The refined passive model released where the plant was (not at its fitted release).
+    let at_true_release = pendulum_mse(passive);
+    assert!(at_true_release < 0.1 * pendulum_start, "{at_true_release}");
+    // Where both trials hold or pass the leg, the correction is the plant's −0.3 Nm.
+    assert!((at_rest + 0.3).abs() < 0.05, "{at_rest} Nm");
 }
 
 #[test]

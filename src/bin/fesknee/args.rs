@@ -300,7 +300,8 @@ pub struct FitActiveArgs {
     #[arg(long)]
     pub stimulation: Option<PathBuf>,
     /// The pendulum trial the stage-1 model was fitted on, which a refined passive model must
-    /// keep fitting (default: the stage-1 model's training trial, if the file is there).
+    /// keep fitting (default: the stage-1 model's training trial, if the file is there); read
+    /// with the same import options as --data. Only with --passive refined.
     #[arg(long)]
     pub pendulum: Option<PathBuf>,
     /// refined (default with lm: a correction of the stage-1 passive moment fitted with the
@@ -308,7 +309,8 @@ pub struct FitActiveArgs {
     /// or held (stage 1's as it is, the papers; default with moga and ga).
     #[arg(long, value_enum)]
     pub passive: Option<PassiveArg>,
-    /// Rule base: full625 (default for lm and ga) or grid125 (default for moga).
+    /// Rule base: full625 (default for lm and ga; the only one lm renders) or grid125 (default
+    /// for moga).
     #[arg(long, value_enum)]
     pub rules: Option<RulesArg>,
     /// dynamic (default: delay and first-order lag before the fuzzy map, SPEC §3.6) or static
@@ -328,11 +330,11 @@ pub struct FitActiveArgs {
     /// MOGA/GA generations (200/170), or lm iterations on the smooth muscle form (15).
     #[arg(long)]
     pub generations: Option<usize>,
-    /// lm: iterations on the fuzzy model after those on the smooth form (3).
+    /// lm: iterations on the fuzzy model after those on the smooth form (3; 0 to 1000).
     #[arg(long)]
     pub render_iterations: Option<usize>,
-    /// lm: ridge ρ pulling each active node moment towards the equation-error start, per
-    /// sample and Nm² (8.5e-5).
+    /// lm: ridge ρ pulling each active node moment towards the equation-error start: a 1 Nm
+    /// move costs ρ deg² of MSE (8.5e-5).
     #[arg(long)]
     pub ridge: Option<f64>,
     #[arg(long, default_value_t = 1)]

@@ -180,6 +180,9 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
         };
     }
     settings.check()?;
+    if a.pendulum.is_some() && settings.passive == PassiveFit::Held {
+        bail!("--pendulum: only with --passive refined (a held passive model fits no pendulum)");
+    }
     let pendulum = match settings.passive {
         PassiveFit::Held => None,
         PassiveFit::Refined => Some(pendulum_trial(a, &stage1, &subject, &leg, &settings)?),
@@ -268,7 +271,7 @@ fn pendulum_trial(
     let trial = TrialSeries::of(&fesknee::import::load_trial(&path, &a.import.options())?);
     let name = path.display().to_string();
     let release_deg = match fit {
-        Some(f) if Path::new(&f.data) == path => f.release_deg,
+        Some(f) if same_file(Path::new(&f.data), &path) => f.release_deg,
         _ => trial.angle_deg[0],
     };
     let evaluator = fesknee::identify::Evaluator::new(
@@ -285,6 +288,11 @@ fn pendulum_trial(
         },
         name,
     ))
+}
+
+/// Whether two paths name the same existing file.
+fn same_file(a: &Path, b: &Path) -> bool {
+    matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
 }
 
 #[cfg(feature = "record")]

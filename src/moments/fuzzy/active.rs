@@ -63,8 +63,8 @@ pub struct ActiveModel {
     pub s_velocity: f64,
     /// Output scaling (Nm)
     pub s_moment: f64,
-    /// The operators (SPEC §3.1): the papers' min/max, or product inference (the project's
-    /// muscle form, see `identify::muscle`).
+    /// The operators: the papers' min/max (SPEC §3.1), or product inference (a project
+    /// extension beyond it: the muscle form, see `identify::muscle`).
     #[serde(default, skip_serializing_if = "is_min_max")]
     pub inference: Inference,
 }
