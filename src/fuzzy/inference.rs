@@ -11,8 +11,9 @@ pub enum Inference {
     /// The toolbox default (SPEC §3.1): AND = min, implication = min (clip), aggregation = max.
     #[default]
     MinMax,
-    /// Project extension beyond SPEC §3.1: AND = prod, implication = prod (scale), aggregation = sum (`AndMethod='prod'`,
-    /// `ImpMethod='prod'`, `AggMethod='sum'`). The centroid is then
+    /// Project extension beyond SPEC §3.1: AND = prod, implication = prod (scale),
+    /// aggregation = sum (`AndMethod='prod'`, `ImpMethod='prod'`, `AggMethod='sum'`). The
+    /// centroid is then
     /// `Σ_c α_c M_c / Σ_c α_c S_c`, `α_c` the summed firing of output term `c`, `S_c` and
     /// `M_c` its sampled area and first moment; on a triangular partition the firings are
     /// multilinear in the inputs, so the output interpolates the cells' centroids.

@@ -228,8 +228,9 @@ impl Fis {
     }
 
     /// Firing strength per output term: max (product inference: sum) over the rules that
-    /// conclude it (the shortcut of SPEC §3.1; it leaves the aggregation unchanged). `x.len()` must equal the
-    /// number of inputs. Inputs outside their range are evaluated as given (MATLAB warns only).
+    /// conclude it (the shortcut of SPEC §3.1; it leaves the aggregation unchanged).
+    /// `x.len()` must equal the number of inputs. Inputs outside their range are evaluated as
+    /// given (MATLAB warns only).
     pub fn term_strengths(&self, x: &[f64]) -> [f64; MAX_TERMS] {
         match &self.compiled {
             Some(c) => {
