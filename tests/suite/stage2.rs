@@ -130,20 +130,24 @@ fn stimulation_below_the_threshold_gives_no_active_moment() {
     assert!(traj.moments[k].iter().all(|&m| m == 0.0));
 }
 
-/// A known model in the muscle form the default fit searches: the start's map of
-/// `placeholder` made stronger, behind a slower, later activation with another recruitment.
+/// A known model in the muscle form the default fit searches, under `programme` on an 8 s
+/// placeholder trial (returned too): the start's map made stronger, behind a slower, later
+/// activation with another recruitment.
 fn known_model(
-    placeholder: &ActiveProblem,
+    programme: &PulseTrain,
     subject: &Subject,
     s: &Stage2Settings,
-) -> MuscleCandidate {
-    let (form, mut x) = MuscleProblem::new(placeholder, None, subject, s);
+) -> (ActiveProblem, MuscleCandidate) {
+    let placeholder =
+        ActiveProblem::new(times(8.0), programme.clone(), subject, leg(), &stage1(), s).unwrap();
+    let (form, mut x) = MuscleProblem::new(&placeholder, None, subject, s);
     let k = x.len() - 4;
     for f in &mut x[..k] {
         *f = 1.3 * *f + 0.5;
     }
     x[k..].copy_from_slice(&[0.25, 0.04, 110.0, 250.0]);
-    form.decode(&x)
+    let known = form.decode(&x);
+    (placeholder, known)
 }
 
 #[test]
@@ -168,16 +172,7 @@ fn a_known_active_model_is_recovered_from_its_own_noise_free_trial() {
             0.0
         }
     });
-    let placeholder = ActiveProblem::new(
-        times(8.0),
-        programme.clone(),
-        &subject,
-        leg(),
-        &stage1(),
-        &s,
-    )
-    .unwrap();
-    let known = known_model(&placeholder, &subject, &s);
+    let (placeholder, known) = known_model(&programme, &subject, &s);
     assert_eq!(known.active.inference, Inference::Product);
     let truth = placeholder
         .predict(&known.active, known.activation.as_ref())
@@ -220,16 +215,7 @@ fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_
     };
     assert_eq!(s.passive, PassiveFit::Refined);
     let programme = burst(300.0);
-    let placeholder = ActiveProblem::new(
-        times(8.0),
-        programme.clone(),
-        &subject,
-        leg(),
-        &stage1(),
-        &s,
-    )
-    .unwrap();
-    let known = known_model(&placeholder, &subject, &s);
+    let (placeholder, known) = known_model(&programme, &subject, &s);
     let mut true_passive = stage1().passive.unwrap();
     true_passive.correction = Some(MomentTable {
         angle_deg: vec![-90.0, 90.0],
