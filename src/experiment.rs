@@ -9,7 +9,8 @@ use rand_distr::{Distribution, Normal};
 use crate::dynamics::{KneePlant, RigidBody};
 use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::moments::MomentSet;
-use crate::moments::reference::PassiveReference;
+use crate::moments::reference::{ActiveReference, PassiveReference};
+use crate::session::{Kind, Role, SessionFile, TrialEntry};
 use crate::sim::{Diverged, MAX_DURATION_S, Trajectory, simulate};
 use crate::stimulation::{MAX_PULSEWIDTH_US, PulseTrain};
 use crate::subject::Subject;
@@ -116,15 +117,18 @@ pub fn reference_moments(
 ) -> Result<MomentSet, ExperimentError> {
     let mut m = MomentSet::new(vec![Box::new(passive(subject)?)]);
     if stimulated {
-        let a = subject
-            .active_reference
-            .ok_or_else(|| ExperimentError::NoReference {
-                subject: subject.name.clone(),
-                table: "active_reference",
-            })?;
-        m.push(Box::new(a.plant()));
+        m.push(Box::new(active(subject)?.plant()));
     }
     Ok(m)
+}
+
+fn active(subject: &Subject) -> Result<ActiveReference, ExperimentError> {
+    subject
+        .active_reference
+        .ok_or_else(|| ExperimentError::NoReference {
+            subject: subject.name.clone(),
+            table: "active_reference",
+        })
 }
 
 fn run(
@@ -134,11 +138,28 @@ fn run(
     duration_s: f64,
     programme: Option<&PulseTrain>,
 ) -> Result<Trajectory, ExperimentError> {
+    Ok(run_tiring(subject, leg, theta0, duration_s, programme, 1.0)?.0)
+}
+
+/// [`run`] with the muscle's fitness starting at `fitness` (fatigue on: SPEC §4.5); also
+/// returns the fitness at the end.
+fn run_tiring(
+    subject: &Subject,
+    leg: &LegModel,
+    theta0: f64,
+    duration_s: f64,
+    programme: Option<&PulseTrain>,
+    fitness: f64,
+) -> Result<(Trajectory, f64), ExperimentError> {
     let mut plant = EngineLeg::new(leg, &subject.body(), theta0, 0.0, STEPPING)?;
-    let mut moments = reference_moments(subject, programme.is_some())?;
+    let mut moments = MomentSet::new(vec![Box::new(passive(subject)?)]);
+    if programme.is_some() {
+        moments.push(Box::new(active(subject)?.plant_with_fitness(fitness)));
+    }
     let pw = |t: f64| programme.map_or(0.0, |p| p.at(t));
     let steps = (duration_s / plant.dt()).round() as usize;
-    Ok(simulate(&mut plant, &mut moments, &pw, steps)?)
+    let traj = simulate(&mut plant, &mut moments, &pw, steps)?;
+    Ok((traj, moments.fitness().unwrap_or(fitness)))
 }
 
 impl Pendulum {
@@ -302,5 +323,203 @@ impl Goniometer {
         trial.set_meta("noise_deg", self.noise_deg);
         trial.set_meta("seed", self.seed);
         trial
+    }
+}
+
+/// One test of a synthetic session.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SessionTest {
+    Pendulum(Pendulum),
+    /// An FES test from rest; with [`Role::History`], stimulation that is not recorded.
+    Fes(Fes),
+}
+
+/// One entry of a synthetic session: a test, when it starts and what it is for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannedTrial {
+    pub name: String,
+    pub test: SessionTest,
+    /// Seconds from the session's start.
+    pub start_s: f64,
+    pub role: Role,
+}
+
+/// A synthetic session (SPEC §4.5): a truth subject's tests minutes apart, its muscle's
+/// fitness carried through them (tiring while stimulated, recovering at rest between tests).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SessionPlan {
+    pub trials: Vec<PlannedTrial>,
+}
+
+impl SessionPlan {
+    /// The default session: a pendulum test (70°), a recruitment curve (SPEC §4.5) and, at
+    /// 10 min, a minute of continuous 200–400 µs (as a closed loop delivers) to fit on; 60 s
+    /// of unrecorded bursts at 14 min; then the default FES programme ×1.1 at 18 min, a minute
+    /// of another continuous pattern (100–400 µs, slower) at 24 min and a pendulum test from
+    /// 55° at 27 min to validate on.
+    pub fn default_session() -> Self {
+        let fes = |programme: PulseTrain| SessionTest::Fes(Fes { programme });
+        let trial = |name: &str, test, start_s, role| PlannedTrial {
+            name: name.into(),
+            test,
+            start_s,
+            role,
+        };
+        // After 1 s of rest, `mean ± amplitude` µs at `hz` for a minute.
+        let continuous = |mean: f64, amplitude: f64, hz: f64| {
+            fes(PulseTrain::from_fn(60.0, |t| {
+                if t < 1.0 {
+                    0.0
+                } else {
+                    mean + amplitude * (std::f64::consts::TAU * hz * (t - 1.0)).sin()
+                }
+            }))
+        };
+        let bursts = PulseTrain::default_training(1.2);
+        Self {
+            trials: vec![
+                trial(
+                    "pendulum",
+                    SessionTest::Pendulum(Pendulum::default()),
+                    0.0,
+                    Role::Fit,
+                ),
+                trial(
+                    "recruitment",
+                    fes(PulseTrain::recruitment_curve()),
+                    60.0,
+                    Role::Fit,
+                ),
+                trial(
+                    "continuous-10min",
+                    continuous(300.0, 100.0, 0.2),
+                    600.0,
+                    Role::Fit,
+                ),
+                trial(
+                    "bursts-14min",
+                    fes(bursts.clone().then(&bursts)),
+                    840.0,
+                    Role::History,
+                ),
+                trial(
+                    "fes-18min",
+                    fes(PulseTrain::default_training(1.1)),
+                    1080.0,
+                    Role::Validate,
+                ),
+                trial(
+                    "continuous-24min",
+                    continuous(250.0, 150.0, 0.1),
+                    1440.0,
+                    Role::Validate,
+                ),
+                trial(
+                    "pendulum-27min",
+                    SessionTest::Pendulum(Pendulum {
+                        release_deg: 55.0,
+                        duration_s: 12.0,
+                    }),
+                    1620.0,
+                    Role::Validate,
+                ),
+            ],
+        }
+    }
+
+    /// Runs the session on `truth` and writes each recorded trial (and programme) and the
+    /// session file `session.toml` to `dir`; returns the session file's path and the truth's
+    /// fitness at each entry's start. Fatigue must be on in `truth` for the muscle to tire.
+    pub fn write(
+        &self,
+        truth: &Subject,
+        leg: &LegModel,
+        goniometer: &Goniometer,
+        dir: &std::path::Path,
+    ) -> Result<(std::path::PathBuf, Vec<f64>), ExperimentError> {
+        goniometer.check()?;
+        let fatigue = truth.active_reference.and_then(|a| a.fatigue);
+        let io = |e: std::io::Error| ExperimentError::Invalid(format!("{}: {e}", dir.display()));
+        std::fs::create_dir_all(dir).map_err(io)?;
+        let mut fitness = 1.0;
+        let mut end = 0.0f64;
+        let mut starts = Vec::new();
+        let mut entries = Vec::new();
+        for (i, planned) in self.trials.iter().enumerate() {
+            if planned.start_s < end {
+                return Err(ExperimentError::Invalid(format!(
+                    "trial `{}` starts at {} s, before the one before it ends ({end} s)",
+                    planned.name, planned.start_s
+                )));
+            }
+            if let Some(f) = fatigue {
+                fitness = f.recover(fitness, planned.start_s - end);
+            }
+            starts.push(fitness);
+            let g = Goniometer {
+                seed: goniometer.seed + 1000 * i as u64,
+                ..*goniometer
+            };
+            let (traj, mut trial, programme) = match &planned.test {
+                SessionTest::Pendulum(p) => {
+                    let (traj, trial) = p.trial(truth, leg, &g)?;
+                    (traj, trial, None)
+                }
+                SessionTest::Fes(fes) => {
+                    let rest = passive_equilibrium(truth)?;
+                    let (traj, f) = run_tiring(
+                        truth,
+                        leg,
+                        rest,
+                        fes.programme.duration(),
+                        Some(&fes.programme),
+                        fitness,
+                    )?;
+                    fitness = f;
+                    let trial = measured(&g, &traj, "fes", truth);
+                    (traj, trial, Some(&fes.programme))
+                }
+            };
+            end = planned.start_s + traj.time.last().copied().unwrap_or(0.0);
+            let kind = match planned.test {
+                SessionTest::Pendulum(_) => Kind::Pendulum,
+                SessionTest::Fes(_) => Kind::Fes,
+            };
+            let csv = format!("{}.csv", planned.name);
+            let file = (planned.role != Role::History).then(|| {
+                trial.set_meta("session_start_s", planned.start_s);
+                trial.save(&dir.join(&csv))
+            });
+            if let Some(r) = file {
+                r.map_err(|e| ExperimentError::Invalid(e.to_string()))?;
+            }
+            let programme_file = match programme {
+                Some(p) => {
+                    let path = programme_path(&dir.join(&csv));
+                    p.save(&path)
+                        .map_err(|e| ExperimentError::Invalid(e.to_string()))?;
+                    path.file_name().map(std::path::PathBuf::from)
+                }
+                None => None,
+            };
+            entries.push(TrialEntry {
+                name: Some(planned.name.clone()),
+                kind,
+                role: planned.role,
+                file: (planned.role != Role::History).then(|| csv.into()),
+                programme: programme_file,
+                start_s: Some(planned.start_s),
+                start_clock: None,
+                import: Default::default(),
+            });
+        }
+        let path = dir.join("session.toml");
+        SessionFile {
+            subject: Some(truth.name.clone()),
+            trial: entries,
+        }
+        .save(&path)
+        .map_err(|e| ExperimentError::Invalid(e.to_string()))?;
+        Ok((path, starts))
     }
 }

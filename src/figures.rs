@@ -329,7 +329,7 @@ pub fn active_slices(
     path: &Path,
     active: &crate::moments::fuzzy::FuzzyActive,
 ) -> Result<(), FigureError> {
-    let (max, unit) = match active.activation() {
+    let (max, unit) = match active.stage() {
         Some(_) => (1.0, "activation"),
         None => (crate::stimulation::MAX_PULSEWIDTH_US, "pulsewidth (µs)"),
     };

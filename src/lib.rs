@@ -32,6 +32,7 @@ pub mod pipeline;
 #[cfg(feature = "record")]
 pub mod record;
 pub mod scene;
+pub mod session;
 pub mod sim;
 pub mod stimulation;
 pub mod subject;

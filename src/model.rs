@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::engine::Stepping;
 use crate::moments::activation::Activation;
+use crate::moments::fatigue::Fatigue;
 use crate::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
 use crate::sim::Backend;
 use crate::subject::{BodyParams, Segments, Subject};
@@ -61,6 +62,11 @@ pub struct ModelFile {
     /// static model.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub activation: Option<Activation>,
+    /// Muscle fatigue and recovery identified from a session (SPEC §4.5): the fitness that
+    /// scales the active moment; absent: a muscle that never tires. A simulation starts
+    /// fresh (fitness 1) unless told the fitness at its start.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fatigue: Option<Fatigue>,
     /// How stage 1 produced `body` and `passive` (a refined `passive` is stage 1's fuzzy
     /// model with stage 2's correction): settings, seed, MSE, history.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -69,6 +75,9 @@ pub struct ModelFile {
     /// correction.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stage2: Option<Stage2Fit>,
+    /// A session fit: its file and every trial's score under this model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub session: Option<SessionRecord>,
 }
 
 impl ModelFile {
@@ -122,6 +131,11 @@ impl ModelFile {
             table
                 .validate()
                 .map_err(|e| error(format!("passive.correction: {e}")))?;
+        }
+        if let Some(f) = &model.fatigue {
+            f.validate()
+                .and_then(|()| f.check_ranges())
+                .map_err(|(field, reason)| error(format!("fatigue.{field}: {reason}")))?;
         }
         Ok(model)
     }
@@ -563,4 +577,57 @@ pub struct Stage2Fit {
     pub front: Vec<[f64; 2]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pruning: Option<Pruning>,
+}
+
+/// One trial's score.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrialScore {
+    pub name: String,
+    pub kind: crate::session::Kind,
+    pub role: crate::session::Role,
+    /// Seconds from the session's start.
+    pub start_s: f64,
+    /// The model's fitness at the trial's start (1 without fatigue).
+    pub fitness_start: f64,
+    /// The sensor offset (deg) fitted for a fitting FES trial (scored with it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset_deg: Option<f64>,
+    /// deg²
+    pub mse: f64,
+    /// deg
+    pub max_error_deg: f64,
+    pub samples: usize,
+}
+
+/// The record of a session fit, in the model file: the session and every trial's score.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SessionRecord {
+    pub file: String,
+    pub trials: Vec<TrialScore>,
+    /// What the session pins down: identified values and their standard errors.
+    #[serde(default)]
+    pub estimates: Vec<Estimate>,
+    /// Pairs of parameters the session cannot separate (strongly correlated estimates).
+    #[serde(default)]
+    pub correlated: Vec<Correlation>,
+}
+
+/// An identified value and its standard error (from the fit's Jacobian).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Estimate {
+    pub name: String,
+    pub value: f64,
+    pub std_error: f64,
+}
+
+/// Two estimates the data cannot tell apart, and their correlation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Correlation {
+    pub a: String,
+    pub b: String,
+    pub correlation: f64,
 }

@@ -130,6 +130,7 @@ impl Pipeline {
         save(out, "pendulum-validation", &valid, None)?;
         let fes_train_path = save(out, "fes-train", &fes_train, Some(&programmes[0]))?;
         save(out, "fes-validation", &fes_valid, Some(&programmes[1]))?;
+        session_file().save(&out.join("session.toml"))?;
 
         // Stage 1.
         let stage1_started = std::time::Instant::now();
@@ -315,6 +316,32 @@ impl Pipeline {
             seconds,
             markdown,
         })
+    }
+}
+
+/// The pipeline's four trials as a session (`fesknee fit session out/session.toml` fits them
+/// jointly): the trials minutes apart, in the order a lab would run them (the default subject's
+/// muscle does not tire, so the times only order them).
+fn session_file() -> crate::session::SessionFile {
+    use crate::session::{Kind, Role, SessionFile, TrialEntry};
+    let entry = |name: &str, kind, role, start_s| TrialEntry {
+        name: Some(name.into()),
+        kind,
+        role,
+        file: Some(format!("{name}.csv").into()),
+        programme: (kind == Kind::Fes).then(|| format!("{name}-programme.csv").into()),
+        start_s: Some(start_s),
+        start_clock: None,
+        import: Default::default(),
+    };
+    SessionFile {
+        subject: None,
+        trial: vec![
+            entry("pendulum-train", Kind::Pendulum, Role::Fit, 0.0),
+            entry("pendulum-validation", Kind::Pendulum, Role::Validate, 60.0),
+            entry("fes-train", Kind::Fes, Role::Fit, 300.0),
+            entry("fes-validation", Kind::Fes, Role::Validate, 900.0),
+        ],
     }
 }
 

@@ -24,6 +24,7 @@ use crate::experiment::{ExperimentError, Fes, passive_equilibrium};
 use crate::fuzzy::FisError;
 use crate::model::{MIN_DT_S, ModelError, ModelFile};
 use crate::moments::activation::Activation;
+use crate::moments::fatigue::{Fatigue, Fatigued};
 use crate::moments::fuzzy::{ActiveModel, PassiveModel};
 use crate::moments::reference::{ActiveReference, PassiveReference};
 use crate::moments::{ConstantMoment, KneeMoment, MomentSet, SpringDamper};
@@ -91,7 +92,8 @@ pub(crate) enum Resolved {
     PassiveReference(PassiveReference),
     ActiveReference(ActiveReference),
     FuzzyPassive(PassiveModel),
-    FuzzyActive(ActiveModel, Option<Activation>),
+    /// The active model, its activation stage and the muscle's fatigue (fresh at the start).
+    FuzzyActive(ActiveModel, Option<Activation>, Option<Fatigue>),
 }
 
 impl Resolved {
@@ -104,10 +106,15 @@ impl Resolved {
             Resolved::FuzzyPassive(m) => {
                 Box::new(m.moment().expect("checked when the scene loaded"))
             }
-            Resolved::FuzzyActive(m, a) => Box::new(
-                m.knee_moment(a.as_ref())
-                    .expect("checked when the scene loaded"),
-            ),
+            Resolved::FuzzyActive(m, a, f) => {
+                let active = m
+                    .knee_moment(a.as_ref())
+                    .expect("checked when the scene loaded");
+                match f {
+                    Some(f) => Box::new(Fatigued::new(Box::new(active), Some(*f), 1.0)),
+                    None => Box::new(active),
+                }
+            }
         }
     }
 }
@@ -427,7 +434,10 @@ pub(crate) fn resolve(
             active
                 .knee_moment(file.activation.as_ref())
                 .map_err(fuzzy(p))?;
-            return Ok((Resolved::FuzzyActive(active, file.activation), file.body));
+            return Ok((
+                Resolved::FuzzyActive(active, file.activation, file.fatigue),
+                file.body,
+            ));
         }
     };
     Ok((resolved, None))

@@ -58,11 +58,9 @@ impl PulseTrain {
         }
     }
 
-    /// The default training input (SPEC §4.4): 1 s rest, then four trapezoids peaking at
-    /// 200, 250, 300, 250 µs × `scale` (ramp up 1 s, hold 2 s, ramp down 1 s, rest 3 s).
-    pub fn default_training(scale: f64) -> Self {
-        let peaks = [200.0, 250.0, 300.0, 250.0].map(|p| p * scale);
-        let (rest0, up, hold, down, rest) = (1.0, 1.0, 2.0, 1.0, 3.0);
+    /// After 1 s of rest, one trapezoid per peak (µs): ramp up, hold, ramp down, rest (s).
+    fn trapezoids(peaks: &[f64], [up, hold, down, rest]: [f64; 4]) -> Self {
+        let rest0 = 1.0;
         let period = up + hold + down + rest;
         let duration = rest0 + period * peaks.len() as f64;
         Self::from_fn(duration, |t| {
@@ -85,6 +83,26 @@ impl PulseTrain {
                 0.0
             }
         })
+    }
+
+    /// The default training input (SPEC §4.4): 1 s rest, then four trapezoids peaking at
+    /// 200, 250, 300, 250 µs × `scale` (ramp up 1 s, hold 2 s, ramp down 1 s, rest 3 s).
+    pub fn default_training(scale: f64) -> Self {
+        let peaks = [200.0, 250.0, 300.0, 250.0].map(|p| p * scale);
+        Self::trapezoids(&peaks, [1.0, 2.0, 1.0, 3.0])
+    }
+
+    /// The recruitment curve of SPEC §4.5: after 1 s rest, ten trapezoids peaking at 50, 100,
+    /// …, 500 µs (ramp up 1 s, hold 1 s, ramp down 1 s, rest 3 s).
+    pub fn recruitment_curve() -> Self {
+        let peaks: Vec<f64> = (1..=10).map(|k| 50.0 * k as f64).collect();
+        Self::trapezoids(&peaks, [1.0, 1.0, 1.0, 3.0])
+    }
+
+    /// This programme, then `next` straight after it.
+    pub fn then(mut self, next: &Self) -> Self {
+        self.pulsewidths_us.extend(&next.pulsewidths_us);
+        self
     }
 
     /// Reads a programme from a CSV with columns `time_s` and `pulsewidth_us` (others, such as
@@ -141,6 +159,15 @@ impl PulseTrain {
     pub fn hold(times: &[f64], values: &[f64]) -> Self {
         let end = times.last().copied().unwrap_or(0.0);
         Self::from_fn(end, |t| crate::sim::interpolate_step(times, values, t))
+    }
+
+    /// A trial's `pulsewidth_us` column held between samples (zero-order), times from its
+    /// first sample; `None` for a trial without the column.
+    pub fn of_trial(trial: &crate::trial::Trial) -> Option<Self> {
+        let pw = trial.pulsewidth_us.as_ref()?;
+        let t0 = trial.time_s.first().copied().unwrap_or(0.0);
+        let times: Vec<f64> = trial.time_s.iter().map(|t| t - t0).collect();
+        Some(Self::hold(&times, pw))
     }
 
     /// The programme as CSV (`time_s,pulsewidth_us`, one row per pulse), the format

@@ -185,6 +185,9 @@ pub struct FfPid {
 impl Stimulator for FfPid {
     fn next(&mut self, t: f64, measured_deg: f64, reference_deg: f64) -> f64 {
         let ff = self.feedforward.pulsewidth(t);
-        self.pid.update_with(t, measured_deg, reference_deg, ff)
+        let pw = self.pid.update_with(t, measured_deg, reference_deg, ff);
+        self.feedforward
+            .delivered(t, crate::stimulation::deliverable(pw));
+        pw
     }
 }

@@ -5,10 +5,16 @@
 //! then the fuzzy active model inverted for its input at `(r, ṙ)`: the pulsewidth itself
 //! (static model), or the activation `a*`, whose lag `τ ȧ = r(PW(t − δ)) − a` is undone as
 //! `r(PW(t)) = a*(t + δ) + τ ȧ*(t + δ)` and the recruitment curve inverted (SPEC §3.6).
+//!
+//! A model that tires (a session fit's `fatigue`, SPEC §4.5) predicts its muscle's fitness `f̂`
+//! from the pulses delivered so far ([`FeedForward::delivered`]: the activation stage and the
+//! fitness ODE run on the commands) and asks the muscle for `M_a / f̂`: the feedforward of a
+//! fresh muscle under-stimulates a tired one.
 
 use crate::dynamics::RigidBody;
 use crate::model::ModelFile;
-use crate::moments::activation::Activation;
+use crate::moments::activation::{Activation, DelayedLag};
+use crate::moments::fatigue::Fatigue;
 use crate::moments::fuzzy::{FuzzyActive, FuzzyPassive};
 use crate::stimulation::{MAX_PULSEWIDTH_US, PULSE_RATE_HZ};
 
@@ -19,23 +25,76 @@ const H: f64 = 1e-3;
 /// Largest recruitment the inverse asks for: `r⁻¹` grows without bound towards 1.
 const MAX_RECRUITMENT: f64 = 0.995;
 
+/// Step of the fitness prediction between pulses (s).
+const PREDICTION_DT: f64 = 1e-3;
+
+/// The muscle's fitness predicted from the delivered pulses: the model's activation stage and
+/// fatigue run on them.
+struct FitnessPredictor {
+    stage: Activation,
+    fatigue: Fatigue,
+    lag: DelayedLag,
+    fitness: f64,
+    /// The last pulse (time, µs), held until the next.
+    last: (f64, f64),
+}
+
+impl FitnessPredictor {
+    /// The pulse `pw_us` at `t`: the last one held until now moves the prediction.
+    fn delivered(&mut self, t: f64, pw_us: f64) {
+        let (mut from, held) = self.last;
+        while from < t - 1e-12 {
+            let h = PREDICTION_DT.min(t - from);
+            self.fitness = self.fatigue.advance(self.fitness, self.lag.value(), h);
+            self.lag.advance(from, self.stage.recruitment(held), h);
+            from += h;
+        }
+        self.last = (t, pw_us);
+    }
+}
+
 /// The feedforward pulsewidth of a task on an identified model.
 pub struct FeedForward {
     body: RigidBody,
     passive: FuzzyPassive,
     active: FuzzyActive,
     task: Task,
+    /// For a model that tires: its fitness, predicted from the pulses delivered.
+    fitness: Option<FitnessPredictor>,
 }
 
 impl FeedForward {
     pub fn new(model: &ModelFile, task: Task) -> Result<Self, ControlError> {
         let (body, passive, active) = super::complete_parts(model)?;
+        let fitness = match (model.fatigue, active.stage()) {
+            (Some(fatigue), Some(stage)) => Some(FitnessPredictor {
+                stage: *stage,
+                fatigue,
+                lag: stage.lag(),
+                fitness: 1.0,
+                last: (0.0, 0.0),
+            }),
+            _ => None,
+        };
         Ok(Self {
             body: RigidBody::new(body),
             passive,
             active,
             task,
+            fitness,
         })
+    }
+
+    /// The pulse delivered at `t` (µs), which a model that tires predicts its fitness from.
+    pub fn delivered(&mut self, t: f64, pw_us: f64) {
+        if let Some(p) = &mut self.fitness {
+            p.delivered(t, pw_us);
+        }
+    }
+
+    /// The predicted fitness of the muscle now (1 for a model that does not tire).
+    pub fn fitness(&self) -> f64 {
+        self.fitness.as_ref().map_or(1.0, |p| p.fitness)
     }
 
     /// The reference angle (rad) and its first two derivatives at `t`, by central differences.
@@ -63,7 +122,7 @@ impl FeedForward {
     fn input(&self, t: f64, hi: f64) -> f64 {
         let [r, rd, _] = self.reference(t);
         let (deg, rate) = (r.to_degrees(), rd.to_degrees());
-        let staged = self.active.activation().is_some();
+        let staged = self.active.stage().is_some();
         let moment = |x: f64| {
             if staged && x <= 0.0 {
                 0.0
@@ -71,14 +130,14 @@ impl FeedForward {
                 self.active.eval_units(x, deg, rate)
             }
         };
-        invert(moment, self.needed_moment(t), hi)
+        invert(moment, self.needed_moment(t) / self.fitness(), hi)
     }
 
     /// The feedforward pulsewidth (µs, within 0–500) for the pulse at `t`: what the middle of
     /// the 40 ms the pulse holds for needs (half a pulse interval ahead), plus the dead time.
     pub fn pulsewidth(&self, t: f64) -> f64 {
         let t = t + 0.5 / PULSE_RATE_HZ;
-        match self.active.activation() {
+        match self.active.stage() {
             None => self.input(t, MAX_PULSEWIDTH_US),
             Some(stage) => {
                 let ahead = t + stage.delay_s;

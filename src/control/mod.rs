@@ -29,6 +29,7 @@ use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::experiment::{ExperimentError, passive_equilibrium, reference_moments};
 use crate::model::ModelFile;
 use crate::moments::MomentSet;
+use crate::moments::fatigue::Fatigued;
 use crate::moments::fuzzy::{FuzzyActive, FuzzyPassive};
 use crate::moments::reference::Fatigue;
 use crate::sim::Diverged;
@@ -86,7 +87,13 @@ pub fn model_plant(
         .ok_or(ControlError::NoRest)?;
     Ok(Plant {
         leg: EngineLeg::new(leg, &body, rest, 0.0, stepping)?,
-        moments: MomentSet::new(vec![Box::new(passive), Box::new(active)]),
+        moments: MomentSet::new(vec![
+            Box::new(passive),
+            match model.fatigue {
+                Some(f) => Box::new(Fatigued::new(Box::new(active), Some(f), 1.0)),
+                None => Box::new(active),
+            },
+        ]),
         rest_deg: rest.to_degrees(),
     })
 }
@@ -207,7 +214,6 @@ pub fn run(
         activation: vec![],
     };
     let mut pw = 0.0;
-    let mut internal = Vec::new();
     for k in 0..steps {
         let mut s = plant.state();
         crate::sim::check(&s)?;
@@ -221,13 +227,7 @@ pub fn run(
             out.measured_deg.push(measured);
             out.angle_deg.push(theta);
             out.pulsewidth_us.push(pw);
-            moments.internal_state(&mut internal);
-            out.activation.push(
-                internal
-                    .iter()
-                    .find(|(name, _)| *name == "activation")
-                    .map_or(0.0, |&(_, a)| a),
-            );
+            out.activation.push(moments.activation().unwrap_or(0.0));
         }
         s.pulsewidth_us = pw;
         crate::sim::step_from(plant, moments, &s);

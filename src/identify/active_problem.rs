@@ -513,8 +513,5 @@ pub const PRIOR_SMOOTHNESS: (f64, f64) = (0.5, 0.05);
 /// The pulsewidth programme of a trial: its `pulsewidth_us` column held between samples
 /// (zero-order), times from the first sample; `None` for a trial without the column.
 pub fn programme_of(trial: &crate::trial::Trial) -> Option<PulseTrain> {
-    let pw = trial.pulsewidth_us.as_ref()?;
-    let t0 = trial.time_s.first().copied().unwrap_or(0.0);
-    let times: Vec<f64> = trial.time_s.iter().map(|t| t - t0).collect();
-    Some(PulseTrain::hold(&times, pw))
+    PulseTrain::of_trial(trial)
 }

@@ -3,10 +3,13 @@
 //! validation measures a model on another trial.
 
 pub mod active_problem;
+pub mod calibrate;
 pub mod evaluate;
 pub mod genes;
 pub mod muscle;
 pub mod prior;
+pub mod schedule;
+pub mod session;
 pub mod stage1;
 pub mod stage2;
 pub mod validate;

@@ -24,16 +24,29 @@
 
 use super::Evaluator;
 use super::active_problem::{ActiveProblem, PRIOR_SMOOTHNESS, PriorFrame, Stage2Error};
+use super::schedule::Schedule;
 use super::stage1::{RELEASE_WINDOW_DEG, pendulum_leg};
 use crate::engine::Stepping;
 use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
 use crate::moments::activation::Activation;
+use crate::moments::fatigue::{self, Fatigue, Fatigued};
 use crate::moments::fuzzy::{ActiveModel, PassiveModel};
 use crate::moments::table::{ActivatedTable, MomentTable};
 use crate::optim::Problem;
 use crate::optim::problem::MeanSquare;
 use crate::optim::{Anchored, Gene, LeastSquares, LmConfig, Observer, Outcome, polish};
 use crate::subject::Subject;
+
+/// The sensor offsets a session fit searches (±deg).
+const OFFSET_RANGE_DEG: f64 = 15.0;
+/// The fitness parameters' start (`f_min`, `T_fat`, `T_rec`) before the grid.
+const FATIGUE_START: [f64; 3] = [0.5, 120.0, 600.0];
+/// The grid over SPEC §4.5's fatigue ranges the start is chosen from.
+const FATIGUE_GRID: [[f64; 3]; 3] = [
+    [0.2, 0.5, 0.8],
+    [30.0, 120.0, 480.0],
+    [120.0, 600.0, 2400.0],
+];
 
 /// Nodes of the passive correction per axis.
 const CORRECTION_NODES: usize = 5;
@@ -59,12 +72,32 @@ pub enum Rendering {
     Fuzzy,
 }
 
-/// The muscle-structured problem over an [`ActiveProblem`].
+/// One FES trial of a fit: its problem, the weight of its residuals, and (in a session) its
+/// entry in the session's stimulation schedule.
+#[derive(Clone, Copy)]
+pub struct FesTrial<'a> {
+    pub problem: &'a ActiveProblem,
+    pub weight: f64,
+    pub entry: usize,
+}
+
+/// The muscle-structured problem over one or more [`ActiveProblem`]s (the first gives the
+/// equation-error start).
 #[derive(Clone)]
 pub struct MuscleProblem<'a> {
     pub problem: &'a ActiveProblem,
+    /// Every FES trial fitted, the first being `problem`.
+    pub trials: Vec<FesTrial<'a>>,
     pub rendering: Rendering,
     pub pendulum: Option<&'a PendulumTrial>,
+    /// The weight of the pendulum's residuals.
+    pub pendulum_weight: f64,
+    /// In a session fit with fatigue: the stimulation the muscle received, which carries the
+    /// fitness from trial to trial (its genes follow the activation stage's).
+    pub fatigue: Option<&'a Schedule>,
+    /// Each FES trial's angle sensor offset (deg) is a gene (after the fatigue's): measured =
+    /// simulated + offset.
+    pub offsets: bool,
     frame: PriorFrame,
     correction_nodes: [Vec<f64>; 2],
     genes: Vec<Gene>,
@@ -74,6 +107,10 @@ pub struct MuscleProblem<'a> {
 pub struct MuscleCandidate {
     pub active: ActiveModel,
     pub activation: Option<Activation>,
+    /// The fitness parameters, in a session fit with fatigue.
+    pub fatigue: Option<Fatigue>,
+    /// Each FES trial's sensor offset (deg), in a session fit with offsets.
+    pub offsets_deg: Vec<f64>,
     pub passive: PassiveModel,
     /// The pendulum's release (deg) when the passive model is refined.
     pub release_deg: Option<f64>,
@@ -89,6 +126,35 @@ impl<'a> MuscleProblem<'a> {
         subject: &Subject,
         settings: &Stage2Settings,
     ) -> (Self, Vec<f64>) {
+        let trials = vec![FesTrial {
+            problem,
+            weight: 1.0,
+            entry: 0,
+        }];
+        Self::with_trials(
+            trials,
+            pendulum.map(|p| (p, 1.0)),
+            (None, false),
+            subject,
+            settings,
+        )
+    }
+
+    /// The problem over several FES trials fitted jointly (each with its residual weight) and
+    /// the pendulum (with its weight), the fitness carried through `fatigue`'s schedule when
+    /// given, each FES trial's sensor offset a gene with `offsets`; the start as
+    /// [`MuscleProblem::new`]'s, on the first trial (offsets 0), then the fatigue of a small
+    /// grid over SPEC §4.5's ranges that simulates every trial best.
+    pub fn with_trials(
+        trials: Vec<FesTrial<'a>>,
+        pendulum: Option<(&'a PendulumTrial, f64)>,
+        (fatigue, offsets): (Option<&'a Schedule>, bool),
+        subject: &Subject,
+        settings: &Stage2Settings,
+    ) -> (Self, Vec<f64>) {
+        let problem = trials[0].problem;
+        let pendulum_weight = pendulum.map_or(1.0, |p| p.1);
+        let pendulum = pendulum.map(|p| p.0);
         let (frame, nodes) = problem.prior_nodes(subject, PRIOR_SMOOTHNESS, settings.prior_grid);
         let dynamic = problem.activation == ActivationMode::Dynamic;
         let f_max = 0.8 * frame.s_moment;
@@ -104,10 +170,24 @@ impl<'a> MuscleProblem<'a> {
                 .iter()
                 .map(|p| Gene::real(p.range[0], p.range[1])),
         );
-        let mut correction_nodes = [Vec::new(), Vec::new()];
         let mut tail = Vec::new();
+        if fatigue.is_some() {
+            genes.extend(fatigue::RANGES.iter().map(|(_, r)| Gene::real(r[0], r[1])));
+            tail.extend(FATIGUE_START);
+        }
+        if offsets {
+            genes.extend(vec![
+                Gene::real(-OFFSET_RANGE_DEG, OFFSET_RANGE_DEG);
+                trials.len()
+            ]);
+            tail.extend(vec![0.0; trials.len()]);
+        }
+        let mut correction_nodes = [Vec::new(), Vec::new()];
         if let Some(p) = pendulum {
-            correction_nodes = correction_grid(&[&problem.evaluator, &p.evaluator]);
+            let mut evaluators: Vec<&Evaluator> =
+                trials.iter().map(|t| &t.problem.evaluator).collect();
+            evaluators.push(&p.evaluator);
+            correction_nodes = correction_grid(&evaluators);
             genes.extend(vec![
                 Gene::real(-CORRECTION_RANGE_NM, CORRECTION_RANGE_NM);
                 CORRECTION_NODES * CORRECTION_NODES
@@ -119,8 +199,12 @@ impl<'a> MuscleProblem<'a> {
         }
         let this = Self {
             problem,
+            trials: trials.clone(),
             rendering: Rendering::Table,
             pendulum,
+            pendulum_weight,
+            fatigue,
+            offsets,
             frame,
             correction_nodes,
             genes,
@@ -140,21 +224,89 @@ impl<'a> MuscleProblem<'a> {
                     .collect()
             })
             .collect();
-        let search = problem.with_stepping(Stepping {
+        let stepping = Stepping {
             dt: settings.search_dt_s,
             substeps: settings.substeps,
-        });
-        let scores = MeanSquare(&MuscleProblem {
-            problem: &search,
+        };
+        let search: Vec<ActiveProblem> = trials
+            .iter()
+            .map(|t| t.problem.with_stepping(stepping))
+            .collect();
+        let on = |n: usize| MuscleProblem {
+            problem: &search[0],
+            trials: trials
+                .iter()
+                .zip(&search)
+                .take(n)
+                .map(|(t, problem)| FesTrial { problem, ..*t })
+                .collect(),
             pendulum: None,
             ..this.clone()
-        })
-        .objectives(&candidates);
-        let best = (0..candidates.len())
-            .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
-            .expect("at least one candidate");
-        let start = candidates[best].clone();
+        };
+        let best = |candidates: &[Vec<f64>], n: usize| {
+            let scores = MeanSquare(&on(n)).objectives(candidates);
+            let i = (0..candidates.len())
+                .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
+                .expect("at least one candidate");
+            candidates[i].clone()
+        };
+        let mut start = best(&candidates, 1);
+        if fatigue.is_some() {
+            let at = this.fatigue_genes().start;
+            let grid: Vec<Vec<f64>> = FATIGUE_GRID[0]
+                .iter()
+                .flat_map(|&f| FATIGUE_GRID[1].iter().map(move |&t| (f, t)))
+                .flat_map(|(f, t)| FATIGUE_GRID[2].iter().map(move |&r| [f, t, r]))
+                .map(|p| {
+                    let mut x = start.clone();
+                    x[at..at + 3].copy_from_slice(&p);
+                    x
+                })
+                .collect();
+            start = best(&grid, trials.len());
+        }
         (this, start)
+    }
+
+    /// The genes of the fitness parameters `f_min`, `T_fat`, `T_rec` (empty without fatigue).
+    pub fn fatigue_genes(&self) -> std::ops::Range<usize> {
+        let from = self.stage_genes().end;
+        from..from + if self.fatigue.is_some() { 3 } else { 0 }
+    }
+
+    /// The genes of the FES trials' sensor offsets (empty without them).
+    pub fn offset_genes(&self) -> std::ops::Range<usize> {
+        let from = self.fatigue_genes().end;
+        from..from + if self.offsets { self.trials.len() } else { 0 }
+    }
+
+    /// FES trial `i`'s sensor offset (deg) in a gene vector (0 without offsets).
+    fn offset(&self, x: &[f64], i: usize) -> f64 {
+        if self.offsets {
+            x[self.offset_genes().start + i]
+        } else {
+            0.0
+        }
+    }
+
+    /// The fitness parameters of a gene vector, in a fit with fatigue.
+    fn fatigue_of(&self, x: &[f64]) -> Option<Fatigue> {
+        self.fatigue.map(|_| {
+            let g = &x[self.fatigue_genes()];
+            Fatigue::from_array([g[0], g[1], g[2]])
+        })
+    }
+
+    /// The fitness at the start of each FES trial of a gene vector (1 without fatigue).
+    fn start_fitness(&self, x: &[f64]) -> Vec<f64> {
+        match (self.fatigue, self.fatigue_of(x)) {
+            (Some(schedule), Some(f)) => {
+                let dt = self.problem.evaluator.stepping.dt;
+                let at = schedule.fitness_at_starts(&self.stage(x), &f, dt);
+                self.trials.iter().map(|t| at[t.entry]).collect()
+            }
+            _ => vec![1.0; self.trials.len()],
+        }
     }
 
     /// Node count of the active map.
@@ -172,8 +324,21 @@ impl<'a> MuscleProblem<'a> {
         (active, dynamic.then_some(stage))
     }
 
-    /// The active moment of a gene vector, as [`MuscleProblem::rendering`] simulates it.
-    fn active_moment(&self, x: &[f64]) -> Option<Box<dyn crate::moments::KneeMoment>> {
+    /// The active moment of a gene vector, as [`MuscleProblem::rendering`] simulates it,
+    /// scaled by the fitness starting at `fitness` in a fit with fatigue.
+    fn active_moment(
+        &self,
+        x: &[f64],
+        fitness: f64,
+    ) -> Option<Box<dyn crate::moments::KneeMoment>> {
+        let m = self.unfatigued_moment(x)?;
+        Some(match self.fatigue_of(x) {
+            Some(f) => Box::new(Fatigued::new(m, Some(f), fitness)),
+            None => m,
+        })
+    }
+
+    fn unfatigued_moment(&self, x: &[f64]) -> Option<Box<dyn crate::moments::KneeMoment>> {
         match self.rendering {
             Rendering::Table => {
                 let [a, v] = &self.frame.grid.nodes;
@@ -212,7 +377,7 @@ impl<'a> MuscleProblem<'a> {
     }
 
     /// The genes of the activation stage: τ, δ, threshold, scale (static: threshold, scale).
-    fn stage_genes(&self) -> std::ops::Range<usize> {
+    pub fn stage_genes(&self) -> std::ops::Range<usize> {
         let k = self.nodes();
         match self.problem.activation {
             ActivationMode::Dynamic => k..k + 4,
@@ -227,7 +392,7 @@ impl<'a> MuscleProblem<'a> {
         if self.pendulum.is_none() {
             return (passive, None);
         }
-        let from = self.stage_genes().end;
+        let from = self.offset_genes().end;
         let n = CORRECTION_NODES * CORRECTION_NODES;
         passive.correction = Some(MomentTable {
             angle_deg: self.correction_nodes[0].clone(),
@@ -244,6 +409,8 @@ impl<'a> MuscleProblem<'a> {
         MuscleCandidate {
             active,
             activation,
+            fatigue: self.fatigue_of(x),
+            offsets_deg: x[self.offset_genes()].to_vec(),
             passive,
             release_deg,
         }
@@ -252,10 +419,14 @@ impl<'a> MuscleProblem<'a> {
     /// The ridge of each gene (see the module's doc): `ρ · samples · span²` on the residual
     /// `√ρ' (x − prior)/span`, so that `ρ` is per sample and Nm².
     pub fn ridges(&self, settings: &Stage2Settings) -> Vec<f64> {
-        let samples = self.problem.evaluator.trial.time_s.len()
+        let samples = self
+            .trials
+            .iter()
+            .map(|t| t.problem.evaluator.trial.time_s.len())
+            .sum::<usize>()
             + self.pendulum.map_or(0, |p| p.evaluator.trial.time_s.len());
         let k = self.nodes();
-        let correction_from = self.stage_genes().end;
+        let correction_from = self.offset_genes().end;
         let correction_to = correction_from
             + if self.pendulum.is_some() {
                 CORRECTION_NODES * CORRECTION_NODES
@@ -302,22 +473,57 @@ fn correction_grid(evaluators: &[&Evaluator]) -> [Vec<f64>; 2] {
     ]
 }
 
+/// `r · w`, unchanged when `w` is 1.
+fn weighted(mut r: Vec<f64>, w: f64) -> Vec<f64> {
+    if w != 1.0 {
+        r.iter_mut().for_each(|v| *v *= w);
+    }
+    r
+}
+
 impl LeastSquares for MuscleProblem<'_> {
     fn genes(&self) -> &[Gene] {
         &self.genes
     }
 
+    /// Each candidate's residuals: every FES trial's (times its weight) in order, then the
+    /// pendulum's.
     fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
         let candidates: Vec<(PassiveModel, Option<f64>)> =
             xs.iter().map(|x| self.passive(x)).collect();
+        let fitness: Vec<Vec<f64>> = xs.iter().map(|x| self.start_fitness(x)).collect();
         let fes = || {
-            self.problem.evaluator.residuals_all(
-                candidates
-                    .iter()
-                    .zip(xs)
-                    .map(|((passive, _), x)| self.problem.leg_with(passive, self.active_moment(x)?))
-                    .collect(),
-            )
+            let per_trial: Vec<Vec<Option<Vec<f64>>>> = self
+                .trials
+                .iter()
+                .enumerate()
+                .map(|(i, t)| {
+                    t.problem.evaluator.residuals_all(
+                        candidates
+                            .iter()
+                            .zip(xs)
+                            .zip(&fitness)
+                            .map(|(((passive, _), x), f)| {
+                                t.problem.leg_with(passive, self.active_moment(x, f[i])?)
+                            })
+                            .collect(),
+                    )
+                })
+                .collect();
+            (0..xs.len())
+                .map(|c| {
+                    let mut r = Vec::new();
+                    for (i, (trial, t)) in per_trial.iter().zip(&self.trials).enumerate() {
+                        let mut ri = trial[c].clone()?;
+                        let offset = self.offset(&xs[c], i);
+                        if offset != 0.0 {
+                            ri.iter_mut().for_each(|v| *v += offset);
+                        }
+                        r.extend(weighted(ri, t.weight));
+                    }
+                    Some(r)
+                })
+                .collect::<Vec<_>>()
         };
         let Some(p) = self.pendulum else {
             return fes();
@@ -337,7 +543,7 @@ impl LeastSquares for MuscleProblem<'_> {
             .zip(pendulum)
             .map(|(f, p)| {
                 let mut f = f?;
-                f.extend(p?);
+                f.extend(weighted(p?, self.pendulum_weight));
                 Some(f)
             })
             .collect()
@@ -358,6 +564,17 @@ pub fn fit(
         PassiveFit::Refined => Some(pendulum.ok_or(Stage2Error::NoPendulum)?),
     };
     let (table, start) = MuscleProblem::new(problem, pendulum, subject, settings);
+    run(&table, start, settings, observer)
+}
+
+/// Levenberg–Marquardt from `start`: `settings.generations` iterations on the smooth form,
+/// `render_iterations` on its fuzzy rendering (activation stage and fatigue held).
+pub fn run(
+    table: &MuscleProblem<'_>,
+    start: Vec<f64>,
+    settings: &Stage2Settings,
+    observer: &mut dyn Observer,
+) -> Result<(MuscleCandidate, Outcome), Stage2Error> {
     let ridge = table.ridges(settings);
     let config = |iterations| LmConfig {
         max_iterations: iterations,
@@ -366,7 +583,7 @@ pub fn fit(
     // 1. The smooth form: every gene free.
     let free = vec![true; start.len()];
     let smooth = polish(
-        &Anchored::new(&table, start.clone(), &free, ridge.clone()),
+        &Anchored::new(table, start.clone(), &free, ridge.clone()),
         &config(settings.generations),
         &start,
         (0, 0),
@@ -380,8 +597,8 @@ pub fn fit(
         rendering: Rendering::Fuzzy,
         ..table.clone()
     };
-    let stage = fuzzy.stage_genes();
-    let free: Vec<bool> = (0..start.len()).map(|i| !stage.contains(&i)).collect();
+    let held = fuzzy.stage_genes().start..fuzzy.offset_genes().end;
+    let free: Vec<bool> = (0..start.len()).map(|i| !held.contains(&i)).collect();
     let out = polish(
         &Anchored::new(&fuzzy, smooth.best_x.clone(), &free, ridge),
         &config(settings.render_iterations),

@@ -107,7 +107,14 @@ pub fn predict_fes(
     active: &crate::moments::fuzzy::ActiveModel,
     activation: Option<&crate::moments::activation::Activation>,
 ) -> Option<(Validation, Vec<f64>)> {
-    let predicted = problem.predict(active, activation)?;
+    fes_validation(problem, problem.predict(active, activation)?)
+}
+
+/// The validation of `predicted` on `problem`'s FES trial, from its rest angle.
+fn fes_validation(
+    problem: &super::stage2::ActiveProblem,
+    predicted: Vec<f64>,
+) -> Option<(Validation, Vec<f64>)> {
     let v = measure(
         Protocol::Fes,
         &problem.evaluator.trial.angle_deg,
@@ -115,6 +122,25 @@ pub fn predict_fes(
         problem.rest.to_degrees(),
     );
     Some((v, predicted))
+}
+
+/// An FES trial under a complete model file whose muscle starts the trial at `fitness` (1:
+/// fresh; it tires and recovers with the model's fatigue, if it has one).
+pub fn predict_complete(
+    problem: &super::stage2::ActiveProblem,
+    file: &crate::model::ModelFile,
+    fitness: f64,
+) -> Option<(Validation, Vec<f64>)> {
+    let moment = file
+        .active
+        .as_ref()?
+        .knee_moment(file.activation.as_ref())
+        .ok()?;
+    let moment = crate::moments::fatigue::Fatigued::new(Box::new(moment), file.fatigue, fitness);
+    let predicted = problem
+        .leg_with(&problem.passive, Box::new(moment))
+        .and_then(|l| problem.evaluator.predict(l))?;
+    fes_validation(problem, predicted)
 }
 
 /// What keeps a model from being validated on a trial.
@@ -157,9 +183,8 @@ pub fn predict_model(
     if let Some(programme) = programme.or_else(|| super::stage2::programme_of(trial)) {
         let problem =
             super::stage2::ActiveProblem::for_model(series, programme, subject, leg, file)?;
-        let active = file.active.as_ref().ok_or(ValidateError::Failed)?;
-        return predict_fes(&problem, active, file.activation.as_ref())
-            .ok_or(ValidateError::Failed);
+        // A muscle that tires starts the trial fresh.
+        return predict_complete(&problem, file, 1.0).ok_or(ValidateError::Failed);
     }
     let (Some(body), Some(passive), Some(fit)) = (&file.body, &file.passive, &file.stage1) else {
         return Err(ValidateError::NoStage1(file.subject.clone()));

@@ -4,6 +4,7 @@
 //! Sign convention (SPEC §1): a positive moment extends the knee (increases `θ`).
 
 pub mod activation;
+pub mod fatigue;
 pub mod fuzzy;
 pub mod reference;
 mod simple;
@@ -35,6 +36,14 @@ pub trait KneeMoment: Send {
     fn advance(&mut self, _s: &KneeState, _dt: f64) {}
     /// Internal state worth recording (e.g. muscle activation), as `(name, value)` pairs.
     fn internal_state(&self, _out: &mut Vec<(&'static str, f64)>) {}
+    /// The muscle activation `a ∈ [0, 1]` now, for a moment that has one.
+    fn activation(&self) -> Option<f64> {
+        None
+    }
+    /// The muscle fitness `f ∈ [f_min, 1]` now, for a moment that tires ([`fatigue`]).
+    fn fitness(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// The moments acting on one knee; their sum is what the plugin applies.
@@ -81,6 +90,16 @@ impl MomentSet {
         for m in &self.moments {
             m.internal_state(out);
         }
+    }
+
+    /// The first moment's muscle activation, if one has it.
+    pub fn activation(&self) -> Option<f64> {
+        self.moments.iter().find_map(|m| m.activation())
+    }
+
+    /// The first moment's muscle fitness, if one tires.
+    pub fn fitness(&self) -> Option<f64> {
+        self.moments.iter().find_map(|m| m.fitness())
     }
 
     pub fn advance(&mut self, s: &KneeState, dt: f64) {

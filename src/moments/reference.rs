@@ -113,27 +113,7 @@ impl KneeMoment for PassiveReference {
     }
 }
 
-/// Muscle fatigue of Riener's form (optional, off by default): fitness `f ∈ [f_min, 1]` scales the
-/// active moment; `ḟ = (f_min − f) a / T_fat + (1 − f)(1 − a) / T_rec`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Fatigue {
-    pub min_fitness: f64,
-    pub fatigue_time_s: f64,
-    pub recovery_time_s: f64,
-}
-
-/// Illustrative values, not identified from data: held at half activation, fitness falls
-/// towards 0.47 with a 40 s time constant (0.59 after a minute).
-impl Default for Fatigue {
-    fn default() -> Self {
-        Self {
-            min_fitness: 0.2,
-            fatigue_time_s: 30.0,
-            recovery_time_s: 60.0,
-        }
-    }
-}
+pub use super::fatigue::Fatigue;
 
 /// Active FES moment: Ding recruitment, delay, first-order activation, angle and velocity
 /// factors (SPEC §4.2).
@@ -207,13 +187,8 @@ impl ActiveReference {
             ));
         }
         if let Some(f) = &self.fatigue {
-            check_positive(&[
-                ("fatigue.fatigue_time_s", f.fatigue_time_s),
-                ("fatigue.recovery_time_s", f.recovery_time_s),
-            ])?;
-            if !(0.0..=1.0).contains(&f.min_fitness) {
-                return Err(("fatigue.min_fitness".into(), "must lie in [0, 1]".into()));
-            }
+            f.validate()
+                .map_err(|(field, reason)| (format!("fatigue.{field}"), reason))?;
         }
         Ok(())
     }
@@ -238,10 +213,16 @@ impl ActiveReference {
 
     /// The moment-producing plugin, activation `a = 0` and full fitness at the start.
     pub fn plant(&self) -> ActiveReferenceMoment {
+        self.plant_with_fitness(1.0)
+    }
+
+    /// The plugin at rest with the muscle's fitness `fitness` (a later trial of a session,
+    /// SPEC §4.5; ignored without fatigue).
+    pub fn plant_with_fitness(&self, fitness: f64) -> ActiveReferenceMoment {
         ActiveReferenceMoment {
             params: *self,
             lag: DelayedLag::new(self.activation_time_s, self.delay_s),
-            fitness: 1.0,
+            fitness: if self.fatigue.is_some() { fitness } else { 1.0 },
         }
     }
 }
@@ -280,18 +261,23 @@ impl KneeMoment for ActiveReferenceMoment {
     /// `τ_a ȧ = r(PW(t − δ)) − a`, integrated exactly for the step's piecewise-constant input
     /// (SPEC §4.2; `r` is memoryless, so delaying the recruitment is delaying the pulsewidth).
     fn advance(&mut self, s: &KneeState, dt: f64) {
-        let a = self.activation();
         if let Some(f) = self.params.fatigue {
-            let df = (f.min_fitness - self.fitness) * a / f.fatigue_time_s
-                + (1.0 - self.fitness) * (1.0 - a) / f.recovery_time_s;
-            self.fitness = (self.fitness + dt * df).clamp(f.min_fitness, 1.0);
+            self.fitness = f.advance(self.fitness, self.activation(), dt);
         }
         self.lag
             .advance(s.t, self.params.recruitment(s.pulsewidth_us), dt);
     }
 
+    fn activation(&self) -> Option<f64> {
+        Some(self.lag.value())
+    }
+
+    fn fitness(&self) -> Option<f64> {
+        self.params.fatigue.map(|_| self.fitness)
+    }
+
     fn internal_state(&self, out: &mut Vec<(&'static str, f64)>) {
-        out.push(("activation", self.activation()));
+        out.push(("activation", self.lag.value()));
         if self.params.fatigue.is_some() {
             out.push(("fitness", self.fitness));
         }

@@ -139,6 +139,10 @@ impl crate::moments::KneeMoment for ActivatedTable {
             .eval_deg(s.theta.to_degrees(), s.omega.to_degrees())
     }
 
+    fn activation(&self) -> Option<f64> {
+        self.lag.as_ref().map(|lag| lag.value())
+    }
+
     fn advance(&mut self, s: &crate::moments::KneeState, dt: f64) {
         if let Some(lag) = &mut self.lag {
             lag.advance(s.t, self.stage.recruitment(s.pulsewidth_us), dt);

@@ -12,6 +12,7 @@ pub mod moga;
 pub mod observer;
 pub mod operators;
 pub mod problem;
+pub mod uncertainty;
 
 pub use cmaes::{CmaConfig, minimise_cma};
 pub use encoding::{Encoding, Gene};
@@ -20,3 +21,4 @@ pub use lm::{LmConfig, polish};
 pub use moga::{MogaConfig, MogaOutcome, minimise_multi};
 pub use observer::{GenerationStats, Observer, Progress};
 pub use problem::{Anchored, LeastSquares, MeanSquare, MultiProblem, Problem};
+pub use uncertainty::Uncertainty;

@@ -17,6 +17,7 @@ mod plugin;
 #[cfg(feature = "record")]
 mod record;
 mod robustness;
+mod session;
 mod stage2;
 mod stimulation;
 mod subject;

@@ -536,3 +536,57 @@ fn interrupted_cmaes_and_lm_resume_bit_identical_to_uninterrupted_runs() {
     assert!(e.to_string().contains("lm.json"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `y = a + b x` with residuals `a + b xᵢ − yᵢ`.
+struct Line {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    genes: Vec<fesknee::optim::Gene>,
+}
+
+impl fesknee::optim::LeastSquares for Line {
+    fn genes(&self) -> &[fesknee::optim::Gene] {
+        &self.genes
+    }
+    fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        xs.iter()
+            .map(|p| {
+                Some(
+                    self.x
+                        .iter()
+                        .zip(&self.y)
+                        .map(|(x, y)| p[0] + p[1] * x - y)
+                        .collect(),
+                )
+            })
+            .collect()
+    }
+}
+
+#[test]
+fn standard_errors_of_a_straight_line_fit_are_the_textbook_ones() {
+    use fesknee::optim::{Gene, Uncertainty};
+    // Five points, least-squares line y = 0.7 + 1.9 x (by hand: x̄ = 2, Sxx = 10,
+    // b = Sxy/Sxx = 19/10, a = ȳ − b x̄ = 4.5 − 3.8).
+    let x = vec![0.0, 1.0, 2.0, 3.0, 4.0];
+    let y = vec![1.0, 2.5, 4.0, 6.5, 8.5];
+    let line = Line {
+        x,
+        y,
+        genes: vec![Gene::real(-10.0, 10.0), Gene::real(-10.0, 10.0)],
+    };
+    let u = Uncertainty::at(&line, &[0.7, 1.9], 1e-4).unwrap();
+    // Residuals −0.3, 0.1, 0.5, −0.1, −0.2 (sum of squares 0.40): s² = 0.40/3.
+    let s2 = 0.40 / 3.0;
+    assert!((u.residual_variance - s2).abs() < 1e-9);
+    // SE(b) = s/√Sxx, SE(a) = s √(1/n + x̄²/Sxx), corr(a, b) = −x̄/√(Sxx/n + x̄²).
+    assert!((u.std_error(1) - (s2 / 10.0).sqrt()).abs() < 1e-7);
+    assert!((u.std_error(0) - (s2 * (0.2 + 0.4)).sqrt()).abs() < 1e-7);
+    assert!((u.correlation(0, 1) + 2.0 / (2.0f64 + 4.0).sqrt()).abs() < 1e-7);
+    // The delta method on a linear function: SE(a + 2b)² = Var a + 4 Cov + 4 Var b.
+    let var_a = s2 * 0.6;
+    let var_b = s2 / 10.0;
+    let cov = -2.0 * s2 / 10.0;
+    let want = (var_a + 4.0 * cov + 4.0 * var_b).sqrt();
+    assert!((u.of(|p| p[0] + 2.0 * p[1], 1e-2) - want).abs() < 1e-7);
+}

@@ -92,6 +92,10 @@ pub enum Command {
         /// The delivered programme of an FES trial (time_s, pulsewidth_us).
         #[arg(long)]
         stimulation: Option<PathBuf>,
+        /// Calibrate on the trial's first S seconds (FES trials): fit only the muscle's
+        /// fitness and the sensor's offset there, then predict and score the rest (t > S).
+        #[arg(long, value_name = "S")]
+        calibrate: Option<f64>,
         #[command(flatten)]
         leg: LegFiles,
         #[arg(long)]
@@ -242,6 +246,29 @@ pub struct ExperimentArgs {
 
 #[derive(Subcommand)]
 pub enum ExperimentCommand {
+    /// A synthetic session (SPEC §4.5): the truth subject's pendulum test, recruitment curve
+    /// and FES trials minutes apart, its muscle tiring while stimulated and recovering between
+    /// trials; writes each trial, its programme and `session.toml` to --out (a folder).
+    Session {
+        /// Truth subject with the reference plant and its [active_reference.fatigue] table.
+        #[arg(long, default_value = "scenes/subjects/s1-session-truth.toml")]
+        subject: PathBuf,
+        /// Leg URDF.
+        #[arg(long, default_value = "urdf/leg.urdf")]
+        urdf: PathBuf,
+        /// Goniometer noise σ (deg).
+        #[arg(long, default_value_t = 1.0)]
+        noise_deg: f64,
+        /// Goniometer sampling rate (Hz).
+        #[arg(long, default_value_t = 20.0)]
+        rate: f64,
+        /// Seed of the goniometer noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Folder to write the session to.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Pendulum test: hold at the release angle, release with zero velocity, free swing.
     Pendulum {
         #[command(flatten)]
@@ -276,6 +303,34 @@ pub enum FitCommand {
     /// Stage 2: the fuzzy active FES moment (and activation stage), fitted to a stimulated
     /// swinging-leg trial with the stage-1 body and passive model held; writes the complete model.
     Active(FitActiveArgs),
+    /// A whole session (TOML: the trials in time order, see `fesknee::session`): stage 1 on its
+    /// fitting pendulum test, then stage 2 on every fitting FES trial jointly, each trial
+    /// weighted as its own MSE, with the muscle's fatigue and recovery carried through the
+    /// session; then every fitting and validation trial predicted and scored.
+    Session(FitSessionArgs),
+}
+
+#[derive(clap::Args)]
+pub struct FitSessionArgs {
+    /// Session file (TOML).
+    pub session: PathBuf,
+    #[command(flatten)]
+    pub leg: LegFiles,
+    /// Complete model file (JSON) to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Fit without muscle fatigue (the fitness stays 1), for comparison.
+    #[arg(long)]
+    pub no_fatigue: bool,
+    /// Fit no sensor offsets (by default each fitting FES trial's angle offset is fitted, as
+    /// for an IMU zeroed elsewhere).
+    #[arg(long)]
+    pub no_offsets: bool,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print the trials' scores as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(clap::Args)]

@@ -249,6 +249,73 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
     Ok(())
 }
 
+pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
+    use fesknee::identify::session::{self, SessionSettings};
+    let subject = Subject::load(&a.leg.subject)?;
+    let leg = LegModel::load(&a.leg.urdf)?;
+    let session = fesknee::session::Session::load(&a.session)?;
+    let settings = SessionSettings {
+        fatigue: !a.no_fatigue,
+        offsets: !a.no_offsets,
+        ..SessionSettings::defaults(a.seed)
+    };
+    let started = std::time::Instant::now();
+    let flag = on_ctrl_c()?;
+    let model = session::fit(&session, &subject, &leg, &settings, &mut |label, length| {
+        Box::new(Progress::new(length, label).interruptible(flag.clone()))
+            as Box<dyn fesknee::optim::Observer>
+    })?;
+    model.save(&a.out)?;
+    let record = model
+        .session
+        .as_ref()
+        .context("a session fit records its scores")?;
+    let scores = &record.trials;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(record)?);
+    } else {
+        println!(
+            "| trial | kind | role | start (s) | fitness at start | sensor offset (°) | MSE (deg²) | max error (°) |"
+        );
+        println!("|---|---|---|---|---|---|---|---|");
+        for s in scores {
+            println!(
+                "| {} | {:?} | {:?} | {:.0} | {:.3} | {} | {:.4} | {:.2} |",
+                s.name,
+                s.kind,
+                s.role,
+                s.start_s,
+                s.fitness_start,
+                s.offset_deg.map_or("–".into(), |o| format!("{o:+.2}")),
+                s.mse,
+                s.max_error_deg
+            );
+        }
+        if let Some(f) = &model.fatigue {
+            println!(
+                "fatigue: f_min {:.3}, T_fat {:.1} s, T_rec {:.1} s",
+                f.min_fitness, f.fatigue_time_s, f.recovery_time_s
+            );
+        }
+        println!("\nwhat the session pins down (value ± standard error):");
+        for e in &record.estimates {
+            println!("  {}: {:.5} ± {:.5}", e.name, e.value, e.std_error);
+        }
+        for c in &record.correlated {
+            println!(
+                "  the session cannot separate {} and {} (correlation {:+.3})",
+                c.a, c.b, c.correlation
+            );
+        }
+    }
+    eprintln!(
+        "wrote {} in {:.0} s",
+        a.out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
 /// The pendulum trial a refined passive model keeps fitting: `--pendulum`, else the stage-1
 /// model's training trial; its release starts at stage 1's when it is that trial.
 fn pendulum_trial(

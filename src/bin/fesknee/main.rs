@@ -92,11 +92,31 @@ fn run(command: Command) -> Result<()> {
         Command::Fit {
             command: FitCommand::Active(args),
         } => cmd_fit_active(&args),
+        Command::Fit {
+            command: FitCommand::Session(args),
+        } => fit::cmd_fit_session(&args),
         Command::Validate {
             model,
             data,
             import,
             stimulation,
+            calibrate: Some(probe_s),
+            leg,
+            json,
+        } => cmd_calibrate(
+            &model,
+            (&data, &import.options()),
+            stimulation.as_deref(),
+            probe_s,
+            &leg,
+            json,
+        ),
+        Command::Validate {
+            model,
+            data,
+            import,
+            stimulation,
+            calibrate: None,
             leg,
             json,
         } => cmd_validate(
@@ -379,9 +399,47 @@ fn cmd_compare(path: &Path, json: bool) -> Result<()> {
 }
 
 fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
-    let common = match &command {
-        ExperimentCommand::Pendulum { common, .. } | ExperimentCommand::Fes { common, .. } => {
-            common
+    let (common, test) = match command {
+        ExperimentCommand::Pendulum {
+            common,
+            release_deg,
+            duration,
+        } => (
+            common,
+            Test::Pendulum(Pendulum {
+                release_deg,
+                duration_s: duration,
+            }),
+        ),
+        ExperimentCommand::Fes {
+            common,
+            scale,
+            pulsewidth,
+        } => (common, Test::Fes { scale, pulsewidth }),
+        ExperimentCommand::Session {
+            subject,
+            urdf,
+            noise_deg,
+            rate,
+            seed,
+            out,
+        } => {
+            let truth = Subject::load(&subject)?;
+            let goniometer = Goniometer {
+                rate_hz: rate,
+                noise_deg,
+                seed,
+            };
+            let plan = fesknee::experiment::SessionPlan::default_session();
+            let (path, fitness) = plan.write(&truth, &LegModel::load(&urdf)?, &goniometer, &out)?;
+            for (t, f) in plan.trials.iter().zip(fitness) {
+                eprintln!(
+                    "{:>18} at {:>6.0} s ({:?}): truth fitness {f:.3} at its start",
+                    t.name, t.start_s, t.role
+                );
+            }
+            eprintln!("wrote {}", path.display());
+            return Ok(());
         }
     };
     let subject = Subject::load(&common.subject)?;
@@ -391,22 +449,12 @@ fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
         noise_deg: common.noise_deg,
         seed: common.seed,
     };
-    let (traj, trial) = match &command {
-        ExperimentCommand::Pendulum {
-            release_deg,
-            duration,
-            ..
-        } => Pendulum {
-            release_deg: *release_deg,
-            duration_s: *duration,
-        }
-        .trial(&subject, &leg, &goniometer)?,
-        ExperimentCommand::Fes {
-            scale, pulsewidth, ..
-        } => {
-            let programme = match pulsewidth {
+    let (traj, trial) = match test {
+        Test::Pendulum(p) => p.trial(&subject, &leg, &goniometer)?,
+        Test::Fes { scale, pulsewidth } => {
+            let programme = match &pulsewidth {
                 Some(p) => PulseTrain::load_csv(p)?,
-                None => Fes::default_training(*scale)?.programme,
+                None => Fes::default_training(scale)?.programme,
             };
             let delivered = fesknee::experiment::programme_path(&common.out);
             programme.save(&delivered)?;
@@ -427,6 +475,15 @@ fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
         eprintln!("recorded {}", p.display());
     }
     Ok(())
+}
+
+/// One test of `fesknee experiment`.
+enum Test {
+    Pendulum(Pendulum),
+    Fes {
+        scale: f64,
+        pulsewidth: Option<std::path::PathBuf>,
+    },
 }
 
 #[cfg(feature = "record")]
@@ -482,6 +539,46 @@ fn cmd_validate(
             v.mse,
             v.max_error_deg,
             v.start_deg
+        );
+    }
+    Ok(())
+}
+
+fn cmd_calibrate(
+    model: &Path,
+    (data, options): (&Path, &fesknee::import::ImportOptions),
+    stimulation: Option<&Path>,
+    probe_s: f64,
+    files: &LegFiles,
+    json: bool,
+) -> Result<()> {
+    let file = ModelFile::load(model)?;
+    let trial = fesknee::import::load_trial(data, options)?;
+    let programme = stimulation.map(PulseTrain::load_csv).transpose()?;
+    let c = fesknee::identify::calibrate::calibrate(
+        &file,
+        &trial,
+        programme,
+        probe_s,
+        &Subject::load(&files.subject)?,
+        LegModel::load(&files.urdf)?,
+    )
+    .with_context(|| format!("calibrating {} on {}", model.display(), data.display()))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&c)?);
+    } else {
+        println!(
+            "{} on {}, calibrated on the first {} s (fitness {:.3}, sensor offset {:+.2}°; probe MSE {:.4} deg²): the rest (t > {} s, {} samples) MSE {:.4} deg², max error {:.3}°",
+            model.display(),
+            data.display(),
+            c.probe_s,
+            c.fitness,
+            c.offset_deg,
+            c.probe_mse,
+            c.probe_s,
+            c.rest_samples,
+            c.rest.mse,
+            c.rest.max_error_deg
         );
     }
     Ok(())

@@ -333,7 +333,7 @@ pub struct FuzzyActive {
 
 impl FuzzyActive {
     /// The activation stage in front of the fuzzy system; `None` for the papers' static model.
-    pub fn activation(&self) -> Option<&Activation> {
+    pub fn stage(&self) -> Option<&Activation> {
         self.stage.as_ref().map(|(a, _)| a)
     }
 
@@ -368,6 +368,10 @@ impl KneeMoment for FuzzyActive {
         if let Some((a, lag)) = &mut self.stage {
             lag.advance(s.t, a.recruitment(s.pulsewidth_us), dt);
         }
+    }
+
+    fn activation(&self) -> Option<f64> {
+        self.stage.as_ref().map(|(_, lag)| lag.value())
     }
 
     fn internal_state(&self, out: &mut Vec<(&'static str, f64)>) {

@@ -1,0 +1,170 @@
+//! Calibration (project extension, SPEC §4.5): what a lab does at the start of a trial with a
+//! short probe. Only the muscle's current state — its fitness, a strength scale on the active
+//! moment that then tires and recovers as the model's fatigue says — and the angle sensor's
+//! offset are fitted, on the trial's first `S` seconds; the model then predicts the rest, and
+//! only the samples after `S` are scored.
+
+use serde::Serialize;
+
+use super::stage2::ActiveProblem;
+use super::validate::{Protocol, ValidateError, Validation, measure, predict_complete};
+use super::{TrialSeries, mse};
+use crate::engine::LegModel;
+use crate::model::ModelFile;
+use crate::optim::{Gene, GenerationStats, LeastSquares, LmConfig, polish};
+use crate::stimulation::PulseTrain;
+use crate::subject::Subject;
+use crate::trial::Trial;
+
+/// The fitness (strength scale) a calibration searches.
+pub const FITNESS_RANGE: [f64; 2] = [0.05, 1.5];
+/// The sensor offset a calibration searches (deg).
+pub const OFFSET_RANGE_DEG: [f64; 2] = [-15.0, 15.0];
+/// Samples the probe needs at least.
+const MIN_PROBE_SAMPLES: usize = 10;
+
+/// What a calibration found and how the model then predicts the rest of the trial.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Calibration {
+    /// The probe's length (s): samples up to it were fitted, the later ones scored.
+    pub probe_s: f64,
+    /// The muscle's fitness at the trial's start.
+    pub fitness: f64,
+    /// The sensor's offset (deg): measured = true + offset.
+    pub offset_deg: f64,
+    /// MSE (deg²) on the probe.
+    pub probe_mse: f64,
+    /// The rest of the trial (t > probe_s) only.
+    pub rest: Validation,
+    pub rest_samples: usize,
+}
+
+/// Why a calibration cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrateError {
+    #[error(
+        "calibration probe must be between {min} s and the trial's length {max:.2} s, got {got} s"
+    )]
+    Probe { got: f64, min: f64, max: f64 },
+    #[error(
+        "calibration needs a stimulated trial (a programme): a pendulum test has no muscle state"
+    )]
+    Unstimulated,
+    #[error(transparent)]
+    Validate(#[from] ValidateError),
+}
+
+/// The probe's problem: genes fitness and offset.
+struct Probe<'a> {
+    problem: &'a ActiveProblem,
+    model: &'a ModelFile,
+    genes: [Gene; 2],
+}
+
+impl Probe<'_> {
+    /// The measured angles a muscle at fitness `x[0]` and a sensor offset `x[1]` give.
+    fn predict(&self, x: &[f64]) -> Option<Vec<f64>> {
+        let (_, predicted) = predict_complete(self.problem, self.model, x[0])?;
+        Some(predicted.into_iter().map(|p| p + x[1]).collect())
+    }
+}
+
+impl LeastSquares for Probe<'_> {
+    fn genes(&self) -> &[Gene] {
+        &self.genes
+    }
+
+    fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        let measured = &self.problem.evaluator.trial.angle_deg;
+        xs.iter()
+            .map(|x| {
+                let p = self.predict(x)?;
+                Some(p.iter().zip(measured).map(|(p, m)| p - m).collect())
+            })
+            .collect()
+    }
+}
+
+/// Calibrates `model` on the first `probe_s` seconds of the FES `trial` under `programme`
+/// (default: the trial's pulsewidth column), then scores its prediction of the rest.
+pub fn calibrate(
+    model: &ModelFile,
+    trial: &Trial,
+    programme: Option<PulseTrain>,
+    probe_s: f64,
+    subject: &Subject,
+    leg: LegModel,
+) -> Result<Calibration, CalibrateError> {
+    let series = TrialSeries::of(trial);
+    let programme = programme
+        .or_else(|| PulseTrain::of_trial(trial))
+        .ok_or(CalibrateError::Unstimulated)?;
+    let end = series.time_s.last().copied().unwrap_or(0.0);
+    let min = series
+        .time_s
+        .get(MIN_PROBE_SAMPLES - 1)
+        .copied()
+        .unwrap_or(f64::INFINITY);
+    if !(probe_s.is_finite() && probe_s >= min && probe_s < end) {
+        return Err(CalibrateError::Probe {
+            got: probe_s,
+            min,
+            max: end,
+        });
+    }
+    let n = series.time_s.partition_point(|&t| t <= probe_s);
+    let probe_series = TrialSeries {
+        time_s: series.time_s[..n].to_vec(),
+        angle_deg: series.angle_deg[..n].to_vec(),
+    };
+    let stage2 = |s: TrialSeries| {
+        ActiveProblem::for_model(s, programme.clone(), subject, leg.clone(), model)
+            .map_err(|e| CalibrateError::Validate(e.into()))
+    };
+    let probe_problem = stage2(probe_series)?;
+    let probe = Probe {
+        problem: &probe_problem,
+        model,
+        genes: [
+            Gene::real(FITNESS_RANGE[0], FITNESS_RANGE[1]),
+            Gene::real(OFFSET_RANGE_DEG[0], OFFSET_RANGE_DEG[1]),
+        ],
+    };
+    let config = LmConfig {
+        max_iterations: 30,
+        ..Default::default()
+    };
+    let out = polish(
+        &probe,
+        &config,
+        &[1.0, 0.0],
+        (0, 0),
+        None,
+        &mut |_: &GenerationStats| {},
+    )
+    .map_err(|_| ValidateError::Failed)?;
+    let x = out.best_x;
+    let full = stage2(series)?;
+    let predicted = Probe {
+        problem: &full,
+        ..probe
+    }
+    .predict(&x)
+    .ok_or(ValidateError::Failed)?;
+    let measured = &full.evaluator.trial.angle_deg;
+    let probe_mse = mse(&measured[..n], &predicted[..n]);
+    let rest = measure(
+        Protocol::Fes,
+        &measured[n..],
+        &predicted[n..],
+        full.rest.to_degrees(),
+    );
+    Ok(Calibration {
+        probe_s,
+        fitness: x[0],
+        offset_deg: x[1],
+        probe_mse,
+        rest,
+        rest_samples: measured.len() - n,
+    })
+}

@@ -1,0 +1,70 @@
+//! The stimulation a session delivered, in time order (SPEC §4.5): what carries the muscle's
+//! fitness from one trial to the next. The activation depends only on the stimulation (SPEC
+//! §3.6), not on the leg's motion, so the fitness at each trial's start follows from the
+//! programmes and the rests between them without simulating the leg.
+
+use crate::moments::activation::Activation;
+use crate::moments::fatigue::Fatigue;
+use crate::session::Session;
+use crate::stimulation::PulseTrain;
+
+/// One entry: a trial or a history of stimulation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Entry {
+    /// Seconds from the session's start.
+    pub start_s: f64,
+    pub duration_s: f64,
+    /// `None`: not stimulated (a pendulum test).
+    pub programme: Option<PulseTrain>,
+}
+
+/// The session's entries in time order, not overlapping.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Schedule {
+    pub entries: Vec<Entry>,
+}
+
+impl Schedule {
+    /// Every trial of `session`, in its order.
+    pub fn of(session: &Session) -> Self {
+        Self {
+            entries: session
+                .trials
+                .iter()
+                .map(|t| Entry {
+                    start_s: t.start_s,
+                    duration_s: t.duration_s(),
+                    programme: t.programme.clone(),
+                })
+                .collect(),
+        }
+    }
+
+    /// The fitness at the start of each entry: 1 at the session's start; during an entry the
+    /// activation of `stage` under its programme, stepped at `dt` from rest as a simulation
+    /// steps it (the pulse in force at each step's start), moves the fitness step by step
+    /// ([`Fatigue::advance`]); between entries the muscle rests ([`Fatigue::recover`]).
+    pub fn fitness_at_starts(&self, stage: &Activation, fatigue: &Fatigue, dt: f64) -> Vec<f64> {
+        let mut f = 1.0;
+        let mut end = 0.0f64;
+        let mut out = Vec::with_capacity(self.entries.len());
+        for e in &self.entries {
+            f = fatigue.recover(f, (e.start_s - end).max(0.0));
+            out.push(f);
+            end = e.start_s + e.duration_s;
+            let Some(p) = &e.programme else {
+                continue;
+            };
+            let mut lag = stage.lag();
+            let steps = (e.duration_s / dt).ceil() as usize;
+            for k in 0..steps {
+                let t = k as f64 * dt;
+                f = fatigue.advance(f, lag.value(), dt);
+                lag.advance(t, stage.recruitment(p.at(t)), dt);
+            }
+            // The rest of the last step, and the trial's end, are part of the next rest.
+            end = end.max(e.start_s + steps as f64 * dt);
+        }
+        out
+    }
+}

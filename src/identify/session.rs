@@ -1,0 +1,434 @@
+//! A session fit (SPEC §4.5, project extension): the complete model fitted on a session's
+//! fitting trials **jointly**, with the muscle's fatigue carried from trial to trial, then
+//! every trial predicted and scored.
+//!
+//! - Stage 1 on the session's first fitting pendulum test ([`super::stage1`]).
+//! - Stage 2 on every fitting FES trial at once ([`super::muscle`]'s form, the passive model
+//!   refined under the pendulum): the fitness `f` ([`crate::moments::fatigue`]) scales the
+//!   active moment, starts each trial where the session's stimulation and rests left it
+//!   ([`Schedule`]), and its parameters `f_min`, `T_fat`, `T_rec` are genes of the fit.
+//! - **Each trial weighs as its own mean squared error**: trial `i`'s residuals are scaled by
+//!   `√(N / (T nᵢ))` (`nᵢ` samples, `N` in all, `T` trials), so the stacked mean square is the
+//!   mean of the trials' MSEs and a 200 Hz trial does not outweigh a 20 Hz one.
+
+use super::muscle::{FesTrial, MuscleProblem, PendulumTrial};
+use super::schedule::Schedule;
+use super::stage1::{self, PassiveProblem};
+use super::stage2::{ActiveProblem, Stage2Error};
+use super::validate::{Protocol, Validation, measure, predict_complete, predict_passive};
+use super::{Evaluator, FitError, TrialSeries};
+use crate::engine::{LegModel, UrdfError};
+use crate::model::{
+    ActivationMode, ActiveOptimizer, ModelFile, PassiveFit, Stage1Settings, Stage2Fit,
+    Stage2Settings,
+};
+pub use crate::model::{Correlation, Estimate, SessionRecord, TrialScore};
+use crate::optim::Observer;
+use crate::optim::checkpoint::CheckpointError;
+use crate::session::{Kind, Role, Session, SessionTrial};
+use crate::subject::Subject;
+
+/// What keeps a session from being fitted or scored.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionFitError {
+    #[error(
+        "{0}: no fitting pendulum test: a session fit identifies the body and passive moment from one (a session without one is not supported yet)"
+    )]
+    NoPendulum(String),
+    #[error("{0}: no fitting FES trial: stage 2 needs at least one stimulated trial to fit")]
+    NoFes(String),
+    #[error("{0}: the model does not simulate trial `{1}`: it diverges or is invalid")]
+    Failed(String, String),
+    #[error(transparent)]
+    Stage1(#[from] FitError),
+    #[error(transparent)]
+    Stage2(#[from] Stage2Error),
+    #[error(transparent)]
+    Urdf(#[from] UrdfError),
+    #[error("{0}")]
+    Checkpoint(#[from] CheckpointError),
+    #[error(transparent)]
+    Setting(#[from] crate::model::SettingError),
+    #[error("{0}: the model has no {1}: fit it first")]
+    Incomplete(String, &'static str),
+}
+
+/// How a session is fitted.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SessionSettings {
+    pub stage1: Stage1Settings,
+    /// `lm`, dynamic activation, refined passive model.
+    pub stage2: Stage2Settings,
+    /// Identify the muscle's fatigue and recovery (else the fitness stays 1).
+    pub fatigue: bool,
+    /// Fit each fitting FES trial's sensor offset (an IMU zeroed elsewhere).
+    pub offsets: bool,
+}
+
+impl SessionSettings {
+    pub fn defaults(seed: u64) -> Self {
+        Self {
+            stage1: Stage1Settings::defaults(crate::model::Optimizer::CmaesLm, seed),
+            stage2: Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Dynamic, seed),
+            fatigue: true,
+            offsets: true,
+        }
+    }
+}
+
+/// The simulated angles (deg) of a session trial under a complete model whose fitness starts
+/// at `fitness` (FES: from the model's rest, under the delivered programme, read by a sensor
+/// `offset_deg` off; pendulum: the stage-1 part from the release found near the first sample).
+pub fn predict_trial(
+    model: &ModelFile,
+    trial: &SessionTrial,
+    (fitness, offset_deg): (f64, f64),
+    subject: &Subject,
+    leg: &LegModel,
+) -> Result<(Validation, Vec<f64>), SessionFitError> {
+    let failed = || SessionFitError::Failed(model.subject.clone(), trial.name.clone());
+    let measured = trial
+        .trial
+        .as_ref()
+        .ok_or_else(|| SessionFitError::Incomplete(trial.name.clone(), "measured trial"))?;
+    let series = TrialSeries::of(measured);
+    match (trial.kind, &trial.programme) {
+        (Kind::Fes, Some(programme)) => {
+            let problem =
+                ActiveProblem::for_model(series, programme.clone(), subject, leg.clone(), model)?;
+            let (v, mut predicted) =
+                predict_complete(&problem, model, fitness).ok_or_else(failed)?;
+            if offset_deg == 0.0 {
+                return Ok((v, predicted));
+            }
+            predicted.iter_mut().for_each(|p| *p += offset_deg);
+            let v = measure(
+                Protocol::Fes,
+                &problem.evaluator.trial.angle_deg,
+                &predicted,
+                v.start_deg,
+            );
+            Ok((v, predicted))
+        }
+        _ => {
+            let (Some(body), Some(passive)) = (&model.body, &model.passive) else {
+                return Err(SessionFitError::Incomplete(
+                    model.subject.clone(),
+                    "body and passive part",
+                ));
+            };
+            let stepping = model.stage1.as_ref().map_or(
+                crate::engine::Stepping {
+                    dt: 0.001,
+                    substeps: 1,
+                },
+                |f| f.settings.stepping(),
+            );
+            let evaluator = Evaluator::new(
+                series,
+                subject,
+                leg.clone(),
+                crate::sim::Backend::Rapier,
+                stepping,
+            )?;
+            predict_passive(&evaluator, body, passive).ok_or_else(failed)
+        }
+    }
+}
+
+/// Every scored trial of `session` (fit and validate) under `model`, the fitness at each
+/// start walked through the session's stimulation with the model's fatigue; `offsets` gives
+/// the sensor offset (deg) of the trials that have one (by index in the session).
+pub fn score(
+    model: &ModelFile,
+    session: &Session,
+    offsets: &[(usize, f64)],
+    subject: &Subject,
+    leg: &LegModel,
+) -> Result<Vec<TrialScore>, SessionFitError> {
+    let dt = model.stage2.as_ref().map_or(0.001, |f| f.settings.dt_s);
+    let fitness = match (&model.fatigue, &model.activation) {
+        (Some(f), Some(stage)) => Schedule::of(session).fitness_at_starts(stage, f, dt),
+        _ => vec![1.0; session.trials.len()],
+    };
+    session
+        .trials
+        .iter()
+        .enumerate()
+        .zip(fitness)
+        .filter(|((_, t), _)| t.role != Role::History)
+        .map(|((i, t), f)| {
+            let offset = offsets.iter().find(|o| o.0 == i).map(|o| o.1);
+            let (v, predicted) = predict_trial(model, t, (f, offset.unwrap_or(0.0)), subject, leg)?;
+            Ok(TrialScore {
+                offset_deg: offset,
+                name: t.name.clone(),
+                kind: t.kind,
+                role: t.role,
+                start_s: t.start_s,
+                fitness_start: f,
+                mse: v.mse,
+                max_error_deg: v.max_error_deg,
+                samples: predicted.len(),
+            })
+        })
+        .collect()
+}
+
+/// Fits `session`'s complete model. `progress(label, length)` gives each stage its observer.
+pub fn fit(
+    session: &Session,
+    subject: &Subject,
+    leg: &LegModel,
+    settings: &SessionSettings,
+    progress: &mut dyn FnMut(&str, usize) -> Box<dyn Observer>,
+) -> Result<ModelFile, SessionFitError> {
+    settings.stage1.check()?;
+    settings.stage2.check()?;
+    let file = session.path.display().to_string();
+    let (_, pendulum) = session
+        .with_role(Role::Fit)
+        .find(|(_, t)| t.kind == Kind::Pendulum)
+        .ok_or_else(|| SessionFitError::NoPendulum(file.clone()))?;
+    let fes: Vec<(usize, &SessionTrial)> = session
+        .with_role(Role::Fit)
+        .filter(|(_, t)| t.kind == Kind::Fes)
+        .collect();
+    if fes.is_empty() {
+        return Err(SessionFitError::NoFes(file));
+    }
+    let measured = |t: &SessionTrial| TrialSeries::of(t.trial.as_ref().expect("checked on load"));
+
+    // Stage 1 on the pendulum test.
+    let problem =
+        PassiveProblem::for_settings(measured(pendulum), subject, leg.clone(), &settings.stage1)?;
+    let mut observer = progress("stage 1 fit", settings.stage1.progress_length());
+    let result = stage1::fit_runs(
+        &problem,
+        subject,
+        &settings.stage1,
+        1,
+        &pendulum.source,
+        None,
+        observer.as_mut(),
+    )?;
+    drop(observer);
+    let stage1_model = result.model(subject);
+
+    // Stage 2 on every fitting FES trial and the pendulum together.
+    let s2 = &settings.stage2;
+    let problems: Vec<ActiveProblem> = fes
+        .iter()
+        .map(|(_, t)| {
+            ActiveProblem::new(
+                measured(t),
+                t.programme.clone().expect("checked on load"),
+                subject,
+                leg.clone(),
+                &stage1_model,
+                s2,
+            )
+        })
+        .collect::<Result<_, _>>()?;
+    let pendulum_trial = PendulumTrial {
+        evaluator: problem.evaluator.with_stepping(s2.stepping()),
+        release_deg: result.candidate.release_deg,
+    };
+    let refined = s2.passive == PassiveFit::Refined;
+    let counts: Vec<usize> = problems
+        .iter()
+        .map(|p| p.evaluator.trial.time_s.len())
+        .chain(refined.then(|| pendulum_trial.evaluator.trial.time_s.len()))
+        .collect();
+    let weights = trial_weights(&counts);
+    let trials: Vec<FesTrial> = problems
+        .iter()
+        .zip(&fes)
+        .zip(&weights)
+        .map(|((problem, (entry, _)), &weight)| FesTrial {
+            problem,
+            weight,
+            entry: *entry,
+        })
+        .collect();
+    let schedule = Schedule::of(session);
+    let (table, start) = MuscleProblem::with_trials(
+        trials,
+        refined.then(|| (&pendulum_trial, weights[weights.len() - 1])),
+        (settings.fatigue.then_some(&schedule), settings.offsets),
+        subject,
+        s2,
+    );
+    let mut observer = progress("stage 2 fit (session)", s2.progress_length());
+    let (candidate, out) = super::muscle::run(&table, start.clone(), s2, observer.as_mut())?;
+    if out.stop == crate::optim::StopReason::Interrupted || observer.interrupted() {
+        return Err(CheckpointError::Interrupted { path: None }.into());
+    }
+    drop(observer);
+    let mut model = ModelFile {
+        passive: Some(candidate.passive.clone()),
+        active: Some(candidate.active.clone()),
+        activation: candidate.activation,
+        fatigue: candidate.fatigue,
+        ..stage1_model
+    };
+    let offsets: Vec<(usize, f64)> = fes
+        .iter()
+        .map(|(i, _)| *i)
+        .zip(candidate.offsets_deg.iter().copied())
+        .collect();
+    let scores = score(&model, session, &offsets, subject, leg)?;
+    let fes_fit: Vec<&TrialScore> = scores
+        .iter()
+        .filter(|s| s.role == Role::Fit && s.kind == Kind::Fes)
+        .collect();
+    let mse = fes_fit.iter().map(|s| s.mse).sum::<f64>() / fes_fit.len() as f64;
+    FitError::check(mse, out.evaluations)?;
+    let rest = problems[0]
+        .refined(&candidate.passive)
+        .map_or(f64::NAN, |p| p.rest.to_degrees());
+    model.stage2 = Some(Stage2Fit {
+        settings: s2.clone(),
+        data: file.clone(),
+        stimulation: "the session's programmes".into(),
+        mse,
+        pendulum: refined.then(|| pendulum.source.clone()),
+        pendulum_mse: refined
+            .then(|| {
+                scores
+                    .iter()
+                    .find(|s| s.name == pendulum.name)
+                    .map(|s| s.mse)
+            })
+            .flatten(),
+        rest_deg: rest,
+        evaluations: out.evaluations,
+        history: out.history,
+        front: Vec::new(),
+        pruning: None,
+    });
+    let stage1_x = problem.encode(&result.candidate);
+    let names: Vec<String> = fes.iter().map(|(_, t)| t.name.clone()).collect();
+    let (estimates, correlated) = identified(
+        (&problem, &stage1_x),
+        (&table, &start, &out.best_x, s2),
+        &names,
+    );
+    model.session = Some(SessionRecord {
+        file,
+        trials: scores,
+        estimates,
+        correlated,
+    });
+    Ok(model)
+}
+
+/// Correlations at least this strong say the data cannot separate two parameters.
+pub const INSEPARABLE: f64 = 0.9;
+
+/// What the session pins down: standard errors of the body's identifiable combinations and
+/// parameters (stage 1's Jacobian on the pendulum) and of the activation stage and fatigue
+/// (stage 2's, on the smooth form with its ridges, at the fit), and the pairs of them the
+/// data cannot separate (|correlation| ≥ [`INSEPARABLE`]).
+fn identified(
+    (stage1, x1): (&PassiveProblem, &[f64]),
+    (table, start, x2, settings): (&MuscleProblem<'_>, &[f64], &[f64], &Stage2Settings),
+    names: &[String],
+) -> (Vec<Estimate>, Vec<Correlation>) {
+    use crate::optim::{Anchored, Uncertainty};
+    const STEP: f64 = 1e-3;
+    let mut estimates = Vec::new();
+    let mut correlated = Vec::new();
+    let mut pairs = |u: &Uncertainty, named: &[(&str, usize)]| {
+        for (i, &(a, ga)) in named.iter().enumerate() {
+            for &(b, gb) in &named[i + 1..] {
+                let r = u.correlation(ga, gb);
+                if r.abs() >= INSEPARABLE {
+                    correlated.push(Correlation {
+                        a: a.into(),
+                        b: b.into(),
+                        correlation: r,
+                    });
+                }
+            }
+        }
+    };
+    if let Some(u) = Uncertainty::at(stage1, x1, STEP) {
+        let body = |x: &[f64]| stage1.decode(x).body;
+        type Combination = (&'static str, fn(&crate::subject::BodyParams) -> f64);
+        let combinations: [Combination; 3] = [
+            ("I_k = I1 + m1 r1² + m2 (q2² + r2²) (kg m²)", |b| {
+                b.knee_inertia()
+            }),
+            ("m1 r1 + m2 q2 (kg m)", |b| b.shank_lever()),
+            ("m2 r2 (kg m)", |b| b.m2 * b.r2),
+        ];
+        for (name, f) in combinations {
+            estimates.push(Estimate {
+                name: name.into(),
+                value: f(&body(x1)),
+                std_error: u.of(|x| f(&body(x)), 1e-2),
+            });
+        }
+        let named = [
+            ("m1 (kg)", 0),
+            ("m2 (kg)", 1),
+            ("I1 (kg m²)", 2),
+            ("r1 (m)", 3),
+            ("r2 (m)", 4),
+        ];
+        for &(name, g) in &named {
+            estimates.push(Estimate {
+                name: name.into(),
+                value: x1[g],
+                std_error: u.std_error(g),
+            });
+        }
+        pairs(&u, &named);
+    }
+    let all = vec![true; x2.len()];
+    let anchored = Anchored::new(table, start.to_vec(), &all, table.ridges(settings));
+    if let Some(u) = Uncertainty::at(&anchored, x2, STEP) {
+        let stage = table.stage_genes();
+        let fatigue = table.fatigue_genes();
+        let mut named: Vec<(&str, usize)> = [
+            "activation τ (s)",
+            "activation δ (s)",
+            "recruitment threshold (µs)",
+            "recruitment scale (µs)",
+        ]
+        .into_iter()
+        .zip(stage)
+        .collect();
+        named.extend(
+            ["fatigue f_min", "fatigue T_fat (s)", "fatigue T_rec (s)"]
+                .into_iter()
+                .zip(fatigue),
+        );
+        let offsets: Vec<String> = names
+            .iter()
+            .map(|n| format!("sensor offset of {n} (deg)"))
+            .collect();
+        named.extend(offsets.iter().map(String::as_str).zip(table.offset_genes()));
+        for &(name, g) in &named {
+            estimates.push(Estimate {
+                name: name.into(),
+                value: x2[g],
+                std_error: u.std_error(g),
+            });
+        }
+        pairs(&u, &named);
+    }
+    (estimates, correlated)
+}
+
+/// `√(N / (T nᵢ))` for trials of `nᵢ` samples: each trial's squared residuals then sum to
+/// `N/T` times its MSE, so the stacked mean square is the mean of the trials' MSEs.
+pub fn trial_weights(counts: &[usize]) -> Vec<f64> {
+    let total: usize = counts.iter().sum();
+    let trials = counts.len() as f64;
+    counts
+        .iter()
+        .map(|&n| (total as f64 / (trials * n.max(1) as f64)).sqrt())
+        .collect()
+}

@@ -1,0 +1,355 @@
+//! Sessions (SPEC §4.5): the fitness ODE against its closed form, the session's stimulation
+//! schedule, session files refused field by field, and per-trial weights by hand.
+
+use std::path::{Path, PathBuf};
+
+use fesknee::identify::schedule::{Entry, Schedule};
+use fesknee::identify::session::trial_weights;
+use fesknee::moments::activation::Activation;
+use fesknee::moments::fatigue::{Fatigue, Fatigued};
+use fesknee::moments::{KneeMoment, KneeState};
+use fesknee::session::{Kind, Role, Session};
+use fesknee::stimulation::PulseTrain;
+
+/// A moment of 10 Nm at a constant activation: only what [`Fatigued`] reads of it.
+struct Held(f64);
+
+impl KneeMoment for Held {
+    fn name(&self) -> &str {
+        "held"
+    }
+    fn moment(&self, _: &KneeState) -> f64 {
+        10.0
+    }
+    fn activation(&self) -> Option<f64> {
+        Some(self.0)
+    }
+}
+
+const FATIGUE: Fatigue = Fatigue {
+    min_fitness: 0.3,
+    fatigue_time_s: 60.0,
+    recovery_time_s: 1200.0,
+};
+
+/// The closed form of `ḟ = (f_min − f) a/T_fat + (1 − f)(1 − a)/T_rec` at constant `a`,
+/// written out here from the ODE.
+fn closed_form(f: &Fatigue, f0: f64, a: f64, t: f64) -> f64 {
+    let k = a / f.fatigue_time_s + (1.0 - a) / f.recovery_time_s;
+    let f_inf = (f.min_fitness * a / f.fatigue_time_s + (1.0 - a) / f.recovery_time_s) / k;
+    f_inf + (f0 - f_inf) * (-k * t).exp()
+}
+
+#[test]
+fn fitness_falls_and_recovers_as_the_closed_form_of_its_ode() {
+    // Stepped at 1 ms for 90 s under a = 0.6 from a fresh muscle: every step exact.
+    let mut m = Fatigued::new(Box::new(Held(0.6)), Some(FATIGUE), 1.0);
+    let s = KneeState::default();
+    for _ in 0..90_000 {
+        m.advance(&s, 0.001);
+    }
+    let want = closed_form(&FATIGUE, 1.0, 0.6, 90.0);
+    assert!(
+        (m.fitness() - want).abs() < 1e-9,
+        "{} vs {want}",
+        m.fitness()
+    );
+    // Hand numbers: k = 0.6/60 + 0.4/1200 = 0.0103333/s, f∞ = (0.003 + 0.000333)/k = 0.32258.
+    assert!((want - (0.322_580_6 + 0.677_419_4 * (-0.93f64).exp())).abs() < 1e-6);
+    // The moment is scaled by the fitness.
+    assert!((m.moment(&s) - 10.0 * m.fitness()).abs() < 1e-12);
+    // Then 10 min of rest: 1 − (1 − f) e^(−600/1200).
+    let tired = m.fitness();
+    let rested = FATIGUE.recover(tired, 600.0);
+    assert!((rested - (1.0 - (1.0 - tired) * (-0.5f64).exp())).abs() < 1e-12);
+    // The ODE itself: a small step's slope is its right-hand side.
+    for (f, a) in [(0.9, 0.3), (0.5, 1.0), (0.4, 0.0)] {
+        let h = 1e-6;
+        let slope = (FATIGUE.advance(f, a, h) - f) / h;
+        let rhs = (0.3 - f) * a / 60.0 + (1.0 - f) * (1.0 - a) / 1200.0;
+        assert!((slope - rhs).abs() < 1e-9, "f {f}, a {a}: {slope} vs {rhs}");
+    }
+}
+
+#[test]
+fn fatigue_outside_its_domain_names_the_field() {
+    let bad = Fatigue {
+        recovery_time_s: -1.0,
+        ..FATIGUE
+    };
+    assert_eq!(bad.validate().unwrap_err().0, "recovery_time_s");
+    let slow = Fatigue {
+        fatigue_time_s: 2000.0,
+        ..FATIGUE
+    };
+    let (field, reason) = slow.check_ranges().unwrap_err();
+    assert_eq!(field, "fatigue_time_s");
+    assert!(reason.contains("[5, 900]"), "{reason}");
+}
+
+#[test]
+fn the_schedule_carries_the_fitness_through_stimulation_and_rest() {
+    // 30 s at a constant 400 µs from 10 s, then 5 min of rest, then a second trial. A fast
+    // lag (τ 10 ms, no delay) holds a ≈ r(400) = 1 − e^(−2) nearly from the start.
+    let stage = Activation {
+        time_constant_s: 0.01,
+        delay_s: 0.0,
+        threshold_us: 0.0,
+        scale_us: 200.0,
+    };
+    let programme = PulseTrain::from_fn(30.0, |_| 400.0);
+    let schedule = Schedule {
+        entries: vec![
+            Entry {
+                start_s: 10.0,
+                duration_s: 30.0,
+                programme: Some(programme),
+            },
+            Entry {
+                start_s: 340.0,
+                duration_s: 20.0,
+                programme: None,
+            },
+        ],
+    };
+    let starts = schedule.fitness_at_starts(&stage, &FATIGUE, 0.001);
+    assert_eq!(starts[0], 1.0);
+    let a = 1.0 - (-2.0f64).exp();
+    let tired = closed_form(&FATIGUE, 1.0, a, 30.0);
+    let want = 1.0 - (1.0 - tired) * (-300.0f64 / 1200.0).exp();
+    // The lag's first 10 ms below a: an error of order τ/T_fat.
+    assert!((starts[1] - want).abs() < 2e-4, "{} vs {want}", starts[1]);
+    // By hand: k = 0.01452/s, f∞ = 0.3055, after 30 s 0.755; rested 5 min, 0.809.
+    assert!((starts[1] - 0.809).abs() < 1e-3, "{}", starts[1]);
+}
+
+#[test]
+fn each_trial_weighs_as_its_own_mse() {
+    // 100 samples at MSE 2 and 300 at MSE 6: per sample the stack's mean square is
+    // (200 + 1800)/400 = 5; weighted, it is the mean of the MSEs, 4.
+    let w = trial_weights(&[100, 300]);
+    assert!((w[0] - 2f64.sqrt()).abs() < 1e-12);
+    assert!((w[1] - (2.0f64 / 3.0).sqrt()).abs() < 1e-12);
+    let stacked = (w[0] * w[0] * 100.0 * 2.0 + w[1] * w[1] * 300.0 * 6.0) / 400.0;
+    assert!((stacked - 4.0).abs() < 1e-12);
+}
+
+/// A folder with two trial CSVs (a pendulum and an FES trial, 2 s each at 20 Hz) and a
+/// programme.
+fn folder(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("fesknee-session-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut pendulum = String::from("time_s,knee_angle_deg\n");
+    let mut fes = String::from("time_s,knee_angle_deg,pulsewidth_us\n");
+    for i in 0..=40 {
+        let t = i as f64 / 20.0;
+        pendulum.push_str(&format!("{t},{}\n", 70.0 - t));
+        fes.push_str(&format!("{t},5,{}\n", if t > 1.0 { 200 } else { 0 }));
+    }
+    std::fs::write(dir.join("p.csv"), pendulum).unwrap();
+    std::fs::write(dir.join("f.csv"), fes).unwrap();
+    std::fs::write(
+        dir.join("prog.csv"),
+        "time_s,pulsewidth_us\n0,0\n1,300\n9,0\n",
+    )
+    .unwrap();
+    dir
+}
+
+fn load(dir: &Path, toml: &str) -> Result<Session, String> {
+    let path = dir.join("session.toml");
+    std::fs::write(&path, toml).unwrap();
+    Session::load(&path).map_err(|e| e.to_string())
+}
+
+#[test]
+fn a_session_reads_its_trials_in_time_order() {
+    let dir = folder("ok");
+    let s = load(
+        &dir,
+        r#"
+subject = "S1"
+[[trial]]
+kind = "pendulum"
+role = "fit"
+file = "p.csv"
+start_clock = "10:00:00"
+[[trial]]
+name = "burst"
+kind = "fes"
+role = "history"
+programme = "prog.csv"
+start_clock = "10:00:30"
+[[trial]]
+kind = "fes"
+role = "validate"
+file = "f.csv"
+start_clock = "10:01:30.5"
+"#,
+    )
+    .unwrap();
+    let names: Vec<&str> = s.trials.iter().map(|t| t.name.as_str()).collect();
+    assert_eq!(names, ["p", "burst", "f"]);
+    let starts: Vec<f64> = s.trials.iter().map(|t| t.start_s).collect();
+    assert_eq!(starts, [0.0, 30.0, 90.5]);
+    assert_eq!(s.trials[0].kind, Kind::Pendulum);
+    assert_eq!(s.trials[1].role, Role::History);
+    // The history lasts as long as its programme (to 9 s), the trials to their last sample.
+    assert!((s.trials[1].duration_s() - 9.0).abs() < 0.05);
+    assert_eq!(s.trials[2].duration_s(), 2.0);
+    // The FES trial's programme is its column held: 200 µs after 1 s.
+    let p = s.trials[2].programme.as_ref().unwrap();
+    assert_eq!((p.at(0.5), p.at(1.5)), (0.0, 200.0));
+}
+
+#[test]
+fn a_bad_session_is_refused_naming_the_field() {
+    let dir = folder("bad");
+    let trial = |kind: &str, role: &str, extra: &str| {
+        format!("[[trial]]\nkind = \"{kind}\"\nrole = \"{role}\"\n{extra}\n")
+    };
+    let cases: Vec<(String, &[&str])> = vec![
+        (
+            trial("pendulum", "fit", "file = \"p.csv\"\nstart_s = 100")
+                + &trial("fes", "fit", "file = \"f.csv\"\nstart_s = 50"),
+            &["trial[1].start_s", "out of time order"],
+        ),
+        (
+            trial("pendulum", "fit", "file = \"p.csv\"\nstart_s = 0")
+                + &trial("fes", "fit", "file = \"f.csv\"\nstart_s = 1.5"),
+            &["trial[1].start_s", "overlaps trial[0]", "0 s to 2 s"],
+        ),
+        (
+            trial("fes", "fit", "file = \"missing.csv\"\nstart_s = 0"),
+            &["trial[0].file", "missing.csv does not exist"],
+        ),
+        (
+            trial("fes", "history", "start_s = 0"),
+            &["trial[0].programme", "missing"],
+        ),
+        (
+            trial(
+                "pendulum",
+                "fit",
+                "file = \"p.csv\"\nprogramme = \"prog.csv\"\nstart_s = 0",
+            ),
+            &["trial[0].programme", "not stimulated"],
+        ),
+        (
+            trial("pendulum", "fit", "file = \"p.csv\"\nstart_s = 0")
+                + &trial("fes", "fit", "file = \"f.csv\"\nstart_clock = \"10:00:00\""),
+            &["trial[0].start_s", "one form"],
+        ),
+        (
+            trial("fes", "fit", "file = \"f.csv\"\nstart_clock = \"25:00:00\""),
+            &["trial[0].start_clock", "HH:MM:SS"],
+        ),
+        (
+            trial("fes", "fit", "file = \"f.csv\"\nstart_s = -3"),
+            &["trial[0].start_s", "[0, 86400]"],
+        ),
+        (
+            trial("fes", "fit", "file = \"f.csv\""),
+            &["trial[0].start_s", "missing"],
+        ),
+        (
+            trial(
+                "fes",
+                "fit",
+                "file = \"f.csv\"\nstart_s = 0\nimport = { angle_from = \"sideways\" }",
+            ),
+            &["trial[0].import.angle_from", "sideways"],
+        ),
+        (
+            trial("fes", "sometimes", "file = \"f.csv\"\nstart_s = 0"),
+            &["not a session file", "sometimes"],
+        ),
+        (String::new(), &["no [[trial]]"]),
+    ];
+    for (toml, want) in cases {
+        let e = load(&dir, &toml).unwrap_err();
+        assert!(e.contains("session.toml"), "{e}");
+        for w in want {
+            assert!(e.contains(w), "`{w}` not in: {e}\n{toml}");
+        }
+    }
+}
+
+#[test]
+fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
+    use fesknee::engine::LegModel;
+    use fesknee::identify::TrialSeries;
+    use fesknee::identify::calibrate::calibrate;
+    use fesknee::identify::stage2::ActiveProblem;
+    use fesknee::subject::Subject;
+    use fesknee::trial::Trial;
+    let model = fesknee::model::ModelFile {
+        fatigue: Some(FATIGUE),
+        ..crate::common::complete_model()
+    };
+    let subject = Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let programme = PulseTrain::default_training(1.0);
+    let time_s: Vec<f64> = (0..=580).map(|i| i as f64 / 20.0).collect();
+    let placeholder = TrialSeries {
+        angle_deg: vec![0.0; time_s.len()],
+        time_s: time_s.clone(),
+    };
+    // The known state: a muscle at 60 % of its strength, a sensor reading 2.5° high.
+    let (fitness, offset) = (0.6, 2.5);
+    let problem = ActiveProblem::for_model(
+        placeholder,
+        programme.clone(),
+        &subject,
+        leg.clone(),
+        &model,
+    )
+    .unwrap();
+    let active = model
+        .active
+        .as_ref()
+        .unwrap()
+        .knee_moment(model.activation.as_ref())
+        .unwrap();
+    let moment = Fatigued::new(Box::new(active), model.fatigue, fitness);
+    let truth = problem
+        .evaluator
+        .predict(
+            problem
+                .leg_with(&problem.passive, Box::new(moment))
+                .unwrap(),
+        )
+        .unwrap();
+    let trial = Trial {
+        time_s,
+        knee_angle_deg: truth.iter().map(|a| a + offset).collect(),
+        ..Default::default()
+    };
+    let c = calibrate(&model, &trial, Some(programme), 12.0, &subject, leg).unwrap();
+    assert!((c.fitness - fitness).abs() < 0.01, "fitness {}", c.fitness);
+    assert!(
+        (c.offset_deg - offset).abs() < 0.05,
+        "offset {}",
+        c.offset_deg
+    );
+    assert!(c.rest.mse < 0.01, "rest MSE {}", c.rest.mse);
+    // Only the samples after the probe are scored.
+    assert_eq!(c.rest_samples, 580 - 240);
+    // A probe longer than the trial is refused, naming the limits.
+    let model_trial = Trial {
+        knee_angle_deg: truth.clone(),
+        time_s: trial.time_s.clone(),
+        ..Default::default()
+    };
+    let e = calibrate(
+        &model,
+        &model_trial,
+        Some(PulseTrain::default_training(1.0)),
+        40.0,
+        &subject,
+        LegModel::load(Path::new("urdf/leg.urdf")).unwrap(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("probe") && e.contains("29.00 s"), "{e}");
+}
