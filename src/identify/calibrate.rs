@@ -43,9 +43,13 @@ pub struct Calibration {
 #[derive(Debug, thiserror::Error)]
 pub enum CalibrateError {
     #[error(
-        "calibration probe must be between {min} s and the trial's length {max:.2} s, got {got} s"
+        "calibration probe must be between {min} s (its first {MIN_PROBE_SAMPLES} samples) and the trial's length {max:.2} s, got {got} s"
     )]
     Probe { got: f64, min: f64, max: f64 },
+    #[error(
+        "the trial has {samples} samples: a calibration needs {MIN_PROBE_SAMPLES} in the probe and more after it"
+    )]
+    TooShort { samples: usize },
     #[error(
         "calibration needs a stimulated trial (a programme): a pendulum test has no muscle state"
     )]
@@ -100,11 +104,12 @@ pub fn calibrate(
         .or_else(|| PulseTrain::of_trial(trial))
         .ok_or(CalibrateError::Unstimulated)?;
     let end = series.time_s.last().copied().unwrap_or(0.0);
-    let min = series
-        .time_s
-        .get(MIN_PROBE_SAMPLES - 1)
-        .copied()
-        .unwrap_or(f64::INFINITY);
+    if series.time_s.len() <= MIN_PROBE_SAMPLES {
+        return Err(CalibrateError::TooShort {
+            samples: series.time_s.len(),
+        });
+    }
+    let min = series.time_s[MIN_PROBE_SAMPLES - 1];
     if !(probe_s.is_finite() && probe_s >= min && probe_s < end) {
         return Err(CalibrateError::Probe {
             got: probe_s,

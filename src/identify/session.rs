@@ -238,7 +238,7 @@ pub fn fit(
     let counts: Vec<usize> = problems
         .iter()
         .map(|p| p.evaluator.trial.time_s.len())
-        .chain(refined.then(|| pendulum_trial.evaluator.trial.time_s.len()))
+        .chain(refined.then_some(pendulum_trial.evaluator.trial.time_s.len()))
         .collect();
     let weights = trial_weights(&counts);
     let trials: Vec<FesTrial> = problems

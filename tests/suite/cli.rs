@@ -672,3 +672,57 @@ fn a_mat_pendulum_measured_from_the_horizontal_fits_and_validates_directly() {
         "{err}"
     );
 }
+
+#[test]
+fn fit_session_and_calibrate_refuse_bad_input_in_one_line() {
+    // A session whose FES trial starts before the pendulum test: the field and the reason.
+    let dir = tmp("session");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("p.csv"), "time_s,knee_angle_deg\n0,70\n0.05,69\n").unwrap();
+    std::fs::write(
+        dir.join("f.csv"),
+        "time_s,knee_angle_deg,pulsewidth_us\n0,5,0\n0.05,5,200\n",
+    )
+    .unwrap();
+    let session = dir.join("session.toml");
+    std::fs::write(
+        &session,
+        "[[trial]]\nkind = \"pendulum\"\nrole = \"fit\"\nfile = \"p.csv\"\nstart_s = 60\n\
+         [[trial]]\nkind = \"fes\"\nrole = \"fit\"\nfile = \"f.csv\"\nstart_s = 10\n",
+    )
+    .unwrap();
+    let out = fesknee(&[
+        "fit",
+        "session",
+        session.to_str().unwrap(),
+        "--out",
+        tmp("never.json").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.starts_with("error: ")
+            && err.contains("session.toml: trial[1].start_s: out of time order"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(!tmp("never.json").exists());
+    // A trial too short to calibrate on.
+    let model = tmp("calibrate-model.json");
+    complete_model().save(&model).unwrap();
+    let out = fesknee(&[
+        "validate",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        dir.join("f.csv").to_str().unwrap(),
+        "--calibrate",
+        "30",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the trial has 2 samples: a calibration needs 10 in the probe"),
+        "{err}"
+    );
+}

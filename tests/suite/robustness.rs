@@ -352,3 +352,31 @@ fn the_mat_reader_never_panics() {
         assert!(accepted > 0 && accepted < CASES, "mat: {accepted} accepted");
     }
 }
+
+#[test]
+fn session_reader_never_panics() {
+    let dir = std::env::temp_dir().join(format!("fesknee-fuzz-session-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("p.csv"),
+        "time_s,knee_angle_deg\n0,70\n0.05,69.5\n0.1,68\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("f.csv"),
+        "time_s,knee_angle_deg,pulsewidth_us\n0,5,0\n0.05,5,200\n0.1,6,200\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("prog.csv"),
+        "time_s,pulsewidth_us\n0,0\n1,300\n9,0\n",
+    )
+    .unwrap();
+    let valid = "subject = \"S1\"\n[[trial]]\nkind = \"pendulum\"\nrole = \"fit\"\nfile = \"p.csv\"\nstart_s = 0\n[[trial]]\nkind = \"fes\"\nrole = \"history\"\nprogramme = \"prog.csv\"\nstart_s = 30\n[[trial]]\nname = \"later\"\nkind = \"fes\"\nrole = \"validate\"\nfile = \"f.csv\"\nstart_s = 90.5\n";
+    let path = dir.join("session.toml");
+    never_panics("session", valid, 11, |t| {
+        fesknee::session::Session::parse(t, &path)
+            .map(|s| s.trials.iter().map(|t| t.end_s()).sum::<f64>())
+            .is_ok()
+    });
+}
