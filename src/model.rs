@@ -590,7 +590,7 @@ pub struct TrialScore {
     pub start_s: f64,
     /// The model's fitness at the trial's start (1 without fatigue).
     pub fitness_start: f64,
-    /// The sensor offset (deg) fitted for a fitting FES trial (scored with it).
+    /// The sensor offset (deg) of an FES trial zeroed on its own rest (scored with it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub offset_deg: Option<f64>,
     /// deg²

@@ -70,6 +70,8 @@ pub struct ActiveProblem {
     genes: Vec<Gene>,
 }
 
+/// Samples before the first pulse a trial's own rest needs.
+pub const MIN_REST_SAMPLES: usize = 5;
 /// Nominal pulsewidth range the active model's input covers (µs, SPEC §4.4: 0–500).
 const PULSEWIDTH_RANGE_US: f64 = 500.0;
 /// Angle range the prior's angle terms span (deg): from hanging a little flexed to horizontal.
@@ -166,6 +168,35 @@ impl ActiveProblem {
             passive: passive.clone(),
             rest,
             ..self.clone()
+        })
+    }
+
+    /// The trial's own rest (deg): the median of its samples before the first pulse, if there
+    /// are at least [`MIN_REST_SAMPLES`] of them.
+    pub fn measured_rest_deg(&self) -> Option<f64> {
+        let first = self
+            .programme
+            .pulsewidths_us
+            .iter()
+            .position(|&p| p > 0.0)? as f64
+            / crate::stimulation::PULSE_RATE_HZ;
+        let trial = &self.evaluator.trial;
+        let mut before: Vec<f64> = trial
+            .time_s
+            .iter()
+            .zip(&trial.angle_deg)
+            .filter(|(t, _)| **t < first)
+            .map(|(_, a)| *a)
+            .collect();
+        if before.len() < MIN_REST_SAMPLES {
+            return None;
+        }
+        before.sort_by(f64::total_cmp);
+        let n = before.len();
+        Some(if n % 2 == 1 {
+            before[n / 2]
+        } else {
+            0.5 * (before[n / 2 - 1] + before[n / 2])
         })
     }
 

@@ -26,7 +26,7 @@ use super::Evaluator;
 use super::active_problem::{ActiveProblem, PRIOR_SMOOTHNESS, PriorFrame, Stage2Error};
 use super::schedule::Schedule;
 use super::stage1::{RELEASE_WINDOW_DEG, pendulum_leg};
-use crate::engine::Stepping;
+use crate::engine::{LegSetup, Stepping};
 use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
 use crate::moments::activation::Activation;
 use crate::moments::fatigue::{self, Fatigue, Fatigued};
@@ -37,8 +37,6 @@ use crate::optim::problem::MeanSquare;
 use crate::optim::{Anchored, Gene, LeastSquares, LmConfig, Observer, Outcome, polish};
 use crate::subject::Subject;
 
-/// The sensor offsets a session fit searches (±deg).
-const OFFSET_RANGE_DEG: f64 = 15.0;
 /// The fitness parameters' start (`f_min`, `T_fat`, `T_rec`) before the grid.
 const FATIGUE_START: [f64; 3] = [0.5, 120.0, 600.0];
 /// The grid over SPEC §4.5's fatigue ranges the start is chosen from.
@@ -72,13 +70,17 @@ pub enum Rendering {
     Fuzzy,
 }
 
-/// One FES trial of a fit: its problem, the weight of its residuals, and (in a session) its
-/// entry in the session's stimulation schedule.
+/// One FES trial of a fit: its problem, the weight of its residuals, (in a session) its entry
+/// in the session's stimulation schedule and, when its sensor is zeroed on its own rest, the
+/// measured rest angle (deg).
 #[derive(Clone, Copy)]
 pub struct FesTrial<'a> {
     pub problem: &'a ActiveProblem,
     pub weight: f64,
     pub entry: usize,
+    /// The sensor's offset is then `rest − the candidate's rest angle`: measured = simulated +
+    /// offset (an IMU or goniometer zeroed elsewhere).
+    pub rest_deg: Option<f64>,
 }
 
 /// The muscle-structured problem over one or more [`ActiveProblem`]s (the first gives the
@@ -92,12 +94,12 @@ pub struct MuscleProblem<'a> {
     pub pendulum: Option<&'a PendulumTrial>,
     /// The weight of the pendulum's residuals.
     pub pendulum_weight: f64,
+    /// The passive model is corrected (its table's genes follow the fatigue's); with the
+    /// pendulum when there is one, else on the FES trials alone.
+    pub refine: bool,
     /// In a session fit with fatigue: the stimulation the muscle received, which carries the
     /// fitness from trial to trial (its genes follow the activation stage's).
     pub fatigue: Option<&'a Schedule>,
-    /// Each FES trial's angle sensor offset (deg) is a gene (after the fatigue's): measured =
-    /// simulated + offset.
-    pub offsets: bool,
     frame: PriorFrame,
     correction_nodes: [Vec<f64>; 2],
     genes: Vec<Gene>,
@@ -109,8 +111,6 @@ pub struct MuscleCandidate {
     pub activation: Option<Activation>,
     /// The fitness parameters, in a session fit with fatigue.
     pub fatigue: Option<Fatigue>,
-    /// Each FES trial's sensor offset (deg), in a session fit with offsets.
-    pub offsets_deg: Vec<f64>,
     pub passive: PassiveModel,
     /// The pendulum's release (deg) when the passive model is refined.
     pub release_deg: Option<f64>,
@@ -130,25 +130,26 @@ impl<'a> MuscleProblem<'a> {
             problem,
             weight: 1.0,
             entry: 0,
+            rest_deg: None,
         }];
         Self::with_trials(
             trials,
-            pendulum.map(|p| (p, 1.0)),
-            (None, false),
+            (pendulum.map(|p| (p, 1.0)), pendulum.is_some()),
+            None,
             subject,
             settings,
         )
     }
 
     /// The problem over several FES trials fitted jointly (each with its residual weight) and
-    /// the pendulum (with its weight), the fitness carried through `fatigue`'s schedule when
-    /// given, each FES trial's sensor offset a gene with `offsets`; the start as
-    /// [`MuscleProblem::new`]'s, on the first trial (offsets 0), then the fatigue of a small
-    /// grid over SPEC §4.5's ranges that simulates every trial best.
+    /// the pendulum (with its weight), the passive model corrected with `refine` (on the FES
+    /// trials alone without a pendulum), the fitness carried through `fatigue`'s schedule when
+    /// given; the start as [`MuscleProblem::new`]'s, on the first trial, then the fatigue of a
+    /// small grid over SPEC §4.5's ranges that simulates every trial best.
     pub fn with_trials(
         trials: Vec<FesTrial<'a>>,
-        pendulum: Option<(&'a PendulumTrial, f64)>,
-        (fatigue, offsets): (Option<&'a Schedule>, bool),
+        (pendulum, refine): (Option<(&'a PendulumTrial, f64)>, bool),
+        fatigue: Option<&'a Schedule>,
         subject: &Subject,
         settings: &Stage2Settings,
     ) -> (Self, Vec<f64>) {
@@ -175,24 +176,19 @@ impl<'a> MuscleProblem<'a> {
             genes.extend(fatigue::RANGES.iter().map(|(_, r)| Gene::real(r[0], r[1])));
             tail.extend(FATIGUE_START);
         }
-        if offsets {
-            genes.extend(vec![
-                Gene::real(-OFFSET_RANGE_DEG, OFFSET_RANGE_DEG);
-                trials.len()
-            ]);
-            tail.extend(vec![0.0; trials.len()]);
-        }
         let mut correction_nodes = [Vec::new(), Vec::new()];
-        if let Some(p) = pendulum {
+        if refine {
             let mut evaluators: Vec<&Evaluator> =
                 trials.iter().map(|t| &t.problem.evaluator).collect();
-            evaluators.push(&p.evaluator);
+            evaluators.extend(pendulum.map(|p| &p.evaluator));
             correction_nodes = correction_grid(&evaluators);
             genes.extend(vec![
                 Gene::real(-CORRECTION_RANGE_NM, CORRECTION_RANGE_NM);
                 CORRECTION_NODES * CORRECTION_NODES
             ]);
             tail.extend(vec![0.0; CORRECTION_NODES * CORRECTION_NODES]);
+        }
+        if let Some(p) = pendulum.filter(|_| refine) {
             let a0 = p.evaluator.trial.angle_deg[0];
             genes.push(Gene::real(a0 - RELEASE_WINDOW_DEG, a0 + RELEASE_WINDOW_DEG));
             tail.push(p.release_deg);
@@ -203,8 +199,8 @@ impl<'a> MuscleProblem<'a> {
             rendering: Rendering::Table,
             pendulum,
             pendulum_weight,
+            refine,
             fatigue,
-            offsets,
             frame,
             correction_nodes,
             genes,
@@ -241,6 +237,7 @@ impl<'a> MuscleProblem<'a> {
                 .map(|(t, problem)| FesTrial { problem, ..*t })
                 .collect(),
             pendulum: None,
+            refine: false,
             ..this.clone()
         };
         let best = |candidates: &[Vec<f64>], n: usize| {
@@ -272,21 +269,6 @@ impl<'a> MuscleProblem<'a> {
     pub fn fatigue_genes(&self) -> std::ops::Range<usize> {
         let from = self.stage_genes().end;
         from..from + if self.fatigue.is_some() { 3 } else { 0 }
-    }
-
-    /// The genes of the FES trials' sensor offsets (empty without them).
-    pub fn offset_genes(&self) -> std::ops::Range<usize> {
-        let from = self.fatigue_genes().end;
-        from..from + if self.offsets { self.trials.len() } else { 0 }
-    }
-
-    /// FES trial `i`'s sensor offset (deg) in a gene vector (0 without offsets).
-    fn offset(&self, x: &[f64], i: usize) -> f64 {
-        if self.offsets {
-            x[self.offset_genes().start + i]
-        } else {
-            0.0
-        }
     }
 
     /// The fitness parameters of a gene vector, in a fit with fatigue.
@@ -389,17 +371,17 @@ impl<'a> MuscleProblem<'a> {
     /// vector.
     fn passive(&self, x: &[f64]) -> (PassiveModel, Option<f64>) {
         let mut passive = self.problem.passive.clone();
-        if self.pendulum.is_none() {
+        if !self.refine {
             return (passive, None);
         }
-        let from = self.offset_genes().end;
+        let from = self.fatigue_genes().end;
         let n = CORRECTION_NODES * CORRECTION_NODES;
         passive.correction = Some(MomentTable {
             angle_deg: self.correction_nodes[0].clone(),
             velocity_deg_s: self.correction_nodes[1].clone(),
             moment_nm: x[from..from + n].to_vec(),
         });
-        (passive, Some(x[from + n]))
+        (passive, self.pendulum.map(|_| x[from + n]))
     }
 
     /// The candidate as the model file holds it: the fuzzy model, whatever the rendering.
@@ -410,7 +392,6 @@ impl<'a> MuscleProblem<'a> {
             active,
             activation,
             fatigue: self.fatigue_of(x),
-            offsets_deg: x[self.offset_genes()].to_vec(),
             passive,
             release_deg,
         }
@@ -426,9 +407,9 @@ impl<'a> MuscleProblem<'a> {
             .sum::<usize>()
             + self.pendulum.map_or(0, |p| p.evaluator.trial.time_s.len());
         let k = self.nodes();
-        let correction_from = self.offset_genes().end;
+        let correction_from = self.fatigue_genes().end;
         let correction_to = correction_from
-            + if self.pendulum.is_some() {
+            + if self.refine {
                 CORRECTION_NODES * CORRECTION_NODES
             } else {
                 0
@@ -493,31 +474,36 @@ impl LeastSquares for MuscleProblem<'_> {
             xs.iter().map(|x| self.passive(x)).collect();
         let fitness: Vec<Vec<f64>> = xs.iter().map(|x| self.start_fitness(x)).collect();
         let fes = || {
-            let per_trial: Vec<Vec<Option<Vec<f64>>>> = self
+            let per_trial: Vec<(Vec<Option<Vec<f64>>>, Vec<f64>)> = self
                 .trials
                 .iter()
                 .enumerate()
                 .map(|(i, t)| {
-                    t.problem.evaluator.residuals_all(
-                        candidates
-                            .iter()
-                            .zip(xs)
-                            .zip(&fitness)
-                            .map(|(((passive, _), x), f)| {
-                                t.problem.leg_with(passive, self.active_moment(x, f[i])?)
-                            })
-                            .collect(),
-                    )
+                    let legs: Vec<Option<LegSetup>> = candidates
+                        .iter()
+                        .zip(xs)
+                        .zip(&fitness)
+                        .map(|(((passive, _), x), f)| {
+                            t.problem.leg_with(passive, self.active_moment(x, f[i])?)
+                        })
+                        .collect();
+                    let offsets = legs
+                        .iter()
+                        .map(|l| match (t.rest_deg, l) {
+                            (Some(rest), Some(l)) => rest - l.theta0.to_degrees(),
+                            _ => 0.0,
+                        })
+                        .collect();
+                    (t.problem.evaluator.residuals_all(legs), offsets)
                 })
                 .collect();
             (0..xs.len())
                 .map(|c| {
                     let mut r = Vec::new();
-                    for (i, (trial, t)) in per_trial.iter().zip(&self.trials).enumerate() {
+                    for ((trial, offsets), t) in per_trial.iter().zip(&self.trials) {
                         let mut ri = trial[c].clone()?;
-                        let offset = self.offset(&xs[c], i);
-                        if offset != 0.0 {
-                            ri.iter_mut().for_each(|v| *v += offset);
+                        if offsets[c] != 0.0 {
+                            ri.iter_mut().for_each(|v| *v += offsets[c]);
                         }
                         r.extend(weighted(ri, t.weight));
                     }
@@ -525,7 +511,7 @@ impl LeastSquares for MuscleProblem<'_> {
                 })
                 .collect::<Vec<_>>()
         };
-        let Some(p) = self.pendulum else {
+        let Some(p) = self.pendulum.filter(|_| self.refine) else {
             return fes();
         };
         let pendulum = || {
@@ -597,7 +583,7 @@ pub fn run(
         rendering: Rendering::Fuzzy,
         ..table.clone()
     };
-    let held = fuzzy.stage_genes().start..fuzzy.offset_genes().end;
+    let held = fuzzy.stage_genes().start..fuzzy.fatigue_genes().end;
     let free: Vec<bool> = (0..start.len()).map(|i| !held.contains(&i)).collect();
     let out = polish(
         &Anchored::new(&fuzzy, smooth.best_x.clone(), &free, ridge),

@@ -31,10 +31,6 @@ use crate::subject::Subject;
 /// What keeps a session from being fitted or scored.
 #[derive(Debug, thiserror::Error)]
 pub enum SessionFitError {
-    #[error(
-        "{0}: no fitting pendulum test: a session fit identifies the body and passive moment from one (a session without one is not supported yet)"
-    )]
-    NoPendulum(String),
     #[error("{0}: no fitting FES trial: stage 2 needs at least one stimulated trial to fit")]
     NoFes(String),
     #[error("{0}: the model does not simulate trial `{1}`: it diverges or is invalid")]
@@ -61,7 +57,8 @@ pub struct SessionSettings {
     pub stage2: Stage2Settings,
     /// Identify the muscle's fatigue and recovery (else the fitness stays 1).
     pub fatigue: bool,
-    /// Fit each fitting FES trial's sensor offset (an IMU zeroed elsewhere).
+    /// Zero each FES trial's sensor on its own rest (an IMU zeroed elsewhere): the offset is
+    /// the median of its samples before the first pulse minus the model's rest angle.
     pub offsets: bool,
 }
 
@@ -77,15 +74,16 @@ impl SessionSettings {
 }
 
 /// The simulated angles (deg) of a session trial under a complete model whose fitness starts
-/// at `fitness` (FES: from the model's rest, under the delivered programme, read by a sensor
-/// `offset_deg` off; pendulum: the stage-1 part from the release found near the first sample).
+/// at `fitness` (FES: from the model's rest, under the delivered programme, read with
+/// `rest_offset` by a sensor zeroed on the trial's own rest; pendulum: the stage-1 part from
+/// the release found near the first sample), and the sensor offset (deg) it used.
 pub fn predict_trial(
     model: &ModelFile,
     trial: &SessionTrial,
-    (fitness, offset_deg): (f64, f64),
+    (fitness, rest_offset): (f64, bool),
     subject: &Subject,
     leg: &LegModel,
-) -> Result<(Validation, Vec<f64>), SessionFitError> {
+) -> Result<(Validation, Vec<f64>, Option<f64>), SessionFitError> {
     let failed = || SessionFitError::Failed(model.subject.clone(), trial.name.clone());
     let measured = trial
         .trial
@@ -98,17 +96,18 @@ pub fn predict_trial(
                 ActiveProblem::for_model(series, programme.clone(), subject, leg.clone(), model)?;
             let (v, mut predicted) =
                 predict_complete(&problem, model, fitness).ok_or_else(failed)?;
-            if offset_deg == 0.0 {
-                return Ok((v, predicted));
-            }
-            predicted.iter_mut().for_each(|p| *p += offset_deg);
+            let Some(rest) = problem.measured_rest_deg().filter(|_| rest_offset) else {
+                return Ok((v, predicted, None));
+            };
+            let offset = rest - problem.rest.to_degrees();
+            predicted.iter_mut().for_each(|p| *p += offset);
             let v = measure(
                 Protocol::Fes,
                 &problem.evaluator.trial.angle_deg,
                 &predicted,
                 v.start_deg,
             );
-            Ok((v, predicted))
+            Ok((v, predicted, Some(offset)))
         }
         _ => {
             let (Some(body), Some(passive)) = (&model.body, &model.passive) else {
@@ -131,18 +130,19 @@ pub fn predict_trial(
                 crate::sim::Backend::Rapier,
                 stepping,
             )?;
-            predict_passive(&evaluator, body, passive).ok_or_else(failed)
+            let (v, predicted) = predict_passive(&evaluator, body, passive).ok_or_else(failed)?;
+            Ok((v, predicted, None))
         }
     }
 }
 
 /// Every scored trial of `session` (fit and validate) under `model`, the fitness at each
-/// start walked through the session's stimulation with the model's fatigue; `offsets` gives
-/// the sensor offset (deg) of the trials that have one (by index in the session).
+/// start walked through the session's stimulation with the model's fatigue; with
+/// `rest_offsets`, each FES trial's sensor zeroed on its own rest.
 pub fn score(
     model: &ModelFile,
     session: &Session,
-    offsets: &[(usize, f64)],
+    rest_offsets: bool,
     subject: &Subject,
     leg: &LegModel,
 ) -> Result<Vec<TrialScore>, SessionFitError> {
@@ -154,12 +154,10 @@ pub fn score(
     session
         .trials
         .iter()
-        .enumerate()
         .zip(fitness)
-        .filter(|((_, t), _)| t.role != Role::History)
-        .map(|((i, t), f)| {
-            let offset = offsets.iter().find(|o| o.0 == i).map(|o| o.1);
-            let (v, predicted) = predict_trial(model, t, (f, offset.unwrap_or(0.0)), subject, leg)?;
+        .filter(|(t, _)| t.role != Role::History)
+        .map(|(t, f)| {
+            let (v, predicted, offset) = predict_trial(model, t, (f, rest_offsets), subject, leg)?;
             Ok(TrialScore {
                 offset_deg: offset,
                 name: t.name.clone(),
@@ -186,10 +184,10 @@ pub fn fit(
     settings.stage1.check()?;
     settings.stage2.check()?;
     let file = session.path.display().to_string();
-    let (_, pendulum) = session
+    let pendulum = session
         .with_role(Role::Fit)
-        .find(|(_, t)| t.kind == Kind::Pendulum)
-        .ok_or_else(|| SessionFitError::NoPendulum(file.clone()))?;
+        .map(|(_, t)| t)
+        .find(|t| t.kind == Kind::Pendulum);
     let fes: Vec<(usize, &SessionTrial)> = session
         .with_role(Role::Fit)
         .filter(|(_, t)| t.kind == Kind::Fes)
@@ -199,21 +197,31 @@ pub fn fit(
     }
     let measured = |t: &SessionTrial| TrialSeries::of(t.trial.as_ref().expect("checked on load"));
 
-    // Stage 1 on the pendulum test.
-    let problem =
-        PassiveProblem::for_settings(measured(pendulum), subject, leg.clone(), &settings.stage1)?;
-    let mut observer = progress("stage 1 fit", settings.stage1.progress_length());
-    let result = stage1::fit_runs(
-        &problem,
-        subject,
-        &settings.stage1,
-        1,
-        &pendulum.source,
-        None,
-        observer.as_mut(),
-    )?;
-    drop(observer);
-    let stage1_model = result.model(subject);
+    // Stage 1 on the pendulum test; without one, the subject's nominal body and a regular
+    // fuzzy passive model that stage 2's correction reshapes on the FES trials.
+    let stage1 = match pendulum {
+        Some(p) => {
+            let problem =
+                PassiveProblem::for_settings(measured(p), subject, leg.clone(), &settings.stage1)?;
+            let mut observer = progress("stage 1 fit", settings.stage1.progress_length());
+            let result = stage1::fit_runs(
+                &problem,
+                subject,
+                &settings.stage1,
+                1,
+                &p.source,
+                None,
+                observer.as_mut(),
+            )?;
+            drop(observer);
+            Some((problem, result))
+        }
+        None => None,
+    };
+    let stage1_model = match &stage1 {
+        Some((_, result)) => result.model(subject),
+        None => nominal_model(subject),
+    };
 
     // Stage 2 on every fitting FES trial and the pendulum together.
     let s2 = &settings.stage2;
@@ -230,15 +238,22 @@ pub fn fit(
             )
         })
         .collect::<Result<_, _>>()?;
-    let pendulum_trial = PendulumTrial {
-        evaluator: problem.evaluator.with_stepping(s2.stepping()),
-        release_deg: result.candidate.release_deg,
-    };
     let refined = s2.passive == PassiveFit::Refined;
+    let pendulum_trial = stage1
+        .as_ref()
+        .filter(|_| refined)
+        .map(|(problem, result)| PendulumTrial {
+            evaluator: problem.evaluator.with_stepping(s2.stepping()),
+            release_deg: result.candidate.release_deg,
+        });
     let counts: Vec<usize> = problems
         .iter()
         .map(|p| p.evaluator.trial.time_s.len())
-        .chain(refined.then_some(pendulum_trial.evaluator.trial.time_s.len()))
+        .chain(
+            pendulum_trial
+                .as_ref()
+                .map(|p| p.evaluator.trial.time_s.len()),
+        )
         .collect();
     let weights = trial_weights(&counts);
     let trials: Vec<FesTrial> = problems
@@ -249,13 +264,19 @@ pub fn fit(
             problem,
             weight,
             entry: *entry,
+            rest_deg: problem.measured_rest_deg().filter(|_| settings.offsets),
         })
         .collect();
     let schedule = Schedule::of(session);
     let (table, start) = MuscleProblem::with_trials(
         trials,
-        refined.then(|| (&pendulum_trial, weights[weights.len() - 1])),
-        (settings.fatigue.then_some(&schedule), settings.offsets),
+        (
+            pendulum_trial
+                .as_ref()
+                .map(|p| (p, weights[weights.len() - 1])),
+            refined,
+        ),
+        settings.fatigue.then_some(&schedule),
         subject,
         s2,
     );
@@ -272,12 +293,7 @@ pub fn fit(
         fatigue: candidate.fatigue,
         ..stage1_model
     };
-    let offsets: Vec<(usize, f64)> = fes
-        .iter()
-        .map(|(i, _)| *i)
-        .zip(candidate.offsets_deg.iter().copied())
-        .collect();
-    let scores = score(&model, session, &offsets, subject, leg)?;
+    let scores = score(&model, session, settings.offsets, subject, leg)?;
     let fes_fit: Vec<&TrialScore> = scores
         .iter()
         .filter(|s| s.role == Role::Fit && s.kind == Kind::Fes)
@@ -292,27 +308,25 @@ pub fn fit(
         data: file.clone(),
         stimulation: "the session's programmes".into(),
         mse,
-        pendulum: refined.then(|| pendulum.source.clone()),
-        pendulum_mse: refined
-            .then(|| {
-                scores
-                    .iter()
-                    .find(|s| s.name == pendulum.name)
-                    .map(|s| s.mse)
-            })
-            .flatten(),
+        pendulum: pendulum_trial
+            .as_ref()
+            .and(pendulum)
+            .map(|p| p.source.clone()),
+        pendulum_mse: pendulum_trial
+            .as_ref()
+            .and(pendulum)
+            .and_then(|p| scores.iter().find(|s| s.name == p.name))
+            .map(|s| s.mse),
         rest_deg: rest,
         evaluations: out.evaluations,
         history: out.history,
         front: Vec::new(),
         pruning: None,
     });
-    let stage1_x = problem.encode(&result.candidate);
-    let names: Vec<String> = fes.iter().map(|(_, t)| t.name.clone()).collect();
+    let stage1_x = stage1.as_ref().map(|(p, r)| (p, p.encode(&r.candidate)));
     let (estimates, correlated) = identified(
-        (&problem, &stage1_x),
+        stage1_x.as_ref().map(|(p, x)| (*p, x.as_slice())),
         (&table, &start, &out.best_x, s2),
-        &names,
     );
     model.session = Some(SessionRecord {
         file,
@@ -323,6 +337,26 @@ pub fn fit(
     Ok(model)
 }
 
+/// The stage-1 model of a session without a pendulum test: the subject's nominal body (not
+/// identified) and the regular fuzzy passive partition of SPEC §3.2 at 1 Nm over ±90° and
+/// ±300 deg/s, which stage 2's correction reshapes where the FES trials swing.
+fn nominal_model(subject: &Subject) -> ModelFile {
+    use crate::moments::fuzzy::{MfShape, PassiveModel};
+    ModelFile {
+        subject: subject.name.clone(),
+        segments: Some(subject.segments.clone()),
+        body: Some(subject.body()),
+        passive: Some(PassiveModel::regular(
+            MfShape::Tri,
+            1.0 / 90.0,
+            1.0 / 300.0,
+            1.0,
+            1.0,
+        )),
+        ..Default::default()
+    }
+}
+
 /// Correlations at least this strong say the data cannot separate two parameters.
 pub const INSEPARABLE: f64 = 0.9;
 
@@ -331,9 +365,8 @@ pub const INSEPARABLE: f64 = 0.9;
 /// (stage 2's, on the smooth form with its ridges, at the fit), and the pairs of them the
 /// data cannot separate (|correlation| ≥ [`INSEPARABLE`]).
 fn identified(
-    (stage1, x1): (&PassiveProblem, &[f64]),
+    stage1: Option<(&PassiveProblem, &[f64])>,
     (table, start, x2, settings): (&MuscleProblem<'_>, &[f64], &[f64], &Stage2Settings),
-    names: &[String],
 ) -> (Vec<Estimate>, Vec<Correlation>) {
     use crate::optim::{Anchored, Uncertainty};
     const STEP: f64 = 1e-3;
@@ -353,7 +386,9 @@ fn identified(
             }
         }
     };
-    if let Some(u) = Uncertainty::at(stage1, x1, STEP) {
+    if let Some((stage1, x1, u)) =
+        stage1.and_then(|(p, x)| Some((p, x, Uncertainty::at(p, x, STEP)?)))
+    {
         let body = |x: &[f64]| stage1.decode(x).body;
         type Combination = (&'static str, fn(&crate::subject::BodyParams) -> f64);
         let combinations: [Combination; 3] = [
@@ -405,11 +440,6 @@ fn identified(
                 .into_iter()
                 .zip(fatigue),
         );
-        let offsets: Vec<String> = names
-            .iter()
-            .map(|n| format!("sensor offset of {n} (deg)"))
-            .collect();
-        named.extend(offsets.iter().map(String::as_str).zip(table.offset_genes()));
         for &(name, g) in &named {
             estimates.push(Estimate {
                 name: name.into(),

@@ -322,8 +322,9 @@ pub struct FitSessionArgs {
     /// Fit without muscle fatigue (the fitness stays 1), for comparison.
     #[arg(long)]
     pub no_fatigue: bool,
-    /// Fit no sensor offsets (by default each fitting FES trial's angle offset is fitted, as
-    /// for an IMU zeroed elsewhere).
+    /// Do not zero each FES trial's sensor on its own rest (by default its offset, as of an IMU
+    /// zeroed elsewhere, is the median of its samples before the first pulse minus the model's
+    /// rest angle).
     #[arg(long)]
     pub no_offsets: bool,
     #[arg(long, default_value_t = 1)]
