@@ -20,6 +20,13 @@ pub enum ModelError {
     },
     #[error("{path}: not a fesknee model file: {message}")]
     Parse { path: PathBuf, message: String },
+    /// A field that parses but makes no sense (a negative mass, a table of the wrong size…).
+    #[error("{path}: field `{field}`: {message}")]
+    Invalid {
+        path: PathBuf,
+        field: String,
+        message: String,
+    },
     #[error("{path}: cannot write: {source}")]
     Write {
         path: PathBuf,
@@ -110,20 +117,50 @@ impl ModelFile {
         Self::parse(&text, path)
     }
 
-    /// Parses a model file's JSON (and checks the passive correction table's nodes); `path`
+    /// Parses a model file's JSON and checks every field ([`ModelFile::validate`]); `path`
     /// labels errors.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ModelError> {
-        let error = |message: String| ModelError::Parse {
+        let model: Self = serde_json::from_str(text).map_err(|e| ModelError::Parse {
             path: path.to_path_buf(),
-            message,
-        };
-        let model: Self = serde_json::from_str(text).map_err(|e| error(e.to_string()))?;
-        if let Some(table) = model.passive.as_ref().and_then(|p| p.correction.as_ref()) {
-            table
-                .validate()
-                .map_err(|e| error(format!("passive.correction: {e}")))?;
-        }
+            message: e.to_string(),
+        })?;
+        model
+            .validate()
+            .map_err(|(field, message)| ModelError::Invalid {
+                path: path.to_path_buf(),
+                field,
+                message,
+            })?;
         Ok(model)
+    }
+
+    /// Every part checked as a subject file is (SPEC §5): numbers finite, physical ones
+    /// positive and within the physiological ranges of [`SEGMENTS`], [`BODY`] and
+    /// [`ACTIVATION`], every table of its size; the error is the
+    /// field (`body.m1`, `passive.correction`, …) and what it must be. One function per part.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        if let Some(s) = &self.segments {
+            validate_segments(s)?;
+        }
+        if let Some(b) = &self.body {
+            validate_body(b, self.segments.as_ref())?;
+        }
+        if let Some(p) = &self.passive {
+            validate_passive(p)?;
+        }
+        if let Some(a) = &self.activation {
+            validate_activation(a)?;
+        }
+        if let Some(a) = &self.active {
+            validate_active(a, self.activation.as_ref())?;
+        }
+        if let Some(f) = &self.stage1 {
+            validate_stage1(f)?;
+        }
+        if let Some(f) = &self.stage2 {
+            validate_stage2(f)?;
+        }
+        Ok(())
     }
 
     pub fn save(&self, path: &Path) -> Result<(), ModelError> {
@@ -133,6 +170,178 @@ impl ModelFile {
             source,
         })
     }
+}
+
+/// A range a model file's field must lie in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
+    pub field: &'static str,
+    pub min: f64,
+    pub max: f64,
+    pub unit: &'static str,
+}
+
+const fn range(field: &'static str, min: f64, max: f64, unit: &'static str) -> Range {
+    Range {
+        field,
+        min,
+        max,
+        unit,
+    }
+}
+
+impl Range {
+    /// `value` finite and within the range, or the field and what it must be.
+    fn check(&self, value: f64) -> Result<(), (String, String)> {
+        if value.is_finite() && (self.min..=self.max).contains(&value) {
+            Ok(())
+        } else {
+            Err((
+                self.field.to_string(),
+                format!(
+                    "must be a number in [{}, {}] {}, got {value}",
+                    self.min, self.max, self.unit
+                ),
+            ))
+        }
+    }
+}
+
+/// What a model file's segments, body and activation may hold. Wide physiological ranges
+/// around the search ranges of SPEC §5 (a subject file sets its own ranges, so a model is held
+/// to what a leg can be, not to one subject's ranges): segment lengths of children and adults;
+/// shank and foot masses from a 20 kg child to a 200 kg adult (de Leva 1996: 4.3 % and 1.4 %
+/// of the body mass, with margin); `I1` from a child's shank to twice SPEC §5's 0.58 kg m²
+/// (its Lebiedowska range) and more; the activation stage of SPEC §3.6 within what a muscle
+/// and the stimulator's 0–500 µs do (SPEC §5's defaults: τ in [0.05, 0.60] s, δ in
+/// [0, 0.12] s).
+pub const SEGMENTS: [Range; 3] = [
+    range("segments.thigh_length_m", 0.2, 0.8, "m"),
+    range("segments.shank_length_m", 0.2, 0.7, "m"),
+    range("segments.foot_length_m", 0.1, 0.4, "m"),
+];
+/// See [`SEGMENTS`]: m1, m2, I1, r1, r2, q2 (SPEC §2.1).
+pub const BODY: [Range; 6] = [
+    range("body.m1", 0.5, 15.0, "kg"),
+    range("body.m2", 0.1, 5.0, "kg"),
+    range("body.i1", 0.001, 3.0, "kg m²"),
+    range("body.r1", 0.01, 0.7, "m"),
+    range("body.r2", 0.001, 0.3, "m"),
+    range("body.q2", 0.2, 0.7, "m"),
+];
+/// See [`SEGMENTS`]: τ, δ, recruitment threshold and scale.
+pub const ACTIVATION: [Range; 4] = [
+    range("activation.time_constant_s", 0.001, 5.0, "s"),
+    range("activation.delay_s", 0.0, 1.0, "s"),
+    range("activation.threshold_us", 0.0, 500.0, "µs"),
+    range("activation.scale_us", 0.1, 10_000.0, "µs"),
+];
+
+/// Each value within its range.
+fn within(ranges: &[Range], values: &[f64]) -> Result<(), (String, String)> {
+    ranges.iter().zip(values).try_for_each(|(r, &v)| r.check(v))
+}
+
+fn validate_segments(s: &Segments) -> Result<(), (String, String)> {
+    within(
+        &SEGMENTS,
+        &[s.thigh_length_m, s.shank_length_m, s.foot_length_m],
+    )
+}
+
+/// The body's parameters, the shank COM on the shank, and `q2` the segments' shank length.
+fn validate_body(b: &BodyParams, segments: Option<&Segments>) -> Result<(), (String, String)> {
+    within(&BODY, &[b.m1, b.m2, b.i1, b.r1, b.r2, b.q2])?;
+    if b.r1 >= b.q2 {
+        return Err((
+            "body.r1".into(),
+            format!(
+                "the shank's centre of mass must lie on the shank, below q2 = {} m, got {} m",
+                b.q2, b.r1
+            ),
+        ));
+    }
+    if let Some(s) = segments
+        && (b.q2 - s.shank_length_m).abs() > 1e-9
+    {
+        return Err((
+            "body.q2".into(),
+            format!(
+                "must be segments.shank_length_m = {} m, got {} m",
+                s.shank_length_m, b.q2
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The fuzzy system (five terms a variable, 25 weights in [0, 1], positive scaling factors,
+/// valid membership functions) and the correction table.
+fn validate_passive(p: &PassiveModel) -> Result<(), (String, String)> {
+    p.fis().map_err(|e| ("passive".into(), e.to_string()))?;
+    if let Some(table) = &p.correction {
+        table
+            .validate()
+            .map_err(|e| ("passive.correction".into(), e))?;
+    }
+    Ok(())
+}
+
+fn validate_activation(a: &Activation) -> Result<(), (String, String)> {
+    within(
+        &ACTIVATION,
+        &[a.time_constant_s, a.delay_s, a.threshold_us, a.scale_us],
+    )
+}
+
+/// The fuzzy system as it runs: its rules' terms and weights, the scaling factors, and with
+/// an activation stage the activation's universe.
+fn validate_active(
+    a: &ActiveModel,
+    activation: Option<&Activation>,
+) -> Result<(), (String, String)> {
+    a.knee_moment(activation)
+        .map(|_| ())
+        .map_err(|e| ("active".into(), e.to_string()))
+}
+
+/// A non-negative, finite MSE (deg²) and an angle within ±180°.
+fn validate_record(
+    part: &str,
+    mse: &[(&str, f64)],
+    angle: (&str, f64),
+) -> Result<(), (String, String)> {
+    if let Some((field, v)) = mse.iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+        return Err((
+            format!("{part}.{field}"),
+            format!("must be a finite number >= 0 deg², got {v}"),
+        ));
+    }
+    if !(angle.1.is_finite() && angle.1.abs() <= 180.0) {
+        return Err((
+            format!("{part}.{}", angle.0),
+            format!("must be within ±180°, got {}", angle.1),
+        ));
+    }
+    Ok(())
+}
+
+fn validate_stage1(f: &Stage1Fit) -> Result<(), (String, String)> {
+    f.settings
+        .check()
+        .map_err(|e| ("stage1.settings".into(), e.to_string()))?;
+    validate_record("stage1", &[("mse", f.mse)], ("release_deg", f.release_deg))
+}
+
+fn validate_stage2(f: &Stage2Fit) -> Result<(), (String, String)> {
+    f.settings
+        .check()
+        .map_err(|e| ("stage2.settings".into(), e.to_string()))?;
+    let mut mse = vec![("mse", f.mse)];
+    if let Some(p) = f.pendulum_mse {
+        mse.push(("pendulum_mse", p));
+    }
+    validate_record("stage2", &mse, ("rest_deg", f.rest_deg))
 }
 
 /// Which optimiser fits stage 1.

@@ -181,7 +181,9 @@ impl Trial {
         Ok(trial)
     }
 
-    /// The CSV text: comments, header, rows (time to µs, angle to 0.01°, pulsewidth to 1 µs).
+    /// The CSV text: comments, header, rows. Each value is written as it is held (in its
+    /// shortest exact form, to 9 decimals at most), so a trial keeps its source's precision: a
+    /// goniometer's 0.01° (`experiment`), a lab file's 4 decimals (`import`).
     pub fn to_csv(&self) -> String {
         let mut out = String::with_capacity(24 * (self.len() + 4));
         for c in &self.comments {
@@ -198,12 +200,12 @@ impl Trial {
         for i in 0..self.len() {
             let _ = write!(
                 out,
-                "{},{:.2}",
-                fmt_time(self.time_s[i]),
-                self.knee_angle_deg[i]
+                "{},{}",
+                fmt_number(self.time_s[i]),
+                fmt_number(self.knee_angle_deg[i])
             );
             if let Some(pw) = &self.pulsewidth_us {
-                let _ = write!(out, ",{:.0}", pw[i]);
+                let _ = write!(out, ",{}", fmt_number(pw[i]));
             }
             out.push('\n');
         }
@@ -218,13 +220,18 @@ impl Trial {
     }
 }
 
-/// Time with up to six decimals, trailing zeros dropped (`0.05`, `12`).
-fn fmt_time(t: f64) -> String {
-    let s = format!("{t:.6}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s.is_empty() || s == "-" {
-        "0".into()
-    } else {
-        s.into()
+/// `x` in its shortest exact form (`0.05`, `12`, `77.6544`), or rounded to 9 decimals when
+/// that is longer: below any instrument's resolution, it drops the last bits of arithmetic
+/// (`90 − 23.4561` is `66.54390000000001` in binary floating point).
+fn fmt_number(x: f64) -> String {
+    let s = x.to_string();
+    match s.split_once('.') {
+        Some((_, decimals)) if decimals.len() > 9 => {
+            let s = format!("{x:.9}");
+            let s = s.trim_end_matches('0').trim_end_matches('.');
+            if s == "-0" { "0".into() } else { s.into() }
+        }
+        _ if x == 0.0 => "0".into(),
+        _ => s,
     }
 }

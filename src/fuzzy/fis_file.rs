@@ -5,7 +5,9 @@
 
 use std::fmt::Write as _;
 
-use super::{Clause, Connective, Fis, FisError, Inference, Mf, Rule, Term, Variable};
+use super::{
+    Clause, Connective, Fis, FisError, Inference, MAX_INPUTS, MAX_TERMS, Mf, Rule, Term, Variable,
+};
 
 /// The `.fis` text of `fis`. Numbers are written in their shortest exact form, so an import
 /// gives back the same system bit for bit.
@@ -189,7 +191,23 @@ pub fn from_fis(text: &str, path: &str) -> Result<Fis, FisError> {
         v.parse()
             .map_err(|_| err(line, format!("{key} must be a whole number, got `{v}`")))
     };
+    // Counts are checked against what the file holds before anything is read by them: a
+    // damaged count (`NumMFs=999999999999999`) is an error, never an allocation.
     let (n_in, n_out) = (count("NumInputs")?, count("NumOutputs")?);
+    let inputs_held = sections
+        .iter()
+        .filter(|s| s.name.starts_with("Input"))
+        .count();
+    if n_in == 0 || n_in > MAX_INPUTS.min(inputs_held) {
+        let line = system.get("NumInputs", &err)?.1;
+        return Err(err(
+            line,
+            format!(
+                "NumInputs={n_in}, but a system has 1 to {MAX_INPUTS} inputs and the file has \
+                 {inputs_held} [Input] sections"
+            ),
+        ));
+    }
     if n_out != 1 {
         let line = system.get("NumOutputs", &err)?.1;
         return Err(err(
@@ -214,6 +232,20 @@ pub fn from_fis(text: &str, path: &str) -> Result<Fis, FisError> {
         let n: usize = n
             .parse()
             .map_err(|_| err(nline, format!("NumMFs must be a whole number, got `{n}`")))?;
+        let held = s
+            .entries
+            .iter()
+            .filter(|(k, _, _)| k.starts_with("MF"))
+            .count();
+        if n == 0 || n > MAX_TERMS.min(held) {
+            return Err(err(
+                nline,
+                format!(
+                    "NumMFs={n}, but a variable has 1 to {MAX_TERMS} terms and [{section}] has \
+                     {held} MF lines"
+                ),
+            ));
+        }
         let mut terms = Vec::with_capacity(n);
         for j in 1..=n {
             let (v, line) = s.get(&format!("MF{j}"), &err)?;
@@ -238,19 +270,19 @@ pub fn from_fis(text: &str, path: &str) -> Result<Fis, FisError> {
         .map(|i| variable(&format!("Input{i}")))
         .collect::<Result<Vec<_>, _>>()?;
     let output = variable("Output1")?;
-    let rules = rule_lines
-        .iter()
-        .map(|&(line, t)| parse_rule(t, n_in).map_err(|m| err(line, m)))
-        .collect::<Result<Vec<_>, _>>()?;
     if let Ok(n) = count("NumRules")
-        && n != rules.len()
+        && n != rule_lines.len()
     {
         let line = system.get("NumRules", &err)?.1;
         return Err(err(
             line,
-            format!("NumRules={n} but [Rules] has {}", rules.len()),
+            format!("NumRules={n} but [Rules] has {}", rule_lines.len()),
         ));
     }
+    let rules = rule_lines
+        .iter()
+        .map(|&(line, t)| parse_rule(t, n_in).map_err(|m| err(line, m)))
+        .collect::<Result<Vec<_>, _>>()?;
     Fis::new(unquote(name), inputs, output, rules)
         .and_then(|f| f.with_inference(inference))
         .map_err(|e| err(system.line, e.to_string()))
@@ -276,7 +308,7 @@ fn parse_rule(t: &str, n_in: usize) -> Result<Rule, String> {
             Ok(match v {
                 0 => Clause::Any,
                 v if v > 0 => Clause::Is(v as usize - 1),
-                v => Clause::IsNot((-v) as usize - 1),
+                v => Clause::IsNot(v.unsigned_abs() as usize - 1),
             })
         })
         .collect::<Result<Vec<_>, String>>()?;

@@ -107,14 +107,14 @@ impl Fis {
                     return Err(invalid(format!(
                         "rule {n}: input `{}` has no term {}",
                         v.name,
-                        t + 1
+                        u128::from(t as u64) + 1
                     )));
                 }
             }
             if rule.consequent >= output.terms.len() {
                 return Err(invalid(format!(
                     "rule {n}: output has no term {}",
-                    rule.consequent + 1
+                    u128::from(rule.consequent as u64) + 1
                 )));
             }
             if !(0.0..=1.0).contains(&rule.weight) {

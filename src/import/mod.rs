@@ -1,11 +1,13 @@
-//! Trials from the files labs have, each read by a well-kept crate or a small text reader:
-//! OpenSim motion files ([`mot`]: `.mot`, `.sto`) and MATLAB files ([`mat`]: `.mat`, level
-//! 5). C3D motion capture is recognised and refused with the reason: the one Rust reader
-//! (`c3dio` 0.8) panics on about 2 % of damaged files. Every import ends in a trial of SPEC §6: time from its
-//! first sample, the knee angle from the hanging vertical with extension positive (SPEC §1),
+//! Trials from the files labs have, each read by a well-kept crate or a small reader of our
+//! own: OpenSim motion files ([`mot`]: `.mot`, `.sto`), MATLAB files ([`mat`]: `.mat`, level
+//! 5) and C3D motion capture ([`c3d`], read from the format description: the one Rust
+//! reader, `c3dio` 0.8, panics on about 2 % of damaged files). Every import ends in a trial
+//! of SPEC §6: the knee angle from the hanging vertical with extension positive (SPEC §1),
 //! and the trial reader's checks (time increasing, angles within ±180°, an hour at most).
-//! Samples are kept as the file has them: a trial need not be uniform, so nothing is resampled.
+//! Samples are kept as the file has them, to the file's precision: a trial need not be
+//! uniform, so nothing is resampled, and nothing is rounded.
 
+pub mod c3d;
 pub mod mat;
 pub mod mot;
 
@@ -33,11 +35,6 @@ pub enum ImportError {
     /// not numeric, of the wrong shape) or cannot be read as its format.
     #[error("{path}: {reason}")]
     Content { path: PathBuf, reason: String },
-    #[error(
-        "{path}: C3D files are not read yet (the one Rust C3D reader, c3dio 0.8, panics on \
-         damaged files); export the knee angle to .mat, .mot or our trial CSV"
-    )]
-    C3dUnsupported { path: PathBuf },
     #[error("{path}: {option} does not apply to {kind} files ({reason})")]
     Option {
         path: PathBuf,
@@ -49,7 +46,7 @@ pub enum ImportError {
     Csv(#[from] crate::trial::TrialError),
 }
 
-/// Where the knee angle of a `.mat` file is measured from.
+/// Where the knee angle of a `.mat` or `.c3d` file is measured from.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum AngleFrom {
     /// 0° with the shank hanging (SPEC §1).
@@ -62,10 +59,12 @@ pub enum AngleFrom {
 /// How to read a lab file into a trial. `angle`, `time` and `pulsewidth` name the source of
 /// each column in the file's own terms: an OpenSim coordinate (`angle` only); a `.mat`
 /// variable (a vector), a column `VAR:K` of a matrix, or a column `K` of the file's only
-/// matrix.
+/// matrix; a C3D point `POINT[:AXIS]` (`angle`) or analog channel (`analog`, `pulsewidth`).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ImportOptions {
     pub angle: Option<String>,
+    /// A C3D analog channel holding the knee angle (instead of a point's `angle`).
+    pub analog: Option<String>,
     pub time: Option<String>,
     pub pulsewidth: Option<String>,
     pub angle_from: AngleFrom,
@@ -103,15 +102,16 @@ impl ImportOptions {
         ]
     }
 
-    /// Refuses the options a file kind has no use for, naming them.
+    /// Refuses the options a file kind has no use for, naming them and saying why.
     fn only(
         &self,
         path: &Path,
-        kind: &'static str,
+        (kind, reason): (&'static str, &'static str),
         allowed: &[&'static str],
     ) -> Result<(), ImportError> {
         let given = [
             ("--angle", self.angle.is_some()),
+            ("--analog", self.analog.is_some()),
             ("--time", self.time.is_some()),
             ("--pulsewidth", self.pulsewidth.is_some()),
             ("--angle-from", self.angle_from != AngleFrom::Vertical),
@@ -126,13 +126,7 @@ impl ImportOptions {
                 path: path.to_path_buf(),
                 option,
                 kind,
-                reason: match kind {
-                    "trial CSV" => "it is already a trial",
-                    _ => {
-                        "it holds time and coordinates by name, in OpenSim's convention; \
-                         --angle names the coordinate"
-                    }
-                },
+                reason,
             }),
             None => Ok(()),
         }
@@ -172,17 +166,57 @@ pub fn is_motion_file(path: &Path) -> bool {
 pub fn load_trial(path: &Path, options: &ImportOptions) -> Result<Trial, ImportError> {
     match FileKind::of(path) {
         FileKind::TrialCsv => {
-            options.only(path, "trial CSV", &[])?;
+            options.only(path, ("trial CSV", "it is already a trial"), &[])?;
             Ok(Trial::load(path)?)
         }
         FileKind::Motion => {
-            options.only(path, "OpenSim motion", &["--angle"])?;
+            options.only(
+                path,
+                (
+                    "OpenSim motion",
+                    "it holds time and coordinates by name, in OpenSim's convention; --angle \
+                     names the coordinate",
+                ),
+                &["--angle"],
+            )?;
             load_mot(path, options.angle.as_deref())
         }
-        FileKind::Matlab => mat::read_mat(&read_bytes(path)?, path, options),
-        FileKind::C3d => Err(ImportError::C3dUnsupported {
-            path: path.to_path_buf(),
-        }),
+        FileKind::Matlab => {
+            options.only(
+                path,
+                (
+                    "MATLAB",
+                    "it holds variables, not channels; --angle names the variable or column",
+                ),
+                &[
+                    "--angle",
+                    "--time",
+                    "--pulsewidth",
+                    "--angle-from",
+                    "--flexion-positive",
+                    "--radians",
+                ],
+            )?;
+            mat::read_mat(&read_bytes(path)?, path, options)
+        }
+        FileKind::C3d => {
+            options.only(
+                path,
+                (
+                    "C3D",
+                    "its time comes from the file's point and analog rates",
+                ),
+                &[
+                    "--angle",
+                    "--analog",
+                    "--pulsewidth",
+                    "--angle-from",
+                    "--flexion-positive",
+                    "--radians",
+                ],
+            )?;
+            c3d::read_c3d(&read_bytes(path)?, path, options)
+        }
     }
 }
 

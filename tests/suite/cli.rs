@@ -233,6 +233,9 @@ fn fit_validate_and_export_a_passive_model_on_a_tiny_budget() {
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.starts_with(&format!(r#"<svg width="{w}" height="{h}""#)));
     assert!(text.contains("measured") && text.contains("residual"));
+    // Titled by the files' names, as a paper's figure: no temporary directory in it.
+    assert!(text.contains("fit.json on short.csv: MSE"), "{text}");
+    assert!(!text.contains(&*std::env::temp_dir().to_string_lossy()));
     // A checkpoint holds one run: several runs with one are refused clearly.
     let out = fesknee(&[
         "fit",
@@ -670,5 +673,221 @@ fn a_mat_pendulum_measured_from_the_horizontal_fits_and_validates_directly() {
             "pendulum.mat: --angle: no numeric variable `knee` (its numeric variables: pendulum ("
         ),
         "{err}"
+    );
+}
+
+/// The one `error:` line of a failed run.
+fn one_error_line(out: &std::process::Output) -> String {
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.starts_with("error: "), "{err}");
+    err
+}
+
+#[test]
+fn huge_counts_and_impossible_bodies_give_one_error_line_naming_the_file_and_field() {
+    // A .fis whose NumMFs would allocate 64 PB: an error, not an abort.
+    let model = ModelFile {
+        subject: "S1".into(),
+        passive: Some(PassiveModel::regular(MfShape::Tri, 0.01, 0.005, 10.0, 1.0)),
+        ..Default::default()
+    };
+    let json = tmp("huge.json");
+    model.save(&json).unwrap();
+    let fis = tmp("huge.fis");
+    assert!(
+        fesknee(&[
+            "fis",
+            "export",
+            json.to_str().unwrap(),
+            "--out",
+            fis.to_str().unwrap()
+        ])
+        .status
+        .success()
+    );
+    let text = std::fs::read_to_string(&fis).unwrap();
+    let line = text
+        .lines()
+        .position(|l| l == "NumMFs=5")
+        .map(|i| i + 1)
+        .unwrap();
+    std::fs::write(&fis, text.replacen("NumMFs=5", "NumMFs=999999999999999", 1)).unwrap();
+    for args in [
+        vec!["fis", "show", fis.to_str().unwrap()],
+        vec!["fis", "eval", fis.to_str().unwrap(), "--inputs", "in.csv"],
+    ] {
+        let err = one_error_line(&fesknee(&args));
+        assert!(
+            err.ends_with(&format!(
+                "huge.fis:{line}: NumMFs=999999999999999, but a variable has 1 to 16 terms and \
+                 [Input1] has 5 MF lines\n"
+            )),
+            "{err}"
+        );
+    }
+    std::fs::write(
+        &fis,
+        text.replacen("NumRules=25", "NumRules=999999999999999", 1),
+    )
+    .unwrap();
+    let err = one_error_line(&fesknee(&["fis", "show", fis.to_str().unwrap()]));
+    assert!(
+        err.contains("huge.fis:7: NumRules=999999999999999 but [Rules] has 25"),
+        "{err}"
+    );
+    // A model whose shank weighs −3.4 kg.
+    let mut bad = complete_model();
+    bad.body.as_mut().unwrap().m1 = -3.4;
+    let path = tmp("negative-mass.json");
+    bad.save(&path).unwrap();
+    for args in [
+        vec![
+            "validate",
+            "--model",
+            path.to_str().unwrap(),
+            "--data",
+            "t.csv",
+        ],
+        vec!["control", "--model", path.to_str().unwrap()],
+    ] {
+        let err = one_error_line(&fesknee(&args));
+        assert!(
+            err.contains(
+                "negative-mass.json: field `body.m1`: must be a number in [0.5, 15] kg, got -3.4"
+            ),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn a_c3d_pendulum_fits_validates_and_imports_like_a_mat_one() {
+    use crate::c3d::c3dw::{Point, Writer};
+    use fesknee::import::c3d::Processor;
+    // A pendulum trial, as Vicon writes a knee angle: a point `LKneeAngles` whose X is the
+    // flexion from full extension (flexion positive), at 20 Hz, floats on an Intel processor.
+    let csv = tmp("c3d-source.csv");
+    let out = fesknee(&[
+        "experiment",
+        "pendulum",
+        "--duration",
+        "3",
+        "--seed",
+        "9",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let trial = fesknee::trial::Trial::load(&csv).unwrap();
+    let writer = Writer {
+        processor: Processor::Intel,
+        scale: -0.01,
+        point_rate: 20.0,
+        first_frame: 1,
+        per_frame: 1,
+        gen_scale: 1.0,
+    };
+    let angles = Point {
+        label: "LKneeAngles",
+        frames: trial
+            .knee_angle_deg
+            .iter()
+            .map(|a| Some([90.0 - a, 0.0, 0.0]))
+            .collect(),
+    };
+    let c3d = tmp("pendulum.c3d");
+    std::fs::write(&c3d, writer.file(&[angles], &[])).unwrap();
+    let from_c3d = [
+        "--data",
+        c3d.to_str().unwrap(),
+        "--angle",
+        "LKneeAngles",
+        "--flexion-positive",
+        "--angle-from",
+        "horizontal",
+    ];
+    let model = tmp("c3d-fit.json");
+    let mut args = vec![
+        "fit",
+        "passive",
+        "--out",
+        model.to_str().unwrap(),
+        "--dynamics",
+        "rigid",
+        "--optimizer",
+        "cmaes",
+        "--generations",
+        "2",
+        "--dt",
+        "0.002",
+    ];
+    args.extend(from_c3d);
+    let out = fesknee(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let validate = |data: &[&str]| -> f64 {
+        let mut args = vec!["validate", "--model", model.to_str().unwrap(), "--json"];
+        args.extend(data);
+        let out = fesknee(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["mse"].as_f64().unwrap()
+    };
+    // The .c3d and the CSV hold the same samples: the same validation.
+    let (m, c) = (
+        validate(&from_c3d),
+        validate(&["--data", csv.to_str().unwrap()]),
+    );
+    assert!(
+        m.is_finite() && (m - c).abs() <= 1e-9 * c.max(1.0),
+        "{m} vs {c}"
+    );
+    // `import` writes the CSV's angles back exactly (a float32 keeps the 0.01° of the
+    // goniometer), and a figure of it.
+    let out_csv = tmp("c3d-imported.csv");
+    let mut args = vec![
+        "import",
+        c3d.to_str().unwrap(),
+        "--out",
+        out_csv.to_str().unwrap(),
+    ];
+    args.extend(&from_c3d[2..]);
+    let out = fesknee(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let imported = fesknee::trial::Trial::load(&out_csv).unwrap();
+    assert_eq!(imported.time_s, trial.time_s);
+    assert_eq!(imported.knee_angle_deg, trial.knee_angle_deg);
+    assert_eq!(imported.meta("angle"), Some("point LKneeAngles:X"));
+    let svg = tmp("c3d.svg");
+    let mut args = vec![
+        "plot",
+        model.to_str().unwrap(),
+        "--out",
+        svg.to_str().unwrap(),
+    ];
+    args.extend(from_c3d);
+    let out = fesknee(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        std::fs::read_to_string(&svg)
+            .unwrap()
+            .contains("c3d-fit.json on pendulum.c3d")
     );
 }

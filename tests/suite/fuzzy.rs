@@ -502,6 +502,24 @@ fn malformed_fis_files_name_the_line() {
             good.replacen("1 1, 5 (1) : 1", "1 9, 5 (1) : 1", 1),
             "no term 9",
         ),
+        // Counts larger than what the file holds are refused before anything is allocated.
+        (
+            good.replacen("NumMFs=5", "NumMFs=999999999999999", 1),
+            "NumMFs=999999999999999, but a variable has 1 to 16 terms and [Input1] has 5 MF lines",
+        ),
+        (
+            good.replace("NumInputs=2", "NumInputs=18446744073709551615"),
+            "NumInputs=18446744073709551615, but a system has 1 to 8 inputs and the file has 2 \
+             [Input] sections",
+        ),
+        (
+            good.replace("NumRules=25", "NumRules=999999999999999"),
+            "NumRules=999999999999999 but [Rules] has 25",
+        ),
+        (
+            good.replacen("1 1, 5 (1) : 1", "-9223372036854775808 1, 5 (1) : 1", 1),
+            "no term",
+        ),
     ];
     for (text, what) in cases {
         let e = from_fis(&text, "bad.fis").unwrap_err();

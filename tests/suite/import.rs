@@ -396,11 +396,38 @@ fn options_that_do_not_apply_are_refused_by_name() {
     );
     let c3d = dir.join("gait.c3d");
     std::fs::write(&c3d, [0u8; 512]).unwrap();
+    let err = fesknee::import::load_trial(
+        &c3d,
+        &ImportOptions {
+            time: Some("1".into()),
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.ends_with(
+            "gait.c3d: --time does not apply to C3D files (its time comes from the file's point \
+             and analog rates)"
+        ),
+        "{err}"
+    );
     let err = fesknee::import::load_trial(&c3d, &ImportOptions::default())
         .unwrap_err()
         .to_string();
+    assert!(err.contains("gait.c3d: not a C3D file"), "{err}");
+    let mat = dir.join("lab.mat");
+    let err = fesknee::import::load_trial(
+        &mat,
+        &ImportOptions {
+            analog: Some("Angle".into()),
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
     assert!(
-        err.contains("gait.c3d: C3D files are not read yet"),
+        err.ends_with("lab.mat: --analog does not apply to MATLAB files (it holds variables, not channels; --angle names the variable or column)"),
         "{err}"
     );
     std::fs::remove_dir_all(&dir).ok();

@@ -3,6 +3,7 @@
 //! one per file: each links the whole library, rerun's SDK included, so separate binaries cost a
 //! link and hundreds of megabytes each.
 
+mod c3d;
 mod cli;
 mod common;
 mod control;
@@ -12,6 +13,7 @@ mod fuzzy;
 mod identify;
 mod import;
 mod limb;
+mod model;
 mod optim;
 mod plugin;
 #[cfg(feature = "record")]

@@ -1,6 +1,8 @@
 //! Randomised robustness: every reader fed mutated versions of a valid file (numbers replaced
-//! by NaN, ∞, huge, negative or garbage values; lines deleted, duplicated, swapped; the text cut
-//! short; stray characters) returns a typed error or a value that can be used — never a panic.
+//! by NaN, ∞, huge, negative or garbage values, and huge whole numbers where counts and sizes
+//! are read; lines deleted, duplicated, swapped; the text cut short; stray characters) returns
+//! a typed error or a value that can be used — never a panic, nor an abort on an allocation a
+//! count asked for.
 //! Seeded and bounded (a thousand cases per reader), so CI stays fast and failures replay.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -22,8 +24,24 @@ use rand_chacha::ChaCha8Rng;
 
 const CASES: usize = 1000;
 
-const VALUES: [&str; 12] = [
-    "NaN", "inf", "-inf", "-1", "0", "1e308", "-1e308", "1e-320", "99999", "", "abc", "\"x\"",
+const VALUES: [&str; 15] = [
+    "NaN",
+    "inf",
+    "-inf",
+    "-1",
+    "0",
+    "1e308",
+    "-1e308",
+    "1e-320",
+    "99999",
+    "",
+    "abc",
+    "\"x\"",
+    // Counts and sizes: a whole number an allocation of that many would abort on, u64::MAX,
+    // and one past it.
+    "999999999999999",
+    "18446744073709551615",
+    "18446744073709551616",
 ];
 
 /// Byte ranges of the numbers in `text`.
@@ -290,8 +308,8 @@ fn model_and_fis_readers_never_panic_and_what_they_accept_evaluates() {
 }
 
 /// One to three random edits of binary `bytes`: a byte set to a random or extreme value, a
-/// 32-bit field (tags, sizes, dimensions) set to 0, −1 or a huge count, the file cut short, a
-/// range duplicated.
+/// 32-bit or 16-bit field (tags, sizes, counts, dimensions, offsets) set to 0, −1 or a huge
+/// count (either byte order), the file cut short, a range duplicated.
 fn mutate_bytes(bytes: &[u8], rng: &mut ChaCha8Rng) -> Vec<u8> {
     let mut b = bytes.to_vec();
     for _ in 0..rng.random_range(1..=3) {
@@ -299,7 +317,7 @@ fn mutate_bytes(bytes: &[u8], rng: &mut ChaCha8Rng) -> Vec<u8> {
             break;
         }
         let at = rng.random_range(0..b.len());
-        match rng.random_range(0..4) {
+        match rng.random_range(0..5) {
             0 => b[at] = rng.random(),
             1 => {
                 let word = [0u32, u32::MAX, 0x7fff_ffff, 1 << 20][rng.random_range(0..4)];
@@ -308,7 +326,19 @@ fn mutate_bytes(bytes: &[u8], rng: &mut ChaCha8Rng) -> Vec<u8> {
                     b[at..at + 4].copy_from_slice(&word.to_le_bytes());
                 }
             }
-            2 => b.truncate(at),
+            2 => {
+                let word = [0u16, u16::MAX, 0x7fff, 0x8000, 0x0100][rng.random_range(0..5)];
+                let at = at & !1;
+                if at + 2 <= b.len() {
+                    let bytes = if rng.random_bool(0.5) {
+                        word.to_le_bytes()
+                    } else {
+                        word.to_be_bytes()
+                    };
+                    b[at..at + 2].copy_from_slice(&bytes);
+                }
+            }
+            3 => b.truncate(at),
             _ => {
                 let end = (at + rng.random_range(1..64)).min(b.len());
                 let piece = b[at..end].to_vec();
@@ -317,6 +347,68 @@ fn mutate_bytes(bytes: &[u8], rng: &mut ChaCha8Rng) -> Vec<u8> {
         }
     }
     b
+}
+
+/// Feeds `CASES` mutations of `valid` to `read`, as [`never_panics`] does for text.
+fn bytes_never_panic(name: &str, valid: &[u8], seed: u64, read: impl Fn(&[u8]) -> bool) {
+    assert!(read(valid), "{name}: the valid file is refused");
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut accepted = 0;
+    for case in 0..CASES {
+        let bytes = mutate_bytes(valid, &mut rng);
+        match catch_unwind(AssertUnwindSafe(|| read(&bytes))) {
+            Ok(ok) => accepted += usize::from(ok),
+            Err(_) => panic!("{name}: case {case} (seed {seed}) panicked on {bytes:?}"),
+        }
+    }
+    println!("{name}: {accepted} of {CASES} mutations accepted");
+    assert!(
+        accepted > 0 && accepted < CASES,
+        "{name}: {accepted} accepted"
+    );
+}
+
+#[test]
+fn the_c3d_reader_never_panics() {
+    use fesknee::import::ImportOptions;
+    use fesknee::import::c3d::{C3dFile, read_c3d};
+    // Real files of each processor and data type: every point and channel read, and a point
+    // and a channel imported as a trial (markers in mm are no knee angle: those imports are
+    // errors, which must not panic either).
+    for (seed, file, angle, analog) in [
+        (15, "pc_int.c3d", "RTH1:Z", "FX1"),
+        (16, "dec_real.c3d", "LSK2:Y", "CH8"),
+        (17, "sgi_real.c3d", "RTH3", "FZ1"),
+        (18, "sgi_int.c3d", "LFT2:X", "CH7"),
+    ] {
+        let valid = std::fs::read(here("tests/data/c3d").join(file)).unwrap();
+        let imports = [
+            ImportOptions {
+                angle: Some(angle.into()),
+                ..Default::default()
+            },
+            ImportOptions {
+                analog: Some(analog.into()),
+                pulsewidth: Some("CH16".into()),
+                ..Default::default()
+            },
+        ];
+        bytes_never_panic(file, &valid, seed, |b| {
+            for options in &imports {
+                let _ = read_c3d(b, Path::new("lab.c3d"), options);
+            }
+            let Ok(c) = C3dFile::parse(b) else {
+                return false;
+            };
+            for i in 0..c.points.len() {
+                let _ = c.point(i);
+            }
+            for k in 0..c.analogs.len() {
+                let _ = c.analog(k);
+            }
+            true
+        });
+    }
 }
 
 #[test]
@@ -338,17 +430,11 @@ fn the_mat_reader_never_panics() {
             compressed,
         };
         let valid = w.file(&[w.text("who", "S1"), w.array("data", &[6, 2], &values)]);
-        assert!(read(&valid), "the valid file is refused");
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut accepted = 0;
-        for case in 0..CASES {
-            let bytes = mutate_bytes(&valid, &mut rng);
-            match catch_unwind(AssertUnwindSafe(|| read(&bytes))) {
-                Ok(ok) => accepted += usize::from(ok),
-                Err(_) => panic!("mat: case {case} (seed {seed}) panicked on {bytes:?}"),
-            }
-        }
-        println!("mat (compressed {compressed}): {accepted} of {CASES} mutations accepted");
-        assert!(accepted > 0 && accepted < CASES, "mat: {accepted} accepted");
+        bytes_never_panic(
+            &format!("mat (compressed {compressed})"),
+            &valid,
+            seed,
+            read,
+        );
     }
 }

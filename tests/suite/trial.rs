@@ -29,7 +29,8 @@ fn round_trip_keeps_metadata_and_values() {
     assert_eq!(parse(&t.to_csv()).unwrap(), t);
     assert_eq!(
         t.to_csv(),
-        "# protocol=fes\n# operator notes: subject relaxed\ntime_s,knee_angle_deg,pulsewidth_us\n0,5.50,0\n0.05,5.61,200\n0.1,7.25,210\n"
+        text,
+        "values are written as they are held, to the file's own precision"
     );
 }
 

@@ -84,7 +84,7 @@ pub enum Command {
         #[arg(long)]
         model: PathBuf,
         /// Trial CSV, or a lab file read with the import options: OpenSim .mot/.sto,
-        /// MATLAB .mat.
+        /// MATLAB .mat, C3D .c3d.
         #[arg(long)]
         data: PathBuf,
         #[command(flatten)]
@@ -129,7 +129,7 @@ pub enum Command {
     Plot {
         /// Model file from `fesknee fit passive` or `fesknee fit active`.
         model: PathBuf,
-        /// Trial CSV, or a lab file (.mot/.sto, .mat) read with the import options.
+        /// Trial CSV, or a lab file (.mot/.sto, .mat, .c3d) read with the import options.
         #[arg(long)]
         data: PathBuf,
         #[command(flatten)]
@@ -154,10 +154,13 @@ pub enum Command {
     /// vertical, θ = 90° + knee_angle, radians (inDegrees=no) converted; a MATLAB .mat file
     /// (level 5: `save` with -v7 or -v6), columns from numeric variables (a two-column matrix
     /// needs no options: time, angle). --angle-from and --flexion-positive convert a .mat
-    /// angle to ours (from the hanging vertical, extension positive). Samples are kept as they
-    /// are: a trial need not be uniform in time. C3D files are not read yet.
+    /// angle to ours (from the hanging vertical, extension positive); a C3D file (.c3d: Intel,
+    /// DEC or MIPS, integer or float), the angle from a point (--angle LKneeAngles: X, the
+    /// flexion, with --flexion-positive --angle-from horizontal) or an analog channel
+    /// (--analog Angle), with the file's rates. Samples are kept as they are, to the file's
+    /// precision: a trial need not be uniform in time.
     Import {
-        /// The lab file (.mot, .sto or .mat).
+        /// The lab file (.mot, .sto, .mat or .c3d).
         file: PathBuf,
         #[command(flatten)]
         import: ImportArgs,
@@ -281,7 +284,7 @@ pub enum FitCommand {
 #[derive(clap::Args)]
 pub struct FitActiveArgs {
     /// FES trial CSV (time_s, knee_angle_deg, pulsewidth_us), or a lab file (.mot/.sto,
-    /// .mat) read with the import options.
+    /// .mat, .c3d) read with the import options.
     #[arg(long)]
     pub data: PathBuf,
     #[command(flatten)]
@@ -352,17 +355,23 @@ pub struct FitActiveArgs {
 pub struct ImportArgs {
     /// The knee angle: a .mot coordinate (default knee_angle_r, else knee_angle_l); a .mat
     /// variable (a vector), VAR:K (column K of matrix VAR) or K (column K of the file's only
-    /// matrix; default 2).
+    /// matrix; default 2); a .c3d point POINT[:AXIS] (axis X, Y or Z, default X: e.g.
+    /// LKneeAngles, whose X is the flexion), at the point rate.
     #[arg(long, visible_alias = "coordinate", help_heading = "Lab files")]
     pub angle: Option<String>,
+    /// The knee angle from a .c3d analog channel (a goniometer, a dynamometer's angle), named
+    /// by its label, at the analog rate.
+    #[arg(long, conflicts_with = "angle", help_heading = "Lab files")]
+    pub analog: Option<String>,
     /// The time (s) of a .mat file: a variable, VAR:K or K (default 1).
     #[arg(long, help_heading = "Lab files")]
     pub time: Option<String>,
-    /// The pulsewidth (µs) of an FES trial in a .mat file, named as --angle.
+    /// The pulsewidth (µs) of an FES trial: in a .mat file, named as --angle; in a .c3d file,
+    /// an analog channel (read at the angle's samples).
     #[arg(long, help_heading = "Lab files")]
     pub pulsewidth: Option<String>,
     /// What the file's angle is measured from: vertical (0° hanging, ours) or horizontal (0°
-    /// with the shank horizontal: θ = q + 90°). .mat only.
+    /// with the shank horizontal: θ = q + 90°). .mat and .c3d.
     #[arg(
         long,
         value_enum,
@@ -370,10 +379,10 @@ pub struct ImportArgs {
         help_heading = "Lab files"
     )]
     pub angle_from: AngleFromArg,
-    /// The file's angle grows with flexion (ours grows with extension). .mat only.
+    /// The file's angle grows with flexion (ours grows with extension). .mat and .c3d.
     #[arg(long, help_heading = "Lab files")]
     pub flexion_positive: bool,
-    /// The file's angle is in radians (default degrees). .mat only.
+    /// The file's angle is in radians (default degrees). .mat and .c3d.
     #[arg(long, help_heading = "Lab files")]
     pub radians: bool,
 }
@@ -389,6 +398,7 @@ impl ImportArgs {
     pub fn options(&self) -> fesknee::import::ImportOptions {
         fesknee::import::ImportOptions {
             angle: self.angle.clone(),
+            analog: self.analog.clone(),
             time: self.time.clone(),
             pulsewidth: self.pulsewidth.clone(),
             angle_from: match self.angle_from {
@@ -439,7 +449,7 @@ pub struct LegFiles {
 
 #[derive(clap::Args)]
 pub struct FitPassiveArgs {
-    /// Pendulum trial CSV (time_s, knee_angle_deg), or a lab file (.mot/.sto, .mat)
+    /// Pendulum trial CSV (time_s, knee_angle_deg), or a lab file (.mot/.sto, .mat, .c3d)
     /// read with the import options.
     #[arg(long)]
     pub data: PathBuf,

@@ -340,7 +340,7 @@ fn write_recording(_: &Path, _: &Scene, _: &Trajectory, _: f64) -> Result<()> {
 fn cmd_import(file: &Path, options: &fesknee::import::ImportOptions, out: &Path) -> Result<()> {
     if fesknee::import::FileKind::of(file) == fesknee::import::FileKind::TrialCsv {
         bail!(
-            "{}: cannot import this file type (supported: OpenSim .mot and .sto, MATLAB .mat)",
+            "{}: cannot import this file type (supported: OpenSim .mot and .sto, MATLAB .mat, C3D .c3d)",
             file.display()
         );
     }
@@ -580,12 +580,12 @@ fn cmd_plot(
     )
     .with_context(|| format!("simulating {} on {}", model.display(), data.display()))?;
     let programme = programme.or_else(|| fesknee::identify::stage2::programme_of(&trial));
-    let title = format!(
-        "{} on {}: MSE {:.3} deg²",
-        model.display(),
-        data.display(),
-        v.mse
-    );
+    // Files by their names, as a figure in a paper names them (not /home/…/trial.csv).
+    let name = |p: &Path| {
+        p.file_name()
+            .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into())
+    };
+    let title = format!("{} on {}: MSE {:.3} deg²", name(model), name(data), v.mse);
     fesknee::figures::prediction(
         out,
         &title,
