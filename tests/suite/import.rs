@@ -266,6 +266,33 @@ fn a_two_column_mat_matrix_measured_from_the_horizontal_becomes_a_trial() {
 }
 
 #[test]
+fn an_imported_recording_keeps_its_four_decimals() {
+    // A real pendulum recording's precision: 4 decimals, from the horizontal, at 1 kHz.
+    let time = [0.0, 0.001, 0.002, 0.003, 0.004];
+    let q = [-12.3456, 23.4561, 33.3333, -0.0001, 45.6789];
+    let bytes = mat5::file(&[two_columns("pendulum", &time, &q)]);
+    let options = ImportOptions {
+        angle_from: AngleFrom::Horizontal,
+        ..Default::default()
+    };
+    let csv = read_mat(&bytes, &options).unwrap().to_csv();
+    // θ = q + 90°, by hand: the file's decimals and no others (23.4561 + 90 is
+    // 113.45609999999999 in binary floating point, and 0.01° would round every one).
+    let rows: Vec<&str> = csv.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(
+        rows,
+        [
+            "time_s,knee_angle_deg",
+            "0,77.6544",
+            "0.001,113.4561",
+            "0.002,123.3333",
+            "0.003,89.9999",
+            "0.004,135.6789",
+        ]
+    );
+}
+
+#[test]
 fn mat_columns_come_from_named_vectors_rows_or_columns() {
     let t = [0.0, 0.04, 0.08, 0.12];
     // Named row and column vectors, a pulsewidth among them.
