@@ -544,6 +544,24 @@ fn axis(text: &str) -> Option<usize> {
     }
 }
 
+/// Refuses an angle in radians read as degrees, or the other way round, when the file names
+/// its unit (`POINT:ANGLE_UNITS`, a channel's `ANALOG:UNITS`); other units pass.
+fn units(source: &str, unit: &str, radians: bool) -> Result<(), String> {
+    let u = unit.to_ascii_lowercase();
+    let (is_rad, is_deg) = (u.starts_with("rad"), u.starts_with("deg") || unit == "°");
+    if is_rad && !radians {
+        Err(format!(
+            "`{source}` is in {unit} (the file says so): give --radians"
+        ))
+    } else if is_deg && radians {
+        Err(format!(
+            "--radians: `{source}` is in {unit} (the file says so)"
+        ))
+    } else {
+        Ok(())
+    }
+}
+
 /// The point labelled `name`, or the one labelled `SUBJECT:name` (Vicon prefixes the
 /// subject's name) when only one is.
 fn point_index(points: &[String], name: &str) -> Option<usize> {
@@ -656,10 +674,11 @@ pub fn read_c3d(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
                 .enumerate()
                 .filter_map(|(f, s)| s.map(|s| (f, s[k])))
                 .collect();
+            let source = format!("{name}:{}", ["X", "Y", "Z"][k]);
             if let Some(u) = &file.angle_units {
+                units(&source, u, options.radians).map_err(content)?;
                 comments.push(format!("angle_units={u}"));
             }
-            let source = format!("{name}:{}", ["X", "Y", "Z"][k]);
             comments.push(format!("angle=point {source}"));
             (
                 file.point_rate,
@@ -673,8 +692,10 @@ pub fn read_c3d(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
         AngleSource::Analog(name) => {
             let c = channel("--analog", name)?;
             comments.push(format!("angle=analog {name}"));
-            if !file.analog_units[c].is_empty() {
-                comments.push(format!("angle_units={}", file.analog_units[c]));
+            let unit = &file.analog_units[c];
+            if !unit.is_empty() {
+                units(name, unit, options.radians).map_err(content)?;
+                comments.push(format!("angle_units={unit}"));
             }
             comments.push(format!("analog_rate_hz={}", file.analog_rate()));
             let kept = file.analog(c).into_iter().enumerate().collect();

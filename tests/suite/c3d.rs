@@ -453,6 +453,17 @@ fn written_files_read_as_computed_by_hand() {
             let times: Vec<f64> = (0..8).map(|k| k as f64 / 40.0).collect();
             assert_eq!(t.time_s, times, "{what}");
             close(&t.knee_angle_deg, &tens, &what);
+            // The channel's unit is deg.
+            let options = ImportOptions {
+                radians: true,
+                ..options
+            };
+            let err = fesknee::import::load_trial(&path, &options).unwrap_err();
+            assert!(
+                err.to_string()
+                    .ends_with("written.c3d: --radians: `Gonio` is in deg (the file says so)"),
+                "{err}"
+            );
             std::fs::remove_dir_all(&dir).ok();
         }
     }
@@ -512,6 +523,15 @@ fn bad_c3d_files_and_names_are_errors_that_say_why() {
             b"MATLAB 5.0".to_vec(),
             named("LKneeAngles"),
             "gait.c3d: not a C3D file",
+        ),
+        // POINT:ANGLE_UNITS says deg.
+        (
+            bytes.clone(),
+            ImportOptions {
+                radians: true,
+                ..named("LKneeAngles")
+            },
+            "gait.c3d: --radians: `LKneeAngles:X` is in deg (the file says so)",
         ),
     ];
     for (bytes, options, want) in cases {
