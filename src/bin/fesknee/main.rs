@@ -340,7 +340,8 @@ fn write_recording(_: &Path, _: &Scene, _: &Trajectory, _: f64) -> Result<()> {
 fn cmd_import(file: &Path, options: &fesknee::import::ImportOptions, out: &Path) -> Result<()> {
     if fesknee::import::FileKind::of(file) == fesknee::import::FileKind::TrialCsv {
         bail!(
-            "{}: cannot import this file type (supported: OpenSim .mot and .sto, MATLAB .mat, C3D .c3d)",
+            "{}: cannot import this file type (supported: OpenSim .mot and .sto, MATLAB .mat, \
+             C3D .c3d)",
             file.display()
         );
     }
