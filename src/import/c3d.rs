@@ -493,8 +493,11 @@ impl<'a> C3dFile<'a> {
     }
 
     /// Point `index`'s X, Y, Z in every frame, `None` where the file marks it invalid (a
-    /// negative residual word).
+    /// negative residual word); nothing for an index past [`C3dFile::points`].
     pub fn point(&self, index: usize) -> Vec<Option<[f64; 3]>> {
+        if index >= self.points.len() {
+            return Vec::new();
+        }
         let v = self.value_bytes();
         (0..self.frames)
             .map(|f| {
@@ -506,8 +509,12 @@ impl<'a> C3dFile<'a> {
             .collect()
     }
 
-    /// Analog channel `channel`'s samples, in its units: `(raw − OFFSET) × SCALE × GEN_SCALE`.
+    /// Analog channel `channel`'s samples, in its units: `(raw − OFFSET) × SCALE × GEN_SCALE`;
+    /// nothing for a channel past [`C3dFile::analogs`].
     pub fn analog(&self, channel: usize) -> Vec<f64> {
+        if channel >= self.analogs.len() {
+            return Vec::new();
+        }
         let v = self.value_bytes();
         let channels = self.analogs.len();
         let points = 4 * self.points.len() * v;

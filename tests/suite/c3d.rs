@@ -416,6 +416,7 @@ fn written_files_read_as_computed_by_hand() {
             let file = C3dFile::parse(&bytes).unwrap();
             let tens = [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0];
             close(&file.analog(0), &tens, &what);
+            assert!(file.analog(2).is_empty() && file.point(1).is_empty());
             let dir = std::env::temp_dir().join(format!("fesknee-c3d-{}", std::process::id()));
             std::fs::create_dir_all(&dir).unwrap();
             let path = dir.join("written.c3d");
