@@ -1,13 +1,14 @@
 //! C3D motion-capture files (Vicon, Qualisys, BTS, dynamometers), read from C3D.org's format
 //! description: 512-byte blocks; a header block; a parameter section of groups (`POINT`,
 //! `ANALOG`, …) and their parameters; then the data, frame after frame: every point's
-//! X, Y, Z and residual word, then the analog samples of that frame (channel after channel,
-//! sample after sample). Numbers are in the byte order and float format of the processor
+//! X, Y, Z and residual word, then the analog samples of that frame (sample after sample,
+//! each with every channel in turn). Numbers are in the byte order and float format of the processor
 //! that wrote the file (Intel and DEC little-endian, MIPS big-endian; DEC floats are VAX
 //! F-floating), as integers (scaled by `POINT:SCALE`) or floats (a negative scale).
 //!
-//! Written here rather than taken from a crate so that no damaged file can panic it: every
-//! offset, count and size is checked against the bytes there are before it is used.
+//! Written here rather than taken from a crate (`c3dio` 0.8 panics on about 2 % of damaged
+//! files) so that no damaged file can panic it: every offset, count and size is checked
+//! against the bytes there are before it is used.
 //! A knee angle comes from a point (a model output such as Vicon's `LKneeAngles`, whose X is
 //! the flexion in degrees) at the point rate, or from an analog channel (a goniometer, a
 //! dynamometer's angle) at the analog rate, converted to a trial like a `.mat` angle.
@@ -72,7 +73,7 @@ impl Bytes<'_> {
     fn get<const N: usize>(&self, at: usize, what: &str) -> Result<[u8; N], String> {
         at.checked_add(N)
             .and_then(|end| self.b.get(at..end))
-            .map(|s| s.try_into().expect("N bytes"))
+            .and_then(|s| s.try_into().ok())
             .ok_or_else(|| {
                 format!(
                     "cut short: {what} at byte {at} needs {N} bytes, the file has {}",
@@ -498,12 +499,12 @@ impl<'a> C3dFile<'a> {
         if index >= self.points.len() {
             return Vec::new();
         }
-        let v = self.value_bytes();
+        let (v, frame) = (self.value_bytes(), self.frame_bytes());
+        let scale = if self.integer { self.point_scale } else { 1.0 };
         (0..self.frames)
             .map(|f| {
-                let at = self.data_start + f * self.frame_bytes() + index * 4 * v;
+                let at = self.data_start + f * frame + index * 4 * v;
                 let residual = self.raw(at + 3 * v);
-                let scale = if self.integer { self.point_scale } else { 1.0 };
                 (residual >= 0.0).then(|| [0, 1, 2].map(|k| self.raw(at + k * v) * scale))
             })
             .collect()
@@ -515,17 +516,14 @@ impl<'a> C3dFile<'a> {
         if channel >= self.analogs.len() {
             return Vec::new();
         }
-        let v = self.value_bytes();
+        let (v, frame) = (self.value_bytes(), self.frame_bytes());
         let channels = self.analogs.len();
         let points = 4 * self.points.len() * v;
         let (scale, offset) = (self.analog_scale[channel], self.analog_offset[channel]);
         (0..self.frames * self.analog_per_frame)
             .map(|s| {
                 let (f, k) = (s / self.analog_per_frame, s % self.analog_per_frame);
-                let at = self.data_start
-                    + f * self.frame_bytes()
-                    + points
-                    + (k * channels + channel) * v;
+                let at = self.data_start + f * frame + points + (k * channels + channel) * v;
                 let mut raw = self.raw(at);
                 if self.integer && self.analog_unsigned && raw < 0.0 {
                     raw += 65536.0;
