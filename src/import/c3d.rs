@@ -682,7 +682,7 @@ pub fn read_c3d(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
             let source = format!("{name}:{}", ["X", "Y", "Z"][k]);
             if let Some(u) = &file.angle_units {
                 units(&source, u, options.radians).map_err(content)?;
-                comments.push(format!("angle_units={u}"));
+                comments.push(format!("file_units={u}"));
             }
             comments.push(format!("angle=point {source}"));
             (
@@ -700,7 +700,7 @@ pub fn read_c3d(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
             let unit = &file.analog_units[c];
             if !unit.is_empty() {
                 units(name, unit, options.radians).map_err(content)?;
-                comments.push(format!("angle_units={unit}"));
+                comments.push(format!("file_units={unit}"));
             }
             comments.push(format!("analog_rate_hz={}", file.analog_rate()));
             let kept = file.analog(c).into_iter().enumerate().collect();

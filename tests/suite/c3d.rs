@@ -332,7 +332,7 @@ fn knee_angles_import_from_a_point_or_an_analog_channel() {
     assert_eq!(trial.meta("angle"), Some("point LKneeAngles:X"));
     assert_eq!(trial.meta("c3d"), Some("intel float"));
     assert_eq!(trial.meta("first_frame"), Some("63"));
-    assert_eq!(trial.meta("angle_units"), Some("deg"));
+    assert_eq!(trial.meta("file_units"), Some("deg"));
     // The dynamometer's angle channel at its 1250 Hz, as the file has it.
     let options = ImportOptions {
         analog: Some("Angle".into()),
