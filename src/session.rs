@@ -16,6 +16,7 @@
 //! programme = "recruitment-programme.csv"   # default: the trial's pulsewidth_us column
 //! start_s = 60.0
 //! import = { angle = "imu:2", time = "imu:1", pulsewidth = "pw", angle_from = "horizontal" }
+//! # a C3D trial: import = { angle = "LKneeAngles:X", angle_from = "horizontal", flexion_positive = true }
 //! ```
 //!
 //! Checked field by field on load, each error naming the file and `trial[i].field`: every
@@ -97,6 +98,9 @@ pub struct ImportEntry {
     pub time: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pulsewidth: Option<String>,
+    /// A C3D analog channel holding the angle.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub analog: Option<String>,
     /// `vertical` (default) or `horizontal`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angle_from: Option<String>,
@@ -210,6 +214,7 @@ impl ImportEntry {
             angle: self.angle.clone(),
             time: self.time.clone(),
             pulsewidth: self.pulsewidth.clone(),
+            analog: self.analog.clone(),
             angle_from,
             flexion_positive: self.flexion_positive,
             radians: self.radians,
