@@ -22,10 +22,10 @@
 //! - A refined fit corrects stage 1's fuzzy moment afresh: a correction already in the model
 //!   is replaced, not refined again ([`super::stage2::fit`] drops it first).
 
-use super::Evaluator;
 use super::active_problem::{ActiveProblem, PRIOR_SMOOTHNESS, PriorFrame, Stage2Error};
 use super::schedule::Schedule;
 use super::stage1::{RELEASE_WINDOW_DEG, pendulum_leg};
+use super::{Evaluator, prior};
 use crate::engine::{LegSetup, Stepping};
 use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
 use crate::moments::activation::Activation;
@@ -36,6 +36,7 @@ use crate::optim::Problem;
 use crate::optim::problem::MeanSquare;
 use crate::optim::{Anchored, Gene, LeastSquares, LmConfig, Observer, Outcome, polish};
 use crate::subject::Subject;
+use rayon::prelude::*;
 
 /// The fitness parameters' start (`f_min`, `T_fat`, `T_rec`) before the grid.
 const FATIGUE_START: [f64; 3] = [0.5, 120.0, 600.0];
@@ -248,21 +249,89 @@ impl<'a> MuscleProblem<'a> {
             candidates[i].clone()
         };
         let mut start = best(&candidates, 1);
-        if fatigue.is_some() {
-            let at = this.fatigue_genes().start;
-            let grid: Vec<Vec<f64>> = FATIGUE_GRID[0]
-                .iter()
-                .flat_map(|&f| FATIGUE_GRID[1].iter().map(move |&t| (f, t)))
-                .flat_map(|(f, t)| FATIGUE_GRID[2].iter().map(move |&r| [f, t, r]))
-                .map(|p| {
-                    let mut x = start.clone();
-                    x[at..at + 3].copy_from_slice(&p);
-                    x
-                })
-                .collect();
-            start = best(&grid, trials.len());
+        if let Some(schedule) = fatigue {
+            this.fatigue_start(&mut start, schedule, PRIOR_SMOOTHNESS);
         }
         (this, start)
+    }
+
+    /// The fatigue start by equation error (as [`super::prior`] picks the activation stage):
+    /// on every FES trial, the moment the data needed `M = f(t) a(t) F(θ, θ̇)`, `a` under the
+    /// start's activation stage and `f` walked through the session; for each point of a grid
+    /// over SPEC §4.5's ranges the map `F` fitted to all trials at once (each weighted as in
+    /// the fit); the fatigue with the smallest cost, and its map, go into `start`.
+    fn fatigue_start(
+        &self,
+        start: &mut [f64],
+        schedule: &Schedule,
+        (smoothness, flatness): (f64, f64),
+    ) {
+        let stage = self.stage(start);
+        let dt = 0.001;
+        let passive = self
+            .problem
+            .passive
+            .moment()
+            .expect("checked in ActiveProblem::new");
+        let frame = &self.frame;
+        let data: Vec<_> = self
+            .trials
+            .iter()
+            .map(|t| {
+                let trial = &t.problem.evaluator.trial;
+                let d = prior::derivatives(trial);
+                let needed = prior::required_moment(&self.problem.body, &passive, &d);
+                let x: Vec<[f64; 2]> = d
+                    .iter()
+                    .map(|&[theta, omega, _]| {
+                        [
+                            (frame.s_angle * theta.to_degrees()).clamp(-1.0, 1.0),
+                            (frame.s_velocity * omega.to_degrees()).clamp(-1.0, 1.0),
+                        ]
+                    })
+                    .collect();
+                let a = prior::activation_at(&t.problem.programme, &trial.time_s, &stage, dt);
+                (t, x, a, needed)
+            })
+            .collect();
+        let samples: usize = data.iter().map(|d| d.1.len()).sum();
+        let per_node = samples as f64 / 25.0;
+        let grid: Vec<[f64; 3]> = FATIGUE_GRID[0]
+            .iter()
+            .flat_map(|&f| FATIGUE_GRID[1].iter().map(move |&t| (f, t)))
+            .flat_map(|(f, t)| FATIGUE_GRID[2].iter().map(move |&r| [f, t, r]))
+            .collect();
+        let fits: Vec<(f64, Vec<f64>)> = grid
+            .par_iter()
+            .map(|&p| {
+                let fatigue = Fatigue::from_array(p);
+                let (mut x, mut gain, mut b) = (Vec::new(), Vec::new(), Vec::new());
+                for (t, xi, a, needed) in &data {
+                    let f = schedule.fitness_during(
+                        t.entry,
+                        &t.problem.evaluator.trial.time_s,
+                        (&stage, &fatigue),
+                        dt,
+                    );
+                    x.extend(xi);
+                    gain.extend(f.iter().zip(a).map(|(f, a)| t.weight * f * a));
+                    b.extend(needed.iter().map(|m| t.weight * m));
+                }
+                let (nodes, cost) =
+                    frame
+                        .grid
+                        .fit(&x, &gain, &b, (smoothness * per_node, flatness * per_node));
+                (cost, nodes)
+            })
+            .collect();
+        let best = (0..grid.len())
+            .min_by(|&i, &j| fits[i].0.total_cmp(&fits[j].0))
+            .expect("a grid");
+        let at = self.fatigue_genes().start;
+        start[at..at + 3].copy_from_slice(&grid[best]);
+        for (k, v) in fits[best].1.iter().enumerate() {
+            start[k] = self.genes[k].clamp(*v);
+        }
     }
 
     /// The genes of the fitness parameters `f_min`, `T_fat`, `T_rec` (empty without fatigue).

@@ -45,12 +45,55 @@ impl Schedule {
     /// steps it (the pulse in force at each step's start), moves the fitness step by step
     /// ([`Fatigue::advance`]); between entries the muscle rests ([`Fatigue::recover`]).
     pub fn fitness_at_starts(&self, stage: &Activation, fatigue: &Fatigue, dt: f64) -> Vec<f64> {
+        let mut out = Vec::with_capacity(self.entries.len());
+        self.walk((stage, fatigue), dt, |_, _, _| {}, |_, f| out.push(f));
+        out
+    }
+
+    /// The fitness during entry `entry` at its times `times` (s from its start), as
+    /// [`Schedule::fitness_at_starts`] walks it (the fitness at each step's start).
+    pub fn fitness_during(
+        &self,
+        entry: usize,
+        times: &[f64],
+        (stage, fatigue): (&Activation, &Fatigue),
+        dt: f64,
+    ) -> Vec<f64> {
+        let mut out = Vec::with_capacity(times.len());
+        let mut next = 0;
+        self.walk(
+            (stage, fatigue),
+            dt,
+            |e, t, f| {
+                while e == entry && next < times.len() && times[next] < t + dt {
+                    out.push(f);
+                    next += 1;
+                }
+            },
+            |_, _| {},
+        );
+        if out.is_empty() {
+            // Not stimulated: the fitness stays what the rest before left it.
+            out.push(self.fitness_at_starts(stage, fatigue, dt)[entry]);
+        }
+        out.resize(times.len(), out[out.len() - 1]);
+        out
+    }
+
+    /// Walks the session: `start(entry, f)` at each entry's start, `step(entry, t, f)` at the
+    /// start of each step of a stimulated entry (`t` from its start).
+    fn walk(
+        &self,
+        (stage, fatigue): (&Activation, &Fatigue),
+        dt: f64,
+        mut step: impl FnMut(usize, f64, f64),
+        mut start: impl FnMut(usize, f64),
+    ) {
         let mut f = 1.0;
         let mut end = 0.0f64;
-        let mut out = Vec::with_capacity(self.entries.len());
-        for e in &self.entries {
+        for (i, e) in self.entries.iter().enumerate() {
             f = fatigue.recover(f, (e.start_s - end).max(0.0));
-            out.push(f);
+            start(i, f);
             end = e.start_s + e.duration_s;
             let Some(p) = &e.programme else {
                 continue;
@@ -59,12 +102,12 @@ impl Schedule {
             let steps = (e.duration_s / dt).ceil() as usize;
             for k in 0..steps {
                 let t = k as f64 * dt;
+                step(i, t, f);
                 f = fatigue.advance(f, lag.value(), dt);
                 lag.advance(t, stage.recruitment(p.at(t)), dt);
             }
             // The rest of the last step, and the trial's end, are part of the next rest.
             end = end.max(e.start_s + steps as f64 * dt);
         }
-        out
     }
 }

@@ -119,6 +119,12 @@ fn the_schedule_carries_the_fitness_through_stimulation_and_rest() {
     let want = 1.0 - (1.0 - tired) * (-300.0f64 / 1200.0).exp();
     // The lag's first 10 ms below a: an error of order τ/T_fat.
     assert!((starts[1] - want).abs() < 2e-4, "{} vs {want}", starts[1]);
+    // During the first trial, the fitness at each sample time.
+    let during = schedule.fitness_during(0, &[0.0, 15.0, 29.5], (&stage, &FATIGUE), 0.001);
+    for (f, t) in during.iter().zip([0.0, 15.0, 29.5]) {
+        let want = closed_form(&FATIGUE, 1.0, a, t);
+        assert!((f - want).abs() < 2e-4, "at {t} s: {f} vs {want}");
+    }
     // By hand: k = 0.01452/s, f∞ = 0.3055, after 30 s 0.755; rested 5 min, 0.809.
     assert!((starts[1] - 0.809).abs() < 1e-3, "{}", starts[1]);
 }
