@@ -834,7 +834,12 @@ pub struct SessionRecord {
 pub struct Estimate {
     pub name: String,
     pub value: f64,
+    /// From the Jacobian as if the parameter were free: meaningless at a bound.
     pub std_error: f64,
+    /// The parameter ended at a bound of its search range: the data pushed it out of the
+    /// range (or do not pin it), and its standard error says nothing.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub at_bound: bool,
 }
 
 /// Two estimates the data cannot tell apart, and their correlation.

@@ -357,6 +357,13 @@ fn nominal_model(subject: &Subject) -> ModelFile {
     }
 }
 
+/// Whether gene `g` of `x` sits on a bound of its range.
+fn at_bound(problem: &dyn crate::optim::LeastSquares, x: &[f64], g: usize) -> bool {
+    let gene = problem.genes()[g];
+    let slack = 1e-6 * (gene.hi() - gene.lo());
+    x[g] <= gene.lo() + slack || x[g] >= gene.hi() - slack
+}
+
 /// Correlations at least this strong say the data cannot separate two parameters.
 pub const INSEPARABLE: f64 = 0.9;
 
@@ -403,6 +410,7 @@ fn identified(
                 name: name.into(),
                 value: f(&body(x1)),
                 std_error: u.of(|x| f(&body(x)), 1e-2),
+                at_bound: false,
             });
         }
         let named = [
@@ -417,6 +425,7 @@ fn identified(
                 name: name.into(),
                 value: x1[g],
                 std_error: u.std_error(g),
+                at_bound: at_bound(stage1, x1, g),
             });
         }
         pairs(&u, &named);
@@ -445,6 +454,7 @@ fn identified(
                 name: name.into(),
                 value: x2[g],
                 std_error: u.std_error(g),
+                at_bound: at_bound(table, x2, g),
             });
         }
         pairs(&u, &named);

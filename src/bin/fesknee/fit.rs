@@ -299,7 +299,14 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
         }
         println!("\nwhat the session pins down (value ± standard error):");
         for e in &record.estimates {
-            println!("  {}: {:.5} ± {:.5}", e.name, e.value, e.std_error);
+            if e.at_bound {
+                println!(
+                    "  {}: {:.5} at a bound of its range: the session does not pin it",
+                    e.name, e.value
+                );
+            } else {
+                println!("  {}: {:.5} ± {:.5}", e.name, e.value, e.std_error);
+            }
         }
         for c in &record.correlated {
             println!(
