@@ -222,6 +222,70 @@ impl ImportEntry {
     }
 }
 
+impl TrialEntry {
+    /// Seconds from the session's start: `start_s`, or `start_clock` from the first trial's
+    /// clock time (`clock_zero`); `clocks`: the session gives clock times.
+    fn start_seconds(
+        &self,
+        field: impl Fn(&str) -> String,
+        clocks: bool,
+        clock_zero: &mut Option<f64>,
+    ) -> Result<f64, (String, String)> {
+        match (self.start_s, &self.start_clock) {
+            (Some(_), Some(_)) => Err((
+                field("start_s"),
+                "give start_s or start_clock, not both".into(),
+            )),
+            (None, None) => Err((
+                field("start_s"),
+                "missing: the trial's start in the session (start_s = seconds, or start_clock = \"HH:MM:SS\")".into(),
+            )),
+            (Some(_), None) if clocks => Err((
+                field("start_s"),
+                "the other trials give start_clock: use one form for every trial".into(),
+            )),
+            (Some(s), None) if !(s.is_finite() && (0.0..=MAX_SESSION_S).contains(&s)) => Err((
+                field("start_s"),
+                format!("must be in [0, {MAX_SESSION_S}] s, got {s}"),
+            )),
+            (Some(s), None) => Ok(s),
+            (None, Some(clock)) => {
+                let c = clock_seconds(clock).ok_or_else(|| {
+                    (
+                        field("start_clock"),
+                        format!("must be a clock time HH:MM:SS[.fff], got `{clock}`"),
+                    )
+                })?;
+                Ok(c - *clock_zero.get_or_insert(c))
+            }
+        }
+    }
+
+    /// What each kind and role needs: a history is a programme, a fitted or validated trial
+    /// its file, a pendulum test no programme.
+    fn check_role(&self, field: impl Fn(&str) -> String) -> Result<(), (String, String)> {
+        match (self.kind, self.role) {
+            (Kind::Pendulum, Role::History) => Err((
+                field("role"),
+                "a pendulum test is not stimulated: it cannot be history (fit or validate)".into(),
+            )),
+            (Kind::Pendulum, _) if self.programme.is_some() => Err((
+                field("programme"),
+                "a pendulum test is not stimulated: remove the programme".into(),
+            )),
+            (_, Role::History) if self.programme.is_none() => Err((
+                field("programme"),
+                "missing: a history entry is the stimulation the muscle received".into(),
+            )),
+            (_, Role::Fit | Role::Validate) if self.file.is_none() => Err((
+                field("file"),
+                "missing: a trial that is fitted or validated needs its measured file".into(),
+            )),
+            _ => Ok(()),
+        }
+    }
+}
+
 impl Session {
     pub fn load(path: &Path) -> Result<Self, SessionError> {
         let text = std::fs::read_to_string(path).map_err(|source| SessionError::Io {
@@ -259,44 +323,9 @@ impl Session {
         let mut trials: Vec<SessionTrial> = Vec::with_capacity(file.trial.len());
         for (i, entry) in file.trial.iter().enumerate() {
             let field = |name: &str| format!("trial[{i}].{name}");
-            let start_s = match (entry.start_s, &entry.start_clock) {
-                (Some(_), Some(_)) => {
-                    return Err(invalid((
-                        field("start_s"),
-                        "give start_s or start_clock, not both".into(),
-                    )));
-                }
-                (None, None) => {
-                    return Err(invalid((
-                        field("start_s"),
-                        "missing: the trial's start in the session (start_s = seconds, or start_clock = \"HH:MM:SS\")".into(),
-                    )));
-                }
-                (Some(_), None) if clocks > 0 => {
-                    return Err(invalid((
-                        field("start_s"),
-                        "the other trials give start_clock: use one form for every trial".into(),
-                    )));
-                }
-                (Some(s), None) => {
-                    if !(s.is_finite() && (0.0..=MAX_SESSION_S).contains(&s)) {
-                        return Err(invalid((
-                            field("start_s"),
-                            format!("must be in [0, {MAX_SESSION_S}] s, got {s}"),
-                        )));
-                    }
-                    s
-                }
-                (None, Some(clock)) => {
-                    let c = clock_seconds(clock).ok_or_else(|| {
-                        invalid((
-                            field("start_clock"),
-                            format!("must be a clock time HH:MM:SS[.fff], got `{clock}`"),
-                        ))
-                    })?;
-                    c - *clock_zero.get_or_insert(c)
-                }
-            };
+            let start_s = entry
+                .start_seconds(field, clocks > 0, &mut clock_zero)
+                .map_err(invalid)?;
             let name = entry
                 .name
                 .clone()
@@ -317,35 +346,7 @@ impl Session {
                     format!("`{name}` is also trial[{j}]'s name: names must be unique"),
                 )));
             }
-            match (entry.kind, entry.role) {
-                (Kind::Pendulum, Role::History) => {
-                    return Err(invalid((
-                        field("role"),
-                        "a pendulum test is not stimulated: it cannot be history (fit or validate)"
-                            .into(),
-                    )));
-                }
-                (Kind::Pendulum, _) if entry.programme.is_some() => {
-                    return Err(invalid((
-                        field("programme"),
-                        "a pendulum test is not stimulated: remove the programme".into(),
-                    )));
-                }
-                (_, Role::History) if entry.programme.is_none() => {
-                    return Err(invalid((
-                        field("programme"),
-                        "missing: a history entry is the stimulation the muscle received".into(),
-                    )));
-                }
-                (_, Role::Fit | Role::Validate) if entry.file.is_none() => {
-                    return Err(invalid((
-                        field("file"),
-                        "missing: a trial that is fitted or validated needs its measured file"
-                            .into(),
-                    )));
-                }
-                _ => {}
-            }
+            entry.check_role(field).map_err(invalid)?;
             let options = entry.import.options(field).map_err(invalid)?;
             let trial = match &entry.file {
                 Some(f) => {

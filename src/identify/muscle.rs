@@ -523,6 +523,9 @@ fn correction_grid(evaluators: &[&Evaluator]) -> [Vec<f64>; 2] {
     ]
 }
 
+/// One trial's residuals of each candidate, and each candidate's sensor offset there (deg).
+type TrialResiduals = (Vec<Option<Vec<f64>>>, Vec<f64>);
+
 /// `r · w`, unchanged when `w` is 1.
 fn weighted(mut r: Vec<f64>, w: f64) -> Vec<f64> {
     if w != 1.0 {
@@ -543,7 +546,7 @@ impl LeastSquares for MuscleProblem<'_> {
             xs.iter().map(|x| self.passive(x)).collect();
         let fitness: Vec<Vec<f64>> = xs.iter().map(|x| self.start_fitness(x)).collect();
         let fes = || {
-            let per_trial: Vec<(Vec<Option<Vec<f64>>>, Vec<f64>)> = self
+            let per_trial: Vec<TrialResiduals> = self
                 .trials
                 .iter()
                 .enumerate()

@@ -300,9 +300,7 @@ pub fn fit(
         .collect();
     let mse = fes_fit.iter().map(|s| s.mse).sum::<f64>() / fes_fit.len() as f64;
     FitError::check(mse, out.evaluations)?;
-    let rest = problems[0]
-        .refined(&candidate.passive)
-        .map_or(f64::NAN, |p| p.rest.to_degrees());
+    let rest = problems[0].refined(&candidate.passive)?.rest.to_degrees();
     model.stage2 = Some(Stage2Fit {
         settings: s2.clone(),
         data: file.clone(),

@@ -515,17 +515,10 @@ fn cmd_validate(
     json: bool,
 ) -> Result<()> {
     use fesknee::identify::validate::{Protocol, validate_model};
-    let file = ModelFile::load(model)?;
-    let trial = fesknee::import::load_trial(data, options)?;
-    let programme = stimulation.map(PulseTrain::load_csv).transpose()?;
-    let v = validate_model(
-        &file,
-        &trial,
-        programme,
-        &Subject::load(&files.subject)?,
-        LegModel::load(&files.urdf)?,
-    )
-    .with_context(|| format!("validating {} on {}", model.display(), data.display()))?;
+    let (file, trial, programme, subject, leg) =
+        validation_inputs(model, (data, options), stimulation, files)?;
+    let v = validate_model(&file, &trial, programme, &subject, leg)
+        .with_context(|| format!("validating {} on {}", model.display(), data.display()))?;
     if json {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
@@ -545,6 +538,28 @@ fn cmd_validate(
     Ok(())
 }
 
+/// What `validate` reads: the model, the trial, its programme (if given), subject and leg.
+fn validation_inputs(
+    model: &Path,
+    (data, options): (&Path, &fesknee::import::ImportOptions),
+    stimulation: Option<&Path>,
+    files: &LegFiles,
+) -> Result<(
+    ModelFile,
+    fesknee::trial::Trial,
+    Option<PulseTrain>,
+    Subject,
+    LegModel,
+)> {
+    Ok((
+        ModelFile::load(model)?,
+        fesknee::import::load_trial(data, options)?,
+        stimulation.map(PulseTrain::load_csv).transpose()?,
+        Subject::load(&files.subject)?,
+        LegModel::load(&files.urdf)?,
+    ))
+}
+
 fn cmd_calibrate(
     model: &Path,
     (data, options): (&Path, &fesknee::import::ImportOptions),
@@ -553,18 +568,11 @@ fn cmd_calibrate(
     files: &LegFiles,
     json: bool,
 ) -> Result<()> {
-    let file = ModelFile::load(model)?;
-    let trial = fesknee::import::load_trial(data, options)?;
-    let programme = stimulation.map(PulseTrain::load_csv).transpose()?;
-    let c = fesknee::identify::calibrate::calibrate(
-        &file,
-        &trial,
-        programme,
-        probe_s,
-        &Subject::load(&files.subject)?,
-        LegModel::load(&files.urdf)?,
-    )
-    .with_context(|| format!("calibrating {} on {}", model.display(), data.display()))?;
+    let (file, trial, programme, subject, leg) =
+        validation_inputs(model, (data, options), stimulation, files)?;
+    let c =
+        fesknee::identify::calibrate::calibrate(&file, &trial, programme, probe_s, &subject, leg)
+            .with_context(|| format!("calibrating {} on {}", model.display(), data.display()))?;
     if json {
         println!("{}", serde_json::to_string_pretty(&c)?);
     } else {
