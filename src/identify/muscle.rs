@@ -259,7 +259,8 @@ impl<'a> MuscleProblem<'a> {
     /// on every FES trial, the moment the data needed `M = f(t) a(t) F(θ, θ̇)`, `a` under the
     /// start's activation stage and `f` walked through the session; for each point of a grid
     /// over SPEC §4.5's ranges the map `F` fitted to all trials at once (each weighted as in
-    /// the fit); the fatigue with the smallest cost, and its map, go into `start`.
+    /// the fit); the fatigue with the smallest cost goes into `start` (the map stays the one
+    /// whose simulation fitted best).
     fn fatigue_start(
         &self,
         start: &mut [f64],
@@ -301,7 +302,7 @@ impl<'a> MuscleProblem<'a> {
             .flat_map(|&f| FATIGUE_GRID[1].iter().map(move |&t| (f, t)))
             .flat_map(|(f, t)| FATIGUE_GRID[2].iter().map(move |&r| [f, t, r]))
             .collect();
-        let fits: Vec<(f64, Vec<f64>)> = grid
+        let costs: Vec<f64> = grid
             .par_iter()
             .map(|&p| {
                 let fatigue = Fatigue::from_array(p);
@@ -317,21 +318,17 @@ impl<'a> MuscleProblem<'a> {
                     gain.extend(f.iter().zip(a).map(|(f, a)| t.weight * f * a));
                     b.extend(needed.iter().map(|m| t.weight * m));
                 }
-                let (nodes, cost) =
-                    frame
-                        .grid
-                        .fit(&x, &gain, &b, (smoothness * per_node, flatness * per_node));
-                (cost, nodes)
+                frame
+                    .grid
+                    .fit(&x, &gain, &b, (smoothness * per_node, flatness * per_node))
+                    .1
             })
             .collect();
         let best = (0..grid.len())
-            .min_by(|&i, &j| fits[i].0.total_cmp(&fits[j].0))
+            .min_by(|&i, &j| costs[i].total_cmp(&costs[j]))
             .expect("a grid");
         let at = self.fatigue_genes().start;
         start[at..at + 3].copy_from_slice(&grid[best]);
-        for (k, v) in fits[best].1.iter().enumerate() {
-            start[k] = self.genes[k].clamp(*v);
-        }
     }
 
     /// The genes of the fitness parameters `f_min`, `T_fat`, `T_rec` (empty without fatigue).

@@ -266,6 +266,11 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
             as Box<dyn fesknee::optim::Observer>
     })?;
     model.save(&a.out)?;
+    if model.stage1.is_none() {
+        eprintln!(
+            "warning: the session has no fitting pendulum test: the body is the subject's nominal one (not identified) and the passive moment only what the FES trials show; check the scores"
+        );
+    }
     let record = model
         .session
         .as_ref()
