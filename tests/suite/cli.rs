@@ -15,6 +15,32 @@ fn fesknee(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// A two-generation stage-1 fit on the rigid body of the trial in `data` (its `--data` and
+/// import options), written to `model`; the run must succeed.
+fn quick_passive_fit(model: &std::path::Path, data: &[&str]) {
+    let mut args = vec![
+        "fit",
+        "passive",
+        "--out",
+        model.to_str().unwrap(),
+        "--dynamics",
+        "rigid",
+        "--optimizer",
+        "cmaes",
+        "--generations",
+        "2",
+        "--dt",
+        "0.002",
+    ];
+    args.extend(data);
+    let out = fesknee(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("fesknee-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -594,27 +620,7 @@ fn a_mat_pendulum_measured_from_the_horizontal_fits_and_validates_directly() {
         "--angle-from",
         "horizontal",
     ];
-    let mut args = vec![
-        "fit",
-        "passive",
-        "--out",
-        model.to_str().unwrap(),
-        "--dynamics",
-        "rigid",
-        "--optimizer",
-        "cmaes",
-        "--generations",
-        "2",
-        "--dt",
-        "0.002",
-    ];
-    args.extend(from_mat);
-    let out = fesknee(&args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    quick_passive_fit(&model, &from_mat);
     let validate = |data: &[&str]| -> serde_json::Value {
         let mut args = vec!["validate", "--model", model.to_str().unwrap(), "--json"];
         args.extend(data);
@@ -863,27 +869,7 @@ fn a_c3d_pendulum_fits_validates_and_imports_like_a_mat_one() {
         "horizontal",
     ];
     let model = tmp("c3d-fit.json");
-    let mut args = vec![
-        "fit",
-        "passive",
-        "--out",
-        model.to_str().unwrap(),
-        "--dynamics",
-        "rigid",
-        "--optimizer",
-        "cmaes",
-        "--generations",
-        "2",
-        "--dt",
-        "0.002",
-    ];
-    args.extend(from_c3d);
-    let out = fesknee(&args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    quick_passive_fit(&model, &from_c3d);
     let validate = |data: &[&str]| -> f64 {
         let mut args = vec!["validate", "--model", model.to_str().unwrap(), "--json"];
         args.extend(data);
