@@ -4,8 +4,8 @@
 //!
 //! `C = s² (JᵀJ)⁺`, `s² = ‖r‖² / (m − n)`,
 //!
-//! (`m` residuals, `n` free genes; the pseudo-inverse leaves out directions the data do not
-//! see at all), their standard errors `√C_ii`, correlations `C_ij / √(C_ii C_jj)`, and by the
+//! (`m` residuals, `n` free genes; the pseudo-inverse, taken with `J`'s columns scaled to unit
+//! norm, leaves out directions the data do not see at all), their standard errors `√C_ii`, correlations `C_ij / √(C_ii C_jj)`, and by the
 //! delta method the standard error of any function `g(x)` of them: `√(∇gᵀ C ∇g)`.
 
 use nalgebra::{DMatrix, DVector};
@@ -66,13 +66,24 @@ impl Uncertainty {
             }
         }
         let s2 = r0.iter().map(|v| v * v).sum::<f64>() / (m - n) as f64;
+        // Columns scaled to unit norm first, so that the rank tolerance compares directions,
+        // not the genes' units (seconds against newton-metres).
+        let norms = DVector::from_iterator(
+            n,
+            jac.column_iter()
+                .map(|c| Some(c.norm()).filter(|&v| v > 0.0).unwrap_or(1.0)),
+        );
+        for (mut c, d) in jac.column_iter_mut().zip(norms.iter()) {
+            c /= *d;
+        }
         let jtj = jac.transpose() * &jac;
         let eps = RANK_TOLERANCE * jtj.diagonal().max().max(f64::MIN_POSITIVE);
         let inverse = jtj.pseudo_inverse(eps).ok()?;
+        let unscale = DMatrix::from_diagonal(&norms.map(|d| 1.0 / d));
         Some(Self {
             genes,
             x: x.to_vec(),
-            covariance: inverse * s2,
+            covariance: &unscale * inverse * &unscale * s2,
             residual_variance: s2,
         })
     }

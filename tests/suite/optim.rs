@@ -590,3 +590,26 @@ fn standard_errors_of_a_straight_line_fit_are_the_textbook_ones() {
     let want = (var_a + 4.0 * cov + 4.0 * var_b).sqrt();
     assert!((u.of(|p| p[0] + 2.0 * p[1], 1e-2) - want).abs() < 1e-7);
 }
+
+#[test]
+fn standard_errors_do_not_depend_on_the_genes_units() {
+    use fesknee::optim::{Gene, Uncertainty};
+    // The line of the textbook test with x in micro-units (x' = 10⁶ x): the slope is then
+    // b' = b/10⁶ with SE(b') = SE(b)/10⁶, the intercept and the correlation unchanged. JᵀJ's
+    // diagonal spans 13 orders of magnitude: a rank cut on it unscaled drops a direction.
+    let line = Line {
+        x: vec![0.0, 1e6, 2e6, 3e6, 4e6],
+        y: vec![1.0, 2.5, 4.0, 6.5, 8.5],
+        genes: vec![Gene::real(-10.0, 10.0), Gene::real(-1e-5, 1e-5)],
+    };
+    let u = Uncertainty::at(&line, &[0.7, 1.9e-6], 1e-4).unwrap();
+    let s2: f64 = 0.40 / 3.0;
+    let se_b = (s2 / 10.0).sqrt() / 1e6;
+    assert!(
+        (u.std_error(1) - se_b).abs() < 1e-7 * se_b,
+        "{}",
+        u.std_error(1)
+    );
+    assert!((u.std_error(0) - (s2 * 0.6).sqrt()).abs() < 1e-7);
+    assert!((u.correlation(0, 1) + 2.0 / 6.0f64.sqrt()).abs() < 1e-7);
+}
