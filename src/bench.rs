@@ -308,3 +308,191 @@ pub fn trial_read() -> Timing {
         "ms",
     )
 }
+
+/// A programme of `seconds` s: ten trapezoid bursts peaking at 140…500 µs, each ramping up
+/// for 1 s after 1 s of rest, holding 2 s, ramping down 1 s, then resting (a recruitment
+/// curve stretched over the trial).
+fn bursts(seconds: f64) -> crate::stimulation::PulseTrain {
+    let period = seconds / 10.0;
+    crate::stimulation::PulseTrain::from_fn(seconds, |t| {
+        let k = (t / period).floor().min(9.0);
+        let peak = 140.0 + 40.0 * k;
+        match t - k * period {
+            u if u < 1.0 => 0.0,
+            u if u < 2.0 => peak * (u - 1.0),
+            u if u < 4.0 => peak,
+            u if u < 5.0 => peak * (5.0 - u),
+            _ => 0.0,
+        }
+    })
+}
+
+/// The session of the speed figures, written to `dir` from `truth` (its muscle tiring) at a
+/// 200 Hz goniometer: a pendulum test and 90 s of bursts to fit on, then three minutes of
+/// validation trials 10, 15 and 20 min in.
+fn speed_session(
+    truth: &Subject,
+    leg: &LegModel,
+    dir: &std::path::Path,
+) -> Result<std::path::PathBuf, ExperimentError> {
+    use crate::experiment::{Fes, PlannedTrial, SessionPlan, SessionTest};
+    use crate::session::Role;
+    let fes = |programme| SessionTest::Fes(Fes { programme });
+    let trial = |name: &str, test, start_s, role| PlannedTrial {
+        name: name.into(),
+        test,
+        start_s,
+        role,
+    };
+    let mut trials = vec![
+        trial(
+            "pendulum",
+            SessionTest::Pendulum(Pendulum::default()),
+            0.0,
+            Role::Fit,
+        ),
+        trial("bursts-90s", fes(bursts(90.0)), 60.0, Role::Fit),
+    ];
+    for (i, minutes) in [10.0, 15.0, 20.0].into_iter().enumerate() {
+        trials.push(trial(
+            &format!("validation-{}", i + 1),
+            fes(bursts(60.0)),
+            60.0 * minutes,
+            Role::Validate,
+        ));
+    }
+    let goniometer = Goniometer {
+        rate_hz: 200.0,
+        ..Default::default()
+    };
+    Ok(SessionPlan { trials }
+        .write(truth, leg, &goniometer, dir)?
+        .0)
+}
+
+/// Why the session figures could not be measured.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionBenchError {
+    #[error(transparent)]
+    Experiment(#[from] ExperimentError),
+    #[error(transparent)]
+    Session(#[from] crate::session::SessionError),
+    #[error(transparent)]
+    Fit(#[from] crate::identify::session::SessionFitError),
+    #[error(transparent)]
+    Stage2(#[from] crate::identify::stage2::Stage2Error),
+    #[error(transparent)]
+    Calibrate(#[from] crate::identify::calibrate::CalibrateError),
+}
+
+/// Issue 20's speed figures on a session of `truth` (its muscle tiring) written to `dir`:
+/// stage 2 alone on a 90 s, 200 Hz FES trial (after an untimed stage 1 on the pendulum), and
+/// the whole session fit (pendulum and that trial) with three 60 s validations calibrated on
+/// their first 30 s; wall times and MSEs.
+pub fn sessions(
+    truth: &Subject,
+    subject: &Subject,
+    leg: &LegModel,
+    dir: &std::path::Path,
+) -> Result<Vec<Timing>, SessionBenchError> {
+    use crate::identify::calibrate::calibrate;
+    use crate::identify::session::{self, SessionSettings};
+    use crate::identify::stage2::{self, ActiveProblem, PendulumTrial};
+    use crate::session::{Role, Session};
+    let quiet =
+        |_: &str, _: usize| Box::new(|_: &GenerationStats| {}) as Box<dyn crate::optim::Observer>;
+    let path = speed_session(truth, leg, dir)?;
+    let session = Session::load(&path)?;
+    let settings = SessionSettings::defaults(1);
+    let measured = |name: &str| {
+        let t = session
+            .trials
+            .iter()
+            .find(|t| t.name == name)
+            .expect("planned");
+        (
+            TrialSeries::of(t.trial.as_ref().expect("recorded")),
+            t.programme.clone(),
+        )
+    };
+
+    // Stage 2 alone, on the stage-1 model of the pendulum.
+    let (pendulum, _) = measured("pendulum");
+    let problem = PassiveProblem::for_settings(pendulum, subject, leg.clone(), &settings.stage1)
+        .map_err(|e| SessionBenchError::Fit(e.into()))?;
+    let result = stage1::fit_runs(
+        &problem,
+        subject,
+        &settings.stage1,
+        1,
+        "pendulum",
+        None,
+        &mut |_: &GenerationStats| {},
+    )
+    .map_err(|e| SessionBenchError::Fit(e.into()))?;
+    let stage1_model = result.model(subject);
+    let (fes, programme) = measured("bursts-90s");
+    let started = Instant::now();
+    let fes_problem = ActiveProblem::new(
+        fes,
+        programme.expect("an FES trial"),
+        subject,
+        leg.clone(),
+        &stage1_model,
+        &settings.stage2,
+    )?;
+    let pendulum_trial = PendulumTrial {
+        evaluator: problem.evaluator.with_stepping(settings.stage2.stepping()),
+        release_deg: result.candidate.release_deg,
+    };
+    let fit = stage2::fit(
+        &fes_problem,
+        Some((&pendulum_trial, "pendulum")),
+        subject,
+        &settings.stage2,
+        ("bursts-90s", "bursts-90s programme"),
+        &mut |_: &GenerationStats| {},
+    )?;
+    let stage2_seconds = started.elapsed().as_secs_f64();
+
+    // The session, then each validation calibrated.
+    let started = Instant::now();
+    let model = session::fit(&session, subject, leg, &settings, &mut |l, n| quiet(l, n))?;
+    let mut calibrated = Vec::new();
+    for t in session.trials.iter().filter(|t| t.role == Role::Validate) {
+        let c = calibrate(
+            &model,
+            t.trial.as_ref().expect("recorded"),
+            t.programme.clone(),
+            30.0,
+            subject,
+            leg.clone(),
+        )?;
+        calibrated.push(c.rest.mse);
+    }
+    let session_seconds = started.elapsed().as_secs_f64();
+    let mean = calibrated.iter().sum::<f64>() / calibrated.len() as f64;
+    Ok(vec![
+        timing(
+            "stage 2 (lm) on a 90 s, 200 Hz FES trial, wall time",
+            stage2_seconds,
+            "s",
+        ),
+        timing("stage 2 on that trial, training MSE", fit.fit.mse, "deg²"),
+        timing(
+            "stage 2 on that trial, the refined model on its pendulum, MSE",
+            fit.fit.pendulum_mse.unwrap_or(f64::NAN),
+            "deg²",
+        ),
+        timing(
+            "session fit (pendulum + that trial) and three 30 s calibrations, wall time",
+            session_seconds,
+            "s",
+        ),
+        timing(
+            "the three calibrated validations, mean MSE after the probe",
+            mean,
+            "deg²",
+        ),
+    ])
+}

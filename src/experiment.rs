@@ -351,8 +351,13 @@ pub struct SessionPlan {
     pub trials: Vec<PlannedTrial>,
 }
 
+/// The rest after the default session's recruitment curve (s): the leg swings freely there,
+/// a pendulum test inside the trial for a session without one.
+const FREE_SWING_S: f64 = 12.0;
+
 impl SessionPlan {
-    /// The default session: a pendulum test (70°), a recruitment curve (SPEC §4.5) and, at
+    /// The default session: a pendulum test (70°), a recruitment curve (SPEC §4.5) ending in
+    /// 12 s of free swing and, at
     /// 10 min, a minute of continuous 200–400 µs (as a closed loop delivers) to fit on; 60 s
     /// of unrecorded bursts at 14 min; then the default FES programme ×1.1 at 18 min, a minute
     /// of another continuous pattern (100–400 µs, slower) at 24 min and a pendulum test from
@@ -386,7 +391,8 @@ impl SessionPlan {
                 ),
                 trial(
                     "recruitment",
-                    fes(PulseTrain::recruitment_curve()),
+                    fes(PulseTrain::recruitment_curve()
+                        .then(&PulseTrain::from_fn(FREE_SWING_S, |_| 0.0))),
                     60.0,
                     Role::Fit,
                 ),

@@ -130,7 +130,8 @@ impl Pipeline {
         save(out, "pendulum-validation", &valid, None)?;
         let fes_train_path = save(out, "fes-train", &fes_train, Some(&programmes[0]))?;
         save(out, "fes-validation", &fes_valid, Some(&programmes[1]))?;
-        session_file().save(&out.join("session.toml"))?;
+        let session_path = out.join("session.toml");
+        session_file().save(&session_path)?;
 
         // Stage 1.
         let stage1_started = std::time::Instant::now();
@@ -248,6 +249,16 @@ impl Pipeline {
                 complete = Some((problem, result));
             }
         }
+        // The complete model on the session the pipeline wrote: every trial read back from its
+        // file, as `fit session` and a lab's own session would be.
+        let scores = match active.is_empty() {
+            true => Vec::new(),
+            false => {
+                let session = crate::session::Session::load(&session_path)?;
+                let model = crate::model::ModelFile::load(&out.join("model.json"))?;
+                crate::identify::session::score(&model, &session, false, &subject, &leg)?
+            }
+        };
         let seconds = started.elapsed().as_secs_f64();
         let truth_body = truth.body();
         let mut markdown = report(
@@ -259,6 +270,9 @@ impl Pipeline {
             stage1_seconds,
         );
         markdown.push_str(&active_report(&active));
+        if !scores.is_empty() {
+            markdown.push_str(&session_report(&scores));
+        }
         let train_predicted =
             stage1::pendulum_leg(&candidate.body, &candidate.passive, candidate.release_deg)
                 .and_then(|leg| problem.evaluator.predict(leg))
@@ -317,6 +331,24 @@ impl Pipeline {
             markdown,
         })
     }
+}
+
+/// The report's session section: `model.json` on each scored trial of `session.toml`.
+fn session_report(scores: &[crate::identify::session::TrialScore]) -> String {
+    let mut s = String::from(
+        "\n## The session\n\n`model.json` on each trial of `session.toml`, read back from its file as `fesknee fit session` reads a lab's session, as `fit session --no-offsets` scores it (the sensor read as it is, as `model.json` was fitted; each FES trial from its own measured rest, the median of its samples before the first pulse, not the model's rest; the default subject's muscle does not tire). `fesknee fit session session.toml` fits them jointly, each trial weighted as its own MSE.\n\n| trial | role | sensor offset (°) | MSE (deg²) | max error (°) |\n|---|---|---|---|---|\n",
+    );
+    for t in scores {
+        s.push_str(&format!(
+            "| {} | {:?} | {} | {:.4} | {:.2} |\n",
+            t.name,
+            t.role,
+            t.offset_deg.map_or("–".into(), |o| format!("{o:+.2}")),
+            t.mse,
+            t.max_error_deg
+        ));
+    }
+    s
 }
 
 /// The pipeline's four trials as a session (`fesknee fit session out/session.toml` fits them

@@ -62,12 +62,26 @@ pub struct ActiveProblem {
     pub evaluator: Evaluator,
     pub body: BodyParams,
     pub passive: PassiveModel,
-    /// The model's rest angle, where the trial starts (rad).
+    /// The model's rest angle (rad).
     pub rest: f64,
+    /// Where the leg starts and how the sensor reads it.
+    pub start: Start,
     pub rule_base: RuleBase,
     pub activation: ActivationMode,
     pub programme: PulseTrain,
     genes: Vec<Gene>,
+}
+
+/// Where an FES trial's leg starts and how its sensor reads it (SPEC §4.5, project extension).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Start {
+    /// At the model's rest angle, the sensor read as it is (a single trial's fit).
+    ModelRest,
+    /// At the model's rest angle; the sensor, zeroed elsewhere, reads that rest as the trial's
+    /// measured one (deg), so every simulated angle is offset by `measured − model rest`.
+    Zeroed { measured_deg: f64 },
+    /// At the trial's own measured rest (deg), the sensor read as it is.
+    MeasuredRest { measured_deg: f64 },
 }
 
 /// Samples before the first pulse a trial's own rest needs.
@@ -123,6 +137,7 @@ impl ActiveProblem {
             body,
             passive,
             rest,
+            start: Start::ModelRest,
             rule_base: settings.rule_base,
             activation: settings.activation,
             programme,
@@ -200,6 +215,32 @@ impl ActiveProblem {
         })
     }
 
+    /// The same problem started as `start` says.
+    pub fn starting(&self, start: Start) -> Self {
+        Self {
+            start,
+            ..self.clone()
+        }
+    }
+
+    /// The sensor's offset (deg) for a leg started at `theta0` (rad): measured = simulated +
+    /// offset; 0 unless the sensor is zeroed on the trial's own rest.
+    pub fn offset_deg(&self, theta0: f64) -> f64 {
+        match self.start {
+            Start::Zeroed { measured_deg } => measured_deg - theta0.to_degrees(),
+            Start::ModelRest | Start::MeasuredRest { .. } => 0.0,
+        }
+    }
+
+    /// The angle (deg) the sensor reads at the trial's start: the model's rest, or the trial's
+    /// own where the leg starts there or the sensor is zeroed on it.
+    pub fn start_deg(&self) -> f64 {
+        match self.start {
+            Start::ModelRest => self.rest.to_degrees(),
+            Start::Zeroed { measured_deg } | Start::MeasuredRest { measured_deg } => measured_deg,
+        }
+    }
+
     /// The same problem simulated at another stepping.
     pub fn with_stepping(&self, stepping: Stepping) -> Self {
         Self {
@@ -230,17 +271,18 @@ impl ActiveProblem {
     }
 
     /// The leg of the FES trial under `passive` and any active moment, from the rest angle of
-    /// `passive`; `None` if `passive` is invalid or gravity and it never balance.
+    /// `passive` (or the trial's measured rest, as [`ActiveProblem::start`] says); `None` if
+    /// `passive` is invalid or gravity and it never balance.
     pub fn leg_with(
         &self,
         passive: &PassiveModel,
         active: Box<dyn crate::moments::KneeMoment>,
     ) -> Option<LegSetup> {
         let moment = passive.moment().ok()?;
-        let theta0 = if *passive == self.passive {
-            self.rest
-        } else {
-            rest_of(&self.body, passive, &self.evaluator.trial).ok()??
+        let theta0 = match self.start {
+            Start::MeasuredRest { measured_deg } => measured_deg.to_radians(),
+            _ if *passive == self.passive => self.rest,
+            _ => rest_of(&self.body, passive, &self.evaluator.trial).ok()??,
         };
         Some(LegSetup {
             body: self.body,
@@ -294,13 +336,13 @@ impl ActiveProblem {
     /// scales, membership functions at a physiological partition) and, for each activation
     /// stage of a grid over the subject's ranges, the node values `F` of the smooth
     /// angle–velocity map fitted to the moment the data needed (`M = a · F`; the static model
-    /// the same with `a = r(PW)`, no lag).
+    /// the same with `a = r(PW)`, no lag) and that fit's cost.
     pub fn prior_nodes(
         &self,
         subject: &Subject,
         (smoothness, flatness): (f64, f64),
         [n_tau, n_delay, n_threshold, n_scale]: [usize; 4],
-    ) -> (PriorFrame, Vec<(Activation, Vec<f64>)>) {
+    ) -> (PriorFrame, Vec<(Activation, Vec<f64>, f64)>) {
         let trial = &self.evaluator.trial;
         let d = prior::derivatives(trial);
         let passive = self.passive.moment().expect("checked in new");
@@ -388,7 +430,8 @@ impl ActiveProblem {
                         .map(|&t| stage.recruitment(self.programme.at(t)))
                         .collect()
                 };
-                (stage, grid.fit(&x, &gain, &needed, weights).0)
+                let (nodes, cost) = grid.fit(&x, &gain, &needed, weights);
+                (stage, nodes, cost)
             })
             .collect();
         let frame = PriorFrame {

@@ -5,6 +5,7 @@
 pub mod active_problem;
 pub mod calibrate;
 pub mod evaluate;
+pub mod free_swing;
 pub mod genes;
 pub mod muscle;
 pub mod prior;
@@ -58,6 +59,14 @@ impl TrialSeries {
         Self {
             time_s: trial.time_s.iter().map(|t| t - t0).collect(),
             angle_deg: trial.knee_angle_deg.clone(),
+        }
+    }
+
+    /// From the first sample to the last (s).
+    pub fn duration_s(&self) -> f64 {
+        match (self.time_s.first(), self.time_s.last()) {
+            (Some(a), Some(b)) => b - a,
+            _ => 0.0,
         }
     }
 

@@ -47,6 +47,14 @@ const FATIGUE_GRID: [[f64; 3]; 3] = [
     [120.0, 600.0, 2400.0],
 ];
 
+/// The equation-error starts simulated to choose the start (of `prior_grid`'s 1440): on a
+/// 90 s trial the best simulated one ranks 54th in equation error.
+const SHORTLIST: usize = 128;
+
+/// The smooth form's last iterations, at the fit's own step (the first ones are at the search
+/// step: the same path 4 × cheaper, then corrected).
+const FINE_ITERATIONS: usize = 3;
+
 /// Nodes of the passive correction per axis.
 const CORRECTION_NODES: usize = 5;
 /// The correction's node moments stay within ±this (Nm).
@@ -71,17 +79,14 @@ pub enum Rendering {
     Fuzzy,
 }
 
-/// One FES trial of a fit: its problem, the weight of its residuals, (in a session) its entry
-/// in the session's stimulation schedule and, when its sensor is zeroed on its own rest, the
-/// measured rest angle (deg).
+/// One FES trial of a fit: its problem (whose [`ActiveProblem::start`] says where the leg
+/// starts and how the sensor reads it), the weight of its residuals and (in a session) its
+/// entry in the session's stimulation schedule.
 #[derive(Clone, Copy)]
 pub struct FesTrial<'a> {
     pub problem: &'a ActiveProblem,
     pub weight: f64,
     pub entry: usize,
-    /// The sensor's offset is then `rest − the candidate's rest angle`: measured = simulated +
-    /// offset (an IMU or goniometer zeroed elsewhere).
-    pub rest_deg: Option<f64>,
 }
 
 /// The muscle-structured problem over one or more [`ActiveProblem`]s (the first gives the
@@ -120,22 +125,27 @@ pub struct MuscleCandidate {
 impl<'a> MuscleProblem<'a> {
     /// The problem and its start: the equation-error candidate (one per activation stage of
     /// `settings.prior_grid`) whose simulated FES trial (smooth form, coarse step) fits best,
-    /// correction 0.
+    /// correction 0; the FES trial and the pendulum each weighted as its own MSE
+    /// ([`trial_weights`]).
     pub fn new(
         problem: &'a ActiveProblem,
         pendulum: Option<&'a PendulumTrial>,
         subject: &Subject,
         settings: &Stage2Settings,
     ) -> (Self, Vec<f64>) {
+        let counts: Vec<usize> = std::iter::once(&problem.evaluator)
+            .chain(pendulum.map(|p| &p.evaluator))
+            .map(|e| e.trial.time_s.len())
+            .collect();
+        let weights = trial_weights(&counts);
         let trials = vec![FesTrial {
             problem,
-            weight: 1.0,
+            weight: weights[0],
             entry: 0,
-            rest_deg: None,
         }];
         Self::with_trials(
             trials,
-            (pendulum.map(|p| (p, 1.0)), pendulum.is_some()),
+            (pendulum.map(|p| (p, weights[1])), pendulum.is_some()),
             None,
             subject,
             settings,
@@ -208,7 +218,7 @@ impl<'a> MuscleProblem<'a> {
         };
         let candidates: Vec<Vec<f64>> = nodes
             .iter()
-            .map(|(stage, f)| {
+            .map(|(stage, f, _)| {
                 let mut x = f.clone();
                 if dynamic {
                     x.extend([stage.time_constant_s, stage.delay_s]);
@@ -241,14 +251,20 @@ impl<'a> MuscleProblem<'a> {
             refine: false,
             ..this.clone()
         };
-        let best = |candidates: &[Vec<f64>], n: usize| {
-            let scores = MeanSquare(&on(n)).objectives(candidates);
-            let i = (0..candidates.len())
-                .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
-                .expect("at least one candidate");
-            candidates[i].clone()
-        };
-        let mut start = best(&candidates, 1);
+        // The candidates of the smallest equation error, simulated.
+        let mut order: Vec<usize> = (0..nodes.len()).collect();
+        order.sort_by(|&a, &b| nodes[a].2.total_cmp(&nodes[b].2));
+        let shortlist: Vec<Vec<f64>> = order
+            .iter()
+            .take(SHORTLIST)
+            .map(|&i| candidates[i].clone())
+            .collect();
+        let scores = MeanSquare(&on(1)).objectives(&shortlist);
+        let best = (0..shortlist.len())
+            .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
+            .expect("at least one candidate");
+        let mut start = shortlist[best].clone();
+
         if let Some(schedule) = fatigue {
             this.fatigue_start(&mut start, schedule, PRIOR_SMOOTHNESS);
         }
@@ -329,6 +345,29 @@ impl<'a> MuscleProblem<'a> {
             .expect("a grid");
         let at = self.fatigue_genes().start;
         start[at..at + 3].copy_from_slice(&grid[best]);
+    }
+
+    /// The same problem on other copies of its trials (the same trials at another step, in
+    /// order) and pendulum.
+    fn on<'b>(
+        &self,
+        problems: &'b [ActiveProblem],
+        pendulum: Option<&'b PendulumTrial>,
+    ) -> MuscleProblem<'b>
+    where
+        'a: 'b,
+    {
+        MuscleProblem {
+            problem: &problems[0],
+            trials: self
+                .trials
+                .iter()
+                .zip(problems)
+                .map(|(t, problem)| FesTrial { problem, ..*t })
+                .collect(),
+            pendulum,
+            ..self.clone()
+        }
     }
 
     /// The genes of the fitness parameters `f_min`, `T_fat`, `T_rec` (empty without fatigue).
@@ -497,6 +536,18 @@ impl<'a> MuscleProblem<'a> {
     }
 }
 
+/// `√(N / (T nᵢ))` for trials of `nᵢ` samples: each trial's squared residuals then sum to
+/// `N/T` times its MSE, so the stacked mean square is the mean of the trials' MSEs and a 200 Hz
+/// trial does not outweigh a 20 Hz one.
+pub fn trial_weights(counts: &[usize]) -> Vec<f64> {
+    let total: usize = counts.iter().sum();
+    let trials = counts.len() as f64;
+    counts
+        .iter()
+        .map(|&n| (total as f64 / (trials * n.max(1) as f64)).sqrt())
+        .collect()
+}
+
 /// Nodes of the passive correction: angles from the trials' lowest to highest sample, a margin
 /// beyond, velocities ±1.1 × the fastest sample.
 fn correction_grid(evaluators: &[&Evaluator]) -> [Vec<f64>; 2] {
@@ -558,10 +609,7 @@ impl LeastSquares for MuscleProblem<'_> {
                         .collect();
                     let offsets = legs
                         .iter()
-                        .map(|l| match (t.rest_deg, l) {
-                            (Some(rest), Some(l)) => rest - l.theta0.to_degrees(),
-                            _ => 0.0,
-                        })
+                        .map(|l| l.as_ref().map_or(0.0, |l| t.problem.offset_deg(l.theta0)))
                         .collect();
                     (t.problem.evaluator.residuals_all(legs), offsets)
                 })
@@ -635,16 +683,47 @@ pub fn run(
         max_iterations: iterations,
         ..Default::default()
     };
-    // 1. The smooth form: every gene free.
+    // 1. The smooth form, every gene free: first at the search step, the last
+    //    [`FINE_ITERATIONS`] at the fit's own.
     let free = vec![true; start.len()];
-    let smooth = polish(
-        &Anchored::new(table, start.clone(), &free, ridge.clone()),
-        &config(settings.generations),
+    let coarse_iterations = settings.generations.saturating_sub(FINE_ITERATIONS);
+    let search = Stepping {
+        dt: settings.search_dt_s,
+        substeps: settings.substeps,
+    };
+    let problems: Vec<ActiveProblem> = table
+        .trials
+        .iter()
+        .map(|t| t.problem.with_stepping(search))
+        .collect();
+    let pendulum = table.pendulum.map(|p| PendulumTrial {
+        evaluator: p.evaluator.with_stepping(search),
+        release_deg: p.release_deg,
+    });
+    let coarse = polish(
+        &Anchored::new(
+            &table.on(&problems, pendulum.as_ref()),
+            start.clone(),
+            &free,
+            ridge.clone(),
+        ),
+        &config(coarse_iterations),
         &start,
         (0, 0),
         None,
         observer,
     )?;
+    let fine = polish(
+        &Anchored::new(table, start.clone(), &free, ridge.clone()),
+        &config(settings.generations - coarse_iterations),
+        &coarse.best_x,
+        (coarse.generations, coarse.evaluations),
+        None,
+        observer,
+    )?;
+    let mut history = coarse.history;
+    history.extend(fine.history.iter().cloned());
+    let smooth = Outcome { history, ..fine };
     // 2. Its fuzzy rendering (product inference): the same map between the nodes; it differs
     //    where the terms end (below the lowest angle node) and, for the static model, in the
     //    recruitment between pulsewidth nodes. The activation stage stays; the maps follow.

@@ -80,6 +80,34 @@ impl Schedule {
         out
     }
 
+    /// The fitness over the whole session, `[session time (s), f]`: at each entry's start and
+    /// every `every_s` seconds of a stimulated entry, as [`Schedule::fitness_at_starts`]
+    /// walks it (for a recording).
+    pub fn fitness_curve(
+        &self,
+        (stage, fatigue): (&Activation, &Fatigue),
+        dt: f64,
+        every_s: f64,
+    ) -> Vec<[f64; 2]> {
+        let every = (every_s / dt).round().max(1.0) as usize;
+        let mut out = Vec::new();
+        let mut steps = 0usize;
+        let starts: Vec<f64> = self.entries.iter().map(|e| e.start_s).collect();
+        let curve = std::cell::RefCell::new(&mut out);
+        self.walk(
+            (stage, fatigue),
+            dt,
+            |e, t, f| {
+                if steps.is_multiple_of(every) {
+                    curve.borrow_mut().push([starts[e] + t, f]);
+                }
+                steps += 1;
+            },
+            |e, f| curve.borrow_mut().push([starts[e], f]),
+        );
+        out
+    }
+
     /// Walks the session: `start(entry, f)` at each entry's start, `step(entry, t, f)` at the
     /// start of each step of a stimulated entry (`t` from its start).
     fn walk(

@@ -11,11 +11,14 @@
 //!   `√(N / (T nᵢ))` (`nᵢ` samples, `N` in all, `T` trials), so the stacked mean square is the
 //!   mean of the trials' MSEs and a 200 Hz trial does not outweigh a 20 Hz one.
 
+use super::active_problem::Start;
+use super::free_swing::free_swing;
+pub use super::muscle::trial_weights;
 use super::muscle::{FesTrial, MuscleProblem, PendulumTrial};
 use super::schedule::Schedule;
 use super::stage1::{self, PassiveProblem};
 use super::stage2::{ActiveProblem, Stage2Error};
-use super::validate::{Protocol, Validation, measure, predict_complete, predict_passive};
+use super::validate::{Validation, predict_complete, predict_passive};
 use super::{Evaluator, FitError, TrialSeries};
 use crate::engine::{LegModel, UrdfError};
 use crate::model::{
@@ -58,7 +61,8 @@ pub struct SessionSettings {
     /// Identify the muscle's fatigue and recovery (else the fitness stays 1).
     pub fatigue: bool,
     /// Zero each FES trial's sensor on its own rest (an IMU zeroed elsewhere): the offset is
-    /// the median of its samples before the first pulse minus the model's rest angle.
+    /// the median of its samples before the first pulse minus the model's rest angle. Without,
+    /// the leg starts at that measured rest, read as it is ([`start_of`]).
     pub offsets: bool,
 }
 
@@ -74,13 +78,13 @@ impl SessionSettings {
 }
 
 /// The simulated angles (deg) of a session trial under a complete model whose fitness starts
-/// at `fitness` (FES: from the model's rest, under the delivered programme, read with
-/// `rest_offset` by a sensor zeroed on the trial's own rest; pendulum: the stage-1 part from
-/// the release found near the first sample), and the sensor offset (deg) it used.
+/// at `fitness` (FES: under the delivered programme, started as [`start_of`] says with
+/// `offsets`; pendulum: the stage-1 part from the release found near the first sample), and
+/// the sensor offset (deg) it used.
 pub fn predict_trial(
     model: &ModelFile,
     trial: &SessionTrial,
-    (fitness, rest_offset): (f64, bool),
+    (fitness, offsets): (f64, bool),
     subject: &Subject,
     leg: &LegModel,
 ) -> Result<(Validation, Vec<f64>, Option<f64>), SessionFitError> {
@@ -94,20 +98,11 @@ pub fn predict_trial(
         (Kind::Fes, Some(programme)) => {
             let problem =
                 ActiveProblem::for_model(series, programme.clone(), subject, leg.clone(), model)?;
-            let (v, mut predicted) =
-                predict_complete(&problem, model, fitness).ok_or_else(failed)?;
-            let Some(rest) = problem.measured_rest_deg().filter(|_| rest_offset) else {
-                return Ok((v, predicted, None));
-            };
-            let offset = rest - problem.rest.to_degrees();
-            predicted.iter_mut().for_each(|p| *p += offset);
-            let v = measure(
-                Protocol::Fes,
-                &problem.evaluator.trial.angle_deg,
-                &predicted,
-                v.start_deg,
-            );
-            Ok((v, predicted, Some(offset)))
+            let problem = problem.starting(start_of(&problem, offsets));
+            let (v, predicted) = predict_complete(&problem, model, fitness).ok_or_else(failed)?;
+            let offset = matches!(problem.start, Start::Zeroed { .. })
+                .then(|| problem.offset_deg(problem.rest));
+            Ok((v, predicted, offset))
         }
         _ => {
             let (Some(body), Some(passive)) = (&model.body, &model.passive) else {
@@ -137,15 +132,30 @@ pub fn predict_trial(
 }
 
 /// Every scored trial of `session` (fit and validate) under `model`, the fitness at each
-/// start walked through the session's stimulation with the model's fatigue; with
-/// `rest_offsets`, each FES trial's sensor zeroed on its own rest.
+/// start walked through the session's stimulation with the model's fatigue; each FES trial
+/// started as [`start_of`] says with `offsets`.
 pub fn score(
     model: &ModelFile,
     session: &Session,
-    rest_offsets: bool,
+    offsets: bool,
     subject: &Subject,
     leg: &LegModel,
 ) -> Result<Vec<TrialScore>, SessionFitError> {
+    Ok(predict(model, session, offsets, subject, leg)?
+        .into_iter()
+        .map(|(s, _)| s)
+        .collect())
+}
+
+/// [`score`] with each trial's predicted angles (deg) at its samples, as its sensor reads
+/// them.
+pub fn predict(
+    model: &ModelFile,
+    session: &Session,
+    offsets: bool,
+    subject: &Subject,
+    leg: &LegModel,
+) -> Result<Vec<(TrialScore, Vec<f64>)>, SessionFitError> {
     let dt = model.stage2.as_ref().map_or(0.001, |f| f.settings.dt_s);
     let fitness = match (&model.fatigue, &model.activation) {
         (Some(f), Some(stage)) => Schedule::of(session).fitness_at_starts(stage, f, dt),
@@ -157,8 +167,8 @@ pub fn score(
         .zip(fitness)
         .filter(|(t, _)| t.role != Role::History)
         .map(|(t, f)| {
-            let (v, predicted, offset) = predict_trial(model, t, (f, rest_offsets), subject, leg)?;
-            Ok(TrialScore {
+            let (v, predicted, offset) = predict_trial(model, t, (f, offsets), subject, leg)?;
+            let score = TrialScore {
                 offset_deg: offset,
                 name: t.name.clone(),
                 kind: t.kind,
@@ -168,7 +178,8 @@ pub fn score(
                 mse: v.mse,
                 max_error_deg: v.max_error_deg,
                 samples: predicted.len(),
-            })
+            };
+            Ok((score, predicted))
         })
         .collect()
 }
@@ -197,19 +208,36 @@ pub fn fit(
     }
     let measured = |t: &SessionTrial| TrialSeries::of(t.trial.as_ref().expect("checked on load"));
 
-    // Stage 1 on the pendulum test; without one, the subject's nominal body and a regular
+    // Stage 1 on the pendulum test, else on the longest free swing at the end of a fitting
+    // FES trial ([`free_swing`]); without either, the subject's nominal body and a regular
     // fuzzy passive model that stage 2's correction reshapes on the FES trials.
-    let stage1 = match pendulum {
-        Some(p) => {
+    let swing = pendulum
+        .map(|p| (measured(p), p.source.clone()))
+        .or_else(|| {
+            fes.iter()
+                .filter_map(|(_, t)| {
+                    let swing = free_swing(&measured(t), t.programme.as_ref()?, subject)?;
+                    let label = format!(
+                        "{}: the free swing of trial `{}` from {:.2} s on",
+                        session.path.display(),
+                        t.name,
+                        swing.start_s
+                    );
+                    Some((swing.series, label))
+                })
+                .max_by(|a, b| a.0.duration_s().total_cmp(&b.0.duration_s()))
+        });
+    let stage1 = match swing {
+        Some((series, source)) => {
             let problem =
-                PassiveProblem::for_settings(measured(p), subject, leg.clone(), &settings.stage1)?;
+                PassiveProblem::for_settings(series, subject, leg.clone(), &settings.stage1)?;
             let mut observer = progress("stage 1 fit", settings.stage1.progress_length());
             let result = stage1::fit_runs(
                 &problem,
                 subject,
                 &settings.stage1,
                 1,
-                &p.source,
+                &source,
                 None,
                 observer.as_mut(),
             )?;
@@ -228,16 +256,17 @@ pub fn fit(
     let problems: Vec<ActiveProblem> = fes
         .iter()
         .map(|(_, t)| {
-            ActiveProblem::new(
+            let problem = ActiveProblem::new(
                 measured(t),
                 t.programme.clone().expect("checked on load"),
                 subject,
                 leg.clone(),
                 &stage1_model,
                 s2,
-            )
+            )?;
+            Ok(problem.starting(start_of(&problem, settings.offsets)))
         })
-        .collect::<Result<_, _>>()?;
+        .collect::<Result<_, Stage2Error>>()?;
     let refined = s2.passive == PassiveFit::Refined;
     let pendulum_trial = stage1
         .as_ref()
@@ -264,7 +293,6 @@ pub fn fit(
             problem,
             weight,
             entry: *entry,
-            rest_deg: problem.measured_rest_deg().filter(|_| settings.offsets),
         })
         .collect();
     let schedule = Schedule::of(session);
@@ -308,13 +336,16 @@ pub fn fit(
         mse,
         pendulum: pendulum_trial
             .as_ref()
-            .and(pendulum)
-            .map(|p| p.source.clone()),
-        pendulum_mse: pendulum_trial
-            .as_ref()
-            .and(pendulum)
-            .and_then(|p| scores.iter().find(|s| s.name == p.name))
-            .map(|s| s.mse),
+            .and(model.stage1.as_ref())
+            .map(|f| f.data.clone()),
+        pendulum_mse: match (&pendulum_trial, pendulum) {
+            (Some(_), Some(p)) => scores.iter().find(|s| s.name == p.name).map(|s| s.mse),
+            (Some(p), None) => model
+                .body
+                .and_then(|body| predict_passive(&p.evaluator, &body, &candidate.passive))
+                .map(|(v, _)| v.mse),
+            (None, _) => None,
+        },
         rest_deg: rest,
         evaluations: out.evaluations,
         history: out.history,
@@ -333,6 +364,20 @@ pub fn fit(
         correlated,
     });
     Ok(model)
+}
+
+/// Where a session's FES trial starts: from the model's rest with its sensor zeroed on the
+/// trial's measured rest with `offsets`, else from that measured rest, read as it is (SPEC
+/// §4.5); from the model's rest when the trial has no [`MIN_REST_SAMPLES`] before its first
+/// pulse.
+///
+/// [`MIN_REST_SAMPLES`]: super::active_problem::MIN_REST_SAMPLES
+pub fn start_of(problem: &ActiveProblem, offsets: bool) -> Start {
+    match problem.measured_rest_deg() {
+        Some(measured_deg) if offsets => Start::Zeroed { measured_deg },
+        Some(measured_deg) => Start::MeasuredRest { measured_deg },
+        None => Start::ModelRest,
+    }
 }
 
 /// The stage-1 model of a session without a pendulum test: the subject's nominal body (not
@@ -458,15 +503,4 @@ fn identified(
         pairs(&u, &named);
     }
     (estimates, correlated)
-}
-
-/// `√(N / (T nᵢ))` for trials of `nᵢ` samples: each trial's squared residuals then sum to
-/// `N/T` times its MSE, so the stacked mean square is the mean of the trials' MSEs.
-pub fn trial_weights(counts: &[usize]) -> Vec<f64> {
-    let total: usize = counts.iter().sum();
-    let trials = counts.len() as f64;
-    counts
-        .iter()
-        .map(|&n| (total as f64 / (trials * n.max(1) as f64)).sqrt())
-        .collect()
 }

@@ -110,7 +110,7 @@ pub fn predict_fes(
     fes_validation(problem, problem.predict(active, activation)?)
 }
 
-/// The validation of `predicted` on `problem`'s FES trial, from its rest angle.
+/// The validation of `predicted` on `problem`'s FES trial, from its start.
 fn fes_validation(
     problem: &super::stage2::ActiveProblem,
     predicted: Vec<f64>,
@@ -119,13 +119,14 @@ fn fes_validation(
         Protocol::Fes,
         &problem.evaluator.trial.angle_deg,
         &predicted,
-        problem.rest.to_degrees(),
+        problem.start_deg(),
     );
     Some((v, predicted))
 }
 
 /// An FES trial under a complete model file whose muscle starts the trial at `fitness` (1:
-/// fresh; it tires and recovers with the model's fatigue, if it has one).
+/// fresh; it tires and recovers with the model's fatigue, if it has one), read by the sensor
+/// [`ActiveProblem::start`](super::stage2::ActiveProblem::start) describes.
 pub fn predict_complete(
     problem: &super::stage2::ActiveProblem,
     file: &crate::model::ModelFile,
@@ -137,9 +138,12 @@ pub fn predict_complete(
         .knee_moment(file.activation.as_ref())
         .ok()?;
     let moment = crate::moments::fatigue::Fatigued::new(Box::new(moment), file.fatigue, fitness);
-    let predicted = problem
-        .leg_with(&problem.passive, Box::new(moment))
-        .and_then(|l| problem.evaluator.predict(l))?;
+    let leg = problem.leg_with(&problem.passive, Box::new(moment))?;
+    let offset = problem.offset_deg(leg.theta0);
+    let mut predicted = problem.evaluator.predict(leg)?;
+    if offset != 0.0 {
+        predicted.iter_mut().for_each(|p| *p += offset);
+    }
     fes_validation(problem, predicted)
 }
 

@@ -67,6 +67,16 @@ const TERM_COLORS: [[u8; 3]; 5] = [
     [200, 50, 50],
 ];
 
+/// One scored trial of a session recording: where it starts in the session and its angles
+/// (deg) at its samples (s from its own start).
+pub struct SessionTrace<'a> {
+    pub name: &'a str,
+    pub start_s: f64,
+    pub time_s: &'a [f64],
+    pub measured_deg: &'a [f64],
+    pub predicted_deg: &'a [f64],
+}
+
 impl Recorder {
     /// A recording written to `path` (`.rrd`). Its application id is `fesknee-<file stem>`:
     /// the viewer keeps one blueprint per application, so recordings opened together (a
@@ -510,6 +520,35 @@ impl Recorder {
             ];
             for (path, title, points) in slices {
                 self.surface(path, &title, points)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// A session fit on one timeline in session seconds: the stage-2 convergence, each scored
+    /// trial's measured and predicted angle (`session/<trial>/…`) and the muscle's fitness
+    /// through the whole session, rests included (`session/fitness`).
+    pub fn session_fit(
+        &mut self,
+        history: &[crate::optim::GenerationStats],
+        trials: &[SessionTrace<'_>],
+        fitness: &[[f64; 2]],
+    ) -> Result<(), RecordError> {
+        self.convergence(history)?;
+        for trace in trials {
+            let times: Vec<f64> = trace.time_s.iter().map(|t| trace.start_s + t).collect();
+            for (series, angles) in [
+                ("measured_deg", trace.measured_deg),
+                ("predicted_deg", trace.predicted_deg),
+            ] {
+                let path = format!("session/{}/{series}", trace.name);
+                self.angle_series(&path, &times, angles)?;
+            }
+        }
+        if !fitness.is_empty() {
+            self.shown.activation("session/fitness");
+            for &[t, f] in fitness {
+                self.scalar("session/fitness", t, f)?;
             }
         }
         Ok(())

@@ -127,6 +127,16 @@ fn the_schedule_carries_the_fitness_through_stimulation_and_rest() {
     }
     // By hand: k = 0.01452/s, f∞ = 0.3055, after 30 s 0.755; rested 5 min, 0.809.
     assert!((starts[1] - 0.809).abs() < 1e-3, "{}", starts[1]);
+    // The whole session's curve (for a recording): in session seconds, every 0.5 s of the
+    // first trial on its closed form, then each entry's start.
+    let curve = schedule.fitness_curve((&stage, &FATIGUE), 0.001, 0.5);
+    assert_eq!(curve[0], [10.0, 1.0]);
+    assert_eq!(curve.len(), 1 + 60 + 1);
+    for &[t, f] in &curve[1..61] {
+        let want = closed_form(&FATIGUE, 1.0, a, t - 10.0);
+        assert!((f - want).abs() < 2e-4, "at {t} s: {f} vs {want}");
+    }
+    assert_eq!(curve[61], [340.0, starts[1]]);
 }
 
 #[test]
@@ -358,4 +368,130 @@ fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("probe") && e.contains("29.00 s"), "{e}");
+}
+
+#[test]
+fn an_fes_trial_starts_from_its_own_measured_rest() {
+    use fesknee::engine::LegModel;
+    use fesknee::identify::TrialSeries;
+    use fesknee::identify::active_problem::Start;
+    use fesknee::identify::session::start_of;
+    use fesknee::identify::stage2::ActiveProblem;
+    use fesknee::identify::validate::predict_complete;
+    use fesknee::subject::Subject;
+    let model = crate::common::complete_model();
+    let subject = Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let programme = PulseTrain::default_training(1.0);
+    let time_s: Vec<f64> = (0..=580).map(|i| i as f64 / 20.0).collect();
+    let problem_on = |angle_deg: Vec<f64>| {
+        ActiveProblem::for_model(
+            TrialSeries {
+                angle_deg,
+                time_s: time_s.clone(),
+            },
+            programme.clone(),
+            &subject,
+            leg.clone(),
+            &model,
+        )
+        .unwrap()
+    };
+    // The model's own trial from its rest, then read by a sensor 2.5° high.
+    let placeholder = problem_on(vec![0.0; time_s.len()]);
+    let (_, truth) = predict_complete(&placeholder, &model, 1.0).unwrap();
+    let offset = 2.5;
+    let rest = placeholder.rest.to_degrees();
+    let problem = problem_on(truth.iter().map(|a| a + offset).collect());
+    // 21 samples before the first pulse (at 1.04 s), all at the model's rest + the offset.
+    let measured = problem.measured_rest_deg().unwrap();
+    assert!((measured - (rest + offset)).abs() < 1e-6, "{measured}");
+
+    // Zeroed on its own rest: the offset is found and the trial is the model's exactly.
+    let zeroed = problem.starting(start_of(&problem, true));
+    assert!(matches!(zeroed.start, Start::Zeroed { .. }));
+    assert!((zeroed.offset_deg(zeroed.rest) - offset).abs() < 1e-6);
+    let (v, _) = predict_complete(&zeroed, &model, 1.0).unwrap();
+    assert!(v.mse < 1e-9, "zeroed MSE {}", v.mse);
+
+    // Read as it is: the leg starts at the measured rest, 2.5° from the model's, no offset.
+    let measured_start = problem.starting(start_of(&problem, false));
+    assert_eq!(measured_start.offset_deg(measured_start.rest), 0.0);
+    let (v, predicted) = predict_complete(&measured_start, &model, 1.0).unwrap();
+    // (rapier holds the pose in f32: 1e-6° is its rounding at this angle, and more.)
+    assert!((predicted[0] - measured).abs() < 1e-6, "{}", predicted[0]);
+    assert!((v.start_deg - measured).abs() < 1e-12);
+    assert!(v.mse > 0.1, "an offset it does not model costs: {}", v.mse);
+
+    // At the model's rest (a single trial's fit), the unshifted trial is the model's.
+    let late = problem_on(truth.clone()).starting(Start::ModelRest);
+    let (v, _) = predict_complete(&late, &model, 1.0).unwrap();
+    assert!(v.mse < 1e-9 && (v.start_deg - rest).abs() < 1e-12);
+}
+
+#[test]
+fn a_free_swing_after_the_last_pulse_starts_at_a_turning_point() {
+    use fesknee::engine::LegModel;
+    use fesknee::experiment::{Fes, Goniometer};
+    use fesknee::identify::TrialSeries;
+    use fesknee::identify::free_swing::free_swing;
+    use fesknee::subject::Subject;
+    let truth = Subject::load(Path::new("scenes/subjects/s1-truth.toml")).unwrap();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let exact = Goniometer {
+        rate_hz: 100.0,
+        noise_deg: 0.0,
+        seed: 1,
+    };
+    // The default trapezoids (the last pulse at 28 s), then 10 s of rest.
+    let programme = PulseTrain::default_training(1.0).then(&PulseTrain::from_fn(10.0, |_| 0.0));
+    let last_pulse = programme
+        .pulsewidths_us
+        .iter()
+        .rposition(|&p| p > 0.0)
+        .unwrap() as f64
+        / 25.0;
+    let (traj, trial) = Fes {
+        programme: programme.clone(),
+    }
+    .trial(&truth, &leg, &exact)
+    .unwrap();
+    let swing = free_swing(&TrialSeries::of(&trial), &programme, &truth).unwrap();
+    // After the last pulse and 5 τ + δ of the nominal stage (1.55 s).
+    assert!(swing.start_s >= last_pulse + 1.55, "{}", swing.start_s);
+    // At a turning point of the true motion: its velocity there is nearly zero against the
+    // swing's fastest, and the angle an extremum of its neighbours 0.1 s either side.
+    let at = |t: f64| traj.time.partition_point(|&s| s < t);
+    let i = at(swing.start_s);
+    let fastest = traj.omega[i..].iter().fold(0.0f64, |m, w| m.max(w.abs()));
+    assert!(
+        traj.omega[i].abs() < 0.05 * fastest,
+        "ω {} of {fastest}",
+        traj.omega[i]
+    );
+    let (before, after) = (
+        traj.theta[at(swing.start_s - 0.1)],
+        traj.theta[at(swing.start_s + 0.1)],
+    );
+    assert!(
+        (traj.theta[i] - before) * (traj.theta[i] - after) > 0.0,
+        "not an extremum"
+    );
+    assert!((swing.series.time_s[0]).abs() < 1e-12);
+    assert!(swing.series.duration_s() > 5.0);
+
+    // Stimulated to its end, or a leg that does not swing: no free swing.
+    let to_the_end = PulseTrain::default_training(1.0);
+    let (_, stimulated) = Fes {
+        programme: to_the_end.clone(),
+    }
+    .trial(&truth, &leg, &exact)
+    .unwrap();
+    let short = TrialSeries::of(&stimulated);
+    assert!(free_swing(&short, &PulseTrain::from_fn(29.0, |_| 100.0), &truth).is_none());
+    let still = TrialSeries {
+        time_s: (0..400).map(|k| k as f64 / 10.0).collect(),
+        angle_deg: vec![-3.4; 400],
+    };
+    assert!(free_swing(&still, &to_the_end, &truth).is_none());
 }

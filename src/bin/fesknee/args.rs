@@ -187,6 +187,11 @@ pub enum Command {
         /// Skip the default fit (about a minute).
         #[arg(long)]
         no_fit: bool,
+        /// Also measure the session figures (several minutes): stage 2 on a 90 s, 200 Hz FES
+        /// trial, and a session fit with three calibrated validations, on a session of this
+        /// truth subject (its muscle tiring) written to a temporary folder.
+        #[arg(long, value_name = "TRUTH", num_args = 0..=1, default_missing_value = "scenes/subjects/s1-session-truth.toml")]
+        sessions: Option<PathBuf>,
         /// Print the figures as JSON.
         #[arg(long)]
         json: bool,
@@ -327,7 +332,7 @@ pub struct FitSessionArgs {
     pub no_fatigue: bool,
     /// Do not zero each FES trial's sensor on its own rest (by default its offset, as of an IMU
     /// zeroed elsewhere, is the median of its samples before the first pulse minus the model's
-    /// rest angle).
+    /// rest angle); the leg then starts at that measured rest, read as it is.
     #[arg(long)]
     pub no_offsets: bool,
     #[arg(long, default_value_t = 1)]
@@ -335,6 +340,10 @@ pub struct FitSessionArgs {
     /// Print the trials' scores as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Rerun recording (.rrd) on one timeline in session seconds: convergence, each scored
+    /// trial measured and predicted, the muscle's fitness through the session.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]

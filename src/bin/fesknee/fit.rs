@@ -266,10 +266,23 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
             as Box<dyn fesknee::optim::Observer>
     })?;
     model.save(&a.out)?;
-    if model.stage1.is_none() {
-        eprintln!(
-            "warning: the session has no fitting pendulum test: the body is the subject's nominal one (not identified) and the passive moment only what the FES trials show; check the scores"
-        );
+    if let Some(path) = &a.record {
+        record_session_fit(path, &model, &session, (&settings, &subject, &leg))?;
+        eprintln!("wrote {}", path.display());
+    }
+    let has_pendulum = session
+        .with_role(fesknee::session::Role::Fit)
+        .any(|(_, t)| t.kind == fesknee::session::Kind::Pendulum);
+    match &model.stage1 {
+        Some(fit) if !has_pendulum => eprintln!(
+            "the session has no fitting pendulum test: stage 1 ran on {} (MSE {:.4} deg²)",
+            fit.data, fit.mse
+        ),
+        None => eprintln!(
+            "warning: the session has no fitting pendulum test and no fitting FES trial ends with a free swing of {} s: the body is the subject's nominal one (not identified) and the passive moment only what the FES trials show; check the scores",
+            fesknee::identify::free_swing::MIN_SWING_S
+        ),
+        Some(_) => {}
     }
     let record = model
         .session
@@ -372,6 +385,70 @@ fn pendulum_trial(
 /// Whether two paths name the same existing file.
 fn same_file(a: &Path, b: &Path) -> bool {
     matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
+}
+
+/// The recording of a session fit: every scored trial predicted again under `model`.
+#[cfg(feature = "record")]
+fn record_session_fit(
+    path: &Path,
+    model: &ModelFile,
+    session: &fesknee::session::Session,
+    (settings, subject, leg): (
+        &fesknee::identify::session::SessionSettings,
+        &Subject,
+        &LegModel,
+    ),
+) -> Result<()> {
+    use fesknee::identify::schedule::Schedule;
+    let predicted =
+        fesknee::identify::session::predict(model, session, settings.offsets, subject, leg)?;
+    let series: Vec<(TrialSeries, &str, f64, &[f64])> = predicted
+        .iter()
+        .filter_map(|(score, p)| {
+            let trial = session.trials.iter().find(|t| t.name == score.name)?;
+            let series = TrialSeries::of(trial.trial.as_ref()?);
+            Some((series, score.name.as_str(), score.start_s, p.as_slice()))
+        })
+        .collect();
+    let traces: Vec<fesknee::record::SessionTrace> = series
+        .iter()
+        .map(|(s, name, start_s, p)| fesknee::record::SessionTrace {
+            name,
+            start_s: *start_s,
+            time_s: &s.time_s,
+            measured_deg: &s.angle_deg,
+            predicted_deg: p,
+        })
+        .collect();
+    let fitness = match (&model.activation, &model.fatigue) {
+        (Some(stage), Some(f)) => {
+            Schedule::of(session).fitness_curve((stage, f), settings.stage2.dt_s, FITNESS_EVERY_S)
+        }
+        _ => Vec::new(),
+    };
+    let history = model.stage2.as_ref().map_or(&[][..], |f| &f.history);
+    let mut rec = fesknee::record::Recorder::create(path)?;
+    rec.session_fit(history, &traces, &fitness)?;
+    rec.finish()?;
+    Ok(())
+}
+
+/// The fitness curve of a session recording: a point every this many seconds of stimulation.
+#[cfg(feature = "record")]
+const FITNESS_EVERY_S: f64 = 0.2;
+
+#[cfg(not(feature = "record"))]
+fn record_session_fit(
+    _: &Path,
+    _: &ModelFile,
+    _: &fesknee::session::Session,
+    _: (
+        &fesknee::identify::session::SessionSettings,
+        &Subject,
+        &LegModel,
+    ),
+) -> Result<()> {
+    bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
 }
 
 #[cfg(feature = "record")]

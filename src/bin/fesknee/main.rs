@@ -163,8 +163,9 @@ fn run(command: Command) -> Result<()> {
             truth,
             leg,
             no_fit,
+            sessions,
             json,
-        } => cmd_bench(&scene, &truth, &leg, no_fit, json),
+        } => cmd_bench(&scene, &truth, &leg, (no_fit, sessions.as_deref()), json),
     }
 }
 
@@ -767,7 +768,13 @@ fn cmd_fis(command: FisCommand) -> Result<()> {
     Ok(())
 }
 
-fn cmd_bench(scene: &Path, truth: &Path, files: &LegFiles, no_fit: bool, json: bool) -> Result<()> {
+fn cmd_bench(
+    scene: &Path,
+    truth: &Path,
+    files: &LegFiles,
+    (no_fit, sessions): (bool, Option<&Path>),
+    json: bool,
+) -> Result<()> {
     if cfg!(debug_assertions) {
         eprintln!("note: debug build; use `cargo run --release -- bench` for real figures");
     }
@@ -785,6 +792,14 @@ fn cmd_bench(scene: &Path, truth: &Path, files: &LegFiles, no_fit: bool, json: b
     timings.push(fesknee::bench::trial_read());
     if !no_fit {
         timings.extend(fesknee::bench::default_fit(&trial, &subject, &leg)?);
+    }
+    if let Some(truth) = sessions {
+        let dir =
+            std::env::temp_dir().join(format!("fesknee-bench-session-{}", std::process::id()));
+        eprintln!("session figures: writing the session to {}", dir.display());
+        let truth = Subject::load(truth)?;
+        timings.extend(fesknee::bench::sessions(&truth, &subject, &leg, &dir)?);
+        std::fs::remove_dir_all(&dir).ok();
     }
     if json {
         println!("{}", serde_json::to_string_pretty(&timings)?);
