@@ -357,11 +357,12 @@ const FREE_SWING_S: f64 = 12.0;
 
 impl SessionPlan {
     /// The default session: a pendulum test (70°), a recruitment curve (SPEC §4.5) ending in
-    /// 12 s of free swing and, at
-    /// 10 min, a minute of continuous 200–400 µs (as a closed loop delivers) to fit on; 60 s
-    /// of unrecorded bursts at 14 min; then the default FES programme ×1.1 at 18 min, a minute
-    /// of another continuous pattern (100–400 µs, slower) at 24 min and a pendulum test from
-    /// 55° at 27 min to validate on.
+    /// 12 s of free swing, a minute of continuous 200–400 µs at 10 min (as a closed loop
+    /// delivers), 60 s of unrecorded bursts at 14 min and the default FES programme ×1.1 twice
+    /// (58 s) at 18 min to fit on; then a minute of another continuous pattern (100–400 µs,
+    /// slower) at 24 min and a pendulum test from 55° at 27 min to validate on. The fitting
+    /// trials follow two rests of different lengths (8 and 4 min, the second after the
+    /// bursts): one rest alone pins only one combination of fatigue and recovery.
     pub fn default_session() -> Self {
         let fes = |programme: PulseTrain| SessionTest::Fes(Fes { programme });
         let trial = |name: &str, test, start_s, role| PlannedTrial {
@@ -410,9 +411,9 @@ impl SessionPlan {
                 ),
                 trial(
                     "fes-18min",
-                    fes(PulseTrain::default_training(1.1)),
+                    fes(PulseTrain::default_training(1.1).then(&PulseTrain::default_training(1.1))),
                     1080.0,
-                    Role::Validate,
+                    Role::Fit,
                 ),
                 trial(
                     "continuous-24min",
