@@ -424,3 +424,71 @@ fn a_stage2_fit_recording_shows_the_front_the_slices_and_the_trial_in_its_own_ta
     assert_eq!(views.len(), 15, "{:?}", views.keys());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_session_recording_holds_every_trial_measured_and_predicted_and_the_fitness() {
+    use fesknee::optim::GenerationStats;
+    use fesknee::record::SessionTrace;
+    let history: Vec<GenerationStats> = (0..3)
+        .map(|g| GenerationStats {
+            generation: g,
+            evaluations: 10 * (g + 1),
+            best: 3.0 - g as f64,
+            best_ever: 3.0 - g as f64,
+            mean: 4.0 - g as f64,
+            worst: 5.0,
+            front_size: None,
+            hypervolume: None,
+        })
+        .collect();
+    let time_s = [0.0, 0.5, 1.0, 1.5];
+    let traces = [
+        SessionTrace {
+            name: "recruitment",
+            start_s: 60.0,
+            time_s: &time_s,
+            measured_deg: &[1.0, 2.0, 3.0, 4.0],
+            predicted_deg: &[1.1, 2.1, 3.1, 4.1],
+        },
+        SessionTrace {
+            name: "later",
+            start_s: 600.0,
+            time_s: &time_s[..3],
+            measured_deg: &[5.0, 6.0, 7.0],
+            predicted_deg: &[5.2, 6.2, 7.2],
+        },
+    ];
+    let fitness = [[60.0, 1.0], [61.0, 0.95], [600.0, 0.97]];
+    let dir = std::env::temp_dir().join(format!("fesknee-record-session-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("session.rrd");
+    let mut rec = Recorder::create(&path).unwrap();
+    rec.session_fit(&history, &traces, &fitness).unwrap();
+    rec.finish().unwrap();
+    let found = entities(&path);
+    for (series, n) in [
+        ("/session/recruitment/measured_deg", 4),
+        ("/session/recruitment/predicted_deg", 4),
+        ("/session/later/measured_deg", 3),
+        ("/session/later/predicted_deg", 3),
+        ("/session/fitness", 3),
+        ("/fit/best_mse", 3),
+    ] {
+        let rows = found.iter().find(|(e, _)| e == series).map(|(_, n)| *n);
+        assert_eq!(rows, Some(n), "{series} in {found:?}");
+    }
+    let (_, views) = blueprint(&path);
+    assert_view(
+        &views,
+        "Knee angle (deg)",
+        "TimeSeries",
+        &[
+            "/session/recruitment/measured_deg",
+            "/session/recruitment/predicted_deg",
+            "/session/later/measured_deg",
+            "/session/later/predicted_deg",
+        ],
+    );
+    assert_view(&views, "Activation", "TimeSeries", &["/session/fitness"]);
+    std::fs::remove_dir_all(&dir).ok();
+}

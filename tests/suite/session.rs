@@ -480,6 +480,27 @@ fn a_free_swing_after_the_last_pulse_starts_at_a_turning_point() {
     assert!((swing.series.time_s[0]).abs() < 1e-12);
     assert!(swing.series.duration_s() > 5.0);
 
+    // An IMU's clock: the same trial with every timestamp jittered by up to ±2 ms and a
+    // 0.4 s gap every 3 s finds the same turning point, to within the gap's neighbours.
+    let all = TrialSeries::of(&trial);
+    let kept: Vec<usize> = (0..all.time_s.len())
+        .filter(|&i| all.time_s[i] % 3.0 < 2.6)
+        .collect();
+    let irregular = TrialSeries {
+        time_s: kept
+            .iter()
+            .map(|&i| all.time_s[i] + 0.002 * ((i * 7919 % 11) as f64 / 5.0 - 1.0))
+            .collect(),
+        angle_deg: kept.iter().map(|&i| all.angle_deg[i]).collect(),
+    };
+    let found = free_swing(&irregular, &programme, &truth).unwrap();
+    assert!(
+        (found.start_s - swing.start_s).abs() < 0.45,
+        "{} vs {}",
+        found.start_s,
+        swing.start_s
+    );
+
     // Stimulated to its end, or a leg that does not swing: no free swing.
     let to_the_end = PulseTrain::default_training(1.0);
     let (_, stimulated) = Fes {
