@@ -357,12 +357,13 @@ const FREE_SWING_S: f64 = 12.0;
 
 impl SessionPlan {
     /// The default session: a pendulum test (70°), a recruitment curve (SPEC §4.5) ending in
-    /// 12 s of free swing, a minute of continuous 200–400 µs at 10 min (as a closed loop
+    /// 12 s of free swing, three minutes of continuous 200–400 µs at 10 min (as a closed loop
     /// delivers), 60 s of unrecorded bursts at 14 min and the default FES programme ×1.1 twice
     /// (58 s) at 18 min to fit on; then a minute of another continuous pattern (100–400 µs,
-    /// slower) at 24 min and a pendulum test from 55° at 27 min to validate on. The fitting
-    /// trials follow two rests of different lengths (8 and 4 min, the second after the
-    /// bursts): one rest alone pins only one combination of fatigue and recovery.
+    /// slower) at 24 min and a pendulum test from 55° at 27 min to validate on. What the fit
+    /// needs from it: trials after two rests of different lengths (one rest pins only one
+    /// combination of fatigue and recovery), and one trial long enough for the muscle's
+    /// decline to flatten (a minute sees only its start, which `f_min` and `T_fat` trade).
     pub fn default_session() -> Self {
         let fes = |programme: PulseTrain| SessionTest::Fes(Fes { programme });
         let trial = |name: &str, test, start_s, role| PlannedTrial {
@@ -371,9 +372,9 @@ impl SessionPlan {
             start_s,
             role,
         };
-        // After 1 s of rest, `mean ± amplitude` µs at `hz` for a minute.
-        let continuous = |mean: f64, amplitude: f64, hz: f64| {
-            fes(PulseTrain::from_fn(60.0, |t| {
+        // After 1 s of rest, `mean ± amplitude` µs at `hz` for `seconds`.
+        let continuous = |mean: f64, amplitude: f64, hz: f64, seconds: f64| {
+            fes(PulseTrain::from_fn(seconds, |t| {
                 if t < 1.0 {
                     0.0
                 } else {
@@ -399,7 +400,7 @@ impl SessionPlan {
                 ),
                 trial(
                     "continuous-10min",
-                    continuous(300.0, 100.0, 0.2),
+                    continuous(300.0, 100.0, 0.2, 180.0),
                     600.0,
                     Role::Fit,
                 ),
@@ -417,7 +418,7 @@ impl SessionPlan {
                 ),
                 trial(
                     "continuous-24min",
-                    continuous(250.0, 150.0, 0.1),
+                    continuous(250.0, 150.0, 0.1, 60.0),
                     1440.0,
                     Role::Validate,
                 ),
