@@ -380,6 +380,10 @@ pub enum SessionBenchError {
     #[error(transparent)]
     Fit(#[from] crate::identify::session::SessionFitError),
     #[error(transparent)]
+    Stage1(#[from] crate::identify::FitError),
+    #[error(transparent)]
+    Urdf(#[from] UrdfError),
+    #[error(transparent)]
     Stage2(#[from] crate::identify::stage2::Stage2Error),
     #[error(transparent)]
     Calibrate(#[from] crate::identify::calibrate::CalibrateError),
@@ -399,8 +403,6 @@ pub fn sessions(
     use crate::identify::session::{self, SessionSettings};
     use crate::identify::stage2::{self, ActiveProblem, PendulumTrial};
     use crate::session::{Role, Session};
-    let quiet =
-        |_: &str, _: usize| Box::new(|_: &GenerationStats| {}) as Box<dyn crate::optim::Observer>;
     let path = speed_session(truth, leg, dir)?;
     let session = Session::load(&path)?;
     let settings = SessionSettings::defaults(1);
@@ -418,8 +420,7 @@ pub fn sessions(
 
     // Stage 2 alone, on the stage-1 model of the pendulum.
     let (pendulum, _) = measured("pendulum");
-    let problem = PassiveProblem::for_settings(pendulum, subject, leg.clone(), &settings.stage1)
-        .map_err(|e| SessionBenchError::Fit(e.into()))?;
+    let problem = PassiveProblem::for_settings(pendulum, subject, leg.clone(), &settings.stage1)?;
     let result = stage1::fit_runs(
         &problem,
         subject,
@@ -428,8 +429,7 @@ pub fn sessions(
         "pendulum",
         None,
         &mut |_: &GenerationStats| {},
-    )
-    .map_err(|e| SessionBenchError::Fit(e.into()))?;
+    )?;
     let stage1_model = result.model(subject);
     let (fes, programme) = measured("bursts-90s");
     let started = Instant::now();
@@ -457,7 +457,9 @@ pub fn sessions(
 
     // The session, then each validation calibrated.
     let started = Instant::now();
-    let model = session::fit(&session, subject, leg, &settings, &mut |l, n| quiet(l, n))?;
+    let model = session::fit(&session, subject, leg, &settings, &mut |_, _| {
+        Box::new(|_: &GenerationStats| {}) as Box<dyn crate::optim::Observer>
+    })?;
     let mut calibrated = Vec::new();
     for t in session.trials.iter().filter(|t| t.role == Role::Validate) {
         let c = calibrate(
@@ -472,18 +474,22 @@ pub fn sessions(
     }
     let session_seconds = started.elapsed().as_secs_f64();
     let mean = calibrated.iter().sum::<f64>() / calibrated.len() as f64;
-    Ok(vec![
+    let mut out = vec![
         timing(
             "stage 2 (lm) on a 90 s, 200 Hz FES trial, wall time",
             stage2_seconds,
             "s",
         ),
         timing("stage 2 on that trial, training MSE", fit.fit.mse, "deg²"),
+    ];
+    out.extend(fit.fit.pendulum_mse.map(|mse| {
         timing(
             "stage 2 on that trial, the refined model on its pendulum, MSE",
-            fit.fit.pendulum_mse.unwrap_or(f64::NAN),
+            mse,
             "deg²",
-        ),
+        )
+    }));
+    out.extend([
         timing(
             "session fit (pendulum + that trial) and three 30 s calibrations, wall time",
             session_seconds,
@@ -494,5 +500,6 @@ pub fn sessions(
             mean,
             "deg²",
         ),
-    ])
+    ]);
+    Ok(out)
 }

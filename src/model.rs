@@ -742,6 +742,14 @@ impl Stage2Settings {
         }
     }
 
+    /// The coarse step of the start's simulations and the smooth form's first iterations.
+    pub fn search_stepping(&self) -> Stepping {
+        Stepping {
+            dt: self.search_dt_s,
+            substeps: self.substeps,
+        }
+    }
+
     /// Generations and iterations the progress bar counts.
     pub fn progress_length(&self) -> usize {
         match self.optimizer {

@@ -26,7 +26,7 @@ use super::active_problem::{ActiveProblem, PRIOR_SMOOTHNESS, PriorFrame, Stage2E
 use super::schedule::Schedule;
 use super::stage1::{RELEASE_WINDOW_DEG, pendulum_leg};
 use super::{Evaluator, prior};
-use crate::engine::{LegSetup, Stepping};
+use crate::engine::LegSetup;
 use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
 use crate::moments::activation::Activation;
 use crate::moments::fatigue::{self, Fatigue, Fatigued};
@@ -231,25 +231,11 @@ impl<'a> MuscleProblem<'a> {
                     .collect()
             })
             .collect();
-        let stepping = Stepping {
-            dt: settings.search_dt_s,
-            substeps: settings.substeps,
-        };
-        let search: Vec<ActiveProblem> = trials
-            .iter()
-            .map(|t| t.problem.with_stepping(stepping))
-            .collect();
-        let on = |n: usize| MuscleProblem {
-            problem: &search[0],
-            trials: trials
-                .iter()
-                .zip(&search)
-                .take(n)
-                .map(|(t, problem)| FesTrial { problem, ..*t })
-                .collect(),
-            pendulum: None,
+        // The first trial alone at the search step, the passive model held.
+        let first = [problem.with_stepping(settings.search_stepping())];
+        let search = MuscleProblem {
             refine: false,
-            ..this.clone()
+            ..this.on(&first, None)
         };
         // The candidates of the smallest equation error, simulated.
         let mut order: Vec<usize> = (0..nodes.len()).collect();
@@ -259,7 +245,7 @@ impl<'a> MuscleProblem<'a> {
             .take(SHORTLIST)
             .map(|&i| candidates[i].clone())
             .collect();
-        let scores = MeanSquare(&on(1)).objectives(&shortlist);
+        let scores = MeanSquare(&search).objectives(&shortlist);
         let best = (0..shortlist.len())
             .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
             .expect("at least one candidate");
@@ -687,10 +673,7 @@ pub fn run(
     //    [`FINE_ITERATIONS`] at the fit's own.
     let free = vec![true; start.len()];
     let coarse_iterations = settings.generations.saturating_sub(FINE_ITERATIONS);
-    let search = Stepping {
-        dt: settings.search_dt_s,
-        substeps: settings.substeps,
-    };
+    let search = settings.search_stepping();
     let problems: Vec<ActiveProblem> = table
         .trials
         .iter()
