@@ -122,6 +122,15 @@ pub fn reference_moments(
     Ok(m)
 }
 
+/// The reference plant's moments under stimulation, its muscle's fitness starting at
+/// `fitness` (SPEC §4.5; a fitness that stays at 1 unless the subject's muscle tires).
+pub fn tiring_moments(subject: &Subject, fitness: f64) -> Result<MomentSet, ExperimentError> {
+    Ok(MomentSet::new(vec![
+        Box::new(passive(subject)?),
+        Box::new(active(subject)?.plant_with_fitness(fitness)),
+    ]))
+}
+
 fn active(subject: &Subject) -> Result<ActiveReference, ExperimentError> {
     subject
         .active_reference

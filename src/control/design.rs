@@ -2,7 +2,10 @@
 //! task on an identified model. Gains files hold the controller's gains as JSON.
 
 use super::feedforward::FeedForward;
-use super::{ControlError, FuzzyPd, FuzzyPdGains, Pid, PidGains, Stimulator, Task};
+use super::{
+    ControlCalibration, ControlError, FuzzyPd, FuzzyPdGains, Offset, Pid, PidGains, Stimulator,
+    Task,
+};
 use crate::model::ModelFile;
 
 /// The controllers (issue 13).
@@ -150,6 +153,33 @@ impl Design {
                 pid: Pid::new(g),
             }),
         })
+    }
+
+    /// The stimulator for `task` after a calibration: the feedforward starts from the
+    /// calibrated fitness with the probe's pulses delivered, and every controller reads the
+    /// goniometer less the calibrated offset.
+    pub fn calibrated_stimulator(
+        &self,
+        model: &ModelFile,
+        task: Task,
+        calibration: &ControlCalibration,
+    ) -> Result<Box<dyn Stimulator>, ControlError> {
+        let inner: Box<dyn Stimulator> = match *self {
+            Self::FfPid(g) => Box::new(FfPid {
+                feedforward: FeedForward::calibrated(
+                    model,
+                    task,
+                    calibration.state.fitness,
+                    &calibration.probe,
+                )?,
+                pid: Pid::new(g),
+            }),
+            _ => self.stimulator(model, task)?,
+        };
+        Ok(Box::new(Offset {
+            inner,
+            offset_deg: calibration.state.offset_deg,
+        }))
     }
 
     /// One line for the terminal.

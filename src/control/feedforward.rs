@@ -9,14 +9,16 @@
 //! A model that tires (a session fit's `fatigue`, SPEC §4.5) predicts its muscle's fitness `f̂`
 //! from the pulses delivered so far ([`FeedForward::delivered`]: the activation stage and the
 //! fitness ODE run on the commands) and asks the muscle for `M_a / f̂`: the feedforward of a
-//! fresh muscle under-stimulates a tired one.
+//! fresh muscle under-stimulates a tired one. A calibrated feedforward
+//! ([`FeedForward::calibrated`]) starts from the fitness a probe found and runs the probe's
+//! pulses through the prediction first.
 
 use crate::dynamics::RigidBody;
 use crate::model::ModelFile;
 use crate::moments::activation::{Activation, DelayedLag};
 use crate::moments::fatigue::Fatigue;
 use crate::moments::fuzzy::{FuzzyActive, FuzzyPassive};
-use crate::stimulation::{MAX_PULSEWIDTH_US, PULSE_RATE_HZ};
+use crate::stimulation::{MAX_PULSEWIDTH_US, PULSE_RATE_HZ, PulseTrain};
 
 use super::{ControlError, Task};
 
@@ -34,18 +36,17 @@ struct FitnessPredictor {
     stage: Activation,
     fatigue: Fatigue,
     lag: DelayedLag,
-    fitness: f64,
     /// The last pulse (time, µs), held until the next.
     last: (f64, f64),
 }
 
 impl FitnessPredictor {
-    /// The pulse `pw_us` at `t`: the last one held until now moves the prediction.
-    fn delivered(&mut self, t: f64, pw_us: f64) {
+    /// The pulse `pw_us` at `t`: the last one held until now moves `fitness`.
+    fn delivered(&mut self, fitness: &mut f64, t: f64, pw_us: f64) {
         let (mut from, held) = self.last;
         while from < t - 1e-12 {
             let h = PREDICTION_DT.min(t - from);
-            self.fitness = self.fatigue.advance(self.fitness, self.lag.value(), h);
+            *fitness = self.fatigue.advance(*fitness, self.lag.value(), h);
             self.lag.advance(from, self.stage.recruitment(held), h);
             from += h;
         }
@@ -59,19 +60,20 @@ pub struct FeedForward {
     passive: FuzzyPassive,
     active: FuzzyActive,
     task: Task,
-    /// For a model that tires: its fitness, predicted from the pulses delivered.
-    fitness: Option<FitnessPredictor>,
+    /// The muscle's fitness now: 1, or a calibration's; a model that tires predicts it.
+    fitness: f64,
+    /// For a model that tires: how its fitness follows the pulses delivered.
+    predictor: Option<FitnessPredictor>,
 }
 
 impl FeedForward {
     pub fn new(model: &ModelFile, task: Task) -> Result<Self, ControlError> {
         let (body, passive, active) = super::complete_parts(model)?;
-        let fitness = match (model.fatigue, active.stage()) {
+        let predictor = match (model.fatigue, active.stage()) {
             (Some(fatigue), Some(stage)) => Some(FitnessPredictor {
                 stage: *stage,
                 fatigue,
                 lag: stage.lag(),
-                fitness: 1.0,
                 last: (0.0, 0.0),
             }),
             _ => None,
@@ -81,20 +83,42 @@ impl FeedForward {
             passive,
             active,
             task,
-            fitness,
+            fitness: 1.0,
+            predictor,
         })
+    }
+
+    /// The feedforward of a muscle calibrated by a probe just before the task: its fitness
+    /// `fitness` at the probe's start, then the probe's pulses (ending at the task's t = 0)
+    /// delivered.
+    pub fn calibrated(
+        model: &ModelFile,
+        task: Task,
+        fitness: f64,
+        probe: &PulseTrain,
+    ) -> Result<Self, ControlError> {
+        let mut ff = Self::new(model, task)?;
+        ff.fitness = fitness;
+        let start = -probe.duration();
+        if let Some(p) = &mut ff.predictor {
+            p.last = (start, 0.0);
+        }
+        for (k, &pw) in probe.pulsewidths_us.iter().enumerate() {
+            ff.delivered(start + k as f64 / PULSE_RATE_HZ, pw);
+        }
+        Ok(ff)
     }
 
     /// The pulse delivered at `t` (µs), which a model that tires predicts its fitness from.
     pub fn delivered(&mut self, t: f64, pw_us: f64) {
-        if let Some(p) = &mut self.fitness {
-            p.delivered(t, pw_us);
+        if let Some(p) = &mut self.predictor {
+            p.delivered(&mut self.fitness, t, pw_us);
         }
     }
 
-    /// The predicted fitness of the muscle now (1 for a model that does not tire).
+    /// The predicted fitness of the muscle now (1 for a fresh muscle that does not tire).
     pub fn fitness(&self) -> f64 {
-        self.fitness.as_ref().map_or(1.0, |p| p.fitness)
+        self.fitness
     }
 
     /// The reference angle (rad) and its first two derivatives at `t`, by central differences.

@@ -5,6 +5,7 @@
 //! tasks and their scores. The feedback controllers know no physics: they see angles and return
 //! pulsewidths; only the feedforward reads the identified model.
 
+mod calibration;
 mod design;
 mod feedforward;
 mod fuzzy_pd;
@@ -12,6 +13,7 @@ mod pid;
 mod task;
 mod tune;
 
+pub use calibration::{ControlCalibration, Offset, calibrate, probe_programme};
 pub use design::{ControllerKind, Design, FfPid};
 pub use feedforward::{FeedForward, inverse_recruitment};
 pub use fuzzy_pd::{FuzzyPd, FuzzyPdGains, pd_rules};
@@ -26,7 +28,7 @@ use serde::Serialize;
 
 use crate::dynamics::{KneePlant, RigidBody};
 use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
-use crate::experiment::{ExperimentError, passive_equilibrium, reference_moments};
+use crate::experiment::{ExperimentError, passive_equilibrium, tiring_moments};
 use crate::model::ModelFile;
 use crate::moments::MomentSet;
 use crate::moments::fatigue::Fatigued;
@@ -51,6 +53,8 @@ pub enum ControlError {
     Experiment(#[from] ExperimentError),
     #[error(transparent)]
     Diverged(#[from] Diverged),
+    #[error("calibration: {0}")]
+    Calibrate(#[from] crate::identify::calibrate::CalibrateError),
 }
 
 /// A leg to control, hanging at rest where it starts.
@@ -81,6 +85,16 @@ pub fn model_plant(
     leg: &LegModel,
     stepping: Stepping,
 ) -> Result<Plant, ControlError> {
+    model_plant_at(model, leg, stepping, 1.0)
+}
+
+/// [`model_plant`] with its muscle's fitness starting at `fitness` (a tired muscle).
+pub fn model_plant_at(
+    model: &ModelFile,
+    leg: &LegModel,
+    stepping: Stepping,
+    fitness: f64,
+) -> Result<Plant, ControlError> {
     let (body, passive, active) = complete_parts(model)?;
     let rest = RigidBody::new(body)
         .rest_angle(|theta| passive.eval_deg(theta.to_degrees(), 0.0), 0.0)
@@ -89,9 +103,9 @@ pub fn model_plant(
         leg: EngineLeg::new(leg, &body, rest, 0.0, stepping)?,
         moments: MomentSet::new(vec![
             Box::new(passive),
-            match model.fatigue {
-                Some(f) => Box::new(Fatigued::new(Box::new(active), Some(f), 1.0)),
-                None => Box::new(active),
+            match (model.fatigue, fitness) {
+                (None, 1.0) => Box::new(active),
+                (f, _) => Box::new(Fatigued::new(Box::new(active), f, fitness)),
             },
         ]),
         rest_deg: rest.to_degrees(),
@@ -105,10 +119,21 @@ pub fn truth_plant(
     leg: &LegModel,
     stepping: Stepping,
 ) -> Result<Plant, ControlError> {
+    truth_plant_at(subject, leg, stepping, 1.0)
+}
+
+/// [`truth_plant`] with its muscle's fitness starting at `fitness` (a tired muscle; it stays
+/// at 1 unless the subject's plant tires, [`with_fatigue`]).
+pub fn truth_plant_at(
+    subject: &Subject,
+    leg: &LegModel,
+    stepping: Stepping,
+    fitness: f64,
+) -> Result<Plant, ControlError> {
     let rest = passive_equilibrium(subject)?;
     Ok(Plant {
         leg: EngineLeg::new(leg, &subject.body(), rest, 0.0, stepping)?,
-        moments: reference_moments(subject, true)?,
+        moments: tiring_moments(subject, fitness)?,
         rest_deg: rest.to_degrees(),
     })
 }
@@ -127,10 +152,12 @@ impl Stimulator for PulseTrain {
     }
 }
 
-/// The goniometer read online: Gaussian noise σ (deg, seeded) and 0.01° resolution.
+/// The goniometer read online: Gaussian noise σ (deg, seeded), an offset (a sensor zeroed
+/// elsewhere) and 0.01° resolution.
 pub struct OnlineGoniometer {
     noise: Option<Normal<f64>>,
     rng: ChaCha8Rng,
+    offset_deg: f64,
 }
 
 impl OnlineGoniometer {
@@ -139,12 +166,18 @@ impl OnlineGoniometer {
         Self {
             noise: (noise_deg > 0.0).then(|| Normal::new(0.0, noise_deg).expect("σ > 0")),
             rng: ChaCha8Rng::seed_from_u64(seed),
+            offset_deg: 0.0,
         }
+    }
+
+    /// The same goniometer reading `offset_deg` more than the true angle.
+    pub fn with_offset(self, offset_deg: f64) -> Self {
+        Self { offset_deg, ..self }
     }
 
     fn read(&mut self, theta_deg: f64) -> f64 {
         let e = self.noise.map_or(0.0, |n| n.sample(&mut self.rng));
-        ((theta_deg + e) * 100.0).round() / 100.0
+        ((theta_deg + self.offset_deg + e) * 100.0).round() / 100.0
     }
 }
 
@@ -194,6 +227,8 @@ pub fn with_fatigue(truth: &mut Subject) -> Result<(), String> {
 
 /// Runs `stimulator` on `plant` for `duration_s`: at each pulse (k / 25 Hz) the goniometer reads
 /// the plant, the stimulator answers, and the deliverable pulsewidth holds until the next pulse.
+/// The task's and the stimulator's clock starts at 0 where the run starts (after a probe, the
+/// plant's own clock is ahead).
 pub fn run(
     plant: &mut dyn KneePlant,
     moments: &mut MomentSet,
@@ -214,15 +249,16 @@ pub fn run(
         activation: vec![],
     };
     let mut pw = 0.0;
+    let start = plant.state().t;
     for k in 0..steps {
         let mut s = plant.state();
         crate::sim::check(&s)?;
         if k % steps_per_pulse == 0 {
-            let theta = s.theta.to_degrees();
+            let (t, theta) = (s.t - start, s.theta.to_degrees());
             let measured = goniometer.read(theta);
-            let reference = task.reference(s.t);
-            pw = deliverable(stimulator.next(s.t, measured, reference));
-            out.time_s.push(s.t);
+            let reference = task.reference(t);
+            pw = deliverable(stimulator.next(t, measured, reference));
+            out.time_s.push(t);
             out.reference_deg.push(reference);
             out.measured_deg.push(measured);
             out.angle_deg.push(theta);

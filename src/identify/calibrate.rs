@@ -65,12 +65,16 @@ struct Probe<'a> {
     genes: [Gene; 2],
 }
 
-impl Probe<'_> {
-    /// The measured angles a muscle at fitness `x[0]` and a sensor offset `x[1]` give.
-    fn predict(&self, x: &[f64]) -> Option<Vec<f64>> {
-        let (_, predicted) = predict_complete(self.problem, self.model, x[0])?;
-        Some(predicted.into_iter().map(|p| p + x[1]).collect())
-    }
+/// The angles a sensor offset by `offset_deg` measures of `model`'s leg on `problem`'s trial,
+/// its muscle starting at `fitness`.
+fn predict(
+    problem: &ActiveProblem,
+    model: &ModelFile,
+    fitness: f64,
+    offset_deg: f64,
+) -> Option<Vec<f64>> {
+    let (_, predicted) = predict_complete(problem, model, fitness)?;
+    Some(predicted.into_iter().map(|p| p + offset_deg).collect())
 }
 
 impl LeastSquares for Probe<'_> {
@@ -82,11 +86,68 @@ impl LeastSquares for Probe<'_> {
         let measured = &self.problem.evaluator.trial.angle_deg;
         xs.iter()
             .map(|x| {
-                let p = self.predict(x)?;
+                let p = predict(self.problem, self.model, x[0], x[1])?;
                 Some(p.iter().zip(measured).map(|(p, m)| p - m).collect())
             })
             .collect()
     }
+}
+
+/// The muscle's state and the sensor's offset a probe shows.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MuscleState {
+    /// The muscle's fitness at the probe's start.
+    pub fitness: f64,
+    /// The sensor's offset (deg): measured = true + offset.
+    pub offset_deg: f64,
+    /// MSE (deg²) on the probe.
+    pub probe_mse: f64,
+}
+
+/// Fits the muscle's fitness and the sensor's offset of `model` to the whole of `probe`, a
+/// stimulated trial under `programme` (a probe of its own, or a trial's first seconds).
+pub fn fit_state(
+    model: &ModelFile,
+    probe: TrialSeries,
+    programme: PulseTrain,
+    subject: &Subject,
+    leg: LegModel,
+) -> Result<MuscleState, CalibrateError> {
+    if probe.time_s.len() < MIN_PROBE_SAMPLES {
+        return Err(CalibrateError::TooShort {
+            samples: probe.time_s.len(),
+        });
+    }
+    let problem = ActiveProblem::for_model(probe, programme, subject, leg, model)
+        .map_err(|e| CalibrateError::Validate(e.into()))?;
+    let probe = Probe {
+        problem: &problem,
+        model,
+        genes: [
+            Gene::real(FITNESS_RANGE[0], FITNESS_RANGE[1]),
+            Gene::real(OFFSET_RANGE_DEG[0], OFFSET_RANGE_DEG[1]),
+        ],
+    };
+    let config = LmConfig {
+        max_iterations: 30,
+        ..Default::default()
+    };
+    let out = polish(
+        &probe,
+        &config,
+        &[1.0, 0.0],
+        (0, 0),
+        None,
+        &mut |_: &GenerationStats| {},
+    )
+    .map_err(|_| ValidateError::Failed)?;
+    let x = out.best_x;
+    let predicted = predict(&problem, model, x[0], x[1]).ok_or(ValidateError::Failed)?;
+    Ok(MuscleState {
+        fitness: x[0],
+        offset_deg: x[1],
+        probe_mse: mse(&problem.evaluator.trial.angle_deg, &predicted),
+    })
 }
 
 /// Calibrates `model` on the first `probe_s` seconds of the FES `trial` under `programme`
@@ -122,42 +183,12 @@ pub fn calibrate(
         time_s: series.time_s[..n].to_vec(),
         angle_deg: series.angle_deg[..n].to_vec(),
     };
-    let stage2 = |s: TrialSeries| {
-        ActiveProblem::for_model(s, programme.clone(), subject, leg.clone(), model)
-            .map_err(|e| CalibrateError::Validate(e.into()))
-    };
-    let probe_problem = stage2(probe_series)?;
-    let probe = Probe {
-        problem: &probe_problem,
-        model,
-        genes: [
-            Gene::real(FITNESS_RANGE[0], FITNESS_RANGE[1]),
-            Gene::real(OFFSET_RANGE_DEG[0], OFFSET_RANGE_DEG[1]),
-        ],
-    };
-    let config = LmConfig {
-        max_iterations: 30,
-        ..Default::default()
-    };
-    let out = polish(
-        &probe,
-        &config,
-        &[1.0, 0.0],
-        (0, 0),
-        None,
-        &mut |_: &GenerationStats| {},
-    )
-    .map_err(|_| ValidateError::Failed)?;
-    let x = out.best_x;
-    let full = stage2(series)?;
-    let predicted = Probe {
-        problem: &full,
-        ..probe
-    }
-    .predict(&x)
-    .ok_or(ValidateError::Failed)?;
+    let state = fit_state(model, probe_series, programme.clone(), subject, leg.clone())?;
+    let full = ActiveProblem::for_model(series, programme, subject, leg, model)
+        .map_err(|e| CalibrateError::Validate(e.into()))?;
+    let predicted =
+        predict(&full, model, state.fitness, state.offset_deg).ok_or(ValidateError::Failed)?;
     let measured = &full.evaluator.trial.angle_deg;
-    let probe_mse = mse(&measured[..n], &predicted[..n]);
     let rest = measure(
         Protocol::Fes,
         &measured[n..],
@@ -166,9 +197,9 @@ pub fn calibrate(
     );
     Ok(Calibration {
         probe_s,
-        fitness: x[0],
-        offset_deg: x[1],
-        probe_mse,
+        fitness: state.fitness,
+        offset_deg: state.offset_deg,
+        probe_mse: state.probe_mse,
         rest,
         rest_samples: measured.len() - n,
     })

@@ -458,6 +458,69 @@ fn control_runs_each_controller_and_names_a_bad_gains_file() {
     let out = fesknee(&["control", "--model", model, "--fatigue"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--truth"));
+    // Calibration's options, each named with its range.
+    for (args, want) in [
+        (
+            vec!["--calibrate", "0.5"],
+            "--calibrate must be in [1, 600] s, got 0.5",
+        ),
+        (
+            vec!["--calibrate", "5"],
+            "the built-in probe needs at least 8 s",
+        ),
+        (
+            vec!["--plant-fitness", "1.2"],
+            "--plant-fitness must be in [0.05, 1], got 1.2",
+        ),
+        (
+            vec!["--sensor-offset", "-20"],
+            "--sensor-offset must be in [-15, 15]°, got -20",
+        ),
+        (
+            vec![
+                "--truth",
+                "scenes/subjects/s1-truth.toml",
+                "--plant-fitness",
+                "0.5",
+            ],
+            "--plant-fitness needs --fatigue on a truth plant",
+        ),
+    ] {
+        let mut all = vec!["control", "--model", model];
+        all.extend(&args);
+        let out = fesknee(&all);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+    // A calibrated run reports what the probe found beside the scores.
+    let out = fesknee(&[
+        "control",
+        "--model",
+        model,
+        "--controller",
+        "ffpid",
+        "--plant-fitness",
+        "0.8",
+        "--calibrate",
+        "8",
+        "--task",
+        "hold:40",
+        "--duration",
+        "2",
+        "--noise-deg",
+        "0",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let fitness = json["calibration"]["fitness"].as_f64().unwrap();
+    assert!((fitness - 0.8).abs() < 0.02, "{json}");
+    assert!(json["score"]["rms_deg"].as_f64().unwrap().is_finite());
 }
 
 #[test]

@@ -453,3 +453,92 @@ fn a_steps_tuning_cost_adds_its_overshoot_and_settling_beyond_the_spec_by_hand()
     // Not a step (a sine): the RMS.
     assert_eq!(cost_of(&score(None, None), 10.0), 2.0);
 }
+
+#[test]
+fn the_built_in_probe_is_the_default_trainings_trapezoids_that_fit() {
+    // 30 s: 1 s of rest, four 7 s trapezoids (peaks 200, 250, 300, 250 µs at the middle of
+    // each 2 s hold: t = 3, 10, 17, 24 s), then 1 s of rest. At 1.5 s the pulse of 1.48 s
+    // holds: 0.48 s into the 1 s ramp to 200 µs, 96 µs.
+    let probe = control::probe_programme(30.0).unwrap();
+    assert_eq!(probe.pulsewidths_us.len(), 750);
+    for (t, want) in [
+        (0.5, 0.0),
+        (1.5, 96.0),
+        (3.0, 200.0),
+        (10.0, 250.0),
+        (17.0, 300.0),
+        (24.0, 250.0),
+        (29.5, 0.0),
+    ] {
+        assert_eq!(probe.at(t), want, "t = {t} s");
+    }
+    // 20 s: two trapezoids (to 15 s), then rest.
+    let probe = control::probe_programme(20.0).unwrap();
+    assert_eq!(probe.at(10.0), 250.0);
+    assert!(probe.pulsewidths_us[15 * 25..].iter().all(|&p| p == 0.0));
+    // Below one trapezoid there is no built-in probe.
+    assert!(control::probe_programme(7.9).is_none());
+}
+
+#[test]
+fn calibration_before_control_recovers_a_tired_muscle_and_a_shifted_sensor() {
+    use fesknee::moments::fatigue::Fatigue;
+    let model = fesknee::model::ModelFile {
+        fatigue: Some(Fatigue::from_array([0.3, 60.0, 1200.0])),
+        ..crate::common::complete_model()
+    };
+    let leg = fesknee::engine::LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let stepping = fesknee::experiment::STEPPING;
+    // The plant is the model itself, its muscle at 70 % and its goniometer 2° high (exact
+    // readings but for 0.01° resolution).
+    let (fitness, offset) = (0.7, 2.0);
+    let mut plant = control::model_plant_at(&model, &leg, stepping, fitness).unwrap();
+    let mut goniometer = OnlineGoniometer::new(0.0, 1).with_offset(offset);
+    let probe = control::probe_programme(15.0).unwrap();
+    let c = control::calibrate(
+        &mut plant,
+        &model,
+        (&subject(), &leg),
+        probe.clone(),
+        &mut goniometer,
+    )
+    .unwrap();
+    assert!(
+        (c.state.fitness - fitness).abs() < 0.01,
+        "{}",
+        c.state.fitness
+    );
+    assert!(
+        (c.state.offset_deg - offset).abs() < 0.05,
+        "{}",
+        c.state.offset_deg
+    );
+    assert_eq!(c.run.time_s.len(), 15 * 25);
+    // The calibrated feedforward has run the probe through the model's fatigue: its fitness at
+    // the task's start is the plant's.
+    let task = Task::Hold { target: 40.0 };
+    let ff = control::FeedForward::calibrated(&model, task, c.state.fitness, &probe).unwrap();
+    let plant_fitness = plant.moments.fitness().unwrap();
+    assert!(plant_fitness < fitness, "the probe tires the muscle");
+    assert!(
+        (ff.fitness() - plant_fitness).abs() < 0.01,
+        "{} vs {plant_fitness}",
+        ff.fitness()
+    );
+    // The task's clock starts at 0 after the probe.
+    let run = control::run(
+        &mut plant.leg,
+        &mut plant.moments,
+        Design::default_for(ControllerKind::FfPid)
+            .calibrated_stimulator(&model, task, &c)
+            .unwrap()
+            .as_mut(),
+        &task,
+        &mut goniometer,
+        1.0,
+    )
+    .unwrap();
+    assert_eq!(run.time_s[0], 0.0);
+    // (The plant's clock sums 1 ms steps: to 1e-6 s.)
+    assert!((run.time_s[1] - 0.04).abs() < 1e-6, "{}", run.time_s[1]);
+}

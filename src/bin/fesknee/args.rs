@@ -656,6 +656,24 @@ pub struct ControlArgs {
     /// or the built-in one. Needs --truth.
     #[arg(long, requires = "truth")]
     pub fatigue: bool,
+    /// The plant's muscle fitness at the start (0.05–1; 1: fresh). A truth plant's stays at 1
+    /// without --fatigue.
+    #[arg(long, default_value_t = 1.0)]
+    pub plant_fitness: f64,
+    /// The goniometer reads the plant's angle plus this offset (deg, ±15: a sensor zeroed
+    /// elsewhere).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub sensor_offset: f64,
+    /// Calibrate first: an open-loop probe of this many seconds (8–600) stimulates the plant,
+    /// its readings fit the model's muscle fitness and the sensor offset, and the controller
+    /// starts from them (the feedforward from the fitness, every controller reading the
+    /// goniometer less the offset). The task's --duration and scores follow the probe.
+    #[arg(long)]
+    pub calibrate: Option<f64>,
+    /// The probe's programme (CSV time_s, pulsewidth_us); default: 1 s of rest, then the
+    /// default training's trapezoids (200, 250, 300, 250 µs; 7 s each) as many as fit, then rest.
+    #[arg(long, requires = "calibrate")]
+    pub probe: Option<PathBuf>,
     /// Seconds to run (1 ms steps, pulses at 25 Hz).
     #[arg(long, default_value_t = 10.0)]
     pub duration: f64,
@@ -664,8 +682,9 @@ pub struct ControlArgs {
     pub noise_deg: f64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    #[arg(long, default_value = "urdf/leg.urdf")]
-    pub urdf: PathBuf,
+    /// The leg; the subject is the one the model was fitted for (--calibrate fits on it).
+    #[command(flatten)]
+    pub files: LegFiles,
     /// The run at the pulses as CSV (time_s, reference_deg, measured_deg, angle_deg,
     /// pulsewidth_us, activation).
     #[arg(long)]
@@ -673,7 +692,7 @@ pub struct ControlArgs {
     /// Rerun recording: reference, measured and true angle, pulsewidth, activation, the leg.
     #[arg(long)]
     pub record: Option<PathBuf>,
-    /// Print the scores as JSON.
+    /// Print the scores as JSON (with --calibrate: `{"score": …, "calibration": …}`).
     #[arg(long)]
     pub json: bool,
 }

@@ -8,6 +8,7 @@ use fesknee::dynamics::LegGeometry;
 use fesknee::engine::LegModel;
 use fesknee::model::ModelFile;
 use fesknee::optim::Progress;
+use fesknee::stimulation::PulseTrain;
 use fesknee::subject::Subject;
 
 use crate::args::{ControlArgs, ControllerArg};
@@ -34,11 +35,42 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
         ControllerArg::Fuzzy => ControllerKind::Fuzzy,
         ControllerArg::Ffpid => ControllerKind::FfPid,
     };
-    let leg = LegModel::load(&a.urdf)?;
+    if !(0.05..=1.0).contains(&a.plant_fitness) {
+        bail!(
+            "--plant-fitness must be in [0.05, 1], got {}",
+            a.plant_fitness
+        );
+    }
+    if !(-15.0..=15.0).contains(&a.sensor_offset) {
+        bail!(
+            "--sensor-offset must be in [-15, 15]°, got {}",
+            a.sensor_offset
+        );
+    }
+    if a.truth.is_some() && !a.fatigue && a.plant_fitness != 1.0 {
+        bail!(
+            "--plant-fitness needs --fatigue on a truth plant: without it its muscle stays fresh"
+        );
+    }
+    let probe = match a.calibrate {
+        Some(s) if !(1.0..=600.0).contains(&s) => {
+            bail!("--calibrate must be in [1, 600] s, got {s}")
+        }
+        Some(s) => Some(match &a.probe {
+            Some(p) => {
+                let file = PulseTrain::load_csv(p)?;
+                PulseTrain::from_fn(s, |t| file.at(t))
+            }
+            None => control::probe_programme(s).with_context(|| {
+                format!("--calibrate {s}: the built-in probe needs at least 8 s (one trapezoid); give a longer one or --probe")
+            })?,
+        }),
+        None => None,
+    };
+    let leg = LegModel::load(&a.files.urdf)?;
     let stepping = fesknee::experiment::STEPPING;
     let model = ModelFile::load(&a.model)?;
-    let design_plant = control::model_plant(&model, &leg, stepping)?;
-    let design_rest = design_plant.rest_deg;
+    let design_rest = control::model_plant(&model, &leg, stepping)?.rest_deg;
     let mut plant = match &a.truth {
         Some(s) => {
             let mut truth = Subject::load(s)?;
@@ -46,9 +78,9 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
                 control::with_fatigue(&mut truth)
                     .map_err(|e| anyhow::anyhow!("{}: {e}", s.display()))?;
             }
-            control::truth_plant(&truth, &leg, stepping)?
+            control::truth_plant_at(&truth, &leg, stepping, a.plant_fitness)?
         }
-        None => design_plant,
+        None => control::model_plant_at(&model, &leg, stepping, a.plant_fitness)?,
     };
     let mut design = match a.gains.as_deref().filter(|p| !a.tune || p.exists()) {
         Some(p) => read_gains(kind, p)?,
@@ -81,13 +113,35 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
             eprintln!("wrote {}", p.display());
         }
     }
+    let mut goniometer = OnlineGoniometer::new(a.noise_deg, a.seed).with_offset(a.sensor_offset);
+    let calibration = match probe {
+        Some(probe) => {
+            let subject = Subject::load(&a.files.subject)?;
+            let c =
+                control::calibrate(&mut plant, &model, (&subject, &leg), probe, &mut goniometer)
+                    .context("calibrating before control")?;
+            eprintln!(
+                "calibrated on a {} s probe: fitness {:.3}, sensor offset {:+.2}° (probe MSE {:.3} deg²); the task runs after it",
+                c.probe.duration(),
+                c.state.fitness,
+                c.state.offset_deg,
+                c.state.probe_mse
+            );
+            Some(c)
+        }
+        None => None,
+    };
     let task = Task::parse(&a.task, plant.rest_deg, a.duration)?;
+    let mut stimulator = match &calibration {
+        Some(c) => design.calibrated_stimulator(&model, task, c)?,
+        None => design.stimulator(&model, task)?,
+    };
     let run = control::run(
         &mut plant.leg,
         &mut plant.moments,
-        design.stimulator(&model, task)?.as_mut(),
+        stimulator.as_mut(),
         &task,
-        &mut OnlineGoniometer::new(a.noise_deg, a.seed),
+        &mut goniometer,
         a.duration,
     )?;
     let score = Score::of(&run, &task);
@@ -104,7 +158,14 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
         eprintln!("recorded {}", p.display());
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&score)?);
+        let json = match &calibration {
+            Some(c) => serde_json::to_string_pretty(&serde_json::json!({
+                "score": score,
+                "calibration": c.state,
+            }))?,
+            None => serde_json::to_string_pretty(&score)?,
+        };
+        println!("{json}");
     } else {
         println!("{}", score.summary());
     }
