@@ -43,7 +43,7 @@ fn mse(
         })
     };
     let near = problem.evaluator.trial.angle_deg[0].to_radians();
-    let rest = fesknee::dynamics::RigidBody::new(body).rest_angle(at_rest, near)?;
+    let rest = fesknee::dynamics::RigidShankFoot::new(body).rest_angle(at_rest, near)?;
     let leg = LegSetup {
         body,
         moments: MomentSet::new(vec![passive(), Box::new(active.plant())]),

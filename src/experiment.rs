@@ -6,7 +6,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::dynamics::{KneePlant, RigidBody};
+use crate::dynamics::{KneePlant, RigidShankFoot};
 use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::moments::MomentSet;
 use crate::moments::reference::{ActiveReference, PassiveReference};
@@ -103,7 +103,7 @@ fn passive(subject: &Subject) -> Result<PassiveReference, ExperimentError> {
 /// §4.1): the leg's rest angle nearest hanging.
 pub fn passive_equilibrium(subject: &Subject) -> Result<f64, ExperimentError> {
     let p = passive(subject)?;
-    RigidBody::new(subject.body())
+    RigidShankFoot::new(subject.body())
         .rest_angle(|theta| p.total(theta, 0.0), 0.0)
         .ok_or_else(|| {
             ExperimentError::Invalid("no passive equilibrium between −60° and 80°".into())

@@ -806,8 +806,8 @@ pub struct Stage2Fit {
 #[serde(deny_unknown_fields)]
 pub struct TrialScore {
     pub name: String,
-    pub kind: crate::session::Kind,
-    pub role: crate::session::Role,
+    pub kind: crate::trial::Kind,
+    pub role: crate::trial::Role,
     /// Seconds from the session's start.
     pub start_s: f64,
     /// The model's fitness at the trial's start (1 without fatigue).

@@ -32,6 +32,7 @@ use serde::{Deserialize, Serialize};
 use crate::import::{AngleFrom, ImportError, ImportOptions, load_trial};
 use crate::stimulation::{PulseTrain, StimulationError};
 use crate::trial::Trial;
+pub use crate::trial::{Kind, Role};
 
 /// A session file that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -66,26 +67,6 @@ pub enum SessionError {
         field: String,
         source: StimulationError,
     },
-}
-
-/// Which test a trial is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Kind {
-    Pendulum,
-    Fes,
-}
-
-/// What a trial is for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Role {
-    /// Fitted on (jointly with the session's other fitting trials).
-    Fit,
-    /// Predicted and scored, not fitted.
-    Validate,
-    /// Stimulation the muscle received, not scored (its fatigue counts).
-    History,
 }
 
 /// The import options of one trial, as the CLI names them.

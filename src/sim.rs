@@ -4,9 +4,13 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use crate::dynamics::{Kane, KneePlant, LegGeometry, LinkPose, RigidBody, Rk4Plant};
+#[cfg(feature = "tool")]
+use crate::dynamics::{Kane, LegGeometry, RigidShankFoot, Rk4Plant};
+use crate::dynamics::{KneePlant, LinkPose};
+#[cfg(feature = "tool")]
 use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::moments::{KneeState, MomentSet};
+#[cfg(feature = "tool")]
 use crate::subject::BodyParams;
 
 /// Longest simulated or measured record (s): an hour, a long laboratory session (3.6 million
@@ -48,6 +52,7 @@ impl FromStr for Backend {
     }
 }
 
+#[cfg(feature = "tool")]
 /// A plant of `backend` for `body`, knee at `theta0` (rad) moving at `omega0` (rad/s). The
 /// RK4 references use `geometry` for drawing and the step `stepping.dt`.
 pub fn build_plant(
@@ -61,7 +66,7 @@ pub fn build_plant(
     Ok(match backend {
         Backend::Rapier => Box::new(EngineLeg::new(leg, body, theta0, omega0, stepping)?),
         Backend::Rigid => Box::new(Rk4Plant::new(
-            RigidBody::new(*body),
+            RigidShankFoot::new(*body),
             geometry,
             theta0,
             omega0,

@@ -11,6 +11,8 @@ use crate::sim::MAX_DURATION_S;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use serde::{Deserialize, Serialize};
+
 /// A trial file that cannot be used, with the line (1-based) and the reason.
 #[derive(Debug, thiserror::Error)]
 pub enum TrialError {
@@ -52,6 +54,26 @@ impl TrialError {
 pub const TIME: &str = "time_s";
 pub const ANGLE: &str = "knee_angle_deg";
 pub const PULSEWIDTH: &str = "pulsewidth_us";
+
+/// Which test a trial is (a session's entry, SPEC §4.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Kind {
+    Pendulum,
+    Fes,
+}
+
+/// What a trial is for in a session.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    /// Fitted on (jointly with the session's other fitting trials).
+    Fit,
+    /// Predicted and scored, not fitted.
+    Validate,
+    /// Stimulation the muscle received, not scored (its fatigue counts).
+    History,
+}
 
 /// A measured trial: sample times, knee angles and (FES trials) pulsewidths.
 #[derive(Debug, Clone, PartialEq, Default)]

@@ -23,7 +23,7 @@ const PROBE_REST_S: f64 = 1.0;
 /// `None` below one trapezoid (8 s).
 pub fn probe_programme(duration_s: f64) -> Option<PulseTrain> {
     let count = ((duration_s - PROBE_REST_S) / PROBE_PERIOD_S).floor();
-    if !(count >= 1.0) {
+    if count.is_nan() || count < 1.0 {
         return None;
     }
     let training = PulseTrain::default_training(1.0);

@@ -13,7 +13,7 @@
 //! ([`FeedForward::calibrated`]) starts from the fitness a probe found and runs the probe's
 //! pulses through the prediction first.
 
-use crate::dynamics::RigidBody;
+use crate::dynamics::RigidShankFoot;
 use crate::model::ModelFile;
 use crate::moments::activation::{Activation, DelayedLag};
 use crate::moments::fatigue::Fatigue;
@@ -56,7 +56,7 @@ impl FitnessPredictor {
 
 /// The feedforward pulsewidth of a task on an identified model.
 pub struct FeedForward {
-    body: RigidBody,
+    body: RigidShankFoot,
     passive: FuzzyPassive,
     active: FuzzyActive,
     task: Task,
@@ -79,7 +79,7 @@ impl FeedForward {
             _ => None,
         };
         Ok(Self {
-            body: RigidBody::new(body),
+            body: RigidShankFoot::new(body),
             passive,
             active,
             task,

@@ -26,12 +26,12 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::Serialize;
 
-use crate::dynamics::{KneePlant, RigidBody};
+use crate::dynamics::KneePlant;
 use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::experiment::{ExperimentError, passive_equilibrium, tiring_moments};
+use crate::knee::KneeModel;
 use crate::model::ModelFile;
 use crate::moments::MomentSet;
-use crate::moments::fatigue::Fatigued;
 use crate::moments::fuzzy::{FuzzyActive, FuzzyPassive};
 use crate::moments::reference::Fatigue;
 use crate::sim::Diverged;
@@ -41,12 +41,8 @@ use crate::subject::Subject;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ControlError {
-    #[error("{0} has no complete model (body, passive and active): run `fesknee fit active` first")]
-    Incomplete(String),
-    #[error("the model's passive moment never balances gravity between −60° and 80°")]
-    NoRest,
-    #[error("the model's fuzzy system is invalid: {0}")]
-    Fuzzy(#[from] crate::fuzzy::FisError),
+    #[error(transparent)]
+    Model(#[from] crate::knee::KneeModelError),
     #[error(transparent)]
     Urdf(#[from] UrdfError),
     #[error(transparent)]
@@ -68,15 +64,9 @@ pub struct Plant {
 pub(crate) fn complete_parts(
     model: &ModelFile,
 ) -> Result<(BodyParams, FuzzyPassive, FuzzyActive), ControlError> {
-    let incomplete = || ControlError::Incomplete(model.subject.clone());
-    let body = model.body.ok_or_else(incomplete)?;
-    let passive = model.passive.as_ref().ok_or_else(incomplete)?.moment()?;
-    let active = model
-        .active
-        .as_ref()
-        .ok_or_else(incomplete)?
-        .knee_moment(model.activation.as_ref())?;
-    Ok((body, passive, active))
+    let knee = KneeModel::from_file(model.clone())?;
+    let (passive, active) = knee.parts();
+    Ok((*knee.body(), passive.clone(), active.clone()))
 }
 
 /// The identified complete model on the rapier leg (the design side), from its own rest.
@@ -95,19 +85,11 @@ pub fn model_plant_at(
     stepping: Stepping,
     fitness: f64,
 ) -> Result<Plant, ControlError> {
-    let (body, passive, active) = complete_parts(model)?;
-    let rest = RigidBody::new(body)
-        .rest_angle(|theta| passive.eval_deg(theta.to_degrees(), 0.0), 0.0)
-        .ok_or(ControlError::NoRest)?;
+    let knee = KneeModel::from_file(model.clone())?;
+    let rest = knee.rest_angle();
     Ok(Plant {
-        leg: EngineLeg::new(leg, &body, rest, 0.0, stepping)?,
-        moments: MomentSet::new(vec![
-            Box::new(passive),
-            match (model.fatigue, fitness) {
-                (None, 1.0) => Box::new(active),
-                (f, _) => Box::new(Fatigued::new(Box::new(active), f, fitness)),
-            },
-        ]),
+        leg: EngineLeg::new(leg, knee.body(), rest, 0.0, stepping)?,
+        moments: knee.moments_at(fitness),
         rest_deg: rest.to_degrees(),
     })
 }

@@ -63,7 +63,7 @@ impl<'a> Tuning<'a> {
         Ok(self.score(design)?.rms_deg)
     }
 
-    /// What the search minimises, averaged over [`NOISE_REALISATIONS`]: the RMS (deg); for a
+    /// What the search minimises, averaged over `NOISE_REALISATIONS` noise draws: the RMS (deg); for a
     /// step, plus the step's specification
     /// as penalties, `W_OVERSHOOT · max(0, overshoot − 5 %) + W_SETTLING · max(0, settling −
     /// 1.5 s)` (a run that never settles counts its whole duration), because the RMS alone

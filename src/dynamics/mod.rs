@@ -9,7 +9,7 @@ mod rk4;
 
 pub use kane::Kane;
 pub use kinematics::{LegGeometry, LinkPose};
-pub use rigid::RigidBody;
+pub use rigid::RigidShankFoot;
 pub use rk4::Rk4Plant;
 
 use crate::moments::{KneeState, MomentSet};

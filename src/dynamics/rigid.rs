@@ -4,13 +4,13 @@ use crate::subject::BodyParams;
 /// Exact rigid-body equation of motion of the shank–foot (SPEC §2.1):
 /// `I_k θ̈ = −g[(m1 r1 + m2 q2) sin θ + m2 r2 cos θ] + M_p + M_a`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RigidBody {
+pub struct RigidShankFoot {
     pub body: BodyParams,
     /// Gravity (m/s²); [`GRAVITY`] unless a test turns it off.
     pub gravity: f64,
 }
 
-impl RigidBody {
+impl RigidShankFoot {
     pub fn new(body: BodyParams) -> Self {
         Self {
             body,
@@ -53,7 +53,7 @@ impl RigidBody {
     }
 }
 
-impl SegmentModel for RigidBody {
+impl SegmentModel for RigidShankFoot {
     fn acceleration(&self, theta: f64, _omega: f64, moment: f64) -> f64 {
         (self.gravity_moment(theta) + moment) / self.body.knee_inertia()
     }

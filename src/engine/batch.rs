@@ -6,8 +6,8 @@
 
 use rapier3d::prelude::*;
 
-use super::leg::Stepping;
 use super::plugin::{KneeActuator, KneeJoint, step_knees};
+use super::stepping::Stepping;
 use super::urdf::{LegModel, UrdfError};
 use crate::moments::{KneeState, MomentSet};
 use crate::subject::BodyParams;

@@ -10,9 +10,9 @@ use std::path::{Path, PathBuf};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfMultibodyOptions, UrdfRobot, urdf_rs};
 
+use super::mass::shank_foot_mass;
 use super::urdf::{
     UrdfError, loader_options, parse_urdf, read_urdf, remove_link, settle_multibodies,
-    shank_foot_mass,
 };
 use crate::anthropometry::SegmentInertia;
 use crate::subject::BodyParams;

@@ -15,15 +15,42 @@ pub enum PluginError {
     NotRevolute(MultibodyJointHandle),
     #[error("{knees} knees but {pulsewidths} pulsewidths: one pulsewidth per knee")]
     Inputs { knees: usize, pulsewidths: usize },
+    #[error("the knee's zero offset must be a finite angle (rad), got {0}")]
+    ZeroOffset(f64),
+    #[error("the world has no gravity: a knee's θ = 0 is where the shank hangs")]
+    NoGravity,
+    #[error(
+        "the knee axis is tilted {tilt_deg:.1}° out of the horizontal plane (at most 5°): a knee turns about a horizontal axis"
+    )]
+    AxisTilted { tilt_deg: f64 },
+    #[error("the shank–foot below the knee has no mass: give its bodies mass properties")]
+    Massless,
+    #[error(
+        "at θ = 0 the shank–foot's centre of mass is {angle_deg:.1}° from straight below the knee (at most 20°): the shank must hang at θ = 0 (set the zero offset to the joint coordinate where it hangs)"
+    )]
+    NotHanging { angle_deg: f64 },
+    #[error(
+        "θ > 0 would lower the shank–foot's centre of mass, which leans {lean_deg:.1}° to the side extension raises it (the foot is in front): the axis is flipped; reverse it or use flexion_positive()"
+    )]
+    FlippedAxis { lean_deg: f64 },
 }
 
 /// A revolute multibody joint seen as a knee: angle, velocity, and torque about its axis.
+/// The knee angle is `θ = s (q − q₀)` (SPEC §1: 0 hanging, extension positive) of the joint's
+/// coordinate `q`, with `q₀` the coordinate where the shank hangs and `s = ±1` whether the
+/// joint's positive rotation extends the knee; moments act as `s M` about the axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KneeJoint {
     handle: MultibodyJointHandle,
+    /// `q₀` (rad).
+    zero: f64,
+    /// `s`: +1 or −1.
+    sign: f64,
 }
 
 impl KneeJoint {
+    /// The joint as it is: `θ = q` (the project's own URDF leg). A joint of a world of your
+    /// own is checked against gravity by [`KneeJointBuilder`](super::KneeJointBuilder).
     pub fn new(
         world: &mut PhysicsWorld,
         handle: MultibodyJointHandle,
@@ -38,11 +65,27 @@ impl KneeJoint {
         if joint.data.locked_axes != JointAxesMask::LOCKED_REVOLUTE_AXES {
             return Err(PluginError::NotRevolute(handle));
         }
-        Ok(Self { handle })
+        Ok(Self {
+            handle,
+            zero: 0.0,
+            sign: 1.0,
+        })
     }
 
+    /// The multibody joint it drives.
     pub fn handle(&self) -> MultibodyJointHandle {
         self.handle
+    }
+
+    /// The same joint with `θ = sign (q − zero)`.
+    pub(super) fn with_convention(self, zero: f64, sign: f64) -> Self {
+        Self { zero, sign, ..self }
+    }
+
+    /// The joint's own coordinate `q` about its axis (rad).
+    fn coordinate(&self, world: &PhysicsWorld) -> f64 {
+        // The free angular axis of a revolute joint is its local X: coordinate 3 (SPEC §2.3).
+        self.multibody(world).1.joint().coords()[3] as f64
     }
 
     fn multibody<'a>(&self, world: &'a PhysicsWorld) -> (&'a Multibody, &'a MultibodyLink) {
@@ -50,21 +93,21 @@ impl KneeJoint {
         (multibody, multibody.link(link_id).expect("live link"))
     }
 
-    /// Joint angle about its axis (rad).
+    /// Knee angle `θ` (rad).
     pub fn angle(&self, world: &PhysicsWorld) -> f64 {
-        // The free angular axis of a revolute joint is its local X: coordinate 3 (SPEC §2.3).
-        self.multibody(world).1.joint().coords()[3] as f64
+        self.sign * (self.coordinate(world) - self.zero)
     }
 
-    /// Joint angular velocity (rad/s).
+    /// Knee angular velocity `θ̇` (rad/s).
     pub fn velocity(&self, world: &PhysicsWorld) -> f64 {
         let (multibody, link) = self.multibody(world);
-        multibody.joint_velocity(link)[0] as f64
+        self.sign * multibody.joint_velocity(link)[0] as f64
     }
 
-    /// Places the joint at `angle` (rad) moving at `velocity` (rad/s) and updates the bodies.
+    /// Places the knee at `angle` (rad) moving at `velocity` (rad/s) and updates the bodies.
     pub fn set_state(&self, world: &mut PhysicsWorld, angle: f64, velocity: f64) {
-        let current = self.angle(world);
+        let (angle, velocity) = (self.zero + self.sign * angle, self.sign * velocity);
+        let current = self.coordinate(world);
         let (multibody, link_id) = world
             .multibody_joints
             .get_mut(self.handle)
@@ -98,11 +141,21 @@ impl KneeJoint {
         )
     }
 
+    /// The joint axis and its anchor (the knee) in world coordinates.
+    pub(super) fn world_axis_and_anchor(&self, world: &PhysicsWorld) -> (Vector, Vector) {
+        let (multibody, link) = self.multibody(world);
+        let parent = multibody
+            .link(link.parent_id().expect("a revolute joint has a parent"))
+            .expect("parent link");
+        let frame = parent.local_to_world() * link.joint().data.local_frame1;
+        (self.world_axis(world).0, frame.translation)
+    }
+
     /// Adds `moment` (Nm) about the axis to the child link and its reaction to the parent
     /// (a fixed parent ignores it). Call [`clear_torques`] once per step before.
     pub fn add_moment(&self, world: &mut PhysicsWorld, moment: f64) {
         let (axis, parent, child) = self.world_axis(world);
-        let torque = axis * moment as Real;
+        let torque = axis * (self.sign * moment) as Real;
         world.bodies[child].add_torque(torque, true);
         if world.bodies[parent].is_dynamic() {
             world.bodies[parent].add_torque(-torque, true);

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot, urdf_rs};
 
+use super::mass::shank_foot_mass;
 use crate::subject::BodyParams;
 
 /// The knee joint's name in a leg URDF.
@@ -66,26 +67,6 @@ pub(crate) fn loader_options() -> UrdfLoaderOptions {
         squeeze_empty_fixed_links: false,
         ..Default::default()
     }
-}
-
-/// The shank–foot's mass properties in the shank frame (SPEC §2.1), the ankle at `ankle`
-/// (m, `q2` from the knee): shank mass `m1` at `r1` along the shank with inertia `I1` about its
-/// COM, plus the foot's point mass `m2` at the ankle and `r2` along the foot (+x).
-pub(crate) fn shank_foot_mass(body: &BodyParams, [ax, ay, az]: [f64; 3]) -> MassProperties {
-    let q2 = body.q2;
-    let along = Vector::new((ax / q2) as f32, (ay / q2) as f32, (az / q2) as f32);
-    let ankle = Vector::new(ax as f32, ay as f32, az as f32);
-    let shank = MassProperties::new(
-        along * body.r1 as f32,
-        body.m1 as f32,
-        Vector::splat(body.i1 as f32),
-    );
-    let foot = MassProperties::new(
-        ankle + Vector::new(body.r2 as f32, 0.0, 0.0),
-        body.m2 as f32,
-        Vector::ZERO,
-    );
-    shank + foot
 }
 
 /// Removes link `link` and the joints into it from a blueprint, renumbering the later links.

@@ -10,7 +10,7 @@
 
 use super::prior::{self, NodeGrid};
 use super::{Evaluator, TrialSeries};
-use crate::dynamics::RigidBody;
+use crate::dynamics::RigidShankFoot;
 use crate::engine::{LegModel, LegSetup, Stepping, UrdfError};
 use crate::fuzzy::{Inference, Mf};
 use crate::model::{ActivationMode, ActiveOptimizer, ModelFile, Stage2Settings};
@@ -154,11 +154,17 @@ impl ActiveProblem {
         leg: LegModel,
         model: &ModelFile,
     ) -> Result<Self, Stage2Error> {
+        let settings = Self::settings_of(model)?;
+        Self::new(trial, programme, subject, leg, model, &settings)
+    }
+
+    /// The settings a complete model was fitted with, or the defaults that match its parts.
+    pub fn settings_of(model: &ModelFile) -> Result<Stage2Settings, Stage2Error> {
         let active = model
             .active
             .as_ref()
             .ok_or_else(|| Stage2Error::NoActive(model.subject.clone()))?;
-        let settings = match &model.stage2 {
+        Ok(match &model.stage2 {
             Some(fit) => fit.settings.clone(),
             None => {
                 let mode = if model.activation.is_some() {
@@ -171,8 +177,7 @@ impl ActiveProblem {
                     ..Stage2Settings::defaults(ActiveOptimizer::Lm, mode, 1)
                 }
             }
-        };
-        Self::new(trial, programme, subject, leg, model, &settings)
+        })
     }
 
     /// The same problem with another passive model (a refined one): its own rest angle.
@@ -578,7 +583,8 @@ fn rest_of(
 ) -> Result<Option<f64>, crate::fuzzy::FisError> {
     let moment = passive.moment()?;
     let near = trial.angle_deg[0].to_radians();
-    Ok(RigidBody::new(*body).rest_angle(|theta| moment.eval_deg(theta.to_degrees(), 0.0), near))
+    Ok(RigidShankFoot::new(*body)
+        .rest_angle(|theta| moment.eval_deg(theta.to_degrees(), 0.0), near))
 }
 
 /// Smoothness and flatness of the equation-error map, relative to the data's weight per node.

@@ -11,7 +11,7 @@ use super::validate::{Protocol, ValidateError, Validation, measure, predict_comp
 use super::{TrialSeries, mse};
 use crate::engine::LegModel;
 use crate::model::ModelFile;
-use crate::optim::{Gene, GenerationStats, LeastSquares, LmConfig, polish};
+use crate::optim::{Gene, GenerationStats, LeastSquares, LmConfig, polish_approximate};
 use crate::stimulation::PulseTrain;
 use crate::subject::Subject;
 use crate::trial::Trial;
@@ -120,20 +120,33 @@ pub fn fit_state(
     }
     let problem = ActiveProblem::for_model(probe, programme, subject, leg, model)
         .map_err(|e| CalibrateError::Validate(e.into()))?;
+    let genes = [
+        Gene::real(FITNESS_RANGE[0], FITNESS_RANGE[1]),
+        Gene::real(OFFSET_RANGE_DEG[0], OFFSET_RANGE_DEG[1]),
+    ];
     let probe = Probe {
         problem: &problem,
         model,
-        genes: [
-            Gene::real(FITNESS_RANGE[0], FITNESS_RANGE[1]),
-            Gene::real(OFFSET_RANGE_DEG[0], OFFSET_RANGE_DEG[1]),
-        ],
+        genes,
     };
+    // The Jacobians on the search step (as the fit's).
+    let search = ActiveProblem::settings_of(model)
+        .map_err(|e| CalibrateError::Validate(e.into()))?
+        .search_stepping();
+    let searching = problem.with_stepping(search);
     let config = LmConfig {
         max_iterations: 30,
         ..Default::default()
     };
-    let out = polish(
-        &probe,
+    let out = polish_approximate(
+        (
+            &probe,
+            &Probe {
+                problem: &searching,
+                model,
+                genes,
+            },
+        ),
         &config,
         &[1.0, 0.0],
         (0, 0),

@@ -12,7 +12,7 @@ use crate::subject::Subject;
 const SMOOTHING_S: f64 = 0.05;
 /// The swing must start at least this far from where the leg comes to rest (deg).
 const MIN_AMPLITUDE_DEG: f64 = 3.0;
-/// And last at least this long (s), with at least [`MIN_SAMPLES`] samples.
+/// And last at least this long (s), with at least `MIN_SAMPLES` samples.
 pub const MIN_SWING_S: f64 = 3.0;
 const MIN_SAMPLES: usize = 30;
 /// The last second of the trial is where the leg comes to rest.

@@ -26,7 +26,7 @@ use super::active_problem::{ActiveProblem, PRIOR_SMOOTHNESS, PriorFrame, Stage2E
 use super::schedule::Schedule;
 use super::stage1::{RELEASE_WINDOW_DEG, pendulum_leg};
 use super::{Evaluator, prior};
-use crate::engine::LegSetup;
+use crate::engine::{LegSetup, Stepping};
 use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
 use crate::moments::activation::Activation;
 use crate::moments::fatigue::{self, Fatigue, Fatigued};
@@ -34,7 +34,9 @@ use crate::moments::fuzzy::{ActiveModel, PassiveModel};
 use crate::moments::table::{ActivatedTable, MomentTable};
 use crate::optim::Problem;
 use crate::optim::problem::MeanSquare;
-use crate::optim::{Anchored, Gene, LeastSquares, LmConfig, Observer, Outcome, polish};
+use crate::optim::{
+    Anchored, Gene, LeastSquares, LmConfig, Observer, Outcome, polish, polish_approximate,
+};
 use crate::subject::Subject;
 use rayon::prelude::*;
 
@@ -333,9 +335,26 @@ impl<'a> MuscleProblem<'a> {
         start[at..at + 3].copy_from_slice(&grid[best]);
     }
 
+    /// Copies of its trials and pendulum at `stepping` (for [`MuscleProblem::on`]).
+    pub(crate) fn copies_at(
+        &self,
+        stepping: Stepping,
+    ) -> (Vec<ActiveProblem>, Option<PendulumTrial>) {
+        (
+            self.trials
+                .iter()
+                .map(|t| t.problem.with_stepping(stepping))
+                .collect(),
+            self.pendulum.map(|p| PendulumTrial {
+                evaluator: p.evaluator.with_stepping(stepping),
+                release_deg: p.release_deg,
+            }),
+        )
+    }
+
     /// The same problem on other copies of its trials (the same trials at another step, in
     /// order) and pendulum.
-    fn on<'b>(
+    pub(crate) fn on<'b>(
         &self,
         problems: &'b [ActiveProblem],
         pendulum: Option<&'b PendulumTrial>,
@@ -673,23 +692,10 @@ pub fn run(
     //    [`FINE_ITERATIONS`] at the fit's own.
     let free = vec![true; start.len()];
     let coarse_iterations = settings.generations.saturating_sub(FINE_ITERATIONS);
-    let search = settings.search_stepping();
-    let problems: Vec<ActiveProblem> = table
-        .trials
-        .iter()
-        .map(|t| t.problem.with_stepping(search))
-        .collect();
-    let pendulum = table.pendulum.map(|p| PendulumTrial {
-        evaluator: p.evaluator.with_stepping(search),
-        release_deg: p.release_deg,
-    });
+    let (problems, pendulum) = table.copies_at(settings.search_stepping());
+    let searching = table.on(&problems, pendulum.as_ref());
     let coarse = polish(
-        &Anchored::new(
-            &table.on(&problems, pendulum.as_ref()),
-            start.clone(),
-            &free,
-            ridge.clone(),
-        ),
+        &Anchored::new(&searching, start.clone(), &free, ridge.clone()),
         &config(coarse_iterations),
         &start,
         (0, 0),
@@ -716,8 +722,16 @@ pub fn run(
     };
     let held = fuzzy.stage_genes().start..fuzzy.fatigue_genes().end;
     let free: Vec<bool> = (0..start.len()).map(|i| !held.contains(&i)).collect();
-    let out = polish(
-        &Anchored::new(&fuzzy, smooth.best_x.clone(), &free, ridge),
+    // Its Jacobians on the search step: their differences stand in for the fit's own.
+    let fuzzy_searching = MuscleProblem {
+        rendering: Rendering::Fuzzy,
+        ..searching
+    };
+    let out = polish_approximate(
+        (
+            &Anchored::new(&fuzzy, smooth.best_x.clone(), &free, ridge.clone()),
+            &Anchored::new(&fuzzy_searching, smooth.best_x.clone(), &free, ridge),
+        ),
         &config(settings.render_iterations),
         &smooth.best_x,
         (smooth.generations, smooth.evaluations),

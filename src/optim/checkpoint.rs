@@ -7,6 +7,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+pub use super::inf_as_null;
+
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     #[error("{path}: cannot read checkpoint: {source}")]
@@ -73,37 +75,6 @@ impl RngState {
         rng.set_stream(self.stream);
         rng.set_word_pos(self.word_pos.parse().ok()?);
         Some(rng)
-    }
-}
-
-/// JSON has no ∞: non-finite numbers are stored as `null` and read back as `+∞`.
-pub mod inf_as_null {
-    use serde::{Deserialize, Deserializer, Serialize, Serializer};
-
-    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
-        v.is_finite().then_some(*v).serialize(s)
-    }
-
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
-    }
-
-    pub mod vec {
-        use serde::{Deserialize, Deserializer, Serialize, Serializer};
-
-        pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
-            v.iter()
-                .map(|x| x.is_finite().then_some(*x))
-                .collect::<Vec<_>>()
-                .serialize(s)
-        }
-
-        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
-            Ok(Vec::<Option<f64>>::deserialize(d)?
-                .into_iter()
-                .map(|x| x.unwrap_or(f64::INFINITY))
-                .collect())
-        }
     }
 }
 

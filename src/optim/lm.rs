@@ -81,6 +81,43 @@ pub fn polish(
     problem: &dyn LeastSquares,
     config: &LmConfig,
     start: &[f64],
+    counts: (usize, usize),
+    checkpoint: Option<&Path>,
+    observer: &mut dyn Observer,
+) -> Result<Outcome, CheckpointError> {
+    run(problem, None, config, start, counts, checkpoint, observer)
+}
+
+/// [`polish`] with each Jacobian taken on `approximation`: the same residuals, cheaper (on a
+/// coarser time step), whose forward differences stand in for `problem`'s. The steps are
+/// solved with, and judged on, `problem`'s residuals, so the polish still ends where
+/// `problem`'s mean square stops falling; each iteration costs one more evaluation of
+/// `approximation` (at the current point). Where `approximation` fails at the current point,
+/// that iteration's Jacobian is `problem`'s own.
+pub fn polish_approximate(
+    (problem, approximation): (&dyn LeastSquares, &dyn LeastSquares),
+    config: &LmConfig,
+    start: &[f64],
+    counts: (usize, usize),
+    checkpoint: Option<&Path>,
+    observer: &mut dyn Observer,
+) -> Result<Outcome, CheckpointError> {
+    run(
+        problem,
+        Some(approximation),
+        config,
+        start,
+        counts,
+        checkpoint,
+        observer,
+    )
+}
+
+fn run(
+    problem: &dyn LeastSquares,
+    approximation: Option<&dyn LeastSquares>,
+    config: &LmConfig,
+    start: &[f64],
     (generation0, evaluations0): (usize, usize),
     checkpoint: Option<&Path>,
     observer: &mut dyn Observer,
@@ -202,13 +239,21 @@ pub fn polish(
                 to_x(&v)
             })
             .collect();
-        evaluations += xs.len();
-        let columns = problem.residuals(&xs);
         let m = r.len();
+        let approximate = approximation.and_then(|a| {
+            let base = a.residuals(std::slice::from_ref(&x)).pop().flatten();
+            evaluations += 1;
+            Some((a, base.filter(|b| b.len() == m)?))
+        });
+        evaluations += xs.len();
+        let (columns, base) = match &approximate {
+            Some((a, base)) => (a.residuals(&xs), base),
+            None => (problem.residuals(&xs), &r),
+        };
         let mut jac = DMatrix::<f64>::zeros(m, free.len());
         for (c, (col, &(_, h))) in columns.iter().zip(&probes).enumerate() {
             if let Some(rj) = col.as_ref().filter(|rj| rj.len() == m) {
-                for (i, (a, b)) in rj.iter().zip(&r).enumerate() {
+                for (i, (a, b)) in rj.iter().zip(base).enumerate() {
                     let d = (a - b) / h;
                     if d.is_finite() {
                         jac[(i, c)] = d;

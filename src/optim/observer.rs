@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::checkpoint::inf_as_null;
+use super::inf_as_null;
 
 /// One generation's summary (objective values; for MOGA the first objective).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -71,6 +71,7 @@ impl<F: FnMut(&GenerationStats)> Observer for F {
 }
 
 /// A terminal progress bar: generation, best value, evaluations per second, ETA.
+#[cfg(feature = "tool")]
 pub struct Progress {
     bar: indicatif::ProgressBar,
     started: std::time::Instant,
@@ -79,6 +80,7 @@ pub struct Progress {
     stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
+#[cfg(feature = "tool")]
 impl Progress {
     pub fn new(generations: usize, label: &str) -> Self {
         let bar = indicatif::ProgressBar::new(generations as u64);
@@ -109,12 +111,14 @@ impl Progress {
     }
 }
 
+#[cfg(feature = "tool")]
 impl Drop for Progress {
     fn drop(&mut self) {
         self.bar.finish_and_clear();
     }
 }
 
+#[cfg(feature = "tool")]
 impl Observer for Progress {
     fn interrupted(&self) -> bool {
         self.stop

@@ -15,7 +15,7 @@
 //!   over the normalised universe as lines (static); `fit/surface`: the passive moment over
 //!   (angle, velocity) as points; stage 2: `fit/pareto_front`, `fit/active_surface/<slice>`
 //!
-//! Every recording carries a blueprint ([`layout`]) built from what was logged.
+//! Every recording carries a blueprint (the `layout` module) built from what was logged.
 
 mod layout;
 

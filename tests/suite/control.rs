@@ -8,7 +8,7 @@ use fesknee::control::{
     self, ControllerKind, Design, FuzzyPd, FuzzyPdGains, OnlineGoniometer, Pid, PidGains,
     Stimulator, Task,
 };
-use fesknee::dynamics::{LegGeometry, RigidBody, Rk4Plant};
+use fesknee::dynamics::{LegGeometry, RigidShankFoot, Rk4Plant};
 use fesknee::moments::{KneeMoment, KneeState, MomentSet, SpringDamper};
 use fesknee::subject::Subject;
 use nalgebra::{Matrix3, Vector3};
@@ -18,10 +18,10 @@ fn subject() -> Subject {
 }
 
 /// A zero-gravity rigid knee stepped by RK4 at 1 ms.
-fn linear_plant(theta0: f64) -> Rk4Plant<RigidBody> {
-    let rigid = RigidBody {
+fn linear_plant(theta0: f64) -> Rk4Plant<RigidShankFoot> {
+    let rigid = RigidShankFoot {
         gravity: 0.0,
-        ..RigidBody::new(subject().body())
+        ..RigidShankFoot::new(subject().body())
     };
     Rk4Plant::new(rigid, LegGeometry::of(&subject()), theta0, 0.0, 0.001)
 }

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use fesknee::dynamics::{Kane, KneePlant, LegGeometry, RigidBody, Rk4Plant};
+use fesknee::dynamics::{Kane, KneePlant, LegGeometry, RigidShankFoot, Rk4Plant};
 use fesknee::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use fesknee::moments::{ConstantMoment, MomentSet, SpringDamper};
 use fesknee::sim::simulate_angles;
@@ -43,7 +43,7 @@ fn rigid_angles(
 ) -> Vec<f64> {
     let s = subject();
     let mut plant = Rk4Plant::new(
-        RigidBody::new(*body),
+        RigidShankFoot::new(*body),
         LegGeometry::of(&s),
         theta0_deg.to_radians(),
         0.0,
@@ -174,7 +174,7 @@ fn kane_equals_rigid_without_foot_offset_and_differs_with_it() {
             ))
         } else {
             Box::new(Rk4Plant::new(
-                RigidBody::new(body),
+                RigidShankFoot::new(body),
                 g,
                 70f64.to_radians(),
                 0.0,

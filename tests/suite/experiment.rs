@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use fesknee::dynamics::{LegGeometry, RigidBody, Rk4Plant};
+use fesknee::dynamics::{LegGeometry, RigidShankFoot, Rk4Plant};
 use fesknee::engine::LegModel;
 use fesknee::experiment::{
     Fes, Goniometer, Pendulum, STEPPING, passive_equilibrium, reference_moments,
@@ -68,7 +68,7 @@ fn pendulum_on_rapier_agrees_with_the_rk4_rigid_body() {
     let s = truth();
     let traj = Pendulum::default().simulate(&s, &leg()).unwrap();
     let mut rk4 = Rk4Plant::new(
-        RigidBody::new(s.body()),
+        RigidShankFoot::new(s.body()),
         LegGeometry::of(&s),
         70f64.to_radians(),
         0.0,

@@ -12,6 +12,7 @@ mod experiment;
 mod fuzzy;
 mod identify;
 mod import;
+mod knee;
 mod limb;
 mod model;
 mod optim;

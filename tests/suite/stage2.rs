@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use fesknee::dynamics::RigidBody;
+use fesknee::dynamics::RigidShankFoot;
 use fesknee::engine::LegModel;
 use fesknee::experiment::Fes;
 use fesknee::fuzzy::Inference;
@@ -82,7 +82,7 @@ fn the_fes_trial_starts_where_gravity_and_the_passive_moment_balance() {
     let s = settings(ActiveOptimizer::Lm, ActivationMode::Dynamic);
     let p = ActiveProblem::new(times(8.0), burst(250.0), &subject(), leg(), &model, &s).unwrap();
     let passive = model.passive.unwrap().moment().unwrap();
-    let rigid = RigidBody::new(body());
+    let rigid = RigidShankFoot::new(body());
     let net = |theta: f64| rigid.gravity_moment(theta) + passive.eval_deg(theta.to_degrees(), 0.0);
     // M_g(θ) + M_p(θ, 0) = 0 at the start (SPEC §2.1), and it is stable: the net moment
     // pushes back on either side.
@@ -297,7 +297,7 @@ fn a_refined_passive_model_starts_the_trial_at_its_own_rest_and_needs_the_pendul
     });
     let refined = p.refined(&passive).unwrap();
     let fuzzy = model.passive.unwrap().moment().unwrap();
-    let rigid = RigidBody::new(body());
+    let rigid = RigidShankFoot::new(body());
     let net =
         |theta: f64| rigid.gravity_moment(theta) + fuzzy.eval_deg(theta.to_degrees(), 0.0) + 0.5;
     assert!(
