@@ -438,15 +438,18 @@ impl LimbWorld {
             &mut self.states,
         )
         .expect("one pulsewidth per joint");
-        self.world.step();
-        settle_knees(&self.world, &mut self.actuators, &self.states);
+        // A joint whose state or moment is not finite ends the run before the world steps.
         if let Some((k, _)) = self.actuators.iter().enumerate().find(|(_, a)| a.failed) {
             let s = self.states[k];
-            return Err(Diverged {
-                t: s.t,
-                theta_deg: s.theta.to_degrees(),
+            let (t, theta_deg) = (s.t, s.theta.to_degrees());
+            return Err(if s.theta.is_finite() && s.omega.is_finite() {
+                Diverged::Moment { t, theta_deg }
+            } else {
+                Diverged::State { t, theta_deg }
             });
         }
+        self.world.step();
+        settle_knees(&self.world, &mut self.actuators, &self.states);
         self.t += self.world.integration_parameters.dt as f64;
         Ok(())
     }

@@ -82,12 +82,18 @@ pub fn build_plant(
     })
 }
 
-/// The simulation left the physical range: angle non-finite or beyond ±360°.
+/// Why a run ended before its end: every loop (a fit's candidate, `simulate`, `export`,
+/// `control`, a limb scene) stops at the first of these and writes nothing past it.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-#[error("simulation diverged at t = {t:.3} s (knee angle {theta_deg} deg)")]
-pub struct Diverged {
-    pub t: f64,
-    pub theta_deg: f64,
+pub enum Diverged {
+    /// The state left the physical range: angle or velocity not finite, or beyond ±360°.
+    #[error("simulation diverged at t = {t:.3} s (knee angle {theta_deg} deg)")]
+    State { t: f64, theta_deg: f64 },
+    /// A knee moment was not finite (NaN or ∞) in the step from `t`.
+    #[error(
+        "simulation failed at t = {t:.3} s: a knee moment is not finite (knee angle {theta_deg:.2} deg); the run ends there"
+    )]
+    Moment { t: f64, theta_deg: f64 },
 }
 
 /// Everything a simulation produced, one entry per step boundary (`steps + 1` samples).
@@ -145,7 +151,7 @@ pub(crate) fn check(s: &KneeState) -> Result<(), Diverged> {
     if s.theta.is_finite() && s.omega.is_finite() && s.theta.abs() < std::f64::consts::TAU {
         Ok(())
     } else {
-        Err(Diverged {
+        Err(Diverged::State {
             t: s.t,
             theta_deg: s.theta.to_degrees(),
         })
@@ -159,10 +165,21 @@ fn start_state(plant: &dyn KneePlant, pulsewidth: &dyn Fn(f64) -> f64) -> KneeSt
     s
 }
 
-/// One step from `s`: the plant steps, the moments' internal state advances.
-pub(crate) fn step_from(plant: &mut dyn KneePlant, moments: &mut MomentSet, s: &KneeState) {
-    plant.step(moments, s);
+/// One step from `s`: the plant steps, the moments' internal state advances; a moment that is
+/// not finite ends the run.
+pub(crate) fn step_from(
+    plant: &mut dyn KneePlant,
+    moments: &mut MomentSet,
+    s: &KneeState,
+) -> Result<(), Diverged> {
+    if !plant.step(moments, s) {
+        return Err(Diverged::Moment {
+            t: s.t,
+            theta_deg: s.theta.to_degrees(),
+        });
+    }
     moments.advance(s, plant.dt());
+    Ok(())
 }
 
 /// The fast path for identification: knee angle (rad) at every step boundary, and nothing else.
@@ -177,7 +194,7 @@ pub fn simulate_angles(
         let s = start_state(plant, pulsewidth);
         check(&s)?;
         theta.push(s.theta);
-        step_from(plant, moments, &s);
+        step_from(plant, moments, &s)?;
     }
     let last = plant.state();
     check(&last)?;
@@ -228,7 +245,7 @@ pub fn simulate(
         let s = start_state(plant, pulsewidth);
         check(&s)?;
         record(&mut traj, &s, plant, moments, &mut values, &mut internal);
-        step_from(plant, moments, &s);
+        step_from(plant, moments, &s)?;
     }
     let last = start_state(plant, pulsewidth);
     check(&last)?;

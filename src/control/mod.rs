@@ -248,7 +248,7 @@ pub fn run(
             out.activation.push(moments.activation().unwrap_or(0.0));
         }
         s.pulsewidth_us = pw;
-        crate::sim::step_from(plant, moments, &s);
+        crate::sim::step_from(plant, moments, &s)?;
     }
     Ok(out)
 }

@@ -28,8 +28,10 @@ pub trait KneePlant {
     /// Time, angle and velocity now (the pulsewidth field is the caller's to fill).
     fn state(&self) -> KneeState;
     /// Advances one step of `dt()` from `start` (this plant's `state()` with the step's
-    /// pulsewidth), the moments evaluated as the integrator needs them.
-    fn step(&mut self, moments: &MomentSet, start: &KneeState);
+    /// pulsewidth), the moments evaluated as the integrator needs them. `false` if a moment it
+    /// evaluated was not finite: the step is then not to be trusted, and every loop ends the
+    /// run there ([`crate::sim::Diverged::Moment`]).
+    fn step(&mut self, moments: &MomentSet, start: &KneeState) -> bool;
     /// Step length (s).
     fn dt(&self) -> f64;
     /// World poses of thigh, shank and foot, for recordings.

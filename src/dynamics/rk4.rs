@@ -53,7 +53,7 @@ impl<M: SegmentModel> KneePlant for Rk4Plant<M> {
         }
     }
 
-    fn step(&mut self, moments: &MomentSet, start: &KneeState) {
+    fn step(&mut self, moments: &MomentSet, start: &KneeState) -> bool {
         let (h, t, x, v, pw) = (
             self.dt,
             start.t,
@@ -80,6 +80,8 @@ impl<M: SegmentModel> KneePlant for Rk4Plant<M> {
         self.theta = x + h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
         self.omega = v + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
         self.t = t + h;
+        // A moment that is not finite makes every stage's acceleration so.
+        [k1.1, k2.1, k3.1, k4.1].iter().all(|a| a.is_finite())
     }
 
     fn dt(&self) -> f64 {

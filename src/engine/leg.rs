@@ -91,12 +91,13 @@ impl KneePlant for EngineLeg {
 
     /// Knee plugin: reset torques, apply the moments' sum at the predicted midpoint state,
     /// step rapier.
-    fn step(&mut self, moments: &MomentSet, s: &KneeState) {
+    fn step(&mut self, moments: &MomentSet, s: &KneeState) -> bool {
         clear_torques(&mut self.world);
-        self.knee.apply(&mut self.world, moments, s);
+        let moment = self.knee.apply(&mut self.world, moments, s);
         self.world.step();
         self.knee.settle(&self.world, s);
         self.t += self.dt();
+        moment.is_finite()
     }
 
     fn dt(&self) -> f64 {

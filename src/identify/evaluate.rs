@@ -187,7 +187,9 @@ impl Evaluator {
         for k in 0..self.steps {
             let mut s = plant.state();
             s.pulsewidth_us = self.pulsewidth(k);
-            plant.step(&moments, &s);
+            if !plant.step(&moments, &s) {
+                return None;
+            }
             moments.advance(&s, plant.dt());
             let theta = plant.state().theta;
             sampler.boundary(k, prev, theta, false);

@@ -374,3 +374,42 @@ fn limb_scene_errors_name_the_field() {
         assert!(e.contains(expected), "{e}");
     }
 }
+
+#[test]
+fn a_limb_scene_ends_at_a_nan_moment_before_the_world_steps() {
+    use fesknee::moments::{KneeMoment, KneeState, MomentSet};
+    /// The knee's spring until 0.5 s, then NaN.
+    struct FailsAt(f64);
+    impl KneeMoment for FailsAt {
+        fn name(&self) -> &str {
+            "fails"
+        }
+        fn moment(&self, s: &KneeState) -> f64 {
+            if s.t > self.0 {
+                f64::NAN
+            } else {
+                -2.0 * s.theta
+            }
+        }
+    }
+    let limb = load("harness-nan", &format!("{HARNESS_LEFT}{RIGHT_LEG_LOCKED}"));
+    let mut w = limb.world().unwrap();
+    w.actuators[1].moments = MomentSet::new(vec![Box::new(FailsAt(0.5))]);
+    let mut steps = 0;
+    let e = loop {
+        match w.step() {
+            Ok(()) => steps += 1,
+            Err(e) => break e,
+        }
+    };
+    // The moment of the step from t is taken at t + ½ ms: the first past 0.5 s is step 500's.
+    assert_eq!(steps, 500);
+    assert!(
+        matches!(e, fesknee::sim::Diverged::Moment { t, .. } if (t - 0.5).abs() < 1e-6),
+        "{e}"
+    );
+    let knee = w.actuators[1].drive.joint;
+    let angle = knee.angle(&w.world);
+    assert!(w.step().is_err());
+    assert_eq!(knee.angle(&w.world), angle, "the world did not step");
+}

@@ -9,6 +9,7 @@ mod common;
 mod control;
 mod engine;
 mod experiment;
+mod failure;
 mod fuzzy;
 mod identify;
 mod import;

@@ -1,0 +1,82 @@
+//! One failure policy (issue 21): a knee moment that turns NaN mid-run ends every loop at that
+//! step with the same typed error, and nothing is written past it.
+
+use std::path::Path;
+
+use fesknee::control::{self, OnlineGoniometer, Task};
+use fesknee::dynamics::{Kane, LegGeometry, RigidShankFoot, Rk4Plant};
+use fesknee::engine::{EngineLeg, LegModel};
+use fesknee::moments::{KneeMoment, KneeState, MomentSet};
+use fesknee::sim::{Diverged, simulate};
+use fesknee::subject::Subject;
+
+/// `−2 θ` Nm until `t_fail`, NaN after.
+struct FailsAt(f64);
+
+impl KneeMoment for FailsAt {
+    fn name(&self) -> &str {
+        "fails"
+    }
+    fn moment(&self, s: &KneeState) -> f64 {
+        if s.t > self.0 {
+            f64::NAN
+        } else {
+            -2.0 * s.theta
+        }
+    }
+}
+
+fn failing() -> MomentSet {
+    MomentSet::new(vec![Box::new(FailsAt(0.5))])
+}
+
+fn subject() -> Subject {
+    Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap()
+}
+
+/// The failure every loop reports: a moment, at the step (1 ms) in which the moment turns NaN.
+fn assert_moment_failure(e: Diverged) {
+    match e {
+        Diverged::Moment { t, theta_deg } => {
+            assert!((t - 0.5).abs() <= 1e-3 + 1e-6, "t = {t}");
+            assert!(theta_deg.is_finite());
+        }
+        e => panic!("{e}"),
+    }
+    assert!(e.to_string().contains("a knee moment is not finite"), "{e}");
+}
+
+#[test]
+fn simulate_ends_at_a_nan_moment_on_every_backend() {
+    let s = subject();
+    let body = s.body();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let stepping = fesknee::experiment::STEPPING;
+    // The rapier leg, which used to step on unactuated.
+    let mut rapier = EngineLeg::new(&leg, &body, 0.5, 0.0, stepping).unwrap();
+    let e = simulate(&mut rapier, &mut failing(), &|_| 0.0, 2000).unwrap_err();
+    assert_moment_failure(e);
+    let geometry = LegGeometry::of(&s);
+    let mut rigid = Rk4Plant::new(RigidShankFoot::new(body), geometry, 0.5, 0.0, 0.001);
+    assert_moment_failure(simulate(&mut rigid, &mut failing(), &|_| 0.0, 2000).unwrap_err());
+    let mut kane = Rk4Plant::new(Kane::new(body), geometry, 0.5, 0.0, 0.001);
+    assert_moment_failure(simulate(&mut kane, &mut failing(), &|_| 0.0, 2000).unwrap_err());
+}
+
+#[test]
+fn control_ends_at_a_nan_moment() {
+    let s = subject();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let mut plant =
+        EngineLeg::new(&leg, &s.body(), 0.5, 0.0, fesknee::experiment::STEPPING).unwrap();
+    let e = control::run(
+        &mut plant,
+        &mut failing(),
+        &mut fesknee::stimulation::PulseTrain::default_training(1.0),
+        &Task::Hold { target: 30.0 },
+        &mut OnlineGoniometer::new(0.0, 1),
+        2.0,
+    )
+    .unwrap_err();
+    assert_moment_failure(e);
+}
