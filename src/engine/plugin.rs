@@ -209,6 +209,7 @@ pub struct KneeDrive {
 }
 
 impl KneeDrive {
+    /// The plugin on `joint`, its predictor at rest.
     pub fn new(joint: KneeJoint) -> Self {
         Self {
             joint,
@@ -254,6 +255,7 @@ pub struct KneeActuator {
 }
 
 impl KneeActuator {
+    /// `joint` driven by `moments`, not failed.
     pub fn new(joint: KneeJoint, moments: MomentSet) -> Self {
         Self {
             drive: KneeDrive::new(joint),
