@@ -51,7 +51,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         RigidBodyBuilder::dynamic()
             .translation(seat + knee_at)
             .can_sleep(false)
-            .additional_mass_properties(model.mass_properties([0.0, 0.0, -1.0], [1.0, 0.0, 0.0])),
+            .additional_mass_properties(model.mass_properties([0.0, 0.0, -1.0], [1.0, 0.0, 0.0])?),
     );
     // Extension lifts the foot forward: a rotation about −y.
     let hinge = RevoluteJointBuilder::new(-Vector::Y).local_anchor1(knee_at);

@@ -46,6 +46,17 @@ pub enum KneeModelError {
     Fuzzy(#[from] crate::fuzzy::FisError),
     #[error("the model's passive moment never balances gravity between −60° and 80°")]
     NoRest,
+    #[error(
+        "mass properties: {what} must be a finite, non-zero vector{also}, got [{}, {}, {}]",
+        got[0],
+        got[1],
+        got[2]
+    )]
+    Direction {
+        what: &'static str,
+        also: &'static str,
+        got: [f64; 3],
+    },
 }
 
 /// A complete identified model (body, passive and active moment, activation and fatigue as
@@ -129,12 +140,37 @@ impl KneeModel {
     }
 
     /// The shank–foot's mass properties for a rapier body in the shank's frame, its origin at
-    /// the knee: the ankle at `ankle` (m; its length is the model's `q2`, the direction yours)
-    /// and the foot pointing along `forward` (a unit vector perpendicular to the shank).
-    pub fn mass_properties(&self, ankle_direction: [f64; 3], forward: [f64; 3]) -> MassProperties {
-        let [x, y, z] = ankle_direction;
-        let scale = self.body.q2 / (x * x + y * y + z * z).sqrt();
-        shank_foot_mass_along(&self.body, [x * scale, y * scale, z * scale], forward)
+    /// the knee: the ankle along `ankle_direction` (the model's `q2` from the knee) and the
+    /// foot pointing along `forward` (perpendicular to the shank, within 1°). Both need not be
+    /// unit vectors.
+    pub fn mass_properties(
+        &self,
+        ankle_direction: [f64; 3],
+        forward: [f64; 3],
+    ) -> Result<MassProperties, KneeModelError> {
+        let unit = |v: [f64; 3], what, also| {
+            let n = v.iter().map(|c| c * c).sum::<f64>().sqrt();
+            if n.is_finite() && n > 0.0 {
+                Ok(v.map(|c| c / n))
+            } else {
+                Err(KneeModelError::Direction { what, also, got: v })
+            }
+        };
+        let shank = unit(ankle_direction, "the ankle direction", "")?;
+        let foot = unit(forward, "the foot's forward", "")?;
+        let cos: f64 = shank.iter().zip(&foot).map(|(a, b)| a * b).sum();
+        if cos.abs() > 1f64.to_radians().sin() {
+            return Err(KneeModelError::Direction {
+                what: "the foot's forward",
+                also: " perpendicular to the shank (within 1°)",
+                got: forward,
+            });
+        }
+        Ok(shank_foot_mass_along(
+            &self.body,
+            shank.map(|c| c * self.body.q2),
+            foot,
+        ))
     }
 }
 

@@ -30,7 +30,11 @@ fn own_world(
         RigidBodyBuilder::dynamic()
             .can_sleep(false)
             .pose(Pose::from_translation(knee) * shank_pose)
-            .additional_mass_properties(model.mass_properties([0.0, 0.0, -1.0], [1.0, 0.0, 0.0])),
+            .additional_mass_properties(
+                model
+                    .mass_properties([0.0, 0.0, -1.0], [1.0, 0.0, 0.0])
+                    .unwrap(),
+            ),
     );
     let joint = RevoluteJointBuilder::new(axis).local_anchor1(knee);
     let handle = world
@@ -122,6 +126,48 @@ fn a_joint_that_breaks_the_conventions_is_refused() {
     assert!(
         matches!(e, PluginError::NotHanging { angle_deg } if angle_deg > 80.0),
         "{e}"
+    );
+    // Mass properties need an ankle direction and a forward across it.
+    for (ankle, forward, want) in [
+        (
+            [0.0; 3],
+            [1.0, 0.0, 0.0],
+            "the ankle direction must be a finite, non-zero vector",
+        ),
+        (
+            [0.0, 0.0, -1.0],
+            [f64::NAN, 0.0, 0.0],
+            "the foot's forward must be a finite",
+        ),
+        (
+            [0.0, 0.0, -1.0],
+            [1.0, 0.0, -0.1],
+            "perpendicular to the shank (within 1°)",
+        ),
+    ] {
+        let e = model
+            .mass_properties(ankle, forward)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(want), "{e}");
+    }
+    // The shank's mass at r1 and the foot's at the ankle plus r2 forward (SPEC §2.1).
+    let body = model.body();
+    let m = model
+        .mass_properties([0.0, 0.0, -2.0], [3.0, 0.0, 0.0])
+        .unwrap();
+    assert!((m.mass() as f64 - (body.m1 + body.m2)).abs() < 1e-5);
+    let com_x = body.m2 * body.r2 / (body.m1 + body.m2);
+    let com_z = -(body.m1 * body.r1 + body.m2 * body.q2) / (body.m1 + body.m2);
+    assert!(
+        (m.local_com.x as f64 - com_x).abs() < 1e-6,
+        "{:?}",
+        m.local_com
+    );
+    assert!(
+        (m.local_com.z as f64 - com_z).abs() < 1e-6,
+        "{:?}",
+        m.local_com
     );
     // ... but hangs at the joint coordinate −90°: the zero offset says so.
     assert!(
