@@ -17,6 +17,22 @@ impl Observer for StopAfter {
     }
 }
 
+/// A spring `−2 θ` Nm until `t_fail` (s), NaN after: a moment that fails mid-run.
+pub struct FailsAt(pub f64);
+
+impl fesknee::moments::KneeMoment for FailsAt {
+    fn name(&self) -> &str {
+        "fails"
+    }
+    fn moment(&self, s: &fesknee::moments::KneeState) -> f64 {
+        if s.t > self.0 {
+            f64::NAN
+        } else {
+            -2.0 * s.theta
+        }
+    }
+}
+
 /// A complete model of the default subject, as `fit active` writes one: regular fuzzy parts
 /// (grid125) whose active moment rises with the activation, and an activation stage.
 pub fn complete_model() -> fesknee::model::ModelFile {

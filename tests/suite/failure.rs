@@ -6,25 +6,11 @@ use std::path::Path;
 use fesknee::control::{self, OnlineGoniometer, Task};
 use fesknee::dynamics::{Kane, LegGeometry, RigidShankFoot, Rk4Plant};
 use fesknee::engine::{EngineLeg, LegModel};
-use fesknee::moments::{KneeMoment, KneeState, MomentSet};
+use fesknee::moments::MomentSet;
+
+use crate::common::FailsAt;
 use fesknee::sim::{Diverged, simulate};
 use fesknee::subject::Subject;
-
-/// `−2 θ` Nm until `t_fail`, NaN after.
-struct FailsAt(f64);
-
-impl KneeMoment for FailsAt {
-    fn name(&self) -> &str {
-        "fails"
-    }
-    fn moment(&self, s: &KneeState) -> f64 {
-        if s.t > self.0 {
-            f64::NAN
-        } else {
-            -2.0 * s.theta
-        }
-    }
-}
 
 fn failing() -> MomentSet {
     MomentSet::new(vec![Box::new(FailsAt(0.5))])

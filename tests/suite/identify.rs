@@ -201,22 +201,6 @@ fn trial_series_starts_at_zero_and_estimates_velocity() {
     assert_eq!(s.max_abs_angle(), 16.0);
 }
 
-/// A moment that turns NaN after `t_fail` (s): a candidate that fails mid-trial.
-struct FailsAt(f64);
-
-impl fesknee::moments::KneeMoment for FailsAt {
-    fn name(&self) -> &str {
-        "fails"
-    }
-    fn moment(&self, s: &fesknee::moments::KneeState) -> f64 {
-        if s.t > self.0 {
-            f64::NAN
-        } else {
-            -2.0 * s.theta
-        }
-    }
-}
-
 #[test]
 fn batched_rapier_legs_equal_legs_alone_bit_for_bit_on_one_or_two_threads() {
     let s = subject();
@@ -243,7 +227,9 @@ fn batched_rapier_legs_equal_legs_alone_bit_for_bit_on_one_or_two_threads() {
                 model.s_moment = 3.0 + i as f64;
                 let mut leg = stage1::pendulum_leg(&body, &model, 40.0 + 3.0 * i as f64).unwrap();
                 if i == 3 {
-                    leg.moments = fesknee::moments::MomentSet::new(vec![Box::new(FailsAt(1.0))]);
+                    leg.moments = fesknee::moments::MomentSet::new(vec![Box::new(
+                        crate::common::FailsAt(1.0),
+                    )]);
                 }
                 leg
             })

@@ -179,22 +179,14 @@ fn a_joint_that_breaks_the_conventions_is_refused() {
 
 #[test]
 fn a_knee_whose_moment_fails_ends_the_step_before_the_world_moves() {
-    use fesknee::moments::{KneeMoment, KneeState, MomentSet};
-    struct NanAfter(f64);
-    impl KneeMoment for NanAfter {
-        fn name(&self) -> &str {
-            "nan_after"
-        }
-        fn moment(&self, s: &KneeState) -> f64 {
-            if s.t > self.0 { f64::NAN } else { 0.0 }
-        }
-    }
+    use crate::common::FailsAt;
+    use fesknee::moments::MomentSet;
     let model = model();
     let (mut world, joint) = own_world(&model, -Vector::Y, Pose::IDENTITY);
     let mut knees = KneeSet::new();
     let knee = knees.insert(
         KneeJointBuilder::new(joint).build(&mut world).unwrap(),
-        MomentSet::new(vec![Box::new(NanAfter(0.0102))]),
+        MomentSet::new(vec![Box::new(FailsAt(0.0102))]),
     );
     knees.set_state(knee, &mut world, 0.3, 0.0);
     let mut steps = 0;

@@ -377,21 +377,8 @@ fn limb_scene_errors_name_the_field() {
 
 #[test]
 fn a_limb_scene_ends_at_a_nan_moment_before_the_world_steps() {
-    use fesknee::moments::{KneeMoment, KneeState, MomentSet};
-    /// The knee's spring until 0.5 s, then NaN.
-    struct FailsAt(f64);
-    impl KneeMoment for FailsAt {
-        fn name(&self) -> &str {
-            "fails"
-        }
-        fn moment(&self, s: &KneeState) -> f64 {
-            if s.t > self.0 {
-                f64::NAN
-            } else {
-                -2.0 * s.theta
-            }
-        }
-    }
+    use crate::common::FailsAt;
+    use fesknee::moments::MomentSet;
     let limb = load("harness-nan", &format!("{HARNESS_LEFT}{RIGHT_LEG_LOCKED}"));
     let mut w = limb.world().unwrap();
     w.actuators[1].moments = MomentSet::new(vec![Box::new(FailsAt(0.5))]);
