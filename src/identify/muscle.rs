@@ -735,7 +735,6 @@ pub fn run(
         &config(settings.render_iterations),
         &smooth.best_x,
         (smooth.generations, smooth.evaluations),
-        None,
         observer,
     )?;
     let mut history = smooth.history;

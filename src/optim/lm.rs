@@ -93,13 +93,12 @@ pub fn polish(
 /// solved with, and judged on, `problem`'s residuals, so the polish still ends where
 /// `problem`'s mean square stops falling; each iteration costs one more evaluation of
 /// `approximation` (at the current point). Where `approximation` fails at the current point,
-/// that iteration's Jacobian is `problem`'s own.
+/// that iteration's Jacobian is `problem`'s own. It keeps no checkpoint.
 pub fn polish_approximate(
     (problem, approximation): (&dyn LeastSquares, &dyn LeastSquares),
     config: &LmConfig,
     start: &[f64],
     counts: (usize, usize),
-    checkpoint: Option<&Path>,
     observer: &mut dyn Observer,
 ) -> Result<Outcome, CheckpointError> {
     run(
@@ -108,7 +107,7 @@ pub fn polish_approximate(
         config,
         start,
         counts,
-        checkpoint,
+        None,
         observer,
     )
 }
