@@ -40,7 +40,9 @@ pub use crate::engine::{
 pub enum KneeModelError {
     #[error(transparent)]
     Load(#[from] ModelError),
-    #[error("{0} has no complete model (body, passive and active): run `fesknee fit active` first")]
+    #[error(
+        "{0} has no complete model (body, passive and active): fit stage 2 (the FES trial) first"
+    )]
     Incomplete(String),
     #[error("the model's fuzzy system is invalid: {0}")]
     Fuzzy(#[from] crate::fuzzy::FisError),

@@ -25,6 +25,8 @@ pub mod engine;
 #[cfg(feature = "tool")]
 pub mod experiment;
 #[cfg(feature = "tool")]
+pub mod export;
+#[cfg(feature = "tool")]
 pub mod figures;
 pub mod fuzzy;
 #[cfg(feature = "tool")]
@@ -39,6 +41,8 @@ pub mod moments;
 pub mod optim;
 #[cfg(feature = "tool")]
 pub mod pipeline;
+#[cfg(feature = "python")]
+mod python;
 #[cfg(feature = "record")]
 pub mod record;
 #[cfg(feature = "tool")]

@@ -442,18 +442,19 @@ fn default_lm_iterations() -> usize {
     LM_ITERATIONS
 }
 
-/// A fit setting outside its range: the setting (as the CLI option names it) and the range.
+/// A fit setting outside its range: the setting (its field in the settings, e.g.
+/// `population`) and the range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{option} must be {allowed}, got {got}")]
+#[error("{setting} must be {allowed}, got {got}")]
 pub struct SettingError {
-    pub option: &'static str,
+    pub setting: &'static str,
     pub allowed: &'static str,
     pub got: String,
 }
 
 fn setting(
     ok: bool,
-    option: &'static str,
+    name: &'static str,
     allowed: &'static str,
     got: impl std::fmt::Display,
 ) -> Result<(), SettingError> {
@@ -461,7 +462,7 @@ fn setting(
         Ok(())
     } else {
         Err(SettingError {
-            option,
+            setting: name,
             allowed,
             got: got.to_string(),
         })
@@ -471,21 +472,21 @@ fn setting(
 /// The accurate and the search step (s) in [0.1 ms, 10 ms] (finer steps add nothing the
 /// 1 ms default misses and would make a fit run for days), and 1 to 64 substeps.
 fn check_steps(
-    (dt_option, dt): (&'static str, f64),
-    (search_option, search_dt): (&'static str, f64),
+    (dt_name, dt): (&'static str, f64),
+    (search_name, search_dt): (&'static str, f64),
     substeps: usize,
 ) -> Result<(), SettingError> {
     let step_ok = |dt: f64| (MIN_DT_S..=0.01).contains(&dt);
-    setting(step_ok(dt), dt_option, "in [0.0001, 0.01] s", dt)?;
+    setting(step_ok(dt), dt_name, "in [0.0001, 0.01] s", dt)?;
     setting(
         step_ok(search_dt),
-        search_option,
+        search_name,
         "in [0.0001, 0.01] s",
         search_dt,
     )?;
     setting(
         (1..=64).contains(&substeps),
-        "--substeps",
+        "substeps",
         "1 to 64",
         substeps,
     )
@@ -494,16 +495,16 @@ fn check_steps(
 fn check_generations(generations: usize) -> Result<(), SettingError> {
     setting(
         (1..=1_000_000).contains(&generations),
-        "--generations",
+        "generations",
         "1 to 1000000",
         generations,
     )
 }
 
-fn check_ridge(option: &'static str, ridge: f64) -> Result<(), SettingError> {
+fn check_ridge(name: &'static str, ridge: f64) -> Result<(), SettingError> {
     setting(
         ridge.is_finite() && ridge >= 0.0,
-        option,
+        name,
         "a number >= 0",
         ridge,
     )
@@ -513,8 +514,8 @@ impl Stage1Settings {
     /// Every setting within its range, checked before the first evaluation.
     pub fn check(&self) -> Result<(), SettingError> {
         check_steps(
-            ("--dt", self.dt_s),
-            ("--search-dt", self.search_dt_s),
+            ("dt_s", self.dt_s),
+            ("search_dt_s", self.search_dt_s),
             self.substeps,
         )?;
         let min_population = match self.optimizer {
@@ -523,12 +524,12 @@ impl Stage1Settings {
         };
         setting(
             self.population >= min_population && self.population <= 10_000,
-            "--population",
+            "population",
             "4 to 10000 (GA: 2 to 10000)",
             self.population,
         )?;
         check_generations(self.generations)?;
-        check_ridge("--ridge", self.ridge)
+        check_ridge("ridge", self.ridge)
     }
 
     /// The defaults of `optimizer` for a fit on `dynamics`.
@@ -672,7 +673,7 @@ impl Stage2Settings {
         if self.optimizer != ActiveOptimizer::Lm {
             setting(
                 (2..=10_000).contains(&self.population),
-                "--population",
+                "population",
                 "2 to 10000",
                 self.population,
             )?;
@@ -680,22 +681,22 @@ impl Stage2Settings {
         check_generations(self.generations)?;
         setting(
             self.render_iterations <= 1_000,
-            "--render-iterations",
+            "render_iterations",
             "0 to 1000",
             self.render_iterations,
         )?;
         setting(
             self.rule_base == RuleBase::Full625 || self.optimizer != ActiveOptimizer::Lm,
-            "--rules",
-            "full625 with --optimizer lm (its muscle form a·F needs a consequent mix per cell; grid125 is the papers' MOGA structure: --optimizer moga)",
+            "rule_base",
+            "full625 with the lm optimizer (its muscle form a·F needs a consequent mix per cell; grid125 is the papers' MOGA structure, for moga)",
             "grid125",
         )?;
-        check_ridge("--ridge", self.ridge)?;
+        check_ridge("ridge", self.ridge)?;
         check_ridge("passive_ridge", self.passive_ridge)?;
         setting(
             self.passive == PassiveFit::Held || self.optimizer == ActiveOptimizer::Lm,
-            "--passive",
-            "held with --optimizer moga or ga (refined needs lm)",
+            "passive",
+            "held with the moga or ga optimizer (refined needs lm)",
             format!("{:?}", self.passive).to_lowercase(),
         )?;
         setting(
@@ -842,8 +843,13 @@ pub struct SessionRecord {
 pub struct Estimate {
     pub name: String,
     pub value: f64,
-    /// From the Jacobian as if the parameter were free: meaningless at a bound.
+    /// From the Jacobian as if the parameter were free, robust to errors correlated from
+    /// sample to sample (`optim::Uncertainty`): meaningless at a bound.
     pub std_error: f64,
+    /// The same taking every sample's error as independent: smaller by about the square root
+    /// of the errors' correlation length (0 in files written before it was kept).
+    #[serde(default)]
+    pub white_std_error: f64,
     /// The parameter ended at a bound of its search range: the data pushed it out of the
     /// range (or do not pin it), and its standard error says nothing.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]

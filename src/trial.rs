@@ -85,6 +85,93 @@ pub struct Trial {
     pub pulsewidth_us: Option<Vec<f64>>,
 }
 
+/// Arrays that do not make a trial: the column, the sample (0-based) and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{column}{}: {reason}", .index.map_or(String::new(), |i| format!("[{i}]")))]
+pub struct ArrayError {
+    /// [`TIME`], [`ANGLE`] or [`PULSEWIDTH`].
+    pub column: &'static str,
+    pub index: Option<usize>,
+    pub reason: String,
+}
+
+impl Trial {
+    /// A trial from arrays held in memory, checked as a trial file's rows are: the same
+    /// length, at least one sample, times finite and increasing over at most
+    /// [`MAX_DURATION_S`], angles finite within ±180°, pulsewidths within 0–500 µs.
+    pub fn from_arrays(
+        time_s: Vec<f64>,
+        knee_angle_deg: Vec<f64>,
+        pulsewidth_us: Option<Vec<f64>>,
+    ) -> Result<Self, ArrayError> {
+        let error = |column, index, reason: String| ArrayError {
+            column,
+            index,
+            reason,
+        };
+        if time_s.is_empty() {
+            return Err(error(TIME, None, "no samples".into()));
+        }
+        for (column, len) in [(ANGLE, knee_angle_deg.len())]
+            .into_iter()
+            .chain(pulsewidth_us.as_ref().map(|p| (PULSEWIDTH, p.len())))
+        {
+            if len != time_s.len() {
+                let n = time_s.len();
+                return Err(error(
+                    column,
+                    None,
+                    format!("{len} samples, {TIME} has {n}"),
+                ));
+            }
+        }
+        for (i, &t) in time_s.iter().enumerate() {
+            if !t.is_finite() {
+                return Err(error(TIME, Some(i), format!("{t} is not a finite time")));
+            }
+            if i > 0 && t <= time_s[i - 1] {
+                let prev = time_s[i - 1];
+                return Err(error(
+                    TIME,
+                    Some(i),
+                    format!("{t} does not increase (previous {prev})"),
+                ));
+            }
+            if t - time_s[0] > MAX_DURATION_S {
+                let reason = format!("{t} is more than {MAX_DURATION_S} s after the first sample");
+                return Err(error(TIME, Some(i), reason));
+            }
+        }
+        if let Some(i) = knee_angle_deg
+            .iter()
+            .position(|a| !a.is_finite() || a.abs() > 180.0)
+        {
+            let a = knee_angle_deg[i];
+            return Err(error(
+                ANGLE,
+                Some(i),
+                format!("{a} is not a finite angle within ±180°"),
+            ));
+        }
+        if let Some(pw) = &pulsewidth_us
+            && let Some(i) = pw.iter().position(|p| !(0.0..=500.0).contains(p))
+        {
+            let p = pw[i];
+            return Err(error(
+                PULSEWIDTH,
+                Some(i),
+                format!("{p} is outside 0–500 µs"),
+            ));
+        }
+        Ok(Self {
+            time_s,
+            knee_angle_deg,
+            pulsewidth_us,
+            ..Default::default()
+        })
+    }
+}
+
 impl Trial {
     /// The value of metadata comment `key=value`, if present.
     pub fn meta(&self, key: &str) -> Option<&str> {

@@ -28,7 +28,7 @@ use rayon::prelude::*;
 /// What keeps a stage-2 fit from starting.
 #[derive(Debug, thiserror::Error)]
 pub enum Stage2Error {
-    #[error("{0} has no stage-1 body and passive model: run `fesknee fit passive` first")]
+    #[error("{0} has no stage-1 body and passive model: fit stage 1 (the pendulum test) first")]
     NoStage1(String),
     #[error(
         "the stage-1 model has no rest angle between −60° and 80° (gravity and its passive moment never balance)"
@@ -38,10 +38,10 @@ pub enum Stage2Error {
     Passive(#[from] crate::fuzzy::FisError),
     #[error(transparent)]
     Urdf(#[from] UrdfError),
-    #[error("{0} has no active model: run `fesknee fit active` first")]
+    #[error("{0} has no active model: fit stage 2 (the FES trial) first")]
     NoActive(String),
     #[error(
-        "refining the passive model needs the pendulum trial it was fitted on: give it with --pendulum, or hold the stage-1 passive model with --passive held"
+        "refining the passive model needs the pendulum trial it was fitted on: give it, or hold the stage-1 passive model (passive held)"
     )]
     NoPendulum,
     #[error("the trial is not stimulated: no pulsewidth above 0 µs in the programme")]

@@ -25,7 +25,7 @@
 use super::active_problem::{ActiveProblem, PRIOR_SMOOTHNESS, PriorFrame, Stage2Error};
 use super::schedule::Schedule;
 use super::stage1::{RELEASE_WINDOW_DEG, pendulum_leg};
-use super::{Evaluator, prior};
+use super::{Evaluator, TrialSeries, prior};
 use crate::engine::{LegSetup, Stepping};
 use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
 use crate::moments::activation::Activation;
@@ -70,6 +70,37 @@ pub struct PendulumTrial {
     pub evaluator: Evaluator,
     /// The release angle to start from (deg), e.g. stage 1's identified one.
     pub release_deg: f64,
+}
+
+impl PendulumTrial {
+    /// The pendulum trial `trial` (read from `source`, if from a file) for refining `stage1`'s
+    /// passive model: released from stage 1's identified angle when it is stage 1's own
+    /// trial (`stage1.stage1.data` names the same file), else from its first sample.
+    pub fn for_model(
+        trial: TrialSeries,
+        source: Option<&std::path::Path>,
+        stage1: &crate::model::ModelFile,
+        subject: &Subject,
+        leg: &crate::engine::LegModel,
+        settings: &Stage2Settings,
+    ) -> Result<Self, crate::engine::UrdfError> {
+        let same = |a: &std::path::Path, b: &std::path::Path| matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y);
+        let release_deg = match (&stage1.stage1, source) {
+            (Some(f), Some(path)) if same(std::path::Path::new(&f.data), path) => f.release_deg,
+            _ => trial.angle_deg[0],
+        };
+        let evaluator = Evaluator::new(
+            trial,
+            subject,
+            leg.clone(),
+            crate::sim::Backend::Rapier,
+            settings.stepping(),
+        )?;
+        Ok(Self {
+            evaluator,
+            release_deg,
+        })
+    }
 }
 
 /// How a candidate's active moment is simulated.
@@ -655,6 +686,16 @@ impl LeastSquares for MuscleProblem<'_> {
                 Some(f)
             })
             .collect()
+    }
+    /// Every FES trial's samples, then the pendulum's when it is refitted.
+    fn series(&self, _: usize) -> Vec<usize> {
+        let fes = self
+            .trials
+            .iter()
+            .map(|t| t.problem.evaluator.trial.angle_deg.len());
+        let pendulum =
+            (self.pendulum.filter(|_| self.refine)).map(|p| p.evaluator.trial.angle_deg.len());
+        fes.chain(pendulum).collect()
     }
 }
 

@@ -453,6 +453,7 @@ fn identified(
                 name: name.into(),
                 value: f(&body(x1)),
                 std_error: u.of(|x| f(&body(x)), 1e-2),
+                white_std_error: u.white().of(|x| f(&body(x)), 1e-2),
                 at_bound: false,
             });
         }
@@ -468,6 +469,7 @@ fn identified(
                 name: name.into(),
                 value: x1[g],
                 std_error: u.std_error(g),
+                white_std_error: u.white().std_error(g),
                 at_bound: at_bound(stage1, x1, g),
             });
         }
@@ -501,6 +503,7 @@ fn identified(
                 name: name.into(),
                 value: x2[g],
                 std_error: u.std_error(g),
+                white_std_error: u.white().std_error(g),
                 at_bound: at_bound(table, x2, g),
             });
         }

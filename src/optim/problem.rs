@@ -37,6 +37,12 @@ pub trait LeastSquares: Sync {
     /// The residual vector of each candidate, in order; `None` where the evaluation failed.
     /// Every vector of one problem has the same length.
     fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>>;
+    /// The lengths of the consecutive series a residual vector of length `m` is made of, in
+    /// order: each one trial's samples in time order, whose errors may be correlated from
+    /// sample to sample (and not across series). By default one series.
+    fn series(&self, m: usize) -> Vec<usize> {
+        vec![m]
+    }
 }
 
 /// Mean square of a residual vector; `+∞` for a failed evaluation or a non-finite residual.
@@ -180,5 +186,15 @@ impl<L: LeastSquares + ?Sized> LeastSquares for Anchored<'_, L> {
                 Some(r)
             })
             .collect()
+    }
+
+    /// The inner problem's series, then each anchor residual a series of its own.
+    fn series(&self, m: usize) -> Vec<usize> {
+        let anchors = (self.genes.iter().zip(&self.ridge))
+            .filter(|(g, rho)| g.hi() > g.lo() && **rho > 0.0)
+            .count();
+        let mut series = self.inner.series(m.saturating_sub(anchors));
+        series.extend(std::iter::repeat_n(1, anchors.min(m)));
+        series
     }
 }

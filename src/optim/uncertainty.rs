@@ -1,12 +1,25 @@
 //! What the data pin down at a least-squares fit (Gauss–Newton; Bates & Watts 1988 §2.3): the
-//! forward-difference Jacobian `J` of the residuals at the fit `x̂` gives the covariance of the
-//! genes
+//! forward-difference Jacobian `J` of the residuals `r` at the fit `x̂` gives the covariance of
+//! the genes. With errors independent from sample to sample it would be
 //!
-//! `C = s² (JᵀJ)⁺`, `s² = ‖r‖² / (m − n)`,
+//! `C_white = s² (JᵀJ)⁺`, `s² = ‖r‖² / (m − n)`
 //!
 //! (`m` residuals, `n` free genes; the pseudo-inverse, taken with `J`'s columns scaled to unit
-//! norm, leaves out directions the data do not see at all), their standard errors `√C_ii`, correlations `C_ij / √(C_ii C_jj)`, and by the
-//! delta method the standard error of any function `g(x)` of them: `√(∇gᵀ C ∇g)`.
+//! norm, leaves out directions the data do not see at all). A trajectory's errors are not
+//! independent: what the model misses at one sample it misses at the next, so `C_white`
+//! counts each sample as news and is too small by about the errors' correlation length. The
+//! covariance reported is the sandwich robust to that (Newey & West 1987),
+//!
+//! `C = m/(m − n) · (JᵀJ)⁺ S (JᵀJ)⁺`, `S = Σ_series Σ_t Σ_|l|≤L (1 − |l|/(L+1)) g_t g_{t+l}ᵀ`,
+//!
+//! `g_t = r_t J_tᵀ` within each series of correlated samples ([`LeastSquares::series`]), with
+//! the bandwidth `L` twice the first lag at which the series' residual autocorrelation
+//! reaches zero (at most a quarter of the series): a window as long as the misfit stays
+//! correlated, which a plug-in rule from the lag-1 correlation alone (Andrews 1991) can
+//! underestimate when white measurement noise lies over a slow misfit. Standard errors are
+//! `√C_ii`, correlations
+//! `C_ij / √(C_ii C_jj)`, and by the delta method the standard error of any
+//! function `g(x)` of them is `√(∇gᵀ C ∇g)`.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -22,9 +35,14 @@ pub struct Uncertainty {
     pub genes: Vec<usize>,
     /// The fit.
     pub x: Vec<f64>,
+    /// `C`, robust to errors correlated within a series.
     pub covariance: DMatrix<f64>,
+    /// `C_white`, which takes every sample's error as independent.
+    pub white_covariance: DMatrix<f64>,
     /// `s²`, the residual variance.
     pub residual_variance: f64,
+    /// The bandwidth `L` of each series, in samples.
+    pub bandwidths: Vec<usize>,
 }
 
 impl Uncertainty {
@@ -79,13 +97,30 @@ impl Uncertainty {
         let jtj = jac.transpose() * &jac;
         let eps = RANK_TOLERANCE * jtj.diagonal().max().max(f64::MIN_POSITIVE);
         let inverse = jtj.pseudo_inverse(eps).ok()?;
+        let series = problem.series(m);
+        if series.iter().sum::<usize>() != m {
+            return None;
+        }
+        let (scores, bandwidths) = robust_scores(&jac, &r0, &series);
         let unscale = DMatrix::from_diagonal(&norms.map(|d| 1.0 / d));
+        let sandwich = &inverse * scores * &inverse * (m as f64 / (m - n) as f64);
         Some(Self {
             genes,
             x: x.to_vec(),
-            covariance: &unscale * inverse * &unscale * s2,
+            covariance: &unscale * sandwich * &unscale,
+            white_covariance: &unscale * inverse * &unscale * s2,
             residual_variance: s2,
+            bandwidths,
         })
+    }
+
+    /// The same fit with `C_white` as its covariance: every sample's error taken as
+    /// independent.
+    pub fn white(&self) -> Self {
+        Self {
+            covariance: self.white_covariance.clone(),
+            ..self.clone()
+        }
     }
 
     fn column(&self, gene: usize) -> Option<usize> {
@@ -133,4 +168,60 @@ impl Uncertainty {
             .max(0.0)
             .sqrt()
     }
+}
+
+/// The bandwidth of a series of residuals `r`: twice the first lag `k ≥ 1` at which
+/// `Σ_t r_t r_{t+k} ≤ 0`, searched up to a quarter of the series (0 for a single sample).
+fn bandwidth(r: &[f64]) -> usize {
+    let len = r.len();
+    let limit = (len / 4).max(1);
+    let zero = (1..=limit)
+        .find(|&k| {
+            r.iter()
+                .zip(&r[k.min(len)..])
+                .map(|(a, b)| a * b)
+                .sum::<f64>()
+                <= 0.0
+        })
+        .unwrap_or(limit);
+    (2 * zero).min(len.saturating_sub(1))
+}
+
+/// `S` of the module's sandwich and each series' bandwidth. Within a series the Bartlett sum
+/// `h_t = Σ_|l|≤L (1 − |l|/K) g_{t+l}`, `K = L + 1`, is two running boxes of `K` samples
+/// (`(K − |l|)/K` is a box convolved with itself), so `S = Σ_t g_t h_tᵀ` costs `O(m n²)`.
+fn robust_scores(jac: &DMatrix<f64>, r: &[f64], series: &[usize]) -> (DMatrix<f64>, Vec<usize>) {
+    let n = jac.ncols();
+    let mut s = DMatrix::zeros(n, n);
+    let mut bandwidths = Vec::with_capacity(series.len());
+    let mut from = 0;
+    for &len in series {
+        let (rs, span) = (&r[from..from + len], from..from + len);
+        let l = bandwidth(rs);
+        bandwidths.push(l);
+        let g = DMatrix::from_fn(len, n, |t, c| rs[t] * jac[(span.start + t, c)]);
+        let k = l + 1;
+        // Forward box b_t = Σ_{u=t}^{t+K−1} g_u, then backward box h_t = Σ_{s=t−K+1}^{t} b_s / K.
+        let mut b = DMatrix::zeros(len, n);
+        let mut run = DVector::zeros(n);
+        for t in (0..len).rev() {
+            run += g.row(t).transpose();
+            if t + k < len {
+                run -= g.row(t + k).transpose();
+            }
+            b.set_row(t, &run.transpose());
+        }
+        let mut h = DMatrix::zeros(len, n);
+        run.fill(0.0);
+        for t in 0..len {
+            run += b.row(t).transpose();
+            if t >= k {
+                run -= b.row(t - k).transpose();
+            }
+            h.set_row(t, &(&run / k as f64).transpose());
+        }
+        s += g.transpose() * h;
+        from += len;
+    }
+    ((&s + s.transpose()) * 0.5, bandwidths)
 }

@@ -575,7 +575,7 @@ fn standard_errors_of_a_straight_line_fit_are_the_textbook_ones() {
         y,
         genes: vec![Gene::real(-10.0, 10.0), Gene::real(-10.0, 10.0)],
     };
-    let u = Uncertainty::at(&line, &[0.7, 1.9], 1e-4).unwrap();
+    let u = Uncertainty::at(&line, &[0.7, 1.9], 1e-4).unwrap().white();
     // Residuals −0.3, 0.1, 0.5, −0.1, −0.2 (sum of squares 0.40): s² = 0.40/3.
     let s2 = 0.40 / 3.0;
     assert!((u.residual_variance - s2).abs() < 1e-9);
@@ -602,7 +602,9 @@ fn standard_errors_do_not_depend_on_the_genes_units() {
         y: vec![1.0, 2.5, 4.0, 6.5, 8.5],
         genes: vec![Gene::real(-10.0, 10.0), Gene::real(-1e-5, 1e-5)],
     };
-    let u = Uncertainty::at(&line, &[0.7, 1.9e-6], 1e-4).unwrap();
+    let u = Uncertainty::at(&line, &[0.7, 1.9e-6], 1e-4)
+        .unwrap()
+        .white();
     let s2: f64 = 0.40 / 3.0;
     let se_b = (s2 / 10.0).sqrt() / 1e6;
     assert!(
@@ -612,4 +614,79 @@ fn standard_errors_do_not_depend_on_the_genes_units() {
     );
     assert!((u.std_error(0) - (s2 * 0.6).sqrt()).abs() < 1e-7);
     assert!((u.correlation(0, 1) + 2.0 / 6.0f64.sqrt()).abs() < 1e-7);
+}
+
+/// `n` samples of a stationary AR(1) error `e_t = ρ e_{t−1} + w_t`, `w ~ N(0, 1)`, seeded.
+fn ar1(n: usize, rho: f64, seed: u64) -> Vec<f64> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut normal = || rng.sample::<f64, _>(rand_distr::StandardNormal);
+    let mut e = normal() / (1.0 - rho * rho).sqrt();
+    (0..n)
+        .map(|_| {
+            let v = e;
+            e = rho * e + normal();
+            v
+        })
+        .collect()
+}
+
+/// The least-squares line through `y = 0.5 + 2x + e` at `m` points `x = i/m`, `e` AR(1) of
+/// correlation `rho`: its uncertainty, and the points' `x̄` and `Sxx`.
+fn line_with_ar1_errors(m: usize, rho: f64, seed: u64) -> (fesknee::optim::Uncertainty, Vec<f64>) {
+    use fesknee::optim::{Gene, Uncertainty};
+    let x: Vec<f64> = (0..m).map(|i| i as f64 / m as f64).collect();
+    let xbar = x.iter().sum::<f64>() / m as f64;
+    let sxx = x.iter().map(|v| (v - xbar).powi(2)).sum::<f64>();
+    let e = ar1(m, rho, seed);
+    let y: Vec<f64> = x.iter().zip(&e).map(|(x, e)| 0.5 + 2.0 * x + e).collect();
+    let b = x.iter().zip(&y).map(|(x, y)| (x - xbar) * y).sum::<f64>() / sxx;
+    let a = y.iter().sum::<f64>() / m as f64 - b * xbar;
+    let line = Line {
+        x: x.clone(),
+        y,
+        genes: vec![Gene::real(-100.0, 100.0), Gene::real(-100.0, 100.0)],
+    };
+    (Uncertainty::at(&line, &[a, b], 1e-6).unwrap(), x)
+}
+
+#[test]
+fn standard_errors_under_correlated_errors_match_the_exact_sandwich() {
+    // A line through m = 2000 samples whose errors are AR(1), ρ = 0.95 (unit innovations): the
+    // least-squares slope's exact variance is [(XᵀX)⁻¹ Xᵀ Σ X (XᵀX)⁻¹]₁₁ with
+    // Σ_ij = ρ^|i−j| / (1 − ρ²), summed here over every pair. The white formula is too small
+    // by about √((1 + ρ)/(1 − ρ)) = 6.2; the robust one must land within 35 % of the truth.
+    let (m, rho) = (2000, 0.95_f64);
+    let (u, x) = line_with_ar1_errors(m, rho, 7);
+    let xbar = x.iter().sum::<f64>() / m as f64;
+    let sxx = x.iter().map(|v| (v - xbar).powi(2)).sum::<f64>();
+    let mut var_b = 0.0;
+    for i in 0..m {
+        for j in 0..m {
+            let cov = rho.powi((i as i32 - j as i32).abs()) / (1.0 - rho * rho);
+            var_b += (x[i] - xbar) * (x[j] - xbar) * cov;
+        }
+    }
+    let truth = (var_b / (sxx * sxx)).sqrt();
+    let (robust, white) = (u.std_error(1), u.white().std_error(1));
+    assert!(
+        (robust / truth - 1.0).abs() < 0.35,
+        "robust {robust}, white {white}, truth {truth}"
+    );
+    assert!(truth / white > 4.0, "white {white}, truth {truth}");
+}
+
+#[test]
+fn standard_errors_under_independent_errors_stay_the_white_ones() {
+    // The same line with independent errors (ρ = 0): the robust standard error of the slope
+    // is the textbook σ/√Sxx = 1/√(m/12) ≈ 0.0775 within 15 %.
+    let m = 2000;
+    let (u, x) = line_with_ar1_errors(m, 0.0, 11);
+    let xbar = x.iter().sum::<f64>() / m as f64;
+    let truth = 1.0 / x.iter().map(|v| (v - xbar).powi(2)).sum::<f64>().sqrt();
+    assert!(
+        (u.std_error(1) / truth - 1.0).abs() < 0.15,
+        "{} vs {truth}",
+        u.std_error(1)
+    );
 }

@@ -322,7 +322,14 @@ fn a_refined_passive_model_starts_the_trial_at_its_own_rest_and_needs_the_pendul
     .err()
     .unwrap();
     assert!(matches!(err, stage2::Stage2Error::NoPendulum), "{err}");
-    assert!(err.to_string().contains("--pendulum"));
+    // It says what to give, in the library's words (the CLI names its own flags).
+    let message = err.to_string();
+    assert!(
+        message.contains("pendulum trial")
+            && message.contains("passive held")
+            && !message.contains("--"),
+        "{message}"
+    );
 }
 
 /// The papers' MOGA (static grid125), 8 × 3, on a square 40° lift under a 250 µs burst.

@@ -146,3 +146,29 @@ fn missing_file_names_the_path() {
     let e = Trial::load(Path::new("no/such/trial.csv")).unwrap_err();
     assert!(matches!(e, TrialError::Io { .. }) && e.to_string().contains("no/such/trial.csv"));
 }
+
+#[test]
+fn arrays_make_a_trial_checked_as_a_file_is() {
+    use fesknee::trial::{ANGLE, PULSEWIDTH, TIME, Trial};
+    let t = Trial::from_arrays(vec![0.0, 0.05, 0.1], vec![10.0, 11.0, 12.0], None).unwrap();
+    assert_eq!((t.len(), t.knee_angle_deg[2]), (3, 12.0));
+    let refused = |time: Vec<f64>, angle: Vec<f64>, pw: Option<Vec<f64>>| {
+        let e = Trial::from_arrays(time, angle, pw).unwrap_err();
+        (e.column, e.index, e.to_string())
+    };
+    let (column, index, message) = refused(vec![0.0, 0.2, 0.1], vec![0.0; 3], None);
+    assert_eq!((column, index), (TIME, Some(2)));
+    assert_eq!(message, "time_s[2]: 0.1 does not increase (previous 0.2)");
+    let (column, index, _) = refused(vec![0.0, 0.1], vec![0.0, f64::NAN], None);
+    assert_eq!((column, index), (ANGLE, Some(1)));
+    let (column, index, _) = refused(vec![0.0, 0.1], vec![0.0, 0.0], Some(vec![0.0, 501.0]));
+    assert_eq!((column, index), (PULSEWIDTH, Some(1)));
+    let (column, index, message) = refused(vec![0.0, 0.1], vec![0.0], None);
+    assert_eq!((column, index), (ANGLE, None));
+    assert_eq!(message, "knee_angle_deg: 1 samples, time_s has 2");
+    let (_, _, message) = refused(vec![0.0, 4000.0], vec![0.0, 0.0], None);
+    assert!(
+        message.contains("more than 3600 s after the first sample"),
+        "{message}"
+    );
+}

@@ -714,3 +714,24 @@ pub enum ExportFormat {
     /// OpenSim motion file.
     Mot,
 }
+
+/// A fit setting's error named by the flag that sets it (`population` → `--population`).
+pub fn in_cli_words(e: &fesknee::model::SettingError) -> String {
+    let flag = match e.setting {
+        "dt_s" => "--dt",
+        "search_dt_s" => "--search-dt",
+        "substeps" => "--substeps",
+        "population" => "--population",
+        "generations" => "--generations",
+        "ridge" => "--ridge",
+        "render_iterations" => "--render-iterations",
+        "rule_base" => "--rules",
+        "passive" => "--passive",
+        other => other,
+    };
+    fesknee::model::SettingError {
+        setting: flag,
+        ..e.clone()
+    }
+    .to_string()
+}

@@ -315,7 +315,10 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
                 f.min_fitness, f.fatigue_time_s, f.recovery_time_s
             );
         }
-        println!("\nwhat the session pins down (value ± standard error):");
+        println!(
+            "\nwhat the session pins down (value ± standard error, robust to errors correlated \
+             from sample to sample; in brackets: taking them as independent):"
+        );
         for e in &record.estimates {
             if e.at_bound {
                 println!(
@@ -323,7 +326,15 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
                     e.name, e.value
                 );
             } else {
-                println!("  {}: {:.5} ± {:.5}", e.name, e.value, e.std_error);
+                let unpinned = if e.std_error > 0.5 * e.value.abs() {
+                    ": not pinned, the session cannot tell it"
+                } else {
+                    ""
+                };
+                println!(
+                    "  {}: {:.5} ± {:.5} (± {:.5}){unpinned}",
+                    e.name, e.value, e.std_error, e.white_std_error
+                );
             }
         }
         for c in &record.correlated {
@@ -350,8 +361,7 @@ fn pendulum_trial(
     leg: &LegModel,
     settings: &Stage2Settings,
 ) -> Result<(fesknee::identify::stage2::PendulumTrial, String)> {
-    let fit = stage1.stage1.as_ref();
-    let path = match (&a.pendulum, fit) {
+    let path = match (&a.pendulum, stage1.stage1.as_ref()) {
         (Some(p), _) => p.clone(),
         (None, Some(f)) if Path::new(&f.data).is_file() => PathBuf::from(&f.data),
         _ => bail!(
@@ -361,30 +371,15 @@ fn pendulum_trial(
         ),
     };
     let trial = TrialSeries::of(&fesknee::import::load_trial(&path, &a.import.options())?);
-    let name = path.display().to_string();
-    let release_deg = match fit {
-        Some(f) if same_file(Path::new(&f.data), &path) => f.release_deg,
-        _ => trial.angle_deg[0],
-    };
-    let evaluator = fesknee::identify::Evaluator::new(
+    let pendulum = fesknee::identify::stage2::PendulumTrial::for_model(
         trial,
+        Some(&path),
+        stage1,
         subject,
-        leg.clone(),
-        fesknee::sim::Backend::Rapier,
-        settings.stepping(),
+        leg,
+        settings,
     )?;
-    Ok((
-        fesknee::identify::stage2::PendulumTrial {
-            evaluator,
-            release_deg,
-        },
-        name,
-    ))
-}
-
-/// Whether two paths name the same existing file.
-fn same_file(a: &Path, b: &Path) -> bool {
-    matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
+    Ok((pendulum, path.display().to_string()))
 }
 
 /// The recording of a session fit: every scored trial predicted again under `model`.

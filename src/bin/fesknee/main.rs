@@ -18,7 +18,7 @@ use fesknee::fuzzy::cases::parse_cases;
 use fesknee::fuzzy::table::describe;
 use fesknee::fuzzy::{Defuzz, Fis, fis_file};
 use fesknee::identify::stage1::{Optimizer, Stage1Settings};
-use fesknee::model::ModelFile;
+use fesknee::model::{ModelFile, SettingError};
 use fesknee::model::{PassiveFit, Stage2Settings};
 use fesknee::optim::Progress;
 use fesknee::optim::checkpoint::CheckpointError;
@@ -39,6 +39,9 @@ fn main() -> std::process::ExitCode {
                 if !line.contains(&cause) {
                     line = format!("{line}: {cause}");
                 }
+            }
+            for setting in e.chain().filter_map(|c| c.downcast_ref::<SettingError>()) {
+                line = line.replace(&setting.to_string(), &args::in_cli_words(setting));
             }
             eprintln!("error: {line}");
             let interrupted = e.chain().any(|c| {
@@ -609,53 +612,17 @@ fn cmd_export(
     urdf: &Path,
     out: &Path,
 ) -> Result<()> {
-    use fesknee::engine::EngineLeg;
-    use fesknee::moments::MomentSet;
-    check_rate(rate)?;
+    use fesknee::export::{Motion, simulate_model};
     let file = ModelFile::load(model)?;
     let leg = LegModel::load(urdf)?;
-    let stepping = fesknee::experiment::STEPPING;
-    let (mut plant, mut moments, programme, default_s) = match release_deg {
-        Some(r) => {
-            if !(r.is_finite() && r.abs() <= 180.0) {
-                bail!("--release-deg must be within ±180°, got {r}");
-            }
-            let (Some(body), Some(passive)) = (&file.body, &file.passive) else {
-                bail!("{}: no body and passive model to swing", model.display());
-            };
-            let plant = EngineLeg::new(&leg, body, r.to_radians(), 0.0, stepping)?;
-            let moments = MomentSet::new(vec![Box::new(passive.moment()?)]);
-            (plant, moments, None, 12.0)
-        }
-        None => {
-            let programme = match stimulation {
-                Some(p) => PulseTrain::load_csv(p)?,
-                None => PulseTrain::default_training(1.0),
-            };
-            let p = fesknee::control::model_plant(&file, &leg, stepping)?;
-            let end = programme.duration();
-            (p.leg, p.moments, Some(programme), end)
-        }
+    let motion = match (release_deg, stimulation) {
+        (Some(release_deg), _) => Motion::Release { release_deg },
+        (None, Some(p)) => Motion::Programme(PulseTrain::load_csv(p)?),
+        (None, None) => Motion::Programme(PulseTrain::default_training(1.0)),
     };
-    if default_s <= 0.0 && duration.is_none() {
-        bail!("the programme is empty: give --duration");
-    }
-    let duration = duration.unwrap_or(default_s);
-    let max = fesknee::sim::MAX_DURATION_S;
-    if !(duration > 0.0 && duration <= max) {
-        bail!("--duration must be in (0, {max}] s, got {duration}");
-    }
-    let pw = |t: f64| programme.as_ref().map_or(0.0, |p| p.at(t));
-    let steps = (duration / stepping.dt).round() as usize;
-    let traj = simulate(&mut plant, &mut moments, &pw, steps)
-        .with_context(|| format!("simulating {}", model.display()))?;
-    let n = (duration * rate).floor() as usize + 1;
-    let times: Vec<f64> = (0..n).map(|i| i as f64 / rate).collect();
-    let trial = Trial {
-        knee_angle_deg: traj.angles_deg_at(&times),
-        time_s: times,
-        ..Default::default()
-    };
+    let mut trial = simulate_model(&file, &leg, &motion, duration, rate)
+        .with_context(|| format!("fesknee export {}", model.display()))?;
+    trial.pulsewidth_us = None;
     let name = format!("fesknee export {}", model.display());
     std::fs::write(out, fesknee::import::to_mot(&trial, &name))
         .with_context(|| format!("cannot write {}", out.display()))?;
