@@ -250,7 +250,7 @@ pub fn front(
 /// Best MSE against evaluations for each fit.
 pub fn convergence(
     path: &Path,
-    runs: &[(&str, &[crate::optim::GenerationStats])],
+    runs: &[(&str, &[crate::model::Generation])],
 ) -> Result<(), FigureError> {
     let series: Vec<Line> = runs
         .iter()
@@ -258,8 +258,10 @@ pub fn convergence(
             label,
             points: history
                 .iter()
-                .filter(|g| g.best_ever.is_finite() && g.best_ever > 0.0)
-                .map(|g| (g.evaluations as f64, g.best_ever.log10()))
+                .filter_map(|g| {
+                    let best = g.best_ever.filter(|&b| b > 0.0)?;
+                    Some((g.evaluations as f64, best.log10()))
+                })
                 .collect(),
         })
         .collect();

@@ -2,14 +2,13 @@
 //! subject's identified body parameters and the fuzzy knee moments.
 
 use std::path::{Path, PathBuf};
+use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::Stepping;
 use crate::moments::activation::Activation;
 use crate::moments::fatigue::Fatigue;
 use crate::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
-use crate::sim::Backend;
 use crate::subject::{BodyParams, Segments, Subject};
 
 #[derive(Debug, thiserror::Error)]
@@ -549,13 +548,6 @@ impl Stage1Settings {
         }
     }
 
-    pub fn stepping(&self) -> Stepping {
-        Stepping {
-            dt: self.dt_s,
-            substeps: self.substeps,
-        }
-    }
-
     /// Generations and iterations the progress bar counts.
     pub fn progress_length(&self) -> usize {
         match self.optimizer {
@@ -577,7 +569,7 @@ pub struct Stage1Fit {
     /// Identified release angle of the training trial (deg).
     pub release_deg: f64,
     pub evaluations: usize,
-    pub history: Vec<crate::optim::GenerationStats>,
+    pub history: Vec<Generation>,
 }
 
 /// How the active model reads the stimulation (SPEC §3.6).
@@ -736,21 +728,6 @@ impl Stage2Settings {
         }
     }
 
-    pub fn stepping(&self) -> Stepping {
-        Stepping {
-            dt: self.dt_s,
-            substeps: self.substeps,
-        }
-    }
-
-    /// The coarse step of the start's simulations and the smooth form's first iterations.
-    pub fn search_stepping(&self) -> Stepping {
-        Stepping {
-            dt: self.search_dt_s,
-            substeps: self.substeps,
-        }
-    }
-
     /// Generations and iterations the progress bar counts.
     pub fn progress_length(&self) -> usize {
         match self.optimizer {
@@ -794,7 +771,7 @@ pub struct Stage2Fit {
     pub evaluations: usize,
     /// One entry per generation (MOGA: the MSE objective) or per Levenberg–Marquardt iteration
     /// (`lm`: the mean square of the residuals including the ridge, coarse step first).
-    pub history: Vec<crate::optim::GenerationStats>,
+    pub history: Vec<Generation>,
     /// MOGA: the final Pareto front as (MSE, Σw), sorted by MSE.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub front: Vec<[f64; 2]>,
@@ -835,6 +812,61 @@ pub struct SessionRecord {
     /// Pairs of parameters the session cannot separate (strongly correlated estimates).
     #[serde(default)]
     pub correlated: Vec<Correlation>,
+}
+
+/// Which dynamics integrate the shank–foot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// rapier multibody from the URDF (SPEC §2.3), the mission's engine.
+    #[default]
+    Rapier,
+    /// Exact rigid body, RK4 (SPEC §2.1).
+    Rigid,
+    /// The papers' Kane equation, RK4 (SPEC §2.2).
+    Kane,
+}
+
+impl Backend {
+    pub const ALL: [Backend; 3] = [Backend::Rapier, Backend::Rigid, Backend::Kane];
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Backend::Rapier => "rapier",
+            Backend::Rigid => "rigid",
+            Backend::Kane => "kane",
+        }
+    }
+}
+
+impl FromStr for Backend {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Backend::ALL
+            .into_iter()
+            .find(|b| b.name() == s)
+            .ok_or_else(|| format!("unknown dynamics `{s}` (rapier, rigid or kane)"))
+    }
+}
+
+/// One generation of a fit (or one Levenberg–Marquardt iteration) as its record keeps it:
+/// the objective's best, mean (over the candidates that simulated) and worst, and the best so
+/// far; `None` (`null` in the file) where no candidate simulated.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Generation {
+    pub generation: usize,
+    pub evaluations: usize,
+    pub best: Option<f64>,
+    pub mean: Option<f64>,
+    pub worst: Option<f64>,
+    pub best_ever: Option<f64>,
+    /// MOGA: size of the Pareto archive.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub front_size: Option<usize>,
+    /// MOGA with two objectives: hypervolume of the archive.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hypervolume: Option<f64>,
 }
 
 /// An identified value and its standard error (from the fit's Jacobian).

@@ -1,9 +1,5 @@
 //! Running a knee plant: the step loop shared by every backend, and the trajectories it yields.
 
-use std::str::FromStr;
-
-use serde::{Deserialize, Serialize};
-
 #[cfg(feature = "tool")]
 use crate::dynamics::{Kane, LegGeometry, RigidShankFoot, Rk4Plant};
 use crate::dynamics::{KneePlant, LinkPose};
@@ -17,40 +13,7 @@ use crate::subject::BodyParams;
 /// steps of a 1 ms plant). Experiments, scenes, trials and programmes beyond it are refused.
 pub const MAX_DURATION_S: f64 = 3600.0;
 
-/// Which dynamics integrate the shank–foot.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum Backend {
-    /// rapier multibody from the URDF (SPEC §2.3), the mission's engine.
-    #[default]
-    Rapier,
-    /// Exact rigid body, RK4 (SPEC §2.1).
-    Rigid,
-    /// The papers' Kane equation, RK4 (SPEC §2.2).
-    Kane,
-}
-
-impl Backend {
-    pub const ALL: [Backend; 3] = [Backend::Rapier, Backend::Rigid, Backend::Kane];
-
-    pub fn name(&self) -> &'static str {
-        match self {
-            Backend::Rapier => "rapier",
-            Backend::Rigid => "rigid",
-            Backend::Kane => "kane",
-        }
-    }
-}
-
-impl FromStr for Backend {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Backend::ALL
-            .into_iter()
-            .find(|b| b.name() == s)
-            .ok_or_else(|| format!("unknown dynamics `{s}` (rapier, rigid or kane)"))
-    }
-}
+pub use crate::model::Backend;
 
 #[cfg(feature = "tool")]
 /// A plant of `backend` for `body`, knee at `theta0` (rad) moving at `omega0` (rad/s). The

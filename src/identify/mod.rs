@@ -9,6 +9,7 @@ pub mod free_swing;
 pub mod genes;
 pub mod muscle;
 pub mod prior;
+pub mod record;
 pub mod schedule;
 pub mod session;
 pub mod stage1;

@@ -348,7 +348,7 @@ pub fn fit(
         },
         rest_deg: rest,
         evaluations: out.evaluations,
-        history: out.history,
+        history: super::record::history(&out.history),
         front: Vec::new(),
         pruning: None,
     });

@@ -364,7 +364,7 @@ pub fn fit_runs(
                 mse: outcome.best_f,
                 release_deg: candidate.release_deg,
                 evaluations: outcome.evaluations,
-                history: outcome.history,
+                history: super::record::history(&outcome.history),
             };
             best = Some((candidate, fit));
         }

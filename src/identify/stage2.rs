@@ -160,7 +160,7 @@ pub fn fit(
             pendulum_mse,
             rest_deg: final_problem.rest.to_degrees(),
             evaluations,
-            history,
+            history: super::record::history(&history),
             front,
             pruning,
         },

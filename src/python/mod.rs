@@ -111,25 +111,30 @@ fn leg_of(path: Option<PathBuf>) -> PyResult<LegModel> {
     }
 }
 
-/// A pulsewidth programme: a CSV file's path, or `(time_s, pulsewidth_us)` arrays held
-/// between samples (checked as a trial's columns are).
-fn programme_of(value: &Bound<'_, PyAny>) -> PyResult<PulseTrain> {
+/// A pulsewidth programme given as `argument`: a CSV file's path, or `(time_s,
+/// pulsewidth_us)` arrays held between samples (checked as a trial's columns are).
+fn programme_of(argument: &str, value: &Bound<'_, PyAny>) -> PyResult<PulseTrain> {
     if let Ok(path) = value.extract::<PathBuf>() {
         return PulseTrain::load_csv(&path).map_err(to_py);
     }
     let (time, pw): (Bound<'_, PyAny>, Bound<'_, PyAny>) = value.extract().map_err(|_| {
-        PyValueError::new_err(
-            "stimulation: a programme CSV's path or a (time_s, pulsewidth_us) pair of arrays",
-        )
+        PyValueError::new_err(format!(
+            "{argument}: a programme CSV's path or a (time_s, pulsewidth_us) pair of arrays"
+        ))
     })?;
     let (time, pw) = (
-        array("stimulation time", &time)?,
-        array("stimulation pulsewidth", &pw)?,
+        array(&format!("{argument} time"), &time)?,
+        array(&format!("{argument} pulsewidth"), &pw)?,
     );
     let zeros = vec![0.0; time.len()];
     let checked = crate::trial::Trial::from_arrays(time, zeros, Some(pw)).map_err(|e| {
+        let column = match e.column {
+            crate::trial::TIME => "time",
+            _ => "pulsewidth",
+        };
         let at = e.index.map_or(String::new(), |i| format!("[{i}]"));
-        PyValueError::new_err(format!("stimulation {}{at}: {}", e.column, e.reason))
+        let reason = e.reason.replace(crate::trial::TIME, "time");
+        PyValueError::new_err(format!("{argument} {column}{at}: {reason}"))
     })?;
     let pw = checked.pulsewidth_us.unwrap_or_default();
     Ok(PulseTrain::hold(&checked.time_s, &pw))
@@ -438,7 +443,10 @@ fn fit_active(
         .as_ref()
         .map_or("<arrays>".into(), |p| p.display().to_string());
     let (programme, source) = match stimulation {
-        Some(s) => (programme_of(s)?, "<given>".to_string()),
+        Some(s) => (
+            programme_of("stimulation", s)?,
+            (s.extract::<PathBuf>()).map_or("<arrays>".into(), |p| p.display().to_string()),
+        ),
         None => (
             stage2::programme_of(&trial.trial).ok_or_else(|| {
                 PyValueError::new_err(
@@ -633,7 +641,7 @@ impl Model {
                 ));
             }
             (Some(release_deg), None) => Motion::Release { release_deg },
-            (None, Some(p)) => Motion::Programme(programme_of(p)?),
+            (None, Some(p)) => Motion::Programme(programme_of("programme", p)?),
             (None, None) => Motion::Programme(PulseTrain::default_training(1.0)),
         };
         let trial = py
@@ -662,7 +670,7 @@ impl Model {
         urdf: Option<PathBuf>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let (subject, leg) = (subject_of(subject)?, leg_of(urdf)?);
-        let programme = stimulation.map(programme_of).transpose()?;
+        let programme = (stimulation.map(|s| programme_of("stimulation", s))).transpose()?;
         let json = py.detach(|| match calibrate {
             None => json_of(crate::identify::validate::validate_model(
                 &self.file,

@@ -309,16 +309,13 @@ impl Recorder {
     }
 
     /// A fit's convergence (best and mean objective) on the `generation` timeline.
-    fn convergence(
-        &mut self,
-        history: &[crate::optim::GenerationStats],
-    ) -> Result<(), RecordError> {
+    fn convergence(&mut self, history: &[crate::model::Generation]) -> Result<(), RecordError> {
         self.shown.convergence = true;
         self.rec.reset_time();
         for h in history {
             self.rec.set_time_sequence(GENERATION, h.generation as i64);
             for (path, v) in [("fit/best_mse", h.best_ever), ("fit/mean_mse", h.mean)] {
-                if v.is_finite() {
+                if let Some(v) = v {
                     self.rec.log(path, &Scalars::single(v)).map_err(log_err)?;
                 }
             }
@@ -345,7 +342,7 @@ impl Recorder {
     /// passive-moment surface (the papers' Fig. 6, 7 and 9).
     pub fn stage1_fit(
         &mut self,
-        history: &[crate::optim::GenerationStats],
+        history: &[crate::model::Generation],
         measured: &crate::identify::TrialSeries,
         simulated_deg: &[f64],
         passive: &crate::moments::fuzzy::PassiveModel,
@@ -530,7 +527,7 @@ impl Recorder {
     /// through the whole session, rests included (`session/fitness`).
     pub fn session_fit(
         &mut self,
-        history: &[crate::optim::GenerationStats],
+        history: &[crate::model::Generation],
         trials: &[SessionTrace<'_>],
         fitness: &[[f64; 2]],
     ) -> Result<(), RecordError> {

@@ -127,6 +127,12 @@ def test_a_passive_model_swings_from_its_release(trials, tmp_path):
         model.simulate(release_deg=400.0)
     with pytest.raises(ValueError, match="no complete model"):
         model.simulate()
+    with pytest.raises(ValueError, match=r"programme pulsewidth\[1\]: 900 is outside 0–500 µs"):
+        model.simulate(([0.0, 1.0], [0.0, 900.0]))
+    with pytest.raises(ValueError, match="programme: a programme CSV's path or a"):
+        model.simulate(5)
+    with pytest.raises(OSError, match="nofile.csv: cannot read"):
+        model.simulate("nofile.csv")
 
 
 @pytest.fixture(scope="module")
@@ -153,8 +159,7 @@ def test_fit_active_is_the_cli_fit(complete):
     want, model = complete
     got = model.to_dict()
     assert got["stage2"]["mse"] == want["stage2"]["mse"]
-    for part in ["body", "passive", "active", "activation"]:
-        assert got[part] == want[part], part
+    assert got == want
 
 
 def test_step_at_rest_balances_gravity(complete):

@@ -185,16 +185,16 @@ fn rrd_file_holds_the_leg_boxes_transforms_and_knee_series() {
 #[test]
 fn a_fit_recording_opens_on_its_convergence_with_the_membership_functions_as_lines() {
     use fesknee::identify::TrialSeries;
+    use fesknee::model::Generation;
     use fesknee::moments::fuzzy::{MfShape, PassiveModel};
-    use fesknee::optim::GenerationStats;
-    let history: Vec<GenerationStats> = (0..5)
-        .map(|g| GenerationStats {
+    let history: Vec<Generation> = (0..5)
+        .map(|g| Generation {
             generation: g,
             evaluations: 10 * (g + 1),
-            best: 10.0 / (g + 1) as f64,
-            mean: 20.0 / (g + 1) as f64,
-            worst: 40.0,
-            best_ever: 10.0 / (g + 1) as f64,
+            best: Some(10.0 / (g + 1) as f64),
+            mean: Some(20.0 / (g + 1) as f64),
+            worst: Some(40.0),
+            best_ever: Some(10.0 / (g + 1) as f64),
             front_size: None,
             hypervolume: None,
         })
@@ -427,16 +427,16 @@ fn a_stage2_fit_recording_shows_the_front_the_slices_and_the_trial_in_its_own_ta
 
 #[test]
 fn a_session_recording_holds_every_trial_measured_and_predicted_and_the_fitness() {
-    use fesknee::optim::GenerationStats;
+    use fesknee::model::Generation;
     use fesknee::record::SessionTrace;
-    let history: Vec<GenerationStats> = (0..3)
-        .map(|g| GenerationStats {
+    let history: Vec<Generation> = (0..3)
+        .map(|g| Generation {
             generation: g,
             evaluations: 10 * (g + 1),
-            best: 3.0 - g as f64,
-            best_ever: 3.0 - g as f64,
-            mean: 4.0 - g as f64,
-            worst: 5.0,
+            best: Some(3.0 - g as f64),
+            best_ever: Some(3.0 - g as f64),
+            mean: Some(4.0 - g as f64),
+            worst: Some(5.0),
             front_size: None,
             hypervolume: None,
         })

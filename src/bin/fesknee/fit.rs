@@ -470,7 +470,7 @@ pub fn record_active_fit(
 #[cfg(feature = "record")]
 pub fn record_fit(
     path: &Path,
-    history: &[fesknee::optim::GenerationStats],
+    history: &[fesknee::model::Generation],
     trial: &TrialSeries,
     predicted: &[f64],
     passive: &fesknee::moments::fuzzy::PassiveModel,
@@ -484,7 +484,7 @@ pub fn record_fit(
 #[cfg(not(feature = "record"))]
 pub fn record_fit(
     _: &Path,
-    _: &[fesknee::optim::GenerationStats],
+    _: &[fesknee::model::Generation],
     _: &TrialSeries,
     _: &[f64],
     _: &fesknee::moments::fuzzy::PassiveModel,

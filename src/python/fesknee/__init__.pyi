@@ -1,6 +1,7 @@
 """Type stubs of the fesknee extension module (src/python/mod.rs)."""
 
 from os import PathLike
+from pathlib import Path as _Path
 from typing import Any, Optional, Sequence, Tuple, TypedDict, Union
 
 import numpy as np
@@ -29,7 +30,7 @@ class Trial:
     @property
     def pulsewidth(self) -> Optional[npt.NDArray[np.float64]]: ...
     @property
-    def source(self) -> Optional[str]: ...
+    def source(self) -> Optional[_Path]: ...
     def __len__(self) -> int: ...
     def to_csv(self) -> str: ...
 
