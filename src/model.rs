@@ -407,6 +407,22 @@ pub const LM_ITERATIONS: usize = 40;
 /// training accuracy and did not make validation better on the default trials).
 pub const RIDGE: f64 = 0.0;
 
+/// What a stage-1 fit is asked for beyond its optimiser and seed (the command line's flags,
+/// the Python keywords); `None` keeps the optimiser's default.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Stage1Overrides {
+    pub shape: Option<MfShape>,
+    pub dynamics: Option<Backend>,
+    pub dt_s: Option<f64>,
+    pub substeps: Option<usize>,
+    pub population: Option<usize>,
+    pub generations: Option<usize>,
+    /// Default: the default search step, or the accurate step if that is coarser.
+    pub search_dt_s: Option<f64>,
+    pub lm_iterations: Option<usize>,
+    pub ridge: Option<f64>,
+}
+
 /// Settings of a stage-1 fit, stored in the model file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -546,6 +562,30 @@ impl Stage1Settings {
             lm_iterations: LM_ITERATIONS,
             ridge: RIDGE,
         }
+    }
+
+    /// `optimizer`'s defaults with what `asked` changes, checked ([`Stage1Settings::check`]).
+    pub fn asked(
+        optimizer: Optimizer,
+        seed: u64,
+        asked: &Stage1Overrides,
+    ) -> Result<Self, SettingError> {
+        let d = Self::defaults(optimizer, seed);
+        let dt_s = asked.dt_s.unwrap_or(d.dt_s);
+        let settings = Self {
+            shape: asked.shape.unwrap_or(d.shape),
+            dynamics: asked.dynamics.unwrap_or(d.dynamics),
+            dt_s,
+            substeps: asked.substeps.unwrap_or(d.substeps),
+            population: asked.population.unwrap_or(d.population),
+            generations: asked.generations.unwrap_or(d.generations),
+            search_dt_s: asked.search_dt_s.unwrap_or(d.search_dt_s.max(dt_s)),
+            lm_iterations: asked.lm_iterations.unwrap_or(d.lm_iterations),
+            ridge: asked.ridge.unwrap_or(d.ridge),
+            ..d
+        };
+        settings.check()?;
+        Ok(settings)
     }
 
     /// Generations and iterations the progress bar counts.

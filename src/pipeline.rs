@@ -42,6 +42,74 @@ pub struct Pipeline {
     pub active: Vec<Stage2Settings>,
 }
 
+/// What the main job fits, as its command line asks: stage 1's CMA-ES generations, the seed,
+/// `quick` (the smoke test's budgets: 3 generations, one iteration of everything) and
+/// `papers` (the papers' MOGA and GA on the static map beside the default fits).
+#[derive(Debug, Clone, Copy)]
+pub struct Plan {
+    pub generations: usize,
+    pub seed: u64,
+    pub quick: bool,
+    pub papers: bool,
+}
+
+impl Pipeline {
+    /// The main job on the default protocols (SPEC §4.4: releases at 70° and 55°, the FES
+    /// validation at ×1.1, σ = 1°) from `truth`, fitted with `subject` on `urdf` as `plan`
+    /// says: stage 1 by CMA-ES + LM; stage 2 the dynamic activation with the refined passive
+    /// model (the complete model), and beside it the static map on stage 1's passive model (a
+    /// correction fitted with it would absorb what a static map misses, at the pendulum's
+    /// cost).
+    pub fn planned(
+        out: PathBuf,
+        (truth, subject, urdf): (PathBuf, PathBuf, PathBuf),
+        plan: Plan,
+    ) -> Self {
+        use crate::model::{ActivationMode, ActiveOptimizer, PassiveFit};
+        let mut settings = Stage1Settings {
+            generations: plan.generations,
+            ..Stage1Settings::defaults(stage1::Optimizer::CmaesLm, plan.seed)
+        };
+        let mut active = vec![
+            Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Dynamic, plan.seed),
+            Stage2Settings {
+                passive: PassiveFit::Held,
+                ..Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Static, plan.seed)
+            },
+        ];
+        if plan.quick {
+            settings.generations = settings.generations.min(3);
+            settings.lm_iterations = 1;
+            for s in &mut active {
+                s.prior_grid = [2; 4];
+                s.render_iterations = 1;
+                s.generations = 1;
+            }
+        }
+        if plan.papers {
+            for optimizer in [ActiveOptimizer::Moga, ActiveOptimizer::Ga] {
+                active.push(Stage2Settings::defaults(
+                    optimizer,
+                    ActivationMode::Static,
+                    plan.seed,
+                ));
+            }
+        }
+        Self {
+            out,
+            truth,
+            subject,
+            urdf,
+            train_release_deg: 70.0,
+            validation_release_deg: 55.0,
+            validation_scale: 1.1,
+            noise_deg: 1.0,
+            settings,
+            active,
+        }
+    }
+}
+
 /// One stage-2 fit of the pipeline.
 #[derive(Debug, Clone)]
 pub struct ActiveReport {

@@ -360,7 +360,7 @@ fn read_trial(
 #[pyfunction]
 #[pyo3(signature = (trial, *, subject=None, urdf=None, seed=1, optimizer="cmaes-lm",
     population=None, generations=None, lm_iterations=None, dynamics="rapier", dt=0.001,
-    checkpoint=None, progress=true))]
+    substeps=1, search_dt=None, ridge=None, mf="tri", checkpoint=None, progress=true))]
 #[allow(clippy::too_many_arguments)]
 fn fit_passive(
     py: Python<'_>,
@@ -374,18 +374,27 @@ fn fit_passive(
     lm_iterations: Option<usize>,
     dynamics: &str,
     dt: f64,
+    substeps: usize,
+    search_dt: Option<f64>,
+    ridge: Option<f64>,
+    mf: &str,
     checkpoint: Option<PathBuf>,
     progress: bool,
 ) -> PyResult<Model> {
     let (subject, leg) = (subject_of(subject)?, leg_of(urdf)?);
-    let mut settings = Stage1Settings::defaults(parse_name("optimizer", optimizer)?, seed);
-    settings.dynamics = parse_name("dynamics", dynamics)?;
-    settings.dt_s = dt;
-    settings.population = population.unwrap_or(settings.population);
-    settings.generations = generations.unwrap_or(settings.generations);
-    settings.search_dt_s = settings.search_dt_s.max(dt);
-    settings.lm_iterations = lm_iterations.unwrap_or(settings.lm_iterations);
-    settings.check().map_err(to_py)?;
+    let asked = crate::model::Stage1Overrides {
+        shape: Some(parse_name("mf", mf)?),
+        dynamics: Some(parse_name("dynamics", dynamics)?),
+        dt_s: Some(dt),
+        substeps: Some(substeps),
+        population,
+        generations,
+        search_dt_s: search_dt,
+        lm_iterations,
+        ridge,
+    };
+    let optimizer = parse_name("optimizer", optimizer)?;
+    let settings = Stage1Settings::asked(optimizer, seed, &asked).map_err(to_py)?;
     let problem =
         PassiveProblem::for_settings(TrialSeries::of(&trial.trial), &subject, leg, &settings)
             .map_err(to_py)?;

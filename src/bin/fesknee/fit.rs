@@ -36,20 +36,21 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     if a.checkpoint.is_some() && a.runs > 1 {
         bail!("--checkpoint holds one run: use it with --runs 1");
     }
-    let mut settings = Stage1Settings::defaults(optimizer, a.seed);
-    settings.shape = match a.mf {
-        Mf::Tri => MfShape::Tri,
-        Mf::Gauss => MfShape::Gauss,
+    let asked = fesknee::model::Stage1Overrides {
+        shape: Some(match a.mf {
+            Mf::Tri => MfShape::Tri,
+            Mf::Gauss => MfShape::Gauss,
+        }),
+        dynamics: Some(a.dynamics),
+        dt_s: Some(a.dt),
+        substeps: Some(a.substeps),
+        population: a.population,
+        generations: a.generations,
+        search_dt_s: a.search_dt,
+        lm_iterations: a.lm_iterations,
+        ridge: a.ridge,
     };
-    settings.dynamics = a.dynamics;
-    settings.dt_s = a.dt;
-    settings.substeps = a.substeps;
-    settings.population = a.population.unwrap_or(settings.population);
-    settings.generations = a.generations.unwrap_or(settings.generations);
-    settings.search_dt_s = a.search_dt.unwrap_or(settings.search_dt_s.max(a.dt));
-    settings.lm_iterations = a.lm_iterations.unwrap_or(settings.lm_iterations);
-    settings.ridge = a.ridge.unwrap_or(settings.ridge);
-    settings.check()?;
+    let settings = Stage1Settings::asked(optimizer, a.seed, &asked)?;
     let problem = PassiveProblem::for_settings(TrialSeries::of(&trial), &subject, leg, &settings)?;
     // One run is always resumable: by default its checkpoint sits beside the model file.
     let checkpoint = a.checkpoint.clone().or_else(|| {

@@ -17,9 +17,7 @@ use fesknee::experiment::{Fes, Goniometer, Pendulum};
 use fesknee::fuzzy::cases::parse_cases;
 use fesknee::fuzzy::table::describe;
 use fesknee::fuzzy::{Defuzz, Fis, fis_file};
-use fesknee::identify::stage1::{Optimizer, Stage1Settings};
 use fesknee::model::{ModelFile, SettingError};
-use fesknee::model::{PassiveFit, Stage2Settings};
 use fesknee::optim::Progress;
 use fesknee::optim::checkpoint::CheckpointError;
 use fesknee::scene::Scene;
@@ -173,51 +171,14 @@ fn run(command: Command) -> Result<()> {
 }
 
 fn cmd_pipeline(a: PipelineArgs) -> Result<()> {
-    use fesknee::identify::stage2::{ActivationMode, ActiveOptimizer};
-    let settings = Stage1Settings {
+    use fesknee::pipeline::{Pipeline, Plan};
+    let plan = Plan {
         generations: a.generations,
-        ..Stage1Settings::defaults(Optimizer::CmaesLm, a.seed)
+        seed: a.seed,
+        quick: a.quick,
+        papers: a.papers,
     };
-    let mut settings = settings;
-    let mut active = vec![
-        Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Dynamic, a.seed),
-        // The static map beside it on stage 1's passive model: a correction fitted with it
-        // would absorb what a static map misses, at the pendulum's cost.
-        Stage2Settings {
-            passive: PassiveFit::Held,
-            ..Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Static, a.seed)
-        },
-    ];
-    if a.quick {
-        settings.generations = settings.generations.min(3);
-        settings.lm_iterations = 1;
-        for s in &mut active {
-            s.prior_grid = [2; 4];
-            s.render_iterations = 1;
-            s.generations = 1;
-        }
-    }
-    if a.papers {
-        for optimizer in [ActiveOptimizer::Moga, ActiveOptimizer::Ga] {
-            active.push(Stage2Settings::defaults(
-                optimizer,
-                ActivationMode::Static,
-                a.seed,
-            ));
-        }
-    }
-    let pipeline = fesknee::pipeline::Pipeline {
-        out: a.out.clone(),
-        truth: a.truth,
-        subject: a.subject,
-        urdf: a.urdf,
-        train_release_deg: 70.0,
-        validation_release_deg: 55.0,
-        validation_scale: 1.1,
-        noise_deg: 1.0,
-        settings,
-        active,
-    };
+    let pipeline = Pipeline::planned(a.out.clone(), (a.truth, a.subject, a.urdf), plan);
     let report = pipeline.run(&mut |label, length| {
         Box::new(Progress::new(length, label)) as Box<dyn fesknee::optim::Observer>
     })?;

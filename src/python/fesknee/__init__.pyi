@@ -57,6 +57,10 @@ def fit_passive(
     lm_iterations: Optional[int] = None,
     dynamics: str = "rapier",
     dt: float = 0.001,
+    substeps: int = 1,
+    search_dt: Optional[float] = None,
+    ridge: Optional[float] = None,
+    mf: str = "tri",
     checkpoint: Optional[Path] = None,
     progress: bool = True,
 ) -> Model: ...
