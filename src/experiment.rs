@@ -180,13 +180,13 @@ impl Pendulum {
     ) -> Result<Trajectory, ExperimentError> {
         if !(-120.0..=120.0).contains(&self.release_deg) {
             return Err(ExperimentError::Invalid(format!(
-                "--release-deg must lie within ±120°, got {}",
+                "release_deg must lie within ±120°, got {}",
                 self.release_deg
             )));
         }
         if !(self.duration_s > 0.0 && self.duration_s <= MAX_DURATION_S) {
             return Err(ExperimentError::Invalid(format!(
-                "--duration must be in (0, {MAX_DURATION_S}] s, got {}",
+                "duration_s must be in (0, {MAX_DURATION_S}] s, got {}",
                 self.duration_s
             )));
         }
@@ -283,13 +283,13 @@ impl Goniometer {
     pub fn check(&self) -> Result<(), ExperimentError> {
         if !(self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
             return Err(ExperimentError::Invalid(format!(
-                "--rate must be in (0, 1000] Hz, got {}",
+                "rate_hz must be in (0, 1000] Hz, got {}",
                 self.rate_hz
             )));
         }
         if !(0.0..=10.0).contains(&self.noise_deg) {
             return Err(ExperimentError::Invalid(format!(
-                "--noise-deg must be in [0, 10]°, got {}",
+                "noise_deg must be in [0, 10]°, got {}",
                 self.noise_deg
             )));
         }

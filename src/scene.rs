@@ -385,7 +385,7 @@ pub(crate) fn resolve(
                 if source.kind() == std::io::ErrorKind::NotFound =>
             {
                 return Err(invalid(format!(
-                    "{} does not exist: identify a model first (`fesknee pipeline` writes out/model.json)",
+                    "{} does not exist: identify a model first (the pipeline writes out/model.json)",
                     path.display()
                 )));
             }

@@ -30,7 +30,7 @@ pub enum Task {
 
 #[derive(Debug, thiserror::Error)]
 #[error(
-    "--task `{text}`: {reason} (step:DEG, sine:HZ:LOW:HIGH, chirp:F0:F1:LOW:HIGH or hold:DEG; angles in [-30, 90]°, frequencies in (0, 5] Hz)"
+    "task `{text}`: {reason} (step:DEG, sine:HZ:LOW:HIGH, chirp:F0:F1:LOW:HIGH or hold:DEG; angles in [-30, 90]°, frequencies in (0, 5] Hz)"
 )]
 pub struct TaskError {
     pub text: String,

@@ -556,11 +556,11 @@ fn units(source: &str, unit: &str, radians: bool) -> Result<(), String> {
     let (is_rad, is_deg) = (u.starts_with("rad"), u.starts_with("deg") || unit == "°");
     if is_rad && !radians {
         Err(format!(
-            "`{source}` is in {unit} (the file says so): give --radians"
+            "`{source}` is in {unit} (the file says so): give option `radians`"
         ))
     } else if is_deg && radians {
         Err(format!(
-            "--radians: `{source}` is in {unit} (the file says so)"
+            "option `radians`: `{source}` is in {unit} (the file says so)"
         ))
     } else {
         Ok(())
@@ -618,7 +618,7 @@ pub fn read_c3d(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
     let source = match (options.angle.as_deref(), options.analog.as_deref()) {
         (Some(_), Some(_)) => {
             return Err(content(
-                "--angle (a point) and --analog (a channel) both name the knee angle: give one"
+                "option `angle` (a point) and option `analog` (a channel) both name the knee angle: give one"
                     .into(),
             ));
         }
@@ -629,7 +629,7 @@ pub fn read_c3d(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
                 name,
                 axis(k).ok_or_else(|| {
                     content(format!(
-                        "--angle `{a}`: the axis must be X, Y or Z (or 1, 2, 3), got `{k}`"
+                        "option `angle` `{a}`: the axis must be X, Y or Z (or 1, 2, 3), got `{k}`"
                     ))
                 })?,
             ),
@@ -638,8 +638,8 @@ pub fn read_c3d(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
         (None, Some(c)) => AngleSource::Analog(c),
         (None, None) => {
             return Err(content(format!(
-                "name the knee angle: --angle POINT[:AXIS] (points with angles: {}) or \
-                 --analog CHANNEL (channels: {})",
+                "name the knee angle: option `angle` POINT[:AXIS] (points with angles: {}) or \
+                 option `analog` CHANNEL (channels: {})",
                 listing(&points_with_angles, 12),
                 listing(&file.analogs, 12)
             )));
@@ -667,7 +667,7 @@ pub fn read_c3d(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
         AngleSource::Point(name, k) => {
             let index = point_index(&file.points, name).ok_or_else(|| {
                 content(format!(
-                    "--angle: no point `{name}` (points with angles: {}; {} points in all)",
+                    "option `angle`: no point `{name}` (points with angles: {}; {} points in all)",
                     listing(&points_with_angles, 40),
                     file.points.len()
                 ))
@@ -695,7 +695,7 @@ pub fn read_c3d(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
             )
         }
         AngleSource::Analog(name) => {
-            let c = channel("--analog", name)?;
+            let c = channel("option `analog`", name)?;
             comments.push(format!("angle=analog {name}"));
             let unit = &file.analog_units[c];
             if !unit.is_empty() {
@@ -732,7 +732,7 @@ pub fn read_c3d(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
         .pulsewidth
         .as_deref()
         .map(|p| -> Result<Vec<f64>, ImportError> {
-            let samples = file.analog(channel("--pulsewidth", p)?);
+            let samples = file.analog(channel("option `pulsewidth`", p)?);
             comments.push(format!("pulsewidth=analog {p}"));
             Ok(kept.iter().map(|&(i, _)| samples[i * stride]).collect())
         })

@@ -227,11 +227,11 @@ pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
             [m] => Ok(m),
             [] => Err(format!(
                 "no matrix of two or more columns to read by column number; name the \
-                 variables with --time and --angle ({})",
+                 variables with option `time` and option `angle` ({})",
                 listing()
             )),
             _ => Err(format!(
-                "several matrices; name one, e.g. --angle {}:2 ({})",
+                "several matrices; name one, e.g. option `angle` {}:2 ({})",
                 matrices[0].name,
                 listing()
             )),
@@ -284,18 +284,18 @@ pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
     };
     let (time_name, time_s) = read(
         if options.time.is_some() {
-            "--time"
+            "option `time`"
         } else {
-            "--time (default 1)"
+            "option `time` (default 1)"
         },
         options.time.as_deref().unwrap_or("1"),
     )
     .map_err(content)?;
     let (angle_name, angle_deg) = read(
         if options.angle.is_some() {
-            "--angle"
+            "option `angle`"
         } else {
-            "--angle (default 2)"
+            "option `angle` (default 2)"
         },
         options.angle.as_deref().unwrap_or("2"),
     )
@@ -303,7 +303,7 @@ pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
     let pulsewidth = options
         .pulsewidth
         .as_deref()
-        .map(|p| read("--pulsewidth", p))
+        .map(|p| read("option `pulsewidth`", p))
         .transpose()
         .map_err(content)?;
     let mut comments = vec![format!("time={time_name}"), format!("angle={angle_name}")];

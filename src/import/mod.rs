@@ -110,13 +110,16 @@ impl ImportOptions {
         allowed: &[&'static str],
     ) -> Result<(), ImportError> {
         let given = [
-            ("--angle", self.angle.is_some()),
-            ("--analog", self.analog.is_some()),
-            ("--time", self.time.is_some()),
-            ("--pulsewidth", self.pulsewidth.is_some()),
-            ("--angle-from", self.angle_from != AngleFrom::Vertical),
-            ("--flexion-positive", self.flexion_positive),
-            ("--radians", self.radians),
+            ("option `angle`", self.angle.is_some()),
+            ("option `analog`", self.analog.is_some()),
+            ("option `time`", self.time.is_some()),
+            ("option `pulsewidth`", self.pulsewidth.is_some()),
+            (
+                "option `angle_from`",
+                self.angle_from != AngleFrom::Vertical,
+            ),
+            ("option `flexion_positive`", self.flexion_positive),
+            ("option `radians`", self.radians),
         ];
         match given
             .iter()
@@ -174,10 +177,10 @@ pub fn load_trial(path: &Path, options: &ImportOptions) -> Result<Trial, ImportE
                 path,
                 (
                     "OpenSim motion",
-                    "it holds time and coordinates by name, in OpenSim's convention; --angle \
+                    "it holds time and coordinates by name, in OpenSim's convention; option `angle` \
                      names the coordinate",
                 ),
-                &["--angle"],
+                &["option `angle`"],
             )?;
             load_mot(path, options.angle.as_deref())
         }
@@ -186,15 +189,15 @@ pub fn load_trial(path: &Path, options: &ImportOptions) -> Result<Trial, ImportE
                 path,
                 (
                     "MATLAB",
-                    "it holds variables, not channels; --angle names the variable or column",
+                    "it holds variables, not channels; option `angle` names the variable or column",
                 ),
                 &[
-                    "--angle",
-                    "--time",
-                    "--pulsewidth",
-                    "--angle-from",
-                    "--flexion-positive",
-                    "--radians",
+                    "option `angle`",
+                    "option `time`",
+                    "option `pulsewidth`",
+                    "option `angle_from`",
+                    "option `flexion_positive`",
+                    "option `radians`",
                 ],
             )?;
             mat::read_mat(&read_bytes(path)?, path, options)
@@ -207,12 +210,12 @@ pub fn load_trial(path: &Path, options: &ImportOptions) -> Result<Trial, ImportE
                     "its time comes from the file's point and analog rates",
                 ),
                 &[
-                    "--angle",
-                    "--analog",
-                    "--pulsewidth",
-                    "--angle-from",
-                    "--flexion-positive",
-                    "--radians",
+                    "option `angle`",
+                    "option `analog`",
+                    "option `pulsewidth`",
+                    "option `angle_from`",
+                    "option `flexion_positive`",
+                    "option `radians`",
                 ],
             )?;
             c3d::read_c3d(&read_bytes(path)?, path, options)

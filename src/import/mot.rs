@@ -59,7 +59,7 @@ pub fn read_mot(text: &str, path: &Path, coordinate: Option<&str>) -> Result<Tri
                 invalid(
                     names_line,
                     format!(
-                        "no knee coordinate ({}); name one with --angle",
+                        "no knee coordinate ({}); name one with option `angle`",
                         KNEE_COORDINATES.join(", ")
                     ),
                 )

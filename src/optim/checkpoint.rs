@@ -34,9 +34,8 @@ fn interrupted_message(path: Option<&Path>) -> String {
             "interrupted: the run is saved in {}; run the same command again to resume it",
             p.display()
         ),
-        None => {
-            "interrupted: nothing saved (give --checkpoint FILE to make a fit resumable)".into()
-        }
+        None => "interrupted: nothing saved (give the fit a checkpoint file to make it resumable)"
+            .into(),
     }
 }
 

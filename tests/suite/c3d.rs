@@ -461,8 +461,9 @@ fn written_files_read_as_computed_by_hand() {
             };
             let err = fesknee::import::load_trial(&path, &options).unwrap_err();
             assert!(
-                err.to_string()
-                    .ends_with("written.c3d: --radians: `Gonio` is in deg (the file says so)"),
+                err.to_string().ends_with(
+                    "written.c3d: option `radians`: `Gonio` is in deg (the file says so)"
+                ),
                 "{err}"
             );
             std::fs::remove_dir_all(&dir).ok();
@@ -487,18 +488,18 @@ fn bad_c3d_files_and_names_are_errors_that_say_why() {
         (
             bytes.clone(),
             ImportOptions::default(),
-            "gait.c3d: name the knee angle: --angle POINT[:AXIS] (points with angles: \
+            "gait.c3d: name the knee angle: option `angle` POINT[:AXIS] (points with angles: \
              LHipAngles, ",
         ),
         (
             bytes.clone(),
             named("LKneeAngle"),
-            "gait.c3d: --angle: no point `LKneeAngle` (points with angles: LHipAngles, ",
+            "gait.c3d: option `angle`: no point `LKneeAngle` (points with angles: LHipAngles, ",
         ),
         (
             bytes.clone(),
             named("LKneeAngles:W"),
-            "gait.c3d: --angle `LKneeAngles:W`: the axis must be X, Y or Z (or 1, 2, 3), got `W`",
+            "gait.c3d: option `angle` `LKneeAngles:W`: the axis must be X, Y or Z (or 1, 2, 3), got `W`",
         ),
         (
             bytes.clone(),
@@ -506,7 +507,7 @@ fn bad_c3d_files_and_names_are_errors_that_say_why() {
                 analog: Some("Angle".into()),
                 ..Default::default()
             },
-            "gait.c3d: --analog: no analog channel `Angle` (its channels: Force.Fx1, Force.Fy1, \
+            "gait.c3d: option `analog`: no analog channel `Angle` (its channels: Force.Fx1, Force.Fy1, \
              Force.Fz1, Moment.Mx1, Moment.My1, Moment.Mz1)",
         ),
         (
@@ -532,7 +533,7 @@ fn bad_c3d_files_and_names_are_errors_that_say_why() {
                 radians: true,
                 ..named("LKneeAngles")
             },
-            "gait.c3d: --radians: `LKneeAngles:X` is in deg (the file says so)",
+            "gait.c3d: option `radians`: `LKneeAngles:X` is in deg (the file says so)",
         ),
     ];
     for (bytes, options, want) in cases {
@@ -578,6 +579,6 @@ fn a_point_is_found_with_or_without_the_subject_vicon_prefixes() {
     assert!(
         read("KneeAngles")
             .unwrap_err()
-            .starts_with("s1.c3d: --angle: no point `KneeAngles` (points with angles: S1:LKneeAngles, S1:RKneeAngles;")
+            .starts_with("s1.c3d: option `angle`: no point `KneeAngles` (points with angles: S1:LKneeAngles, S1:RKneeAngles;")
     );
 }

@@ -994,3 +994,26 @@ fn a_c3d_pendulum_fits_validates_and_imports_like_a_mat_one() {
             .contains("c3d-fit.json on pendulum.c3d")
     );
 }
+
+#[test]
+fn an_import_option_the_file_has_no_use_for_is_named_by_its_flag() {
+    // The library names the option by its field (option `angle_from`); the CLI by its flag.
+    let trial = tmp("flags.mat");
+    std::fs::write(&trial, b"options are checked before the file is read").unwrap();
+    let out = fesknee(&[
+        "import",
+        trial.to_str().unwrap(),
+        "--analog",
+        "Angle",
+        "--out",
+        tmp("never.csv").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("flags.mat: --analog does not apply to MATLAB files")
+            && err.contains("--angle names the variable")
+            && !err.contains("option `"),
+        "{err}"
+    );
+}

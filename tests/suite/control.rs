@@ -206,10 +206,7 @@ fn the_same_seed_gives_the_same_run_on_the_truth_plant() {
     let e = Task::parse("sine:0:20:60", 5.0, 10.0)
         .unwrap_err()
         .to_string();
-    assert!(
-        e.starts_with("--task `sine:0:20:60`: need 0 < HZ ≤ 5"),
-        "{e}"
-    );
+    assert!(e.starts_with("task `sine:0:20:60`: need 0 < HZ ≤ 5"), "{e}");
     assert!(Task::parse("ramp:3", 5.0, 10.0).is_err());
     // A step to where the leg already rests is no step.
     let e = Task::parse("step:5.5", 5.0, 10.0).unwrap_err().to_string();

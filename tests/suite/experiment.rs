@@ -249,15 +249,15 @@ fn absurd_experiment_settings_are_refused_before_simulating() {
     refused(
         Pendulum::default(),
         rate(0.0),
-        "--rate must be in (0, 1000] Hz",
+        "rate_hz must be in (0, 1000] Hz",
     );
-    refused(Pendulum::default(), rate(f64::NAN), "--rate");
-    refused(Pendulum::default(), rate(5000.0), "--rate");
+    refused(Pendulum::default(), rate(f64::NAN), "rate_hz");
+    refused(Pendulum::default(), rate(5000.0), "rate_hz");
     let noise = Goniometer {
         noise_deg: -1.0,
         ..ok
     };
-    refused(Pendulum::default(), noise, "--noise-deg must be in [0, 10]");
+    refused(Pendulum::default(), noise, "noise_deg must be in [0, 10]");
     let swing = |release_deg, duration_s| Pendulum {
         release_deg,
         duration_s,
@@ -265,10 +265,10 @@ fn absurd_experiment_settings_are_refused_before_simulating() {
     refused(
         swing(f64::NAN, 12.0),
         ok,
-        "--release-deg must lie within ±120°",
+        "release_deg must lie within ±120°",
     );
-    refused(swing(70.0, 0.0), ok, "--duration must be in (0, 3600] s");
-    refused(swing(70.0, 1e9), ok, "--duration");
+    refused(swing(70.0, 0.0), ok, "duration_s must be in (0, 3600] s");
+    refused(swing(70.0, 1e9), ok, "duration_s");
     for scale in [0.0, -1.0, 1.7, f64::NAN] {
         let e = Fes::default_training(scale).unwrap_err().to_string();
         assert!(e.starts_with("scale must be in (0, 1.667]"), "{e}");

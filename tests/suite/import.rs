@@ -344,29 +344,29 @@ fn bad_mat_files_name_the_file_and_the_variable() {
         (
             mat5::file(std::slice::from_ref(&good)),
             named("knee"),
-            "lab.mat: --angle: no numeric variable `knee` (its numeric variables: data (3×2)",
+            "lab.mat: option `angle`: no numeric variable `knee` (its numeric variables: data (3×2)",
         ),
         (
             mat5::file(&[good.clone(), mat5::text("label", "left knee")]),
             named("label"),
-            "lab.mat: --angle: no numeric variable `label` (its numeric variables: data (3×2); \
+            "lab.mat: option `angle`: no numeric variable `label` (its numeric variables: data (3×2); \
              text, cell and struct variables are not read)",
         ),
         (
             mat5::file(std::slice::from_ref(&good)),
             named("data"),
-            "lab.mat: --angle: variable `data` is a 3×2 matrix; name one of its 2 columns, e.g. \
-             --angle data:1",
+            "lab.mat: option `angle`: variable `data` is a 3×2 matrix; name one of its 2 columns, e.g. \
+             option `angle` data:1",
         ),
         (
             mat5::file(std::slice::from_ref(&good)),
             named("data:3"),
-            "lab.mat: --angle: variable `data` (3×2) has 2 columns, not 3",
+            "lab.mat: option `angle`: variable `data` (3×2) has 2 columns, not 3",
         ),
         (
             mat5::file(std::slice::from_ref(&good)),
             named("data:0"),
-            "lab.mat: --angle `data:0`: the column must be a whole number from 1, got `0`",
+            "lab.mat: option `angle` `data:0`: the column must be a whole number from 1, got `0`",
         ),
         (
             mat5::file(&[
@@ -374,8 +374,8 @@ fn bad_mat_files_name_the_file_and_the_variable() {
                 mat5::double("q", 1, 3, &time),
             ]),
             ImportOptions::default(),
-            "lab.mat: --time (default 1): no matrix of two or more columns to read by column \
-             number; name the variables with --time and --angle (its numeric variables: t \
+            "lab.mat: option `time` (default 1): no matrix of two or more columns to read by column \
+             number; name the variables with option `time` and option `angle` (its numeric variables: t \
              (1×3), q (1×3))",
         ),
         (
@@ -417,7 +417,7 @@ fn options_that_do_not_apply_are_refused_by_name() {
     .to_string();
     assert!(
         err.ends_with(
-            "trial.csv: --angle-from does not apply to trial CSV files (it is already a trial)"
+            "trial.csv: option `angle_from` does not apply to trial CSV files (it is already a trial)"
         ),
         "{err}"
     );
@@ -434,7 +434,7 @@ fn options_that_do_not_apply_are_refused_by_name() {
     .to_string();
     assert!(
         err.ends_with(
-            "gait.c3d: --time does not apply to C3D files (its time comes from the file's point \
+            "gait.c3d: option `time` does not apply to C3D files (its time comes from the file's point \
              and analog rates)"
         ),
         "{err}"
@@ -454,7 +454,7 @@ fn options_that_do_not_apply_are_refused_by_name() {
     .unwrap_err()
     .to_string();
     assert!(
-        err.ends_with("lab.mat: --analog does not apply to MATLAB files (it holds variables, not channels; --angle names the variable or column)"),
+        err.ends_with("lab.mat: option `analog` does not apply to MATLAB files (it holds variables, not channels; option `angle` names the variable or column)"),
         "{err}"
     );
     std::fs::remove_dir_all(&dir).ok();
@@ -513,7 +513,7 @@ fn a_mat_variable_without_columns_matters_only_when_named() {
     .unwrap_err();
     assert_eq!(
         err,
-        "lab.mat: --angle: variable `cube` is 2×2×2: only vectors and matrices hold columns"
+        "lab.mat: option `angle`: variable `cube` is 2×2×2: only vectors and matrices hold columns"
     );
     // The defaults are named when they fail.
     let vectors = mat5::file(&[mat5::double("t", 1, 3, &time)]);
@@ -526,7 +526,7 @@ fn a_mat_variable_without_columns_matters_only_when_named() {
     )
     .unwrap_err();
     assert!(
-        err.starts_with("lab.mat: --angle (default 2): no matrix of two or more columns"),
+        err.starts_with("lab.mat: option `angle` (default 2): no matrix of two or more columns"),
         "{err}"
     );
     // A converted angle out of range names its source.

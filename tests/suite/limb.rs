@@ -357,7 +357,7 @@ fn limb_scene_errors_name_the_field() {
         ),
         (
             "[[joints]]\nname = \"left_knee\"\ninitial_angle_deg = 0.0\nmoments = [{ type = \"fuzzy_passive\", model = \"no-such-model.json\" }]\n",
-            "no-such-model.json does not exist: identify a model first (`fesknee pipeline` writes out/model.json)",
+            "no-such-model.json does not exist: identify a model first (the pipeline writes out/model.json)",
         ),
         (
             "[[joints]]\nname = \"left_knee\"\ninitial_angle_deg = 0.0\n[[joints]]\nname = \"left_knee\"\ninitial_angle_deg = 0.0\n",

@@ -735,3 +735,35 @@ pub fn in_cli_words(e: &fesknee::model::SettingError) -> String {
     }
     .to_string()
 }
+
+/// An experiment's or a control task's error with its settings named by their flags
+/// (`rate_hz must` → `--rate must`, `` task `…` `` → `` --task `…` ``).
+pub fn experiment_in_cli_words(line: &str) -> String {
+    [
+        ("release_deg must", "--release-deg must"),
+        ("duration_s must", "--duration must"),
+        ("rate_hz must", "--rate must"),
+        ("noise_deg must", "--noise-deg must"),
+        ("task `", "--task `"),
+    ]
+    .iter()
+    .fold(line.to_string(), |l, (field, flag)| l.replace(field, flag))
+}
+
+/// A lab-file import error with its options named by their flags (``option `angle_from` `` →
+/// `--angle-from`): the library names them by their `ImportOptions` fields.
+pub fn import_in_cli_words(line: &str) -> String {
+    [
+        ("angle_from", "--angle-from"),
+        ("flexion_positive", "--flexion-positive"),
+        ("radians", "--radians"),
+        ("analog", "--analog"),
+        ("pulsewidth", "--pulsewidth"),
+        ("time", "--time"),
+        ("angle", "--angle"),
+    ]
+    .iter()
+    .fold(line.to_string(), |l, (field, flag)| {
+        l.replace(&format!("option `{field}`"), flag)
+    })
+}

@@ -41,6 +41,15 @@ fn main() -> std::process::ExitCode {
             for setting in e.chain().filter_map(|c| c.downcast_ref::<SettingError>()) {
                 line = line.replace(&setting.to_string(), &args::in_cli_words(setting));
             }
+            if e.chain().any(|c| c.is::<fesknee::import::ImportError>()) {
+                line = args::import_in_cli_words(&line);
+            }
+            if e.chain().any(|c| {
+                c.is::<fesknee::experiment::ExperimentError>()
+                    || c.is::<fesknee::control::TaskError>()
+            }) {
+                line = args::experiment_in_cli_words(&line);
+            }
             eprintln!("error: {line}");
             let interrupted = e.chain().any(|c| {
                 matches!(
