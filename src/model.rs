@@ -423,6 +423,18 @@ pub struct Stage1Overrides {
     pub ridge: Option<f64>,
 }
 
+/// What a stage-2 fit is asked for beyond its optimiser, activation stage and seed (the
+/// command line's flags, the Python keywords); `None` keeps the optimiser's default.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Stage2Overrides {
+    pub rule_base: Option<RuleBase>,
+    pub population: Option<usize>,
+    pub generations: Option<usize>,
+    pub render_iterations: Option<usize>,
+    pub ridge: Option<f64>,
+    pub passive: Option<PassiveFit>,
+}
+
 /// Settings of a stage-1 fit, stored in the model file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -766,6 +778,27 @@ impl Stage2Settings {
             passive_ridge: PASSIVE_RIDGE,
             prior_grid: [6, 5, 8, 6],
         }
+    }
+
+    /// The defaults of `optimizer` and `activation` with what `asked` changes, checked
+    /// ([`Stage2Settings::check`]).
+    pub fn asked(
+        (optimizer, activation): (ActiveOptimizer, ActivationMode),
+        seed: u64,
+        asked: &Stage2Overrides,
+    ) -> Result<Self, SettingError> {
+        let d = Self::defaults(optimizer, activation, seed);
+        let settings = Self {
+            rule_base: asked.rule_base.unwrap_or(d.rule_base),
+            population: asked.population.unwrap_or(d.population),
+            generations: asked.generations.unwrap_or(d.generations),
+            render_iterations: asked.render_iterations.unwrap_or(d.render_iterations),
+            ridge: asked.ridge.unwrap_or(d.ridge),
+            passive: asked.passive.unwrap_or(d.passive),
+            ..d
+        };
+        settings.check()?;
+        Ok(settings)
     }
 
     /// Generations and iterations the progress bar counts.

@@ -14,12 +14,11 @@
 //!
 //! `g_t = r_t J_tᵀ` within each series of correlated samples ([`LeastSquares::series`]), with
 //! the bandwidth `L` twice the first lag at which the series' residual autocorrelation
-//! reaches zero (at most a quarter of the series): a window as long as the misfit stays
-//! correlated, which a plug-in rule from the lag-1 correlation alone (Andrews 1991) can
-//! underestimate when white measurement noise lies over a slow misfit. Standard errors are
-//! `√C_ii`, correlations
-//! `C_ij / √(C_ii C_jj)`, and by the delta method the standard error of any
-//! function `g(x)` of them is `√(∇gᵀ C ∇g)`.
+//! reaches zero (searched up to a quarter of the series and 2000 samples): a window as long
+//! as the misfit stays correlated, which a plug-in rule from the lag-1 correlation alone
+//! (Andrews 1991) can underestimate when white measurement noise lies over a slow misfit.
+//! Standard errors are `√C_ii`, correlations `C_ij / √(C_ii C_jj)`, and by the delta method
+//! the standard error of any function `g(x)` of them is `√(∇gᵀ C ∇g)`.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -170,11 +169,16 @@ impl Uncertainty {
     }
 }
 
+/// The longest lag searched for the residuals' autocorrelation to reach zero: 10 s at 200 Hz
+/// (it bounds the search's cost on an hour-long trial).
+const MAX_LAG: usize = 2000;
+
 /// The bandwidth of a series of residuals `r`: twice the first lag `k ≥ 1` at which
-/// `Σ_t r_t r_{t+k} ≤ 0`, searched up to a quarter of the series (0 for a single sample).
+/// `Σ_t r_t r_{t+k} ≤ 0`, searched up to a quarter of the series and [`MAX_LAG`] (0 for a
+/// single sample).
 fn bandwidth(r: &[f64]) -> usize {
     let len = r.len();
-    let limit = (len / 4).max(1);
+    let limit = (len / 4).clamp(1, MAX_LAG);
     let zero = (1..=limit)
         .find(|&k| {
             r.iter()

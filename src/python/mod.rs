@@ -127,15 +127,8 @@ fn programme_of(argument: &str, value: &Bound<'_, PyAny>) -> PyResult<PulseTrain
         array(&format!("{argument} pulsewidth"), &pw)?,
     );
     let zeros = vec![0.0; time.len()];
-    let checked = crate::trial::Trial::from_arrays(time, zeros, Some(pw)).map_err(|e| {
-        let column = match e.column {
-            crate::trial::TIME => "time",
-            _ => "pulsewidth",
-        };
-        let at = e.index.map_or(String::new(), |i| format!("[{i}]"));
-        let reason = e.reason.replace(crate::trial::TIME, "time");
-        PyValueError::new_err(format!("{argument} {column}{at}: {reason}"))
-    })?;
+    let checked = crate::trial::Trial::from_arrays(time, zeros, Some(pw))
+        .map_err(|e| array_error(&format!("{argument} "), e))?;
     let pw = checked.pulsewidth_us.unwrap_or_default();
     Ok(PulseTrain::hold(&checked.time_s, &pw))
 }
@@ -244,7 +237,7 @@ impl Trial {
             array("angle", angle)?,
             pulsewidth.map(|p| array("pulsewidth", p)).transpose()?,
         )
-        .map_err(array_error)?;
+        .map_err(|e| array_error("", e))?;
         Ok(Self {
             trial,
             source: None,
@@ -302,8 +295,9 @@ impl Trial {
     }
 }
 
-/// An array error naming the Python argument.
-fn array_error(e: crate::trial::ArrayError) -> PyErr {
+/// An array error naming the Python argument: `prefix` (e.g. `"programme "`) and the column's
+/// argument, `time`, `angle` or `pulsewidth`.
+fn array_error(prefix: &str, e: crate::trial::ArrayError) -> PyErr {
     let argument = match e.column {
         crate::trial::TIME => "time",
         crate::trial::ANGLE => "angle",
@@ -311,7 +305,7 @@ fn array_error(e: crate::trial::ArrayError) -> PyErr {
     };
     let at = e.index.map_or(String::new(), |i| format!("[{i}]"));
     let reason = e.reason.replace(crate::trial::TIME, "time");
-    PyValueError::new_err(format!("{argument}{at}: {reason}"))
+    PyValueError::new_err(format!("{prefix}{argument}{at}: {reason}"))
 }
 
 /// Reads a trial file: CSV, OpenSim `.mot`/`.sto`, MATLAB `.mat` or C3D, with the import
@@ -425,9 +419,9 @@ fn fit_passive(
 
 /// Stage 2 (SPEC §3.6): the active moment fitted to a stimulated trial, on `model`'s stage 1.
 #[pyfunction]
-#[pyo3(signature = (trial, model, *, stimulation=None, pendulum=None, passive="refined",
+#[pyo3(signature = (trial, model, *, stimulation=None, pendulum=None, passive=None,
     activation="dynamic", optimizer="lm", seed=1, subject=None, urdf=None, generations=None,
-    population=None, render_iterations=None, progress=true))]
+    population=None, render_iterations=None, ridge=None, rules=None, progress=true))]
 #[allow(clippy::too_many_arguments)]
 fn fit_active(
     py: Python<'_>,
@@ -435,7 +429,7 @@ fn fit_active(
     model: &Model,
     stimulation: Option<&Bound<'_, PyAny>>,
     pendulum: Option<&Trial>,
-    passive: &str,
+    passive: Option<&str>,
     activation: &str,
     optimizer: &str,
     seed: u64,
@@ -444,6 +438,8 @@ fn fit_active(
     generations: Option<usize>,
     population: Option<usize>,
     render_iterations: Option<usize>,
+    ridge: Option<f64>,
+    rules: Option<&str>,
     progress: bool,
 ) -> PyResult<Model> {
     let (subject, leg) = (subject_of(subject)?, leg_of(urdf)?);
@@ -465,16 +461,19 @@ fn fit_active(
             format!("{data} (pulsewidth, held)"),
         ),
     };
-    let mut settings = Stage2Settings::defaults(
+    let asked = crate::model::Stage2Overrides {
+        rule_base: rules.map(|r| parse_name("rules", r)).transpose()?,
+        population,
+        generations,
+        render_iterations,
+        ridge,
+        passive: passive.map(|p| parse_name("passive", p)).transpose()?,
+    };
+    let kind = (
         parse_name("optimizer", optimizer)?,
         parse_name("activation", activation)?,
-        seed,
     );
-    settings.passive = parse_name("passive", passive)?;
-    settings.generations = generations.unwrap_or(settings.generations);
-    settings.population = population.unwrap_or(settings.population);
-    settings.render_iterations = render_iterations.unwrap_or(settings.render_iterations);
-    settings.check().map_err(to_py)?;
+    let settings = Stage2Settings::asked(kind, seed, &asked).map_err(to_py)?;
     let stage1 = &model.file;
     let pendulum = match (settings.passive, pendulum) {
         (crate::model::PassiveFit::Held, _) => None,

@@ -163,24 +163,21 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
         ActivationArg::Dynamic => ActivationMode::Dynamic,
         ActivationArg::Static => ActivationMode::Static,
     };
-    let mut settings = Stage2Settings::defaults(optimizer, activation, a.seed);
-    if let Some(r) = a.rules {
-        settings.rule_base = match r {
+    let asked = fesknee::model::Stage2Overrides {
+        rule_base: a.rules.map(|r| match r {
             RulesArg::Grid125 => RuleBase::Grid125,
             RulesArg::Full625 => RuleBase::Full625,
-        };
-    }
-    settings.population = a.population.unwrap_or(settings.population);
-    settings.generations = a.generations.unwrap_or(settings.generations);
-    settings.render_iterations = a.render_iterations.unwrap_or(settings.render_iterations);
-    settings.ridge = a.ridge.unwrap_or(settings.ridge);
-    if let Some(p) = a.passive {
-        settings.passive = match p {
+        }),
+        population: a.population,
+        generations: a.generations,
+        render_iterations: a.render_iterations,
+        ridge: a.ridge,
+        passive: a.passive.map(|p| match p {
             PassiveArg::Refined => PassiveFit::Refined,
             PassiveArg::Held => PassiveFit::Held,
-        };
-    }
-    settings.check()?;
+        }),
+    };
+    let settings = Stage2Settings::asked((optimizer, activation), a.seed, &asked)?;
     if a.pendulum.is_some() && settings.passive == PassiveFit::Held {
         bail!("--pendulum: only with --passive refined (a held passive model fits no pendulum)");
     }

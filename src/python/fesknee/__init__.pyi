@@ -70,7 +70,7 @@ def fit_active(
     *,
     stimulation: Optional[Programme] = None,
     pendulum: Optional[Trial] = None,
-    passive: str = "refined",
+    passive: Optional[str] = None,
     activation: str = "dynamic",
     optimizer: str = "lm",
     seed: int = 1,
@@ -79,6 +79,8 @@ def fit_active(
     generations: Optional[int] = None,
     population: Optional[int] = None,
     render_iterations: Optional[int] = None,
+    ridge: Optional[float] = None,
+    rules: Optional[str] = None,
     progress: bool = True,
 ) -> Model: ...
 def fit_session(
