@@ -715,9 +715,32 @@ pub enum ExportFormat {
     Mot,
 }
 
-/// A fit setting's error named by the flag that sets it (`population` → `--population`).
-pub fn in_cli_words(e: &fesknee::model::SettingError) -> String {
-    let flag = match e.setting {
+/// An error line in the CLI's words: the library names fit settings, import options,
+/// experiment settings and a control task by their fields (`population`, ``option `angle` ``,
+/// `rate_hz`, ``task `…` ``); the CLI names them by the flags that set them.
+pub fn in_cli_words(e: &anyhow::Error, mut line: String) -> String {
+    use fesknee::model::SettingError;
+    for setting in e.chain().filter_map(|c| c.downcast_ref::<SettingError>()) {
+        let flag = SettingError {
+            setting: setting_flag(setting.setting),
+            ..setting.clone()
+        };
+        line = line.replace(&setting.to_string(), &flag.to_string());
+    }
+    if e.chain().any(|c| c.is::<fesknee::import::ImportError>()) {
+        line = import_in_cli_words(&line);
+    }
+    if e.chain().any(|c| {
+        c.is::<fesknee::experiment::ExperimentError>() || c.is::<fesknee::control::TaskError>()
+    }) {
+        line = experiment_in_cli_words(&line);
+    }
+    line
+}
+
+/// The flag of a fit setting (`population` → `--population`).
+fn setting_flag(setting: &'static str) -> &'static str {
+    match setting {
         "dt_s" => "--dt",
         "search_dt_s" => "--search-dt",
         "substeps" => "--substeps",
@@ -728,17 +751,12 @@ pub fn in_cli_words(e: &fesknee::model::SettingError) -> String {
         "rule_base" => "--rules",
         "passive" => "--passive",
         other => other,
-    };
-    fesknee::model::SettingError {
-        setting: flag,
-        ..e.clone()
     }
-    .to_string()
 }
 
 /// An experiment's or a control task's error with its settings named by their flags
 /// (`rate_hz must` → `--rate must`, `` task `…` `` → `` --task `…` ``).
-pub fn experiment_in_cli_words(line: &str) -> String {
+fn experiment_in_cli_words(line: &str) -> String {
     [
         ("release_deg must", "--release-deg must"),
         ("duration_s must", "--duration must"),
@@ -752,7 +770,7 @@ pub fn experiment_in_cli_words(line: &str) -> String {
 
 /// A lab-file import error with its options named by their flags (``option `angle_from` `` →
 /// `--angle-from`): the library names them by their `ImportOptions` fields.
-pub fn import_in_cli_words(line: &str) -> String {
+fn import_in_cli_words(line: &str) -> String {
     [
         ("angle_from", "--angle-from"),
         ("flexion_positive", "--flexion-positive"),

@@ -17,7 +17,7 @@ use fesknee::experiment::{Fes, Goniometer, Pendulum};
 use fesknee::fuzzy::cases::parse_cases;
 use fesknee::fuzzy::table::describe;
 use fesknee::fuzzy::{Defuzz, Fis, fis_file};
-use fesknee::model::{ModelFile, SettingError};
+use fesknee::model::ModelFile;
 use fesknee::optim::Progress;
 use fesknee::optim::checkpoint::CheckpointError;
 use fesknee::scene::Scene;
@@ -38,18 +38,7 @@ fn main() -> std::process::ExitCode {
                     line = format!("{line}: {cause}");
                 }
             }
-            for setting in e.chain().filter_map(|c| c.downcast_ref::<SettingError>()) {
-                line = line.replace(&setting.to_string(), &args::in_cli_words(setting));
-            }
-            if e.chain().any(|c| c.is::<fesknee::import::ImportError>()) {
-                line = args::import_in_cli_words(&line);
-            }
-            if e.chain().any(|c| {
-                c.is::<fesknee::experiment::ExperimentError>()
-                    || c.is::<fesknee::control::TaskError>()
-            }) {
-                line = args::experiment_in_cli_words(&line);
-            }
+            let line = args::in_cli_words(&e, line);
             eprintln!("error: {line}");
             let interrupted = e.chain().any(|c| {
                 matches!(
@@ -567,10 +556,11 @@ fn cmd_calibrate(
     Ok(())
 }
 
-/// An output sample rate: (0, 10 kHz].
+/// An output sample rate: (0, 10 kHz], as `export` takes it.
 fn check_rate(rate: f64) -> Result<()> {
-    if !(rate > 0.0 && rate <= 10_000.0) {
-        bail!("--rate must be in (0, 10000] Hz, got {rate}");
+    let max = fesknee::export::MAX_RATE_HZ;
+    if !(rate > 0.0 && rate <= max) {
+        bail!("--rate must be in (0, {max}] Hz, got {rate}");
     }
     Ok(())
 }
