@@ -4,6 +4,7 @@
 //! offset are fitted, on the trial's first `S` seconds; the model then predicts the rest, and
 //! only the samples after `S` are scored.
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use super::stage2::ActiveProblem;
@@ -84,7 +85,7 @@ impl LeastSquares for Probe<'_> {
 
     fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
         let measured = &self.problem.evaluator.trial.angle_deg;
-        xs.iter()
+        xs.par_iter()
             .map(|x| {
                 let p = predict(self.problem, self.model, x[0], x[1])?;
                 Some(p.iter().zip(measured).map(|(p, m)| p - m).collect())

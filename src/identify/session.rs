@@ -30,6 +30,7 @@ use crate::optim::Observer;
 use crate::optim::checkpoint::CheckpointError;
 use crate::session::{Kind, Role, Session, SessionTrial};
 use crate::subject::Subject;
+use rayon::prelude::*;
 
 /// What keeps a session from being fitted or scored.
 #[derive(Debug, thiserror::Error)]
@@ -161,11 +162,15 @@ pub fn predict(
         (Some(f), Some(stage)) => Schedule::of(session).fitness_at_starts(stage, f, dt),
         _ => vec![1.0; session.trials.len()],
     };
-    session
+    // The trials in parallel; the first failing one in session order is the error.
+    let scored: Vec<(&SessionTrial, f64)> = session
         .trials
         .iter()
         .zip(fitness)
         .filter(|(t, _)| t.role != Role::History)
+        .collect();
+    let scored: Vec<Result<_, SessionFitError>> = scored
+        .into_par_iter()
         .map(|(t, f)| {
             let (v, predicted, offset) = predict_trial(model, t, (f, offsets), subject, leg)?;
             let score = TrialScore {
@@ -181,7 +186,8 @@ pub fn predict(
             };
             Ok((score, predicted))
         })
-        .collect()
+        .collect();
+    scored.into_iter().collect()
 }
 
 /// Fits `session`'s complete model. `progress(label, length)` gives each stage its observer.
