@@ -69,11 +69,11 @@ pub fn simulate_model(
             if !(r.is_finite() && r.abs() <= 180.0) {
                 return Err(ExportError::Release(r));
             }
-            let (Some(body), Some(passive)) = (&model.body, &model.passive) else {
+            let (Some(body), Some(passive)) = (&model.body, model.passive_model()) else {
                 return Err(ExportError::NoPassive);
             };
             let plant = EngineLeg::new(leg, body, r.to_radians(), 0.0, STEPPING)?;
-            let moments = MomentSet::new(vec![Box::new(passive.moment()?)]);
+            let moments = MomentSet::new(passive.moment()?.into_moments());
             (plant, moments, None, 12.0)
         }
         Motion::Programme(programme) => {

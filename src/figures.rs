@@ -273,11 +273,12 @@ pub fn convergence(
     )
 }
 
-/// The passive moment along the angle at several velocities, and along the velocity at
-/// several angles.
+/// A passive moment `moment(angle°, velocity °/s)` (Nm), named `what`, along the angle at
+/// several velocities, and along the velocity at several angles.
 pub fn passive_slices(
     path: &Path,
-    passive: &crate::moments::fuzzy::FuzzyPassive,
+    moment: &dyn Fn(f64, f64) -> f64,
+    what: &str,
 ) -> Result<(), FigureError> {
     let velocities = [-150.0, -75.0, 0.0, 75.0, 150.0];
     let angles = [-20.0, 0.0, 20.0, 40.0, 60.0];
@@ -291,7 +292,7 @@ pub fn passive_slices(
             points: (0..=120)
                 .map(|i| {
                     let a = -40.0 + i as f64;
-                    (a, passive.eval_deg(a, v))
+                    (a, moment(a, v))
                 })
                 .collect(),
         })
@@ -304,7 +305,7 @@ pub fn passive_slices(
             points: (0..=120)
                 .map(|i| {
                     let v = -300.0 + 5.0 * i as f64;
-                    (v, passive.eval_deg(a, v))
+                    (v, moment(a, v))
                 })
                 .collect(),
         })
@@ -312,12 +313,12 @@ pub fn passive_slices(
     two_panels(
         path,
         (
-            "passive moment along the angle",
+            &format!("{what} along the angle"),
             ("knee angle (deg)", "moment (Nm)"),
             &along_angle,
         ),
         (
-            "passive moment along the velocity",
+            &format!("{what} along the velocity"),
             ("velocity (deg/s)", "moment (Nm)"),
             &along_velocity,
         ),

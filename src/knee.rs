@@ -26,7 +26,8 @@ use crate::dynamics::RigidShankFoot;
 use crate::engine::{KneeActuator, KneeJoint, PluginError, apply_knees, settle_knees};
 use crate::model::{ModelError, ModelFile};
 use crate::moments::fatigue::Fatigued;
-use crate::moments::fuzzy::{FuzzyActive, FuzzyPassive};
+use crate::moments::fuzzy::FuzzyActive;
+use crate::moments::passive::PassiveMoment;
 use crate::moments::{KneeState, MomentSet};
 use crate::stimulation::MAX_PULSEWIDTH_US;
 use crate::subject::BodyParams;
@@ -67,7 +68,7 @@ pub enum KneeModelError {
 pub struct KneeModel {
     file: ModelFile,
     body: BodyParams,
-    passive: FuzzyPassive,
+    passive: PassiveMoment,
     active: FuzzyActive,
     rest: f64,
 }
@@ -83,7 +84,7 @@ impl KneeModel {
     pub fn from_file(file: ModelFile) -> Result<Self, KneeModelError> {
         let incomplete = || KneeModelError::Incomplete(file.subject.clone());
         let body = file.body.ok_or_else(incomplete)?;
-        let passive = file.passive.as_ref().ok_or_else(incomplete)?.moment()?;
+        let passive = file.passive_model().ok_or_else(incomplete)?.moment()?;
         let active = file
             .active
             .as_ref()
@@ -116,8 +117,9 @@ impl KneeModel {
         self.rest
     }
 
-    /// The fuzzy passive and active moments (the papers' parts, SPEC §3).
-    pub fn parts(&self) -> (&FuzzyPassive, &FuzzyActive) {
+    /// The passive moments (the papers' fuzzy part, SPEC §3.2, and stage 2's correction) and
+    /// the fuzzy active moment (SPEC §3.3).
+    pub fn parts(&self) -> (&PassiveMoment, &FuzzyActive) {
         (&self.passive, &self.active)
     }
 
@@ -138,7 +140,9 @@ impl KneeModel {
                 fitness,
             )),
         };
-        MomentSet::new(vec![Box::new(self.passive.clone()), active])
+        let mut moments = self.passive.clone().into_moments();
+        moments.push(active);
+        MomentSet::new(moments)
     }
 
     /// The shank–foot's mass properties for a rapier body in the shank's frame, its origin at

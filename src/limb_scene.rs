@@ -356,7 +356,7 @@ impl LimbScene {
                 message: format!("`{}`: {e}", j.name),
             })?;
             joint.set_state(&mut world, j.theta0, j.omega0);
-            let moments = MomentSet::new(j.moments.iter().map(Resolved::build).collect());
+            let moments = MomentSet::new(j.moments.iter().flat_map(Resolved::build).collect());
             actuators.push(KneeActuator::new(joint, moments));
         }
         Ok(LimbWorld {

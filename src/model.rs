@@ -9,6 +9,8 @@ use serde::{Deserialize, Serialize};
 use crate::moments::activation::Activation;
 use crate::moments::fatigue::Fatigue;
 use crate::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
+use crate::moments::passive::Passive;
+use crate::moments::table::MomentTable;
 use crate::subject::{BodyParams, Segments, Subject};
 
 #[derive(Debug, thiserror::Error)]
@@ -58,9 +60,15 @@ pub struct ModelFile {
     /// Identified inertia parameters (SPEC §2.1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub body: Option<BodyParams>,
-    /// Fuzzy passive viscoelasticity (SPEC §3.2).
+    /// Fuzzy passive viscoelasticity (SPEC §3.2), as stage 1 identified it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub passive: Option<PassiveModel>,
+    /// Stage 2's correction of the passive moment (project extension, not in the papers): what
+    /// the FES trials showed of it where the pendulum did not reach, a moment of its own
+    /// (`passive_correction`) beside `passive`'s. Absent unless stage 2 refined the passive
+    /// model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub passive_correction: Option<MomentTable>,
     /// Fuzzy active properties (SPEC §3.3).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub active: Option<ActiveModel>,
@@ -73,12 +81,10 @@ pub struct ModelFile {
     /// fresh (fitness 1) unless told the fitness at its start.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fatigue: Option<Fatigue>,
-    /// How stage 1 produced `body` and `passive` (a refined `passive` is stage 1's fuzzy
-    /// model with stage 2's correction): settings, seed, MSE, history.
+    /// How stage 1 produced `body` and `passive`: settings, seed, MSE, history.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stage1: Option<Stage1Fit>,
-    /// How stage 2 produced `active`, `activation` and (when refined) the passive model's
-    /// correction.
+    /// How stage 2 produced `active`, `activation` and (when refined) `passive_correction`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stage2: Option<Stage2Fit>,
     /// A session fit: its file and every trial's score under this model.
@@ -87,6 +93,14 @@ pub struct ModelFile {
 }
 
 impl ModelFile {
+    /// The passive model with its correction, if the file has a passive part.
+    pub fn passive_model(&self) -> Option<Passive> {
+        Some(Passive {
+            fuzzy: self.passive.clone()?,
+            correction: self.passive_correction.clone(),
+        })
+    }
+
     /// Refuses a subject whose segment lengths differ from those the model was identified
     /// with (files without the record pass).
     pub fn check_subject(&self, subject: &Subject) -> Result<(), ModelError> {
@@ -128,10 +142,12 @@ impl ModelFile {
     /// Parses a model file's JSON and checks every field ([`ModelFile::validate`]); `path`
     /// labels errors.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ModelError> {
-        let model: Self = serde_json::from_str(text).map_err(|e| ModelError::Parse {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        let model: Self = serde_json::from_str(text)
+            .or_else(|e| moved_correction(text).ok_or(e))
+            .map_err(|e| ModelError::Parse {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })?;
         model
             .validate()
             .map_err(|(field, message)| ModelError::Invalid {
@@ -145,7 +161,7 @@ impl ModelFile {
     /// Every part checked as a subject file is (SPEC §5): numbers finite, physical ones
     /// positive and within the physiological ranges of [`SEGMENTS`], [`BODY`] and
     /// [`ACTIVATION`], every table of its size; the error is the
-    /// field (`body.m1`, `passive.correction`, …) and what it must be. One function per part.
+    /// field (`body.m1`, `passive_correction`, …) and what it must be. One function per part.
     pub fn validate(&self) -> Result<(), (String, String)> {
         if let Some(s) = &self.segments {
             validate_segments(s)?;
@@ -155,6 +171,11 @@ impl ModelFile {
         }
         if let Some(p) = &self.passive {
             validate_passive(p)?;
+        }
+        if let Some(table) = &self.passive_correction {
+            table
+                .validate()
+                .map_err(|e| ("passive_correction".into(), e))?;
         }
         if let Some(a) = &self.activation {
             validate_activation(a)?;
@@ -293,15 +314,25 @@ fn validate_body(b: &BodyParams, segments: Option<&Segments>) -> Result<(), (Str
     Ok(())
 }
 
+/// A file written before stage 2's correction became a moment of its own (it was
+/// `passive.correction`), read with the table moved to `passive_correction`; `None` if that
+/// does not read either.
+fn moved_correction(text: &str) -> Option<ModelFile> {
+    let mut value: serde_json::Value = serde_json::from_str(text).ok()?;
+    let table = value
+        .get_mut("passive")?
+        .as_object_mut()?
+        .remove("correction")?;
+    value
+        .as_object_mut()?
+        .insert("passive_correction".into(), table);
+    serde_json::from_value(value).ok()
+}
+
 /// The fuzzy system (five terms a variable, 25 weights in [0, 1], positive scaling factors,
-/// valid membership functions) and the correction table.
+/// valid membership functions).
 fn validate_passive(p: &PassiveModel) -> Result<(), (String, String)> {
     p.fis().map_err(|e| ("passive".into(), e.to_string()))?;
-    if let Some(table) = &p.correction {
-        table
-            .validate()
-            .map_err(|e| ("passive.correction".into(), e))?;
-    }
     Ok(())
 }
 

@@ -18,6 +18,7 @@ use crate::identify::stage2::{
 use crate::identify::validate::{Validation, predict_fes, predict_passive};
 use crate::identify::{Evaluator, TrialSeries};
 use crate::model::Stage2Settings;
+use crate::moments::passive::Passive;
 use crate::optim::Observer;
 use crate::stimulation::PulseTrain;
 use crate::subject::{BodyParams, Subject};
@@ -233,8 +234,9 @@ impl Pipeline {
             stepping,
         )?;
         let evaluator_train = problem.evaluator.clone();
+        let stage1_passive = Passive::uncorrected(candidate.passive.clone());
         let (validation, valid_predicted) =
-            predict_passive(&evaluator, &candidate.body, &candidate.passive)
+            predict_passive(&evaluator, &candidate.body, &stage1_passive)
                 .context("the fitted model does not simulate the validation trial")?;
 
         // Stage 2: each requested fit, validated on the ×1.1 trial.
@@ -269,10 +271,9 @@ impl Pipeline {
             drop(observer);
             let model = result.model(&stage1_model);
             let passive = model
-                .passive
-                .as_ref()
+                .passive_model()
                 .context("the complete model has no passive part")?;
-            let problem = problem.refined(passive)?;
+            let problem = problem.refined(&passive)?;
             let pendulum_validation = match &result.passive {
                 Some(passive) => Some(
                     predict_passive(&evaluator, &candidate.body, passive)
@@ -342,7 +343,7 @@ impl Pipeline {
             markdown.push_str(&session_report(&scores));
         }
         let train_predicted =
-            stage1::pendulum_leg(&candidate.body, &candidate.passive, candidate.release_deg)
+            stage1::pendulum_leg(&candidate.body, &stage1_passive, candidate.release_deg)
                 .and_then(|leg| problem.evaluator.predict(leg))
                 .context("the fitted model does not simulate its training trial")?;
         let figures = Figures {
@@ -601,11 +602,30 @@ impl Figures<'_> {
             "convergence.svg",
             "best MSE against evaluations, stage 1 and stage 2",
         );
-        figures::passive_slices(&dir.join("passive.svg"), &self.passive.moment()?)?;
+        let fuzzy = self.passive.moment()?;
+        figures::passive_slices(
+            &dir.join("passive.svg"),
+            &|a, v| fuzzy.eval_deg(a, v),
+            "fuzzy passive moment",
+        )?;
         add(
             "passive.svg",
-            "the identified fuzzy passive moment, as slices",
+            "the fuzzy passive moment stage 1 identified, as slices",
         );
+        if let Some(table) = self
+            .complete
+            .and_then(|r| r.passive.as_ref()?.correction.as_ref())
+        {
+            figures::passive_slices(
+                &dir.join("passive-correction.svg"),
+                &|a, v| table.eval_deg(a, v),
+                "passive correction",
+            )?;
+            add(
+                "passive-correction.svg",
+                "stage 2's correction of the passive moment, added to the fuzzy one in `model.json` (`passive_correction`), as slices",
+            );
+        }
         if let Some(r) = self.complete {
             figures::active_slices(
                 &dir.join("active.svg"),

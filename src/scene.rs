@@ -25,7 +25,8 @@ use crate::fuzzy::FisError;
 use crate::model::{MIN_DT_S, ModelError, ModelFile};
 use crate::moments::activation::Activation;
 use crate::moments::fatigue::{Fatigue, Fatigued};
-use crate::moments::fuzzy::{ActiveModel, PassiveModel};
+use crate::moments::fuzzy::ActiveModel;
+use crate::moments::passive::Passive;
 use crate::moments::reference::{ActiveReference, PassiveReference};
 use crate::moments::{ConstantMoment, KneeMoment, MomentSet, SpringDamper};
 use crate::sim::{Backend, MAX_DURATION_S, build_plant};
@@ -78,7 +79,8 @@ pub enum MomentSpec {
     PassiveReference,
     /// The subject's reference active plant (SPEC §4.2; `[active_reference]` of the subject).
     ActiveReference,
-    /// The fuzzy passive model of a model file (SPEC §3.2).
+    /// The fuzzy passive model of a model file (SPEC §3.2) and, if the file has one, stage 2's
+    /// correction beside it: the moments `fuzzy_passive` and `passive_correction`.
     FuzzyPassive { model: PathBuf },
     /// The fuzzy active model of a model file (SPEC §3.3).
     FuzzyActive { model: PathBuf },
@@ -91,20 +93,24 @@ pub(crate) enum Resolved {
     Constant(ConstantMoment),
     PassiveReference(PassiveReference),
     ActiveReference(ActiveReference),
-    FuzzyPassive(PassiveModel),
+    FuzzyPassive(Passive),
     /// The active model, its activation stage and the muscle's fatigue (fresh at the start).
     FuzzyActive(ActiveModel, Option<Activation>, Option<Fatigue>),
 }
 
 impl Resolved {
-    pub(crate) fn build(&self) -> Box<dyn KneeMoment> {
-        match self {
+    /// The moment, or for a fuzzy passive model its moments (the correction's too).
+    pub(crate) fn build(&self) -> Vec<Box<dyn KneeMoment>> {
+        let one: Box<dyn KneeMoment> = match self {
             Resolved::SpringDamper(m) => Box::new(*m),
             Resolved::Constant(m) => Box::new(*m),
             Resolved::PassiveReference(m) => Box::new(*m),
             Resolved::ActiveReference(m) => Box::new(m.plant()),
             Resolved::FuzzyPassive(m) => {
-                Box::new(m.moment().expect("checked when the scene loaded"))
+                return m
+                    .moment()
+                    .expect("checked when the scene loaded")
+                    .into_moments();
             }
             Resolved::FuzzyActive(m, a, f) => {
                 let active = m
@@ -115,7 +121,8 @@ impl Resolved {
                     None => Box::new(active),
                 }
             }
-        }
+        };
+        vec![one]
     }
 }
 
@@ -258,7 +265,7 @@ impl Scene {
     }
 
     pub fn moments(&self) -> MomentSet {
-        MomentSet::new(self.resolved.iter().map(Resolved::build).collect())
+        MomentSet::new(self.resolved.iter().flat_map(Resolved::build).collect())
     }
 
     /// Pulsewidth at time `t` (0 when unstimulated).
@@ -421,7 +428,7 @@ pub(crate) fn resolve(
         MomentSpec::FuzzyPassive { model: p } => {
             let file = model(p)?;
             let passive = file
-                .passive
+                .passive_model()
                 .ok_or_else(|| invalid(format!("{} has no passive model", p.display())))?;
             passive.moment().map_err(fuzzy(p))?;
             return Ok((Resolved::FuzzyPassive(passive), file.body));

@@ -17,7 +17,8 @@ use crate::dynamics::RigidShankFoot;
 use crate::model::ModelFile;
 use crate::moments::activation::{Activation, DelayedLag};
 use crate::moments::fatigue::Fatigue;
-use crate::moments::fuzzy::{FuzzyActive, FuzzyPassive};
+use crate::moments::fuzzy::FuzzyActive;
+use crate::moments::passive::PassiveMoment;
 use crate::stimulation::{MAX_PULSEWIDTH_US, PULSE_RATE_HZ, PulseTrain};
 
 use super::{ControlError, Task};
@@ -57,7 +58,7 @@ impl FitnessPredictor {
 /// The feedforward pulsewidth of a task on an identified model.
 pub struct FeedForward {
     body: RigidShankFoot,
-    passive: FuzzyPassive,
+    passive: PassiveMoment,
     active: FuzzyActive,
     task: Task,
     /// The muscle's fitness now: 1, or a calibration's; a model that tires predicts it.

@@ -32,7 +32,8 @@ use crate::experiment::{ExperimentError, passive_equilibrium, tiring_moments};
 use crate::knee::KneeModel;
 use crate::model::ModelFile;
 use crate::moments::MomentSet;
-use crate::moments::fuzzy::{FuzzyActive, FuzzyPassive};
+use crate::moments::fuzzy::FuzzyActive;
+use crate::moments::passive::PassiveMoment;
 use crate::moments::reference::Fatigue;
 use crate::sim::Diverged;
 use crate::stimulation::{PULSE_RATE_HZ, PulseTrain, deliverable};
@@ -63,7 +64,7 @@ pub struct Plant {
 /// The parts of a complete model: body, passive and active moment.
 pub(crate) fn complete_parts(
     model: &ModelFile,
-) -> Result<(BodyParams, FuzzyPassive, FuzzyActive), ControlError> {
+) -> Result<(BodyParams, PassiveMoment, FuzzyActive), ControlError> {
     let knee = KneeModel::from_file(model.clone())?;
     let (passive, active) = knee.parts();
     Ok((*knee.body(), passive.clone(), active.clone()))

@@ -16,7 +16,8 @@ use crate::fuzzy::{Inference, Mf};
 use crate::model::{ActivationMode, ActiveOptimizer, ModelFile, Stage2Settings};
 use crate::moments::MomentSet;
 use crate::moments::activation::Activation;
-use crate::moments::fuzzy::{ActiveModel, PassiveModel, RuleBase};
+use crate::moments::fuzzy::{ActiveModel, RuleBase};
+use crate::moments::passive::Passive;
 use crate::optim::checkpoint::CheckpointError;
 use crate::optim::problem::mean_square;
 use crate::optim::{Gene, LeastSquares, MultiProblem};
@@ -61,7 +62,7 @@ pub enum Stage2Error {
 pub struct ActiveProblem {
     pub evaluator: Evaluator,
     pub body: BodyParams,
-    pub passive: PassiveModel,
+    pub passive: Passive,
     /// The model's rest angle (rad).
     pub rest: f64,
     /// Where the leg starts and how the sensor reads it.
@@ -102,7 +103,7 @@ impl ActiveProblem {
         model: &ModelFile,
         settings: &Stage2Settings,
     ) -> Result<Self, Stage2Error> {
-        let (Some(body), Some(passive)) = (model.body, model.passive.clone()) else {
+        let (Some(body), Some(passive)) = (model.body, model.passive_model()) else {
             return Err(Stage2Error::NoStage1(model.subject.clone()));
         };
         model.check_subject(subject)?;
@@ -181,7 +182,7 @@ impl ActiveProblem {
     }
 
     /// The same problem with another passive model (a refined one): its own rest angle.
-    pub fn refined(&self, passive: &PassiveModel) -> Result<Self, Stage2Error> {
+    pub fn refined(&self, passive: &Passive) -> Result<Self, Stage2Error> {
         let rest =
             rest_of(&self.body, passive, &self.evaluator.trial)?.ok_or(Stage2Error::NoRest)?;
         Ok(Self {
@@ -280,10 +281,11 @@ impl ActiveProblem {
     /// `passive` is invalid or gravity and it never balance.
     pub fn leg_with(
         &self,
-        passive: &PassiveModel,
+        passive: &Passive,
         active: Box<dyn crate::moments::KneeMoment>,
     ) -> Option<LegSetup> {
-        let moment = passive.moment().ok()?;
+        let mut moments = passive.moment().ok()?.into_moments();
+        moments.push(active);
         let theta0 = match self.start {
             Start::MeasuredRest { measured_deg } => measured_deg.to_radians(),
             _ if *passive == self.passive => self.rest,
@@ -291,7 +293,7 @@ impl ActiveProblem {
         };
         Some(LegSetup {
             body: self.body,
-            moments: MomentSet::new(vec![Box::new(moment), active]),
+            moments: MomentSet::new(moments),
             theta0,
             omega0: 0.0,
         })
@@ -578,7 +580,7 @@ impl MultiProblem for ActiveProblem {
 /// gravity and the passive moment balance; `Ok(None)` if they never do.
 fn rest_of(
     body: &BodyParams,
-    passive: &PassiveModel,
+    passive: &Passive,
     trial: &TrialSeries,
 ) -> Result<Option<f64>, crate::fuzzy::FisError> {
     let moment = passive.moment()?;

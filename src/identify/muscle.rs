@@ -30,7 +30,8 @@ use crate::engine::{LegSetup, Stepping};
 use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
 use crate::moments::activation::Activation;
 use crate::moments::fatigue::{self, Fatigue, Fatigued};
-use crate::moments::fuzzy::{ActiveModel, PassiveModel};
+use crate::moments::fuzzy::ActiveModel;
+use crate::moments::passive::Passive;
 use crate::moments::table::{ActivatedTable, MomentTable};
 use crate::optim::Problem;
 use crate::optim::problem::MeanSquare;
@@ -151,7 +152,7 @@ pub struct MuscleCandidate {
     pub activation: Option<Activation>,
     /// The fitness parameters, in a session fit with fatigue.
     pub fatigue: Option<Fatigue>,
-    pub passive: PassiveModel,
+    pub passive: Passive,
     /// The pendulum's release (deg) when the passive model is refined.
     pub release_deg: Option<f64>,
 }
@@ -511,7 +512,7 @@ impl<'a> MuscleProblem<'a> {
 
     /// The passive model (stage 1's, corrected when refined) and pendulum release of a gene
     /// vector.
-    fn passive(&self, x: &[f64]) -> (PassiveModel, Option<f64>) {
+    fn passive(&self, x: &[f64]) -> (Passive, Option<f64>) {
         let mut passive = self.problem.passive.clone();
         if !self.refine {
             return (passive, None);
@@ -627,8 +628,7 @@ impl LeastSquares for MuscleProblem<'_> {
     /// Each candidate's residuals: every FES trial's (times its weight) in order, then the
     /// pendulum's.
     fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
-        let candidates: Vec<(PassiveModel, Option<f64>)> =
-            xs.iter().map(|x| self.passive(x)).collect();
+        let candidates: Vec<(Passive, Option<f64>)> = xs.iter().map(|x| self.passive(x)).collect();
         let fitness: Vec<Vec<f64>> = xs.iter().map(|x| self.start_fitness(x)).collect();
         let fes = || {
             let per_trial: Vec<TrialResiduals> = self

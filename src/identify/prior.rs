@@ -17,7 +17,7 @@ use nalgebra::{DMatrix, DVector};
 use super::TrialSeries;
 use crate::dynamics::RigidShankFoot;
 use crate::moments::activation::Activation;
-use crate::moments::fuzzy::FuzzyPassive;
+use crate::moments::passive::PassiveMoment;
 use crate::moments::table::bilinear;
 use crate::stimulation::PulseTrain;
 use crate::subject::BodyParams;
@@ -57,7 +57,7 @@ pub fn derivatives(trial: &TrialSeries) -> Vec<[f64; 3]> {
 }
 
 /// The active moment (Nm) the knee needed at each sample: `I_k θ̈ − M_g(θ) − M_p(θ, θ̇)`.
-pub fn required_moment(body: &BodyParams, passive: &FuzzyPassive, d: &[[f64; 3]]) -> Vec<f64> {
+pub fn required_moment(body: &BodyParams, passive: &PassiveMoment, d: &[[f64; 3]]) -> Vec<f64> {
     let rigid = RigidShankFoot::new(*body);
     d.iter()
         .map(|&[theta, omega, alpha]| {

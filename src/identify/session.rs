@@ -106,7 +106,7 @@ pub fn predict_trial(
             Ok((v, predicted, offset))
         }
         _ => {
-            let (Some(body), Some(passive)) = (&model.body, &model.passive) else {
+            let (Some(body), Some(passive)) = (&model.body, model.passive_model()) else {
                 return Err(SessionFitError::Incomplete(
                     model.subject.clone(),
                     "body and passive part",
@@ -126,7 +126,7 @@ pub fn predict_trial(
                 crate::sim::Backend::Rapier,
                 stepping,
             )?;
-            let (v, predicted) = predict_passive(&evaluator, body, passive).ok_or_else(failed)?;
+            let (v, predicted) = predict_passive(&evaluator, body, &passive).ok_or_else(failed)?;
             Ok((v, predicted, None))
         }
     }
@@ -321,7 +321,8 @@ pub fn fit(
     }
     drop(observer);
     let mut model = ModelFile {
-        passive: Some(candidate.passive.clone()),
+        passive: Some(candidate.passive.fuzzy.clone()),
+        passive_correction: candidate.passive.correction.clone(),
         active: Some(candidate.active.clone()),
         activation: candidate.activation,
         fatigue: candidate.fatigue,

@@ -13,6 +13,7 @@ use crate::model::ModelFile;
 pub use crate::model::{LM_ITERATIONS, Optimizer, SEARCH_DT_S, Stage1Fit, Stage1Settings};
 use crate::moments::MomentSet;
 use crate::moments::fuzzy::{MfShape, PassiveModel};
+use crate::moments::passive::Passive;
 use crate::optim::checkpoint::{CheckpointError, polish_path};
 use crate::optim::{
     Anchored, CmaConfig, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, Outcome, Problem,
@@ -28,16 +29,12 @@ pub const RELEASE_WINDOW_DEG: f64 = 3.0;
 /// Output scales (Nm) tried for the start, spanning SPEC §5's range [1, 50].
 pub const S3_CANDIDATES: [f64; 9] = [1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 20.0, 35.0, 50.0];
 
-/// The leg of a pendulum test: released at rest from `release_deg`, the passive model as its
-/// only moment; `None` if the model is invalid.
-pub fn pendulum_leg(
-    body: &BodyParams,
-    passive: &PassiveModel,
-    release_deg: f64,
-) -> Option<LegSetup> {
+/// The leg of a pendulum test: released at rest from `release_deg`, the passive moments its
+/// only ones; `None` if the model is invalid.
+pub fn pendulum_leg(body: &BodyParams, passive: &Passive, release_deg: f64) -> Option<LegSetup> {
     Some(LegSetup {
         body: *body,
-        moments: MomentSet::new(vec![Box::new(passive.moment().ok()?)]),
+        moments: MomentSet::new(passive.moment().ok()?.into_moments()),
         theta0: release_deg.to_radians(),
         omega0: 0.0,
     })
@@ -187,7 +184,11 @@ impl LeastSquares for PassiveProblem {
             xs.iter()
                 .map(|x| {
                     let c = self.decode(x);
-                    pendulum_leg(&c.body, &c.passive, c.release_deg)
+                    pendulum_leg(
+                        &c.body,
+                        &Passive::uncorrected(c.passive.clone()),
+                        c.release_deg,
+                    )
                 })
                 .collect(),
         )

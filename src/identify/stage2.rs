@@ -10,7 +10,8 @@ pub use super::muscle::PendulumTrial;
 pub use crate::model::{ActivationMode, ActiveOptimizer, Pruning, Stage2Fit, Stage2Settings};
 use crate::model::{ModelFile, PassiveFit};
 use crate::moments::activation::Activation;
-use crate::moments::fuzzy::{ActiveModel, PassiveModel};
+use crate::moments::fuzzy::ActiveModel;
+use crate::moments::passive::Passive;
 use crate::optim::checkpoint::CheckpointError;
 use crate::optim::problem::mean_square;
 use crate::optim::{GaConfig, MeanSquare, MogaConfig, Observer};
@@ -21,16 +22,18 @@ pub struct Stage2Result {
     pub active: ActiveModel,
     pub activation: Option<Activation>,
     /// The refined passive model (stage 1's with a correction), if it was refined.
-    pub passive: Option<PassiveModel>,
+    pub passive: Option<Passive>,
     pub fit: Stage2Fit,
 }
 
 impl Stage2Result {
-    /// The complete model: `stage1`'s body and (unless refined) passive part with this
-    /// active part.
+    /// The complete model: `stage1`'s body and passive part (with its correction, if held)
+    /// with this active part; a refined fit's passive model and correction replace stage 1's.
     pub fn model(&self, stage1: &ModelFile) -> ModelFile {
+        let passive = self.passive.clone().or_else(|| stage1.passive_model());
         ModelFile {
-            passive: self.passive.clone().or_else(|| stage1.passive.clone()),
+            passive: passive.as_ref().map(|p| p.fuzzy.clone()),
+            passive_correction: passive.and_then(|p| p.correction),
             active: Some(self.active.clone()),
             activation: self.activation,
             stage2: Some(self.fit.clone()),
@@ -61,10 +64,8 @@ pub fn fit(
             let problem = if settings.passive == PassiveFit::Refined
                 && problem.passive.correction.is_some()
             {
-                uncorrected = problem.refined(&PassiveModel {
-                    correction: None,
-                    ..problem.passive.clone()
-                })?;
+                uncorrected =
+                    problem.refined(&Passive::uncorrected(problem.passive.fuzzy.clone()))?;
                 &uncorrected
             } else {
                 problem

@@ -35,7 +35,7 @@ pub struct Validation {
 pub fn validate_passive(
     evaluator: &Evaluator,
     body: &crate::subject::BodyParams,
-    passive: &crate::moments::fuzzy::PassiveModel,
+    passive: &crate::moments::passive::Passive,
 ) -> Option<Validation> {
     predict_passive(evaluator, body, passive).map(|(v, _)| v)
 }
@@ -44,7 +44,7 @@ pub fn validate_passive(
 pub fn predict_passive(
     evaluator: &Evaluator,
     body: &crate::subject::BodyParams,
-    passive: &crate::moments::fuzzy::PassiveModel,
+    passive: &crate::moments::passive::Passive,
 ) -> Option<(Validation, Vec<f64>)> {
     let a0 = evaluator.trial.angle_deg[0];
     let (mut lo, mut hi) = (a0 - RELEASE_WINDOW_DEG, a0 + RELEASE_WINDOW_DEG);
@@ -190,7 +190,8 @@ pub fn predict_model(
         // A muscle that tires starts the trial fresh.
         return predict_complete(&problem, file, 1.0).ok_or(ValidateError::Failed);
     }
-    let (Some(body), Some(passive), Some(fit)) = (&file.body, &file.passive, &file.stage1) else {
+    let (Some(body), Some(passive), Some(fit)) = (&file.body, file.passive_model(), &file.stage1)
+    else {
         return Err(ValidateError::NoStage1(file.subject.clone()));
     };
     file.check_subject(subject)?;
@@ -201,5 +202,5 @@ pub fn predict_model(
         fit.settings.dynamics,
         fit.settings.stepping(),
     )?;
-    predict_passive(&evaluator, body, passive).ok_or(ValidateError::Failed)
+    predict_passive(&evaluator, body, &passive).ok_or(ValidateError::Failed)
 }

@@ -6,6 +6,7 @@
 pub mod activation;
 pub mod fatigue;
 pub mod fuzzy;
+pub mod passive;
 pub mod reference;
 mod simple;
 pub mod table;

@@ -319,6 +319,10 @@ fn pipeline_writes_everything_to_one_folder() {
     let model = fesknee::model::ModelFile::load(&dir.join("model.json")).unwrap();
     assert!(model.body.is_some() && model.passive.is_some() && model.active.is_some());
     assert!(model.activation.is_some());
+    assert!(
+        model.passive_correction.is_some(),
+        "stage 2 refines by default"
+    );
     assert!(model.stage2.as_ref().is_some_and(|f| f.mse.is_finite()));
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(
@@ -340,6 +344,7 @@ fn pipeline_writes_everything_to_one_folder() {
             "fes-validation.svg",
             "convergence.svg",
             "passive.svg",
+            "passive-correction.svg",
             "active.svg"
         ]
     );

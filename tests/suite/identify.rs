@@ -10,6 +10,7 @@ use fesknee::identify::stage1::{self, Candidate, Optimizer, PassiveProblem, Stag
 use fesknee::identify::validate::validate_passive;
 use fesknee::identify::{Evaluator, TrialSeries};
 use fesknee::moments::fuzzy::{MfShape, PassiveModel};
+use fesknee::moments::passive::Passive;
 use fesknee::optim::{GenerationStats, LeastSquares};
 use fesknee::sim::Backend;
 use fesknee::subject::{BodyParams, Subject};
@@ -62,7 +63,7 @@ fn known_trial() -> TrialSeries {
     };
     let eval = Evaluator::new(placeholder, &subject(), leg(), Backend::Rigid, STEP).unwrap();
     let angles = eval
-        .predict(stage1::pendulum_leg(&truth_body(), &known(), 70.0).unwrap())
+        .predict(stage1::pendulum_leg(&truth_body(), &Passive::uncorrected(known()), 70.0).unwrap())
         .unwrap();
     TrialSeries {
         time_s: times,
@@ -146,7 +147,7 @@ fn recovers_a_known_passive_model_on_a_small_budget() {
     };
     let eval = Evaluator::new(placeholder, &s, leg(), Backend::Rigid, STEP).unwrap();
     let truth55 = eval
-        .predict(stage1::pendulum_leg(&truth_body(), &known(), 55.0).unwrap())
+        .predict(stage1::pendulum_leg(&truth_body(), &Passive::uncorrected(known()), 55.0).unwrap())
         .unwrap();
     let eval = Evaluator::new(
         TrialSeries {
@@ -159,7 +160,7 @@ fn recovers_a_known_passive_model_on_a_small_budget() {
         STEP,
     )
     .unwrap();
-    let v = validate_passive(&eval, &c.body, &c.passive).unwrap();
+    let v = validate_passive(&eval, &c.body, &Passive::uncorrected(c.passive.clone())).unwrap();
     println!(
         "validation on 55°: MSE {:.3}, max error {:.2}°",
         v.mse, v.max_error_deg
@@ -225,7 +226,8 @@ fn batched_rapier_legs_equal_legs_alone_bit_for_bit_on_one_or_two_threads() {
                 };
                 let mut model = known();
                 model.s_moment = 3.0 + i as f64;
-                let mut leg = stage1::pendulum_leg(&body, &model, 40.0 + 3.0 * i as f64).unwrap();
+                let passive = Passive::uncorrected(model.clone());
+                let mut leg = stage1::pendulum_leg(&body, &passive, 40.0 + 3.0 * i as f64).unwrap();
                 if i == 3 {
                     leg.moments = fesknee::moments::MomentSet::new(vec![Box::new(
                         crate::common::FailsAt(1.0),

@@ -67,13 +67,13 @@ fn a_complete_model_loads_and_every_bad_field_is_named_with_its_range() {
         ),
         (
             Box::new(|v| {
-                v["passive"]["correction"] = json!({
+                v["passive_correction"] = json!({
                     "angle_deg": [0, 10],
                     "velocity_deg_s": [-50, 50],
                     "moment_nm": [0, 0, 0],
                 })
             }),
-            "m.json: field `passive.correction`: moment_nm: 4 values (angle nodes × velocity \
+            "m.json: field `passive_correction`: moment_nm: 4 values (angle nodes × velocity \
              nodes) expected, got 3",
         ),
         (
@@ -120,4 +120,56 @@ fn a_fit_record_with_an_impossible_mse_or_angle_is_refused() {
         with(1.9, 400.0).unwrap_err(),
         "m.json: field `stage1.release_deg`: must be within ±180°, got 400"
     );
+}
+
+#[test]
+fn the_passive_correction_is_its_own_moment_and_old_files_keep_theirs() {
+    use fesknee::knee::KneeModel;
+    use fesknee::moments::KneeState;
+    let table = json!({
+        "angle_deg": [-90, 90],
+        "velocity_deg_s": [-500, 500],
+        "moment_nm": [0.5, 0.5, 0.5, 0.5],
+    });
+    // A file of before: the table inside the passive part is read as `passive_correction`.
+    let old = parse_edited(|v| v["passive"]["correction"] = table.clone()).unwrap();
+    let new = parse_edited(|v| v["passive_correction"] = table.clone()).unwrap();
+    assert_eq!(old, new);
+    assert_eq!(
+        serde_json::to_value(&new).unwrap()["passive_correction"]["moment_nm"],
+        json!([0.5, 0.5, 0.5, 0.5])
+    );
+    assert!(
+        serde_json::to_value(&new).unwrap()["passive"]
+            .get("correction")
+            .is_none()
+    );
+    // An old file's bad table is named where it now lives.
+    let err = parse_edited(|v| {
+        v["passive"]["correction"] = json!({
+            "angle_deg": [0, 10], "velocity_deg_s": [-50, 50], "moment_nm": [0, 0, 0]
+        })
+    })
+    .unwrap_err();
+    assert!(err.contains("passive_correction"), "{err}");
+    // The knee's moments: the fuzzy one, the constant +0.5 Nm correction under its own name,
+    // then the active one; the sum is their sum.
+    let knee = KneeModel::from_file(new).unwrap();
+    let plain = KneeModel::from_file(complete_model()).unwrap();
+    let moments = knee.moments();
+    assert_eq!(
+        moments.names(),
+        ["fuzzy_passive", "passive_correction", "fuzzy_active"]
+    );
+    let s = KneeState {
+        theta: 0.3,
+        omega: -0.5,
+        ..Default::default()
+    };
+    let mut each = Vec::new();
+    moments.each(&s, &mut each);
+    assert_eq!(each[1], 0.5);
+    assert!((moments.total(&s) - plain.moments().total(&s) - 0.5).abs() < 1e-12);
+    // The extending correction raises the rest angle.
+    assert!(knee.rest_angle() > plain.rest_angle());
 }

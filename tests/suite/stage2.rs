@@ -14,6 +14,7 @@ use fesknee::identify::stage1::pendulum_leg;
 use fesknee::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem};
 use fesknee::model::{ModelFile, PassiveFit, Stage2Settings};
 use fesknee::moments::fuzzy::{MfShape, PassiveModel, RuleBase};
+use fesknee::moments::passive::Passive;
 use fesknee::moments::table::MomentTable;
 use fesknee::optim::GenerationStats;
 use fesknee::optim::moga::dominates;
@@ -216,12 +217,14 @@ fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_
     assert_eq!(s.passive, PassiveFit::Refined);
     let programme = burst(300.0);
     let (placeholder, known) = known_model(&programme, &subject, &s);
-    let mut true_passive = stage1().passive.unwrap();
-    true_passive.correction = Some(MomentTable {
-        angle_deg: vec![-90.0, 90.0],
-        velocity_deg_s: vec![-2000.0, 2000.0],
-        moment_nm: vec![-0.3; 4],
-    });
+    let true_passive = Passive {
+        fuzzy: stage1().passive.unwrap(),
+        correction: Some(MomentTable {
+            angle_deg: vec![-90.0, 90.0],
+            velocity_deg_s: vec![-2000.0, 2000.0],
+            moment_nm: vec![-0.3; 4],
+        }),
+    };
     let fes_truth = placeholder
         .refined(&true_passive)
         .unwrap()
@@ -242,8 +245,8 @@ fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_
     trial.angle_deg = fes_truth;
     let p = ActiveProblem::new(trial, programme, &subject, leg(), &stage1(), &s).unwrap();
     // Stage 1's passive model alone misses the pendulum by the correction's swing.
-    let uncorrected = stage1().passive.unwrap();
-    let pendulum_mse = |passive: &PassiveModel| {
+    let uncorrected = Passive::uncorrected(stage1().passive.unwrap());
+    let pendulum_mse = |passive: &Passive| {
         let r = pendulum
             .evaluator
             .residuals_all(vec![pendulum_leg(&body(), passive, release)]);
@@ -289,12 +292,14 @@ fn a_refined_passive_model_starts_the_trial_at_its_own_rest_and_needs_the_pendul
     let model = stage1();
     let s = settings(ActiveOptimizer::Lm, ActivationMode::Dynamic);
     let p = ActiveProblem::new(times(8.0), burst(250.0), &subject(), leg(), &model, &s).unwrap();
-    let mut passive = model.passive.clone().unwrap();
-    passive.correction = Some(MomentTable {
-        angle_deg: vec![-90.0, 90.0],
-        velocity_deg_s: vec![-500.0, 500.0],
-        moment_nm: vec![0.5; 4],
-    });
+    let passive = Passive {
+        fuzzy: model.passive.clone().unwrap(),
+        correction: Some(MomentTable {
+            angle_deg: vec![-90.0, 90.0],
+            velocity_deg_s: vec![-500.0, 500.0],
+            moment_nm: vec![0.5; 4],
+        }),
+    };
     let refined = p.refined(&passive).unwrap();
     let fuzzy = model.passive.unwrap().moment().unwrap();
     let rigid = RigidShankFoot::new(body());

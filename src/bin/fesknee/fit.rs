@@ -10,6 +10,7 @@ use fesknee::model::ModelFile;
 use fesknee::model::{PassiveFit, Stage2Settings};
 use fesknee::moments::fuzzy::MfShape;
 use fesknee::moments::fuzzy::RuleBase;
+use fesknee::moments::passive::Passive;
 use fesknee::optim::Progress;
 use fesknee::stimulation::PulseTrain;
 use fesknee::subject::Subject;
@@ -90,8 +91,12 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
         let predicted = problem
             .evaluator
             .predict(
-                stage1::pendulum_leg(&c.body, &c.passive, c.release_deg)
-                    .context("the best model is invalid")?,
+                stage1::pendulum_leg(
+                    &c.body,
+                    &Passive::uncorrected(c.passive.clone()),
+                    c.release_deg,
+                )
+                .context("the best model is invalid")?,
             )
             .context("the best model no longer simulates")?;
         record_fit(
@@ -210,10 +215,9 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
     model.save(&a.out)?;
     if let Some(p) = &a.record {
         let passive = model
-            .passive
-            .as_ref()
+            .passive_model()
             .context("the model has no passive part")?;
-        record_active_fit(p, &problem.refined(passive)?, &result)?;
+        record_active_fit(p, &problem.refined(&passive)?, &result)?;
     }
     let fit = &result.fit;
     if a.json {

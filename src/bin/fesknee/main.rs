@@ -646,11 +646,11 @@ fn cmd_fis(command: FisCommand) -> Result<()> {
                     let passive = file
                         .passive
                         .with_context(|| format!("{} has no passive model", model.display()))?;
-                    if passive.correction.is_some() {
+                    if file.passive_correction.is_some() {
                         eprintln!(
-                            "note: {} refines the fuzzy passive model with a correction table \
-                             (stage 2), which a .fis cannot hold: the file has the fuzzy part \
-                             only; the table is the model file's passive.correction",
+                            "note: {} adds stage 2's correction table to the fuzzy passive \
+                             moment, which a .fis cannot hold: the file has the fuzzy part \
+                             only; the table is the model file's passive_correction",
                             model.display()
                         );
                     }

@@ -1,12 +1,11 @@
 //! The fuzzy passive viscoelasticity model (SPEC §3.2; 000 §2.7.2, 001 §2.4): knee angle (deg)
-//! and velocity (deg/s) → passive moment (Nm), 25 AND rules with Table 3's consequents, plus
-//! the optional stage-2 correction table (project extension, see [`PassiveModel::correction`]).
+//! and velocity (deg/s) → passive moment (Nm), 25 AND rules with Table 3's consequents. Stage
+//! 2's correction is a moment of its own ([`crate::moments::passive`]).
 
 use serde::{Deserialize, Serialize};
 
 use super::{MfShape, check_scales, normalise, physical, variable};
 use crate::fuzzy::{Clause, Connective, Fis, FisError, Mf, Rule};
-use crate::moments::table::MomentTable;
 use crate::moments::{KneeMoment, KneeState};
 
 /// Table 3 of paper 000: consequent (0 = NB … 4 = PB) for angle term (rows) × velocity term.
@@ -37,11 +36,6 @@ pub struct PassiveModel {
     pub s_velocity: f64,
     /// `S3` (Nm)
     pub s_moment: f64,
-    /// Added to the fuzzy moment (project extension, not in the papers): what stage 2 learned
-    /// of the passive moment where the pendulum did not reach (held, extended positions).
-    /// Absent after stage 1.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub correction: Option<MomentTable>,
 }
 
 impl PassiveModel {
@@ -63,7 +57,6 @@ impl PassiveModel {
             s_angle,
             s_velocity,
             s_moment,
-            correction: None,
         }
     }
 
@@ -98,7 +91,6 @@ impl PassiveModel {
             s_angle: rest[25],
             s_velocity: rest[26],
             s_moment: rest[27],
-            correction: None,
         }
     }
 
@@ -161,17 +153,11 @@ impl PassiveModel {
         )
     }
 
-    /// The knee moment: `M_p = S3 · FIS(clamp(S1 θ), clamp(S2 θ̇)) + ΔM(θ, θ̇)`, θ in deg, θ̇
-    /// in deg/s, `ΔM` the correction table (0 without one).
+    /// The knee moment: `M_p = S3 · FIS(clamp(S1 θ), clamp(S2 θ̇))`, θ in deg, θ̇ in deg/s.
     pub fn moment(&self) -> Result<FuzzyPassive, FisError> {
-        if let Some(c) = &self.correction {
-            c.validate()
-                .map_err(|e| FisError::Invalid(format!("passive correction: {e}")))?;
-        }
         Ok(FuzzyPassive {
             fis: self.fis()?,
             s: [self.s_angle, self.s_velocity, self.s_moment],
-            correction: self.correction.clone(),
         })
     }
 }
@@ -181,7 +167,6 @@ impl PassiveModel {
 pub struct FuzzyPassive {
     fis: Fis,
     s: [f64; 3],
-    correction: Option<MomentTable>,
 }
 
 impl FuzzyPassive {
@@ -191,11 +176,7 @@ impl FuzzyPassive {
             normalise(self.s[0], angle_deg),
             normalise(self.s[1], velocity_deg_s),
         ];
-        let correction = self
-            .correction
-            .as_ref()
-            .map_or(0.0, |c| c.eval_deg(angle_deg, velocity_deg_s));
-        self.s[2] * self.fis.eval(&x) + correction
+        self.s[2] * self.fis.eval(&x)
     }
 }
 
