@@ -418,7 +418,12 @@ pub fn sessions(
         )
     };
 
-    // Stage 2 alone, on the stage-1 model of the pendulum.
+    // Stage 2 alone, as `fit active` runs it, on the stage-1 model of the pendulum.
+    let fit_active = crate::model::Stage2Settings::defaults(
+        crate::model::ActiveOptimizer::Lm,
+        crate::model::ActivationMode::Dynamic,
+        1,
+    );
     let (pendulum, _) = measured("pendulum");
     let problem = PassiveProblem::for_settings(pendulum, subject, leg.clone(), &settings.stage1)?;
     let result = stage1::fit_runs(
@@ -439,17 +444,17 @@ pub fn sessions(
         subject,
         leg.clone(),
         &stage1_model,
-        &settings.stage2,
+        &fit_active,
     )?;
     let pendulum_trial = PendulumTrial {
-        evaluator: problem.evaluator.with_stepping(settings.stage2.stepping()),
+        evaluator: problem.evaluator.with_stepping(fit_active.stepping()),
         release_deg: result.candidate.release_deg,
     };
     let fit = stage2::fit(
         &fes_problem,
         Some((&pendulum_trial, "pendulum")),
         subject,
-        &settings.stage2,
+        &fit_active,
         ("bursts-90s", "bursts-90s programme"),
         &mut |_: &GenerationStats| {},
     )?;

@@ -54,9 +54,10 @@ const FATIGUE_GRID: [[f64; 3]; 3] = [
 /// 90 s trial the best simulated one ranks 54th in equation error.
 const SHORTLIST: usize = 128;
 
-/// The smooth form's last iterations, judged at the fit's own step on the search step's
-/// Jacobians (the first ones are wholly at the search step: the same path 4 × cheaper, then
-/// corrected; exact Jacobians here cost twice the phase's time for the same MSE).
+/// The smooth form's last iterations, at the fit's own step (the first ones are at the search
+/// step: the same path 4 × cheaper, then corrected). Their Jacobians must be the fit's own: on
+/// the search step's, a session's fatigue ends elsewhere (T_fat 98 s against 70 s, every
+/// trial's MSE up to 0.3 deg² worse).
 const FINE_ITERATIONS: usize = 3;
 
 /// Nodes of the passive correction per axis.
@@ -731,7 +732,7 @@ pub fn run(
         ..Default::default()
     };
     // 1. The smooth form, every gene free: first at the search step, the last
-    //    [`FINE_ITERATIONS`] at the fit's own (Jacobians still on the search step).
+    //    [`FINE_ITERATIONS`] at the fit's own.
     let free = vec![true; start.len()];
     let coarse_iterations = settings.generations.saturating_sub(FINE_ITERATIONS);
     let (problems, pendulum) = table.copies_at(settings.search_stepping());
@@ -744,14 +745,12 @@ pub fn run(
         None,
         observer,
     )?;
-    let fine = polish_approximate(
-        (
-            &Anchored::new(table, start.clone(), &free, ridge.clone()),
-            &Anchored::new(&searching, start.clone(), &free, ridge.clone()),
-        ),
+    let fine = polish(
+        &Anchored::new(table, start.clone(), &free, ridge.clone()),
         &config(settings.generations - coarse_iterations),
         &coarse.best_x,
         (coarse.generations, coarse.evaluations),
+        None,
         observer,
     )?;
     let mut history = coarse.history;

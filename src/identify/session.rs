@@ -67,11 +67,22 @@ pub struct SessionSettings {
     pub offsets: bool,
 }
 
+/// Stage 2's Levenberg–Marquardt iterations at most in a session (`fit active`'s 15 stop a
+/// session's fatigue short: on the default session its search-step phase stalls after 28,
+/// and T_fat moves from 70 s to 65 s (truth 60 s), f_min from 0.287 to 0.302 (0.3), T_rec from
+/// 1155 s to 1232 s (1200); the fit takes 1.5× as long).
+pub const LM_ITERATIONS: usize = 40;
+
 impl SessionSettings {
+    /// `fit active`'s stage 2 (lm, dynamic activation, refined passive model) run until it
+    /// stalls ([`LM_ITERATIONS`] at most), fatigue and offsets on.
     pub fn defaults(seed: u64) -> Self {
         Self {
             stage1: Stage1Settings::defaults(crate::model::Optimizer::CmaesLm, seed),
-            stage2: Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Dynamic, seed),
+            stage2: Stage2Settings {
+                generations: LM_ITERATIONS,
+                ..Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Dynamic, seed)
+            },
             fatigue: true,
             offsets: true,
         }
