@@ -56,8 +56,8 @@ const SHORTLIST: usize = 128;
 
 /// The smooth form's last iterations, at the fit's own step (the first ones are at the search
 /// step: the same path 4 × cheaper, then corrected). Their Jacobians must be the fit's own: on
-/// the search step's, a session's fatigue ends elsewhere (T_fat 98 s against 70 s, every
-/// trial's MSE up to 0.3 deg² worse).
+/// the search step's, a session's fatigue ends elsewhere (T_fat 98 s against 70 s, each
+/// trial's MSE 0.1–0.5 deg² worse).
 const FINE_ITERATIONS: usize = 3;
 
 /// Nodes of the passive correction per axis.
