@@ -184,11 +184,7 @@ impl LeastSquares for PassiveProblem {
             xs.iter()
                 .map(|x| {
                     let c = self.decode(x);
-                    pendulum_leg(
-                        &c.body,
-                        &Passive::uncorrected(c.passive.clone()),
-                        c.release_deg,
-                    )
+                    pendulum_leg(&c.body, &Passive::uncorrected(c.passive), c.release_deg)
                 })
                 .collect(),
         )
