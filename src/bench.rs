@@ -9,7 +9,7 @@ use crate::identify::stage1::{self, Optimizer, PassiveProblem, Stage1Settings};
 use crate::moments::MomentSet;
 use crate::optim::GenerationStats;
 use crate::scene::{Scene, SceneError};
-use crate::sim::{Backend, simulate_angles};
+use crate::sim::{Backend, Unstimulated, run, simulate_angles};
 use crate::subject::{BodyParams, Subject};
 
 /// One measured figure: a stable `key` for scripts, a description, the value and its unit.
@@ -120,9 +120,7 @@ pub fn leg_steps(leg: &LegModel, body: &BodyParams) -> Vec<Timing> {
         };
         let seconds = best_of(5, || {
             let mut batch = LegBatch::new(leg, stepping, legs()).expect("the leg builds");
-            for _ in 0..steps {
-                batch.step(0.0);
-            }
+            let _ = run(&mut batch, &mut Unstimulated, &mut (), steps);
             std::hint::black_box(batch.angle(0));
         });
         out.push(timing(

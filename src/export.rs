@@ -3,6 +3,7 @@
 //! returns. Either the passive model swinging from a release (a pendulum test), or the
 //! complete model from its own rest under a stimulation programme.
 
+use crate::dynamics::KneePlant;
 use crate::engine::{EngineLeg, LegModel, UrdfError};
 use crate::experiment::STEPPING;
 use crate::fuzzy::FisError;
@@ -90,10 +91,24 @@ pub fn simulate_model(
     if !(duration > 0.0 && duration <= MAX_DURATION_S) {
         return Err(ExportError::Duration(duration));
     }
+    sample_run(&mut plant, &mut moments, programme, duration, rate_hz)
+}
+
+/// Runs `plant` under `moments` and `programme` (none: unstimulated) for `duration_s`, and
+/// samples the knee angle (and the pulsewidth delivered) at `rate_hz` from t = 0: the loop of
+/// [`simulate_model`], for any plant and moments. A state or moment that stops being finite
+/// ends it with [`ExportError::Diverged`], and nothing is sampled.
+pub fn sample_run(
+    plant: &mut dyn KneePlant,
+    moments: &mut MomentSet,
+    programme: Option<&PulseTrain>,
+    duration_s: f64,
+    rate_hz: f64,
+) -> Result<Trial, ExportError> {
     let pw = |t: f64| programme.map_or(0.0, |p| p.at(t));
-    let steps = (duration / STEPPING.dt).round() as usize;
-    let traj = simulate(&mut plant, &mut moments, &pw, steps)?;
-    let n = (duration * rate_hz).floor() as usize + 1;
+    let steps = (duration_s / plant.dt()).round() as usize;
+    let traj = simulate(plant, moments, &pw, steps)?;
+    let n = (duration_s * rate_hz).floor() as usize + 1;
     let times: Vec<f64> = (0..n).map(|i| i as f64 / rate_hz).collect();
     Ok(Trial {
         knee_angle_deg: traj.angles_deg_at(&times),

@@ -23,7 +23,7 @@ use std::path::Path;
 use rapier3d::prelude::*;
 
 use crate::dynamics::RigidShankFoot;
-use crate::engine::{KneeActuator, KneeJoint, PluginError, apply_knees, settle_knees};
+use crate::engine::{KneeActuator, KneeJoint, PluginError, apply_knees, read_knees, settle_knees};
 use crate::model::{ModelError, ModelFile};
 use crate::moments::fatigue::Fatigued;
 use crate::moments::fuzzy::FuzzyActive;
@@ -244,14 +244,15 @@ impl KneeSet {
     /// One step of `world` with every knee driven. A knee whose state or moment is not finite
     /// ends it with [`KneeError::Failed`] before the world steps.
     pub fn step(&mut self, world: &mut PhysicsWorld) -> Result<(), KneeError> {
-        crate::engine::clear_torques(world);
-        apply_knees(
+        read_knees(
             world,
-            &mut self.knees,
+            &self.knees,
             self.t,
             &self.pulsewidths,
             &mut self.states,
         )?;
+        crate::engine::clear_torques(world);
+        apply_knees(world, &mut self.knees, &self.states);
         if let Some(knee) = self.knees.iter().position(|k| k.failed) {
             crate::engine::clear_torques(world);
             return Err(KneeError::Failed { knee, t_s: self.t });

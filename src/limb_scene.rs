@@ -30,14 +30,14 @@ use crate::anthropometry::{PELVIS_MASS, THIGH};
 use crate::dynamics::LinkPose;
 use crate::engine::{
     KneeActuator, KneeJoint, LimbModel, LimbSetup, SIDES, SideBody, Stepping, apply_knees,
-    clear_torques, settle_knees,
+    clear_torques, read_knees, settle_knees,
 };
 use crate::moments::{KneeState, MomentSet};
 use crate::scene::{
     InitialAngle, MomentSpec, Resolved, SceneError, StimulationSpec, check_stepping, initial_angle,
     programme, resolve,
 };
-use crate::sim::Diverged;
+use crate::sim::{Diverged, KneeWorld, Observer, Stimulation, moment_failure};
 use crate::stimulation::PulseTrain;
 use crate::subject::{BodyParams, Subject};
 
@@ -378,26 +378,37 @@ impl LimbScene {
             angles: vec![vec![]; self.joints.len()],
             ..Default::default()
         };
-        for step in 0..=self.steps() {
-            traj.time.push(w.t);
-            for (k, a) in w.actuators.iter().enumerate() {
-                traj.angles[k].push(a.drive.joint.angle(&w.world));
-            }
-            traj.poses.push(w.poses());
-            if step == self.steps() {
-                break;
-            }
-            for (k, j) in self.joints.iter().enumerate() {
-                let pw = j.stimulation.as_ref().map_or(0.0, |p| p.at(w.t));
-                w.set_pulsewidth(k, pw);
-            }
-            w.step().map_err(|d| SceneError::Invalid {
+        let mut stimulation = JointStimulation(&self.joints);
+        let outcome = crate::sim::run(&mut w, &mut stimulation, &mut traj, self.steps());
+        if let Some(Err(d)) = outcome.into_iter().find(Result::is_err) {
+            return Err(SceneError::Invalid {
                 path: self.path.clone(),
                 field: "joints".into(),
                 message: d.to_string(),
-            })?;
+            });
         }
         Ok(traj)
+    }
+}
+
+/// Each free joint's own `stimulation`, at the scene's time.
+struct JointStimulation<'a>(&'a [Joint]);
+
+impl Stimulation<LimbWorld> for JointStimulation<'_> {
+    fn pulsewidth(&mut self, _: &LimbWorld, i: usize, _: usize, s: &KneeState) -> f64 {
+        self.0[i].stimulation.as_ref().map_or(0.0, |p| p.at(s.t))
+    }
+}
+
+/// A limb scene's trajectory records every joint's angle, and the time and every link's pose
+/// once per boundary.
+impl Observer<LimbWorld> for JointTrajectory {
+    fn observe(&mut self, w: &LimbWorld, i: usize, _: usize, s: &KneeState) {
+        if i == 0 {
+            self.time.push(s.t);
+            self.poses.push(w.poses());
+        }
+        self.angles[i].push(s.theta);
     }
 }
 
@@ -426,24 +437,25 @@ impl LimbWorld {
     }
 
     /// One step with a user's own actuator beside the plugin: the torques are cleared once,
-    /// `actuator` adds its own, every joint's plugin adds its moments, the world steps.
+    /// `actuator` adds its own, every joint's plugin adds its moments, the world steps. A
+    /// joint whose state or moment is not finite ends the run before the world steps.
     pub fn step_with(&mut self, actuator: impl FnOnce(&mut PhysicsWorld)) -> Result<(), Diverged> {
-        clear_torques(&mut self.world);
-        actuator(&mut self.world);
-        apply_knees(
-            &mut self.world,
-            &mut self.actuators,
+        read_knees(
+            &self.world,
+            &self.actuators,
             self.t,
             &self.pulsewidths,
             &mut self.states,
         )
         .expect("one pulsewidth per joint");
-        // A joint whose state or moment is not finite ends the run before the world steps.
-        if let Some((k, _)) = self.actuators.iter().enumerate().find(|(_, a)| a.failed) {
+        clear_torques(&mut self.world);
+        actuator(&mut self.world);
+        apply_knees(&mut self.world, &mut self.actuators, &self.states);
+        if let Some(k) = self.actuators.iter().position(|a| a.failed) {
             let s = self.states[k];
             let (t, theta_deg) = (s.t, s.theta.to_degrees());
             return Err(if s.theta.is_finite() && s.omega.is_finite() {
-                Diverged::Moment { t, theta_deg }
+                moment_failure(&s)
             } else {
                 Diverged::State { t, theta_deg }
             });
@@ -467,5 +479,27 @@ impl LimbWorld {
                 }
             })
             .collect()
+    }
+}
+
+/// A limb scene's joints move one body: the first failure ends the run of all of them.
+impl KneeWorld for LimbWorld {
+    fn knees(&self) -> usize {
+        self.actuators.len()
+    }
+
+    fn state(&self, i: usize) -> KneeState {
+        self.actuators[i].state(&self.world, self.t, 0.0)
+    }
+
+    fn step(&mut self, pulsewidths: &[f64]) -> bool {
+        self.pulsewidths.copy_from_slice(pulsewidths);
+        self.step().is_err()
+    }
+
+    fn failure(&self, i: usize) -> Option<Diverged> {
+        self.actuators[i]
+            .failed
+            .then(|| moment_failure(&self.states[i]))
     }
 }

@@ -31,11 +31,11 @@ use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::experiment::{ExperimentError, passive_equilibrium, tiring_moments};
 use crate::knee::KneeModel;
 use crate::model::ModelFile;
-use crate::moments::MomentSet;
 use crate::moments::fuzzy::FuzzyActive;
 use crate::moments::passive::PassiveMoment;
 use crate::moments::reference::Fatigue;
-use crate::sim::Diverged;
+use crate::moments::{KneeState, MomentSet};
+use crate::sim::{Diverged, Leg, Stimulation};
 use crate::stimulation::{PULSE_RATE_HZ, PulseTrain, deliverable};
 use crate::subject::BodyParams;
 use crate::subject::Subject;
@@ -222,36 +222,59 @@ pub fn run(
 ) -> Result<ControlRun, Diverged> {
     let dt = plant.dt();
     let steps = (duration_s / dt).round() as usize;
-    let steps_per_pulse = ((1.0 / PULSE_RATE_HZ) / dt).round().max(1.0) as usize;
-    let mut out = ControlRun {
-        time_s: vec![],
-        reference_deg: vec![],
-        measured_deg: vec![],
-        angle_deg: vec![],
-        pulsewidth_us: vec![],
-        activation: vec![],
+    let mut closed = ClosedLoop {
+        stimulator,
+        task,
+        goniometer,
+        steps,
+        steps_per_pulse: ((1.0 / PULSE_RATE_HZ) / dt).round().max(1.0) as usize,
+        start: plant.state().t,
+        pw: 0.0,
+        out: ControlRun {
+            time_s: vec![],
+            reference_deg: vec![],
+            measured_deg: vec![],
+            angle_deg: vec![],
+            pulsewidth_us: vec![],
+            activation: vec![],
+        },
     };
-    let mut pw = 0.0;
-    let start = plant.state().t;
-    for k in 0..steps {
-        let mut s = plant.state();
-        crate::sim::check(&s)?;
-        if k % steps_per_pulse == 0 {
-            let (t, theta) = (s.t - start, s.theta.to_degrees());
-            let measured = goniometer.read(theta);
-            let reference = task.reference(t);
-            pw = deliverable(stimulator.next(t, measured, reference));
+    Leg::new(plant, moments).run(&mut closed, &mut (), steps)?;
+    Ok(closed.out)
+}
+
+/// The stimulation of a closed-loop run: at each pulse before the run's end the goniometer
+/// reads the knee, the stimulator answers, and the pulse is recorded.
+struct ClosedLoop<'a> {
+    stimulator: &'a mut dyn Stimulator,
+    task: &'a Task,
+    goniometer: &'a mut OnlineGoniometer,
+    steps: usize,
+    steps_per_pulse: usize,
+    /// The plant's time where the run starts (s).
+    start: f64,
+    /// The pulsewidth in force (µs).
+    pw: f64,
+    out: ControlRun,
+}
+
+impl Stimulation<Leg<'_>> for ClosedLoop<'_> {
+    fn pulsewidth(&mut self, leg: &Leg<'_>, _: usize, k: usize, s: &KneeState) -> f64 {
+        if k < self.steps && k.is_multiple_of(self.steps_per_pulse) {
+            let (t, theta) = (s.t - self.start, s.theta.to_degrees());
+            let measured = self.goniometer.read(theta);
+            let reference = self.task.reference(t);
+            self.pw = deliverable(self.stimulator.next(t, measured, reference));
+            let out = &mut self.out;
             out.time_s.push(t);
             out.reference_deg.push(reference);
             out.measured_deg.push(measured);
             out.angle_deg.push(theta);
-            out.pulsewidth_us.push(pw);
-            out.activation.push(moments.activation().unwrap_or(0.0));
+            out.pulsewidth_us.push(self.pw);
+            out.activation.push(leg.moments.activation().unwrap_or(0.0));
         }
-        s.pulsewidth_us = pw;
-        crate::sim::step_from(plant, moments, &s)?;
+        self.pw
     }
-    Ok(out)
 }
 
 /// How well a run tracked its task, on the plant's true angle.

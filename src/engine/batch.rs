@@ -22,12 +22,11 @@ pub struct LegSetup {
     pub omega0: f64,
 }
 
-/// Legs stepped together in one world under one stimulation.
+/// Legs stepped together in one world, each its own run of `sim::run`.
 pub struct LegBatch {
     world: PhysicsWorld,
     knees: Vec<KneeActuator>,
     states: Vec<KneeState>,
-    pulsewidths: Vec<f64>,
     t: f64,
 }
 
@@ -53,7 +52,6 @@ impl LegBatch {
             world,
             knees,
             states: Vec::with_capacity(n),
-            pulsewidths: vec![0.0; n],
             t: 0.0,
         })
     }
@@ -85,17 +83,26 @@ impl LegBatch {
         self.knees[i].failed
     }
 
-    /// One step of every leg under pulsewidth `pw_us`. Allocates nothing.
-    pub fn step(&mut self, pw_us: f64) {
-        self.pulsewidths.fill(pw_us);
+    /// Leg `i`'s state now (pulsewidth 0).
+    pub fn state(&self, i: usize) -> KneeState {
+        self.knees[i].state(&self.world, self.t, 0.0)
+    }
+
+    /// Leg `i`'s state at the start of the last step, with its pulsewidth.
+    pub fn last_start(&self, i: usize) -> KneeState {
+        self.states[i]
+    }
+
+    /// One step of every leg, leg `i` under `pulsewidths[i]` (µs). Allocates nothing.
+    pub fn step(&mut self, pulsewidths: &[f64]) {
         step_knees(
             &mut self.world,
             &mut self.knees,
             self.t,
-            &self.pulsewidths,
+            pulsewidths,
             &mut self.states,
         )
-        .expect("one pulsewidth per knee");
+        .expect("one pulsewidth per leg");
         self.t += self.dt();
     }
 }

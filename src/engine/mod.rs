@@ -25,7 +25,7 @@ pub use limb::{InsertedLimb, LimbModel, LimbSetup, SIDES, SideBody, VisualBox};
 pub use mass::{shank_foot_mass, shank_foot_mass_along};
 pub use plugin::{
     KneeActuator, KneeDrive, KneeJoint, MidpointPredictor, PluginError, apply_knees, clear_torques,
-    settle_knees, step_knees, step_with_knees,
+    read_knees, settle_knees, step_knees, step_with_knees,
 };
 pub use stepping::Stepping;
 #[cfg(feature = "tool")]

@@ -282,19 +282,18 @@ pub fn step_knees(
     pulsewidths: &[f64],
     states: &mut Vec<KneeState>,
 ) -> Result<(), PluginError> {
+    read_knees(world, knees, t, pulsewidths, states)?;
     clear_torques(world);
-    apply_knees(world, knees, t, pulsewidths, states)?;
+    apply_knees(world, knees, states);
     world.step();
     settle_knees(world, knees, states);
     Ok(())
 }
 
-/// The plugin's half of a step before the world steps: every knee adds its moment (at its
-/// predicted midpoint state) to the user torques, beside whatever other actuators added since
-/// the torques were cleared ([`clear_torques`], once per step).
-pub fn apply_knees(
-    world: &mut PhysicsWorld,
-    knees: &mut [KneeActuator],
+/// Every knee's state at time `t`, knee `i` under `pulsewidths[i]`, into `states` (reused).
+pub fn read_knees(
+    world: &PhysicsWorld,
+    knees: &[KneeActuator],
     t: f64,
     pulsewidths: &[f64],
     states: &mut Vec<KneeState>,
@@ -312,12 +311,20 @@ pub fn apply_knees(
             .zip(pulsewidths)
             .map(|(k, &pw)| k.state(world, t, pw)),
     );
-    for (knee, s) in knees.iter_mut().zip(states.iter()) {
+    Ok(())
+}
+
+/// The plugin's half of a step before the world steps: every knee adds its moment (at its
+/// predicted midpoint state from `states[i]`, its state at the step's start) to the user
+/// torques, beside whatever other actuators added since the torques were cleared
+/// ([`clear_torques`], once per step). A knee whose state or moment is not finite is marked
+/// [`KneeActuator::failed`].
+pub fn apply_knees(world: &mut PhysicsWorld, knees: &mut [KneeActuator], states: &[KneeState]) {
+    for (knee, s) in knees.iter_mut().zip(states) {
         let finite = s.theta.is_finite() && s.omega.is_finite();
         knee.failed =
             knee.failed || !finite || !knee.drive.apply(world, &knee.moments, s).is_finite();
     }
-    Ok(())
 }
 
 /// The plugin's half of a step after the world stepped from `states`: predictors and the

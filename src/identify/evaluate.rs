@@ -13,15 +13,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use super::TrialSeries;
 use crate::dynamics::LegGeometry;
 use crate::engine::{LegBatch, LegModel, LegSetup, Stepping, UrdfError};
-use crate::sim::{Backend, build_plant};
+use crate::moments::KneeState;
+use crate::sim::{Backend, Leg, Observer, Stimulation, build_plant, run};
 use crate::stimulation::PulseTrain;
 use crate::subject::Subject;
 
 /// Most legs in one rapier world: beyond this a world's step gets no cheaper per leg.
 pub const MAX_LEGS_PER_WORLD: usize = 16;
-
-/// A leg's angle must stay within ±360° (as `sim::simulate` checks).
-const MAX_ANGLE: f64 = std::f64::consts::TAU;
 
 /// Simulates candidates on one trial.
 #[derive(Clone)]
@@ -80,13 +78,6 @@ impl Evaluator {
     pub fn with_stimulation(mut self, programme: Option<PulseTrain>) -> Self {
         self.stimulation = programme;
         self
-    }
-
-    /// Pulsewidth (µs) during step `k`.
-    fn pulsewidth(&self, k: usize) -> f64 {
-        self.stimulation
-            .as_ref()
-            .map_or(0.0, |p| p.at(k as f64 * self.stepping.dt))
     }
 
     /// Simulated knee angles (deg) at the trial's times, one entry per leg in order; `None`
@@ -158,17 +149,14 @@ impl Evaluator {
         let Ok(mut batch) = LegBatch::new(&self.leg, self.stepping, legs) else {
             return vec![None; n];
         };
-        let mut samplers: Vec<Sampler> = (0..n).map(|_| Sampler::new(&self.at)).collect();
-        let mut prev: Vec<f64> = (0..n).map(|i| batch.angle(i)).collect();
-        for k in 0..self.steps {
-            batch.step(self.pulsewidth(k));
-            for (i, (sampler, p)) in samplers.iter_mut().zip(&mut prev).enumerate() {
-                let theta = batch.angle(i);
-                sampler.boundary(k, *p, theta, batch.failed(i));
-                *p = theta;
-            }
-        }
-        samplers.into_iter().map(Sampler::finish).collect()
+        let mut samplers = Samplers((0..n).map(|_| Sampler::new(&self.at)).collect());
+        let outcome = run(&mut batch, &mut self.programme(), &mut samplers, self.steps);
+        samplers
+            .0
+            .into_iter()
+            .zip(outcome)
+            .map(|(sampler, o)| o.ok().and_then(|_| sampler.finish()))
+            .collect()
     }
 
     fn run_plant(&self, leg: LegSetup) -> Option<Vec<f64>> {
@@ -182,20 +170,31 @@ impl Evaluator {
         )
         .ok()?;
         let mut moments = leg.moments;
-        let mut sampler = Sampler::new(&self.at);
-        let mut prev = plant.state().theta;
-        for k in 0..self.steps {
-            let mut s = plant.state();
-            s.pulsewidth_us = self.pulsewidth(k);
-            if !plant.step(&moments, &s) {
-                return None;
-            }
-            moments.advance(&s, plant.dt());
-            let theta = plant.state().theta;
-            sampler.boundary(k, prev, theta, false);
-            prev = theta;
+        let mut samplers = Samplers(vec![Sampler::new(&self.at)]);
+        Leg::new(plant.as_mut(), &mut moments)
+            .run(&mut self.programme(), &mut samplers, self.steps)
+            .ok()?;
+        samplers.0.pop()?.finish()
+    }
+
+    /// The trial's stimulation, step by step.
+    fn programme(&self) -> Programme<'_> {
+        Programme {
+            train: self.stimulation.as_ref(),
+            dt: self.stepping.dt,
         }
-        sampler.finish()
+    }
+}
+
+/// The trial's pulsewidth programme at step `k`'s start `k·dt` (none for a pendulum test).
+struct Programme<'a> {
+    train: Option<&'a PulseTrain>,
+    dt: f64,
+}
+
+impl<W: ?Sized> Stimulation<W> for Programme<'_> {
+    fn pulsewidth(&mut self, _: &W, _: usize, k: usize, _: &KneeState) -> f64 {
+        self.train.map_or(0.0, |p| p.at(k as f64 * self.dt))
     }
 }
 
@@ -222,7 +221,8 @@ struct Sampler<'a> {
     at: &'a [(usize, f64)],
     next: usize,
     out: Vec<f64>,
-    failed: bool,
+    /// The angle at the last boundary (rad).
+    before: f64,
 }
 
 impl<'a> Sampler<'a> {
@@ -231,28 +231,35 @@ impl<'a> Sampler<'a> {
             at,
             next: 0,
             out: Vec::with_capacity(at.len()),
-            failed: false,
+            before: 0.0,
         }
     }
 
-    /// Step `k` went from angle `before` to `after` (rad).
-    fn boundary(&mut self, k: usize, before: f64, after: f64, failed: bool) {
-        // A NaN angle fails too (the comparison is false).
-        let inside = after.abs() < MAX_ANGLE;
-        self.failed |= failed || !inside;
-        if self.failed {
-            return;
-        }
-        while let Some(&(i, w)) = self.at.get(self.next) {
-            if i != k {
-                break;
+    /// Boundary `k` at angle `theta` (rad): the samples within step `k − 1` are taken.
+    fn boundary(&mut self, k: usize, theta: f64) {
+        if k > 0 {
+            while let Some(&(i, w)) = self.at.get(self.next) {
+                if i != k - 1 {
+                    break;
+                }
+                self.out
+                    .push((self.before + w * (theta - self.before)).to_degrees());
+                self.next += 1;
             }
-            self.out.push((before + w * (after - before)).to_degrees());
-            self.next += 1;
         }
+        self.before = theta;
     }
 
     fn finish(self) -> Option<Vec<f64>> {
-        (!self.failed && self.out.len() == self.at.len()).then_some(self.out)
+        (self.out.len() == self.at.len()).then_some(self.out)
+    }
+}
+
+/// One sampler per leg of the run.
+struct Samplers<'a>(Vec<Sampler<'a>>);
+
+impl<W: ?Sized> Observer<W> for Samplers<'_> {
+    fn observe(&mut self, _: &W, i: usize, k: usize, s: &KneeState) {
+        self.0[i].boundary(k, s.theta);
     }
 }

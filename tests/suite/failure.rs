@@ -66,3 +66,52 @@ fn control_ends_at_a_nan_moment() {
     .unwrap_err();
     assert_moment_failure(e);
 }
+
+#[test]
+fn export_ends_at_a_nan_moment_and_samples_nothing() {
+    let s = subject();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let mut plant =
+        EngineLeg::new(&leg, &s.body(), 0.5, 0.0, fesknee::experiment::STEPPING).unwrap();
+    match fesknee::export::sample_run(&mut plant, &mut failing(), None, 2.0, 100.0) {
+        Err(fesknee::export::ExportError::Diverged(e)) => assert_moment_failure(e),
+        other => panic!("{other:?}"),
+    }
+}
+
+/// Counts the boundaries a run shows its observer, and the last one.
+struct Seen(usize, usize);
+
+impl<W: ?Sized> fesknee::sim::Observer<W> for Seen {
+    fn observe(&mut self, _: &W, _: usize, k: usize, _: &fesknee::moments::KneeState) {
+        self.0 += 1;
+        self.1 = k;
+    }
+}
+
+#[test]
+fn the_loop_shows_its_observer_nothing_past_a_failure() {
+    use fesknee::sim::{Leg, Unstimulated};
+    let s = subject();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let mut plant =
+        EngineLeg::new(&leg, &s.body(), 0.5, 0.0, fesknee::experiment::STEPPING).unwrap();
+    let mut moments = failing();
+    let mut seen = Seen(0, 0);
+    let e = Leg::new(&mut plant, &mut moments)
+        .run(&mut Unstimulated, &mut seen, 2000)
+        .unwrap_err();
+    assert_moment_failure(e);
+    // The moment turns NaN at the midpoint of the step from t = 0.5 s (boundary 500): the
+    // boundaries 0 to 500 are seen, and none after.
+    assert_eq!((seen.0, seen.1), (501, 500));
+    // A run that does not fail shows every boundary, the last one included.
+    let mut plant =
+        EngineLeg::new(&leg, &s.body(), 0.5, 0.0, fesknee::experiment::STEPPING).unwrap();
+    let mut moments = MomentSet::new(vec![Box::new(FailsAt(10.0))]);
+    let mut seen = Seen(0, 0);
+    Leg::new(&mut plant, &mut moments)
+        .run(&mut Unstimulated, &mut seen, 2000)
+        .unwrap();
+    assert_eq!((seen.0, seen.1), (2001, 2000));
+}

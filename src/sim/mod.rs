@@ -1,4 +1,5 @@
-//! Running a knee plant: the step loop shared by every backend, and the trajectories it yields.
+//! Running a knee plant: building one of any backend, the one step loop ([`run`]) and the
+//! trajectories it yields.
 
 #[cfg(feature = "tool")]
 use crate::dynamics::{Kane, LegGeometry, RigidShankFoot, Rk4Plant};
@@ -6,8 +7,14 @@ use crate::dynamics::{KneePlant, LinkPose};
 #[cfg(feature = "tool")]
 use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
 use crate::moments::{KneeState, MomentSet};
+
+mod run;
+
 #[cfg(feature = "tool")]
 use crate::subject::BodyParams;
+pub use run::{
+    ByTime, Diverged, KneeWorld, Leg, Observer, Stimulation, Unstimulated, moment_failure, run,
+};
 
 /// Longest simulated or measured record (s): an hour, a long laboratory session (3.6 million
 /// steps of a 1 ms plant). Experiments, scenes, trials and programmes beyond it are refused.
@@ -43,20 +50,6 @@ pub fn build_plant(
             stepping.dt,
         )),
     })
-}
-
-/// Why a run ended before its end: every loop (a fit's candidate, `simulate`, `export`,
-/// `control`, a limb scene) stops at the first of these and writes nothing past it.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-pub enum Diverged {
-    /// The state left the physical range: angle or velocity not finite, or beyond ±360°.
-    #[error("simulation diverged at t = {t:.3} s (knee angle {theta_deg} deg)")]
-    State { t: f64, theta_deg: f64 },
-    /// A knee moment was not finite (NaN or ∞) in the step from `t`.
-    #[error(
-        "simulation failed at t = {t:.3} s: a knee moment is not finite (knee angle {theta_deg:.2} deg); the run ends there"
-    )]
-    Moment { t: f64, theta_deg: f64 },
 }
 
 /// Everything a simulation produced, one entry per step boundary (`steps + 1` samples).
@@ -109,40 +102,13 @@ pub fn interpolate(xs: &[f64], ys: &[f64], at: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// A finite state within ±360°, else where the run diverged.
-pub(crate) fn check(s: &KneeState) -> Result<(), Diverged> {
-    if s.theta.is_finite() && s.omega.is_finite() && s.theta.abs() < std::f64::consts::TAU {
-        Ok(())
-    } else {
-        Err(Diverged::State {
-            t: s.t,
-            theta_deg: s.theta.to_degrees(),
-        })
-    }
-}
+/// Records a knee's angle (rad) at every step boundary: the fast path of identification.
+struct Angles(Vec<f64>);
 
-/// The plant's state now, with the pulsewidth in force.
-fn start_state(plant: &dyn KneePlant, pulsewidth: &dyn Fn(f64) -> f64) -> KneeState {
-    let mut s = plant.state();
-    s.pulsewidth_us = pulsewidth(s.t);
-    s
-}
-
-/// One step from `s`: the plant steps, the moments' internal state advances; a moment that is
-/// not finite ends the run.
-pub(crate) fn step_from(
-    plant: &mut dyn KneePlant,
-    moments: &mut MomentSet,
-    s: &KneeState,
-) -> Result<(), Diverged> {
-    if !plant.step(moments, s) {
-        return Err(Diverged::Moment {
-            t: s.t,
-            theta_deg: s.theta.to_degrees(),
-        });
+impl<W: ?Sized> Observer<W> for Angles {
+    fn observe(&mut self, _: &W, _: usize, _: usize, s: &KneeState) {
+        self.0.push(s.theta);
     }
-    moments.advance(s, plant.dt());
-    Ok(())
 }
 
 /// The fast path for identification: knee angle (rad) at every step boundary, and nothing else.
@@ -152,17 +118,35 @@ pub fn simulate_angles(
     pulsewidth: &dyn Fn(f64) -> f64,
     steps: usize,
 ) -> Result<Vec<f64>, Diverged> {
-    let mut theta = Vec::with_capacity(steps + 1);
-    for _ in 0..steps {
-        let s = start_state(plant, pulsewidth);
-        check(&s)?;
-        theta.push(s.theta);
-        step_from(plant, moments, &s)?;
+    let mut angles = Angles(Vec::with_capacity(steps + 1));
+    Leg::new(plant, moments).run(&mut ByTime(pulsewidth), &mut angles, steps)?;
+    Ok(angles.0)
+}
+
+/// Records everything of a leg at every step boundary into a [`Trajectory`].
+struct Recorder {
+    traj: Trajectory,
+    values: Vec<f64>,
+    internal: Vec<(&'static str, f64)>,
+}
+
+impl Observer<Leg<'_>> for Recorder {
+    fn observe(&mut self, leg: &Leg<'_>, _: usize, _: usize, s: &KneeState) {
+        let traj = &mut self.traj;
+        traj.time.push(s.t);
+        traj.theta.push(s.theta);
+        traj.omega.push(s.omega);
+        traj.pulsewidth.push(s.pulsewidth_us);
+        traj.poses.push(leg.plant.link_poses());
+        leg.moments.each(s, &mut self.values);
+        for (column, v) in traj.moments.iter_mut().zip(self.values.iter()) {
+            column.push(*v);
+        }
+        leg.moments.internal_state(&mut self.internal);
+        for ((_, column), (_, v)) in traj.internal.iter_mut().zip(self.internal.iter()) {
+            column.push(*v);
+        }
     }
-    let last = plant.state();
-    check(&last)?;
-    theta.push(last.theta);
-    Ok(theta)
 }
 
 /// The full record: angles, velocities, pulsewidth, each moment and the link poses.
@@ -172,48 +156,23 @@ pub fn simulate(
     pulsewidth: &dyn Fn(f64) -> f64,
     steps: usize,
 ) -> Result<Trajectory, Diverged> {
-    let mut traj = Trajectory {
-        moment_names: moments.names(),
-        moments: vec![Vec::with_capacity(steps + 1); moments.len()],
-        ..Default::default()
-    };
-    let mut values = Vec::with_capacity(moments.len());
     let mut internal = Vec::new();
     moments.internal_state(&mut internal);
-    traj.internal = internal
-        .iter()
-        .map(|(n, _)| (n.to_string(), Vec::with_capacity(steps + 1)))
-        .collect();
-    let record = |traj: &mut Trajectory,
-                  s: &KneeState,
-                  plant: &dyn KneePlant,
-                  moments: &MomentSet,
-                  values: &mut Vec<f64>,
-                  internal: &mut Vec<(&'static str, f64)>| {
-        traj.time.push(s.t);
-        traj.theta.push(s.theta);
-        traj.omega.push(s.omega);
-        traj.pulsewidth.push(s.pulsewidth_us);
-        traj.poses.push(plant.link_poses());
-        moments.each(s, values);
-        for (column, v) in traj.moments.iter_mut().zip(values.iter()) {
-            column.push(*v);
-        }
-        moments.internal_state(internal);
-        for ((_, column), (_, v)) in traj.internal.iter_mut().zip(internal.iter()) {
-            column.push(*v);
-        }
+    let mut recorder = Recorder {
+        traj: Trajectory {
+            moment_names: moments.names(),
+            moments: vec![Vec::with_capacity(steps + 1); moments.len()],
+            internal: internal
+                .iter()
+                .map(|(n, _)| (n.to_string(), Vec::with_capacity(steps + 1)))
+                .collect(),
+            ..Default::default()
+        },
+        values: Vec::with_capacity(moments.len()),
+        internal,
     };
-    for _ in 0..steps {
-        let s = start_state(plant, pulsewidth);
-        check(&s)?;
-        record(&mut traj, &s, plant, moments, &mut values, &mut internal);
-        step_from(plant, moments, &s)?;
-    }
-    let last = start_state(plant, pulsewidth);
-    check(&last)?;
-    record(&mut traj, &last, plant, moments, &mut values, &mut internal);
-    Ok(traj)
+    Leg::new(plant, moments).run(&mut ByTime(pulsewidth), &mut recorder, steps)?;
+    Ok(recorder.traj)
 }
 
 /// Zero-order hold: `ys` at the last `xs` not after `t` (the first value before the record).
