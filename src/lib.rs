@@ -45,6 +45,8 @@ pub mod pipeline;
 mod python;
 #[cfg(feature = "record")]
 pub mod record;
+#[cfg(feature = "record")]
+pub mod recordings;
 #[cfg(feature = "tool")]
 pub mod scene;
 #[cfg(feature = "tool")]

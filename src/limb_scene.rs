@@ -37,7 +37,7 @@ use crate::scene::{
     InitialAngle, MomentSpec, Resolved, SceneError, StimulationSpec, check_stepping, initial_angle,
     programme, resolve,
 };
-use crate::sim::{Diverged, KneeWorld, Observer, Stimulation, moment_failure};
+use crate::sim::{Diverged, JointTrajectory, KneeWorld, Observer, Stimulation, moment_failure};
 use crate::stimulation::PulseTrain;
 use crate::subject::{BodyParams, Subject};
 
@@ -102,65 +102,6 @@ pub struct LimbScene {
     pub limb: LimbModel,
     pub setup: LimbSetup,
     joints: Vec<Joint>,
-}
-
-/// Every joint's angle over time.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct JointTrajectory {
-    pub time: Vec<f64>,
-    /// The free joints, in the scene's order.
-    pub names: Vec<String>,
-    /// `angles[k][i]`: joint `k` (rad) at sample `i`.
-    pub angles: Vec<Vec<f64>>,
-    /// The rigid bodies' link names.
-    pub links: Vec<String>,
-    /// Every link's pose at each sample, in `links` order.
-    pub poses: Vec<Vec<LinkPose>>,
-}
-
-impl JointTrajectory {
-    /// The sample times `k / rate_hz` within the run.
-    pub fn sample_times(&self, rate_hz: f64) -> Vec<f64> {
-        let end = self.time.last().copied().unwrap_or(0.0);
-        let n = (end * rate_hz + 1e-9).floor() as usize + 1;
-        (0..n).map(|k| k as f64 / rate_hz).collect()
-    }
-
-    /// The step nearest each of `times`.
-    pub fn nearest_steps(&self, times: &[f64]) -> Vec<usize> {
-        let dt = match self.time.as_slice() {
-            [t0, t1, ..] => t1 - t0,
-            _ => return vec![0; times.len()],
-        };
-        times
-            .iter()
-            .map(|t| ((t / dt).round() as usize).min(self.time.len() - 1))
-            .collect()
-    }
-
-    /// CSV `time_s,<joint>_deg,…` at the times `k / rate_hz`, each joint's angle interpolated
-    /// linearly between steps.
-    pub fn to_csv(&self, rate_hz: f64) -> String {
-        let times = self.sample_times(rate_hz);
-        let columns: Vec<Vec<f64>> = self
-            .angles
-            .iter()
-            .map(|a| crate::sim::interpolate(&self.time, a, &times))
-            .collect();
-        let mut out = String::from("time_s");
-        for n in &self.names {
-            out += &format!(",{n}_deg");
-        }
-        out.push('\n');
-        for (i, t) in times.iter().enumerate() {
-            out += &format!("{t:.4}");
-            for c in &columns {
-                out += &format!(",{:.4}", c[i].to_degrees());
-            }
-            out.push('\n');
-        }
-        out
-    }
 }
 
 /// Whether a scene file is a limb scene (it has `[[joints]]`).

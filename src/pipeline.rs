@@ -519,21 +519,21 @@ fn record(
     experiments: [(&crate::sim::Trajectory, &Trial, &str); 4],
     complete: Option<&(ActiveProblem, Stage2Result)>,
 ) -> Result<()> {
-    use crate::record::Recorder;
-    let mut rec = Recorder::create(&out.join("fit.rrd"))?;
-    rec.stage1_fit(&fit.history, trial, predicted, &c.passive)?;
-    rec.finish()?;
+    use crate::recordings;
+    recordings::stage1_fit(
+        &out.join("fit.rrd"),
+        &fit.history,
+        trial,
+        predicted,
+        &c.passive,
+    )?;
     if let Some((problem, result)) = complete {
-        let mut rec = Recorder::create(&out.join("fit-active.rrd"))?;
-        rec.stage2_fit(problem, result)?;
-        rec.finish()?;
+        recordings::stage2_fit(&out.join("fit-active.rrd"), problem, result)?;
     }
+    let geometry = crate::dynamics::LegGeometry::of(truth);
     for (traj, trial, name) in experiments {
-        let mut rec = Recorder::create(&out.join(format!("{name}.rrd")))?;
-        rec.leg_geometry(&crate::dynamics::LegGeometry::of(truth))?;
-        rec.trajectory(traj, 100.0)?;
-        rec.trial("measured", trial)?;
-        rec.finish()?;
+        let path = out.join(format!("{name}.rrd"));
+        recordings::run(&path, &geometry, traj, 100.0, Some(trial))?;
     }
     Ok(())
 }

@@ -69,6 +69,33 @@ const TERM_COLORS: [[u8; 3]; 5] = [
 
 /// One scored trial of a session recording: where it starts in the session and its angles
 /// (deg) at its samples (s from its own start).
+/// A closed-loop run at its pulses, as `control::ControlRun` holds it.
+pub struct ControlTrace<'a> {
+    pub time_s: &'a [f64],
+    pub reference_deg: &'a [f64],
+    pub measured_deg: &'a [f64],
+    /// The plant's true angle (deg).
+    pub angle_deg: &'a [f64],
+    pub pulsewidth_us: &'a [f64],
+    pub activation: &'a [f64],
+}
+
+/// A stage-2 fit: how it converged, the trial it fitted, and the fitted model simulated on it.
+pub struct Stage2Trace<'a> {
+    pub history: &'a [crate::model::Generation],
+    /// MOGA's Pareto front (MSE, Σw); empty for the other optimisers.
+    pub front: &'a [[f64; 2]],
+    pub time_s: &'a [f64],
+    pub measured_deg: &'a [f64],
+    /// The fitted model over the trial, with the leg drawn from `geometry`.
+    pub simulated: Option<&'a Trajectory>,
+    pub geometry: &'a LegGeometry,
+    pub active: &'a crate::moments::fuzzy::ActiveModel,
+    /// The active model reads an activation (an activation stage precedes it), not the
+    /// pulsewidth.
+    pub activation: bool,
+}
+
 pub struct SessionTrace<'a> {
     pub name: &'a str,
     pub start_s: f64,
@@ -215,7 +242,7 @@ impl Recorder {
     pub fn limb(
         &mut self,
         boxes: &[crate::engine::VisualBox],
-        traj: &crate::limb_scene::JointTrajectory,
+        traj: &crate::sim::JointTrajectory,
         rate_hz: f64,
     ) -> Result<(), RecordError> {
         self.z_up("body")?;
@@ -259,7 +286,7 @@ impl Recorder {
     /// activation, and the leg (when its geometry is known) at the true angle.
     pub fn control_run(
         &mut self,
-        run: &crate::control::ControlRun,
+        run: &ControlTrace<'_>,
         geometry: Option<&LegGeometry>,
     ) -> Result<(), RecordError> {
         for path in [
@@ -343,13 +370,13 @@ impl Recorder {
     pub fn stage1_fit(
         &mut self,
         history: &[crate::model::Generation],
-        measured: &crate::identify::TrialSeries,
+        (time_s, measured_deg): (&[f64], &[f64]),
         simulated_deg: &[f64],
         passive: &crate::moments::fuzzy::PassiveModel,
     ) -> Result<(), RecordError> {
         self.convergence(history)?;
-        self.angle_series("fit/measured_deg", &measured.time_s, &measured.angle_deg)?;
-        self.angle_series("fit/simulated_deg", &measured.time_s, simulated_deg)?;
+        self.angle_series("fit/measured_deg", time_s, measured_deg)?;
+        self.angle_series("fit/simulated_deg", time_s, simulated_deg)?;
         for (var, terms) in [
             ("angle", &passive.angle_terms),
             ("velocity", &passive.velocity_terms),
@@ -439,23 +466,17 @@ impl Recorder {
     /// moment surface (002 Fig. 13–15: over pulsewidth × angle at rest, pulsewidth × velocity
     /// at 30°, angle × velocity at 300 µs; behind an activation stage, the activation stands
     /// for the pulsewidth and full activation for 300 µs).
-    pub fn stage2_fit(
-        &mut self,
-        problem: &crate::identify::stage2::ActiveProblem,
-        result: &crate::identify::stage2::Stage2Result,
-    ) -> Result<(), RecordError> {
-        self.convergence(&result.fit.history)?;
-        let activation = result.activation.as_ref();
-        if let Some(traj) = problem.trajectory(&result.active, activation) {
-            self.leg_geometry(&problem.evaluator.geometry)?;
-            self.trajectory(&traj, 50.0)?;
+    pub fn stage2_fit(&mut self, fit: &Stage2Trace<'_>) -> Result<(), RecordError> {
+        self.convergence(fit.history)?;
+        if let Some(traj) = fit.simulated {
+            self.leg_geometry(fit.geometry)?;
+            self.trajectory(traj, 50.0)?;
         }
         // The simulated angle is the trajectory's `knee/angle_deg`; the measured one beside it.
-        let trial = &problem.evaluator.trial;
-        self.angle_series("fit/measured_deg", &trial.time_s, &trial.angle_deg)?;
+        self.angle_series("fit/measured_deg", fit.time_s, fit.measured_deg)?;
         self.rec.reset_time();
-        let a = &result.active;
-        let input = if activation.is_some() {
+        let (a, activation) = (fit.active, fit.activation);
+        let input = if activation {
             "activation"
         } else {
             "pulsewidth"
@@ -468,8 +489,8 @@ impl Recorder {
         ] {
             self.membership_functions(var, terms)?;
         }
-        if !result.fit.front.is_empty() {
-            self.pareto_front(&result.fit.front)?;
+        if !fit.front.is_empty() {
+            self.pareto_front(fit.front)?;
         }
         if let Ok(m) = a.moment() {
             let (pw_max, angle_max, vel_max) =
@@ -500,7 +521,7 @@ impl Recorder {
                     "fit/active_surface/angle_velocity",
                     format!(
                         "Active moment over angle × velocity, at {} (002 Fig. 15)",
-                        if activation.is_some() {
+                        if activation {
                             "full activation"
                         } else {
                             "300 µs"
@@ -508,7 +529,7 @@ impl Recorder {
                     ),
                     grid(
                         &|u, v| {
-                            let full = if activation.is_some() { 1.0 } else { 300.0 };
+                            let full = if activation { 1.0 } else { 300.0 };
                             m.eval_units(full, u * angle_max, v * vel_max)
                         },
                         true,

@@ -208,10 +208,7 @@ fn a_fit_recording_opens_on_its_convergence_with_the_membership_functions_as_lin
     let dir = std::env::temp_dir().join(format!("fesknee-record-fit-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("fit.rrd");
-    let mut rec = Recorder::create(&path).unwrap();
-    rec.stage1_fit(&history, &measured, &simulated, &passive)
-        .unwrap();
-    rec.finish().unwrap();
+    fesknee::recordings::stage1_fit(&path, &history, &measured, &simulated, &passive).unwrap();
 
     let (timeline, views) = blueprint(&path);
     assert_eq!(timeline.as_deref(), Some("generation"));
@@ -295,10 +292,7 @@ fn a_control_recording_holds_the_angles_pulsewidth_activation_and_leg() {
     let dir = std::env::temp_dir().join(format!("fesknee-record-ctl-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("control.rrd");
-    let mut rec = Recorder::create(&path).unwrap();
-    rec.control_run(&run, Some(&LegGeometry::of(&truth)))
-        .unwrap();
-    rec.finish().unwrap();
+    fesknee::recordings::control_run(&path, &run, Some(&LegGeometry::of(&truth))).unwrap();
     let found = entities(&path);
     for series in [
         "/control/reference_deg",
@@ -383,9 +377,7 @@ fn a_stage2_fit_recording_shows_the_front_the_slices_and_the_trial_in_its_own_ta
     let dir = std::env::temp_dir().join(format!("fesknee-record-fit2-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("fit-active.rrd");
-    let mut rec = Recorder::create(&path).unwrap();
-    rec.stage2_fit(&problem, &result).unwrap();
-    rec.finish().unwrap();
+    fesknee::recordings::stage2_fit(&path, &problem, &result).unwrap();
     let (timeline, views) = blueprint(&path);
     assert_eq!(timeline.as_deref(), Some("generation"));
     assert_convergence_views(&views);

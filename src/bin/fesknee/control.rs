@@ -181,10 +181,7 @@ fn read_gains(kind: ControllerKind, p: &Path) -> Result<Design> {
 
 #[cfg(feature = "record")]
 fn record(path: &Path, run: &control::ControlRun, geometry: Option<&LegGeometry>) -> Result<()> {
-    let mut rec = fesknee::record::Recorder::create(path)?;
-    rec.control_run(run, geometry)?;
-    rec.finish()?;
-    Ok(())
+    Ok(fesknee::recordings::control_run(path, run, geometry)?)
 }
 
 #[cfg(not(feature = "record"))]

@@ -390,49 +390,16 @@ fn record_session_fit(
     path: &Path,
     model: &ModelFile,
     session: &fesknee::session::Session,
-    (settings, subject, leg): (
+    context: (
         &fesknee::identify::session::SessionSettings,
         &Subject,
         &LegModel,
     ),
 ) -> Result<()> {
-    use fesknee::identify::schedule::Schedule;
-    let predicted =
-        fesknee::identify::session::predict(model, session, settings.offsets, subject, leg)?;
-    let series: Vec<(TrialSeries, &str, f64, &[f64])> = predicted
-        .iter()
-        .filter_map(|(score, p)| {
-            let trial = session.trials.iter().find(|t| t.name == score.name)?;
-            let series = TrialSeries::of(trial.trial.as_ref()?);
-            Some((series, score.name.as_str(), score.start_s, p.as_slice()))
-        })
-        .collect();
-    let traces: Vec<fesknee::record::SessionTrace> = series
-        .iter()
-        .map(|(s, name, start_s, p)| fesknee::record::SessionTrace {
-            name,
-            start_s: *start_s,
-            time_s: &s.time_s,
-            measured_deg: &s.angle_deg,
-            predicted_deg: p,
-        })
-        .collect();
-    let fitness = match (&model.activation, &model.fatigue) {
-        (Some(stage), Some(f)) => {
-            Schedule::of(session).fitness_curve((stage, f), settings.stage2.dt_s, FITNESS_EVERY_S)
-        }
-        _ => Vec::new(),
-    };
-    let history = model.stage2.as_ref().map_or(&[][..], |f| &f.history);
-    let mut rec = fesknee::record::Recorder::create(path)?;
-    rec.session_fit(history, &traces, &fitness)?;
-    rec.finish()?;
-    Ok(())
+    Ok(fesknee::recordings::session_fit(
+        path, model, session, context,
+    )?)
 }
-
-/// The fitness curve of a session recording: a point every this many seconds of stimulation.
-#[cfg(feature = "record")]
-const FITNESS_EVERY_S: f64 = 0.2;
 
 #[cfg(not(feature = "record"))]
 fn record_session_fit(
@@ -454,10 +421,7 @@ pub fn record_active_fit(
     problem: &fesknee::identify::stage2::ActiveProblem,
     result: &fesknee::identify::stage2::Stage2Result,
 ) -> Result<()> {
-    let mut rec = fesknee::record::Recorder::create(path)?;
-    rec.stage2_fit(problem, result)?;
-    rec.finish()?;
-    Ok(())
+    Ok(fesknee::recordings::stage2_fit(path, problem, result)?)
 }
 
 #[cfg(not(feature = "record"))]
@@ -477,10 +441,9 @@ pub fn record_fit(
     predicted: &[f64],
     passive: &fesknee::moments::fuzzy::PassiveModel,
 ) -> Result<()> {
-    let mut rec = fesknee::record::Recorder::create(path)?;
-    rec.stage1_fit(history, trial, predicted, passive)?;
-    rec.finish()?;
-    Ok(())
+    Ok(fesknee::recordings::stage1_fit(
+        path, history, trial, predicted, passive,
+    )?)
 }
 
 #[cfg(not(feature = "record"))]

@@ -268,20 +268,17 @@ fn simulate_limb(path: &Path, rate: f64, out: Option<&Path>, record: Option<&Pat
 fn record_limb(
     path: &Path,
     scene: &fesknee::limb_scene::LimbScene,
-    traj: &fesknee::limb_scene::JointTrajectory,
+    traj: &fesknee::sim::JointTrajectory,
     rate: f64,
 ) -> Result<()> {
-    let mut rec = fesknee::record::Recorder::create(path)?;
-    rec.limb(&scene.limb.visual_boxes(&scene.setup)?, traj, rate)?;
-    rec.finish()?;
-    Ok(())
+    Ok(fesknee::recordings::limb(path, scene, traj, rate)?)
 }
 
 #[cfg(not(feature = "record"))]
 fn record_limb(
     _: &Path,
     _: &fesknee::limb_scene::LimbScene,
-    _: &fesknee::limb_scene::JointTrajectory,
+    _: &fesknee::sim::JointTrajectory,
     _: f64,
 ) -> Result<()> {
     bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
@@ -308,11 +305,8 @@ fn to_trial(scene: &Scene, backend: Backend, traj: &Trajectory, rate: f64) -> Tr
 
 #[cfg(feature = "record")]
 fn write_recording(path: &Path, scene: &Scene, traj: &Trajectory, rate: f64) -> Result<()> {
-    let mut rec = fesknee::record::Recorder::create(path)?;
-    rec.leg_geometry(&fesknee::dynamics::LegGeometry::of(&scene.subject))?;
-    rec.trajectory(traj, rate)?;
-    rec.finish()?;
-    Ok(())
+    let geometry = fesknee::dynamics::LegGeometry::of(&scene.subject);
+    Ok(fesknee::recordings::run(path, &geometry, traj, rate, None)?)
 }
 
 #[cfg(not(feature = "record"))]
@@ -457,12 +451,14 @@ fn record_experiment(
     traj: &Trajectory,
     trial: &Trial,
 ) -> Result<()> {
-    let mut rec = fesknee::record::Recorder::create(path)?;
-    rec.leg_geometry(&fesknee::dynamics::LegGeometry::of(subject))?;
-    rec.trajectory(traj, 100.0)?;
-    rec.trial("measured", trial)?;
-    rec.finish()?;
-    Ok(())
+    let geometry = fesknee::dynamics::LegGeometry::of(subject);
+    Ok(fesknee::recordings::run(
+        path,
+        &geometry,
+        traj,
+        100.0,
+        Some(trial),
+    )?)
 }
 
 #[cfg(not(feature = "record"))]
