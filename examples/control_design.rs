@@ -14,7 +14,7 @@ use anyhow::{Context, Result};
 use fesknee::control::{self, ControllerKind, Design, OnlineGoniometer, Score, Task, Tuning};
 use fesknee::engine::LegModel;
 use fesknee::model::ModelFile;
-use fesknee::subject::Subject;
+use fesknee::model::subject::Subject;
 
 const TASKS: [(&str, f64); 4] = [
     ("step:45", 10.0),
@@ -32,7 +32,7 @@ fn main() -> Result<()> {
     let truth = Subject::load(Path::new("scenes/subjects/s1-truth.toml"))?;
     let mut tired = truth.clone();
     control::with_fatigue(&mut tired).map_err(anyhow::Error::msg)?;
-    let stepping = fesknee::experiment::STEPPING;
+    let stepping = fesknee::sim::truth::STEPPING;
     println!(
         "| controller | task | model RMS ° | truth RMS ° | truth max ° | overshoot % | settling s | lag s | mean PW µs | truth + fatigue RMS ° |"
     );

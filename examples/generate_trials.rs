@@ -4,10 +4,10 @@
 
 use std::path::Path;
 
+use fesknee::apps::experiment::{Fes, Goniometer, Pendulum};
 use fesknee::engine::LegModel;
-use fesknee::experiment::{Fes, Goniometer, Pendulum};
-use fesknee::stimulation::PulseTrain;
-use fesknee::subject::Subject;
+use fesknee::formats::stimulation::PulseTrain;
+use fesknee::model::subject::Subject;
 
 fn main() -> anyhow::Result<()> {
     let truth = Subject::load(Path::new("scenes/subjects/s1-truth.toml"))?;

@@ -11,9 +11,9 @@
 //! Prints `time_s,knee_angle_deg` at 100 Hz; `fesknee export --model out/model.json --rate 100`
 //! simulates the same model and programme on the URDF leg.
 
-use fesknee::knee::{KneeJointBuilder, KneeModel, KneeSet};
+use fesknee::engine::knee::{KneeJointBuilder, KneeModel, KneeSet};
+use fesknee::formats::stimulation::PulseTrain;
 use fesknee::rapier3d::prelude::*;
-use fesknee::stimulation::PulseTrain;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = std::env::args().nth(1).unwrap_or("out/model.json".into());

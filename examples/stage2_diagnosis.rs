@@ -13,13 +13,13 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use fesknee::engine::{LegModel, LegSetup};
+use fesknee::formats::stimulation::PulseTrain;
+use fesknee::formats::trial::Trial;
 use fesknee::identify::TrialSeries;
 use fesknee::identify::stage2::ActiveProblem;
 use fesknee::model::ModelFile;
-use fesknee::moments::{KneeMoment, KneeState, MomentSet};
-use fesknee::stimulation::PulseTrain;
-use fesknee::subject::{BodyParams, Subject};
-use fesknee::trial::Trial;
+use fesknee::model::moments::{KneeMoment, KneeState, MomentSet};
+use fesknee::model::subject::{BodyParams, Subject};
 
 /// A passive knee moment, made afresh for each simulation.
 type PassiveMaker<'a> = &'a dyn Fn() -> Box<dyn KneeMoment>;

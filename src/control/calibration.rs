@@ -7,11 +7,11 @@
 
 use super::{ControlError, ControlRun, OnlineGoniometer, Plant, Stimulator, Task, run};
 use crate::engine::LegModel;
+use crate::formats::stimulation::{PULSE_RATE_HZ, PulseTrain};
 use crate::identify::TrialSeries;
 use crate::identify::calibrate::{MuscleState, fit_state};
 use crate::model::ModelFile;
-use crate::stimulation::{PULSE_RATE_HZ, PulseTrain};
-use crate::subject::Subject;
+use crate::model::subject::Subject;
 
 /// The built-in probe's trapezoid period (s): the default training's (SPEC §4.4).
 const PROBE_PERIOD_S: f64 = 7.0;

@@ -217,7 +217,7 @@ impl Stimulator for FfPid {
         let ff = self.feedforward.pulsewidth(t);
         let pw = self.pid.update_with(t, measured_deg, reference_deg, ff);
         self.feedforward
-            .delivered(t, crate::stimulation::deliverable(pw));
+            .delivered(t, crate::formats::stimulation::deliverable(pw));
         pw
     }
 }

@@ -14,12 +14,12 @@
 //! pulses through the prediction first.
 
 use crate::dynamics::RigidShankFoot;
+use crate::formats::stimulation::{MAX_PULSEWIDTH_US, PULSE_RATE_HZ, PulseTrain};
 use crate::model::ModelFile;
-use crate::moments::activation::{Activation, DelayedLag};
-use crate::moments::fatigue::Fatigue;
-use crate::moments::fuzzy::FuzzyActive;
-use crate::moments::passive::PassiveMoment;
-use crate::stimulation::{MAX_PULSEWIDTH_US, PULSE_RATE_HZ, PulseTrain};
+use crate::model::moments::activation::{Activation, DelayedLag};
+use crate::model::moments::fatigue::Fatigue;
+use crate::model::moments::fuzzy::FuzzyActive;
+use crate::model::moments::passive::PassiveMoment;
 
 use super::{ControlError, Task};
 

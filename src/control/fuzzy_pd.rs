@@ -8,8 +8,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::Stimulator;
+use crate::formats::stimulation::MAX_PULSEWIDTH_US;
 use crate::fuzzy::{Clause, Connective, Fis, Mf, Rule, Term, Variable};
-use crate::stimulation::MAX_PULSEWIDTH_US;
 
 /// The fuzzy PD's scaling factors and bias.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -27,27 +27,27 @@ use rand_distr::{Distribution, Normal};
 use serde::Serialize;
 
 use crate::dynamics::KneePlant;
+use crate::engine::knee::KneeModel;
 use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
-use crate::experiment::{ExperimentError, passive_equilibrium, tiring_moments};
-use crate::knee::KneeModel;
+use crate::formats::stimulation::{PULSE_RATE_HZ, PulseTrain, deliverable};
 use crate::model::ModelFile;
-use crate::moments::fuzzy::FuzzyActive;
-use crate::moments::passive::PassiveMoment;
-use crate::moments::reference::Fatigue;
-use crate::moments::{KneeState, MomentSet};
+use crate::model::moments::fuzzy::FuzzyActive;
+use crate::model::moments::passive::PassiveMoment;
+use crate::model::moments::reference::Fatigue;
+use crate::model::moments::{KneeState, MomentSet};
+use crate::model::subject::BodyParams;
+use crate::model::subject::Subject;
+use crate::sim::truth::{TruthError, passive_equilibrium, tiring_moments};
 use crate::sim::{Diverged, Leg, Stimulation};
-use crate::stimulation::{PULSE_RATE_HZ, PulseTrain, deliverable};
-use crate::subject::BodyParams;
-use crate::subject::Subject;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ControlError {
     #[error(transparent)]
-    Model(#[from] crate::knee::KneeModelError),
+    Model(#[from] crate::engine::knee::KneeModelError),
     #[error(transparent)]
     Urdf(#[from] UrdfError),
     #[error(transparent)]
-    Experiment(#[from] ExperimentError),
+    Truth(#[from] TruthError),
     #[error(transparent)]
     Diverged(#[from] Diverged),
     #[error("calibration: {0}")]

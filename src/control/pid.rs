@@ -8,7 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::Stimulator;
-use crate::stimulation::MAX_PULSEWIDTH_US;
+use crate::formats::stimulation::MAX_PULSEWIDTH_US;
 
 /// PID gains (µs per degree, per degree·s, per degree/s) and the pulsewidth bias (µs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

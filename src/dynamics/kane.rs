@@ -1,5 +1,5 @@
 use super::{GRAVITY, SegmentModel};
-use crate::subject::BodyParams;
+use crate::model::subject::BodyParams;
 
 /// The papers' Kane equation, exactly as published, mapped to SPEC §1 (SPEC §2.2; 000 eq. 2–3,
 /// 001 eq. 3): `(I1 + m1 r1² + m2 q2²) θ̈ = −g (m1 r1 + m2 q2) sin θ − m2 q2 r2 θ̇² + M_p + M_a`.

@@ -1,4 +1,4 @@
-use crate::subject::{Segments, Subject};
+use crate::model::subject::{Segments, Subject};
 
 /// World pose of a link frame: translation (m) and rotation quaternion `[x, y, z, w]`.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,6 +1,6 @@
 //! Segment dynamics of the shank–foot about the knee (SPEC §2): the exact rigid body (§2.1),
 //! the Kane form as published (§2.2), and the fixed-step RK4 that integrates either.
-//! The physics-engine leg (`crate::engine`) implements the same [`KneePlant`] interface.
+//! The physics-engine leg implements the same [`KneePlant`] interface.
 
 mod kane;
 mod kinematics;
@@ -12,7 +12,7 @@ pub use kinematics::{LegGeometry, LinkPose};
 pub use rigid::RigidShankFoot;
 pub use rk4::Rk4Plant;
 
-use crate::moments::{KneeState, MomentSet};
+use crate::model::moments::{KneeState, MomentSet};
 
 /// Standard gravity (m/s²).
 pub const GRAVITY: f64 = 9.81;
@@ -30,7 +30,7 @@ pub trait KneePlant {
     /// Advances one step of `dt()` from `start` (this plant's `state()` with the step's
     /// pulsewidth), the moments evaluated as the integrator needs them. `false` if a moment it
     /// evaluated was not finite: the step is then not to be trusted, and every loop ends the
-    /// run there ([`crate::sim::Diverged::Moment`]).
+    /// run there (a moment failure).
     fn step(&mut self, moments: &MomentSet, start: &KneeState) -> bool;
     /// Step length (s).
     fn dt(&self) -> f64;

@@ -1,5 +1,5 @@
 use super::{GRAVITY, SegmentModel};
-use crate::subject::BodyParams;
+use crate::model::subject::BodyParams;
 
 /// Exact rigid-body equation of motion of the shank–foot (SPEC §2.1):
 /// `I_k θ̈ = −g[(m1 r1 + m2 q2) sin θ + m2 r2 cos θ] + M_p + M_a`.

@@ -1,5 +1,5 @@
 use super::{KneePlant, LegGeometry, LinkPose, SegmentModel};
-use crate::moments::{KneeState, MomentSet};
+use crate::model::moments::{KneeState, MomentSet};
 
 /// Classic fixed-step fourth-order Runge–Kutta on `(θ, θ̇)` for a [`SegmentModel`].
 /// The pulsewidth is held over the step; the moments are evaluated at every stage.

@@ -9,8 +9,8 @@ use rapier3d::prelude::*;
 use super::plugin::{KneeActuator, KneeJoint, step_knees};
 use super::stepping::Stepping;
 use super::urdf::{LegModel, UrdfError};
-use crate::moments::{KneeState, MomentSet};
-use crate::subject::BodyParams;
+use crate::model::moments::{KneeState, MomentSet};
+use crate::model::subject::BodyParams;
 
 /// One leg of a batch: its inertial parameters, moments and initial knee state.
 pub struct LegSetup {

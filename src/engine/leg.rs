@@ -6,8 +6,8 @@ use super::plugin::{KneeDrive, KneeJoint, clear_torques};
 use super::stepping::Stepping;
 use super::urdf::{LegModel, UrdfError};
 use crate::dynamics::{KneePlant, LinkPose};
-use crate::moments::{KneeState, MomentSet};
-use crate::subject::BodyParams;
+use crate::model::moments::{KneeState, MomentSet};
+use crate::model::subject::BodyParams;
 
 /// Mass properties of one link as rapier holds them.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -14,8 +14,8 @@ use super::mass::shank_foot_mass;
 use super::urdf::{
     UrdfError, loader_options, parse_urdf, read_urdf, remove_link, settle_multibodies,
 };
-use crate::anthropometry::SegmentInertia;
-use crate::subject::BodyParams;
+use crate::model::anthropometry::SegmentInertia;
+use crate::model::subject::BodyParams;
 
 /// The sides of the body, in the order their joints are reported.
 pub const SIDES: [&str; 2] = ["left", "right"];

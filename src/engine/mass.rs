@@ -2,7 +2,7 @@
 
 use rapier3d::prelude::*;
 
-use crate::subject::BodyParams;
+use crate::model::subject::BodyParams;
 
 /// The shank–foot's mass properties in the shank frame (SPEC §2.1), the ankle at `ankle`
 /// (m, `q2` from the knee): shank mass `m1` at `r1` along the shank with inertia `I1` about its

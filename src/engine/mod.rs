@@ -4,6 +4,7 @@
 
 #[cfg(feature = "tool")]
 mod batch;
+pub mod knee;
 mod knee_joint;
 #[cfg(feature = "tool")]
 mod leg;

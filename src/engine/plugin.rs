@@ -4,7 +4,7 @@
 
 use rapier3d::prelude::*;
 
-use crate::moments::{KneeState, MomentSet};
+use crate::model::moments::{KneeState, MomentSet};
 
 /// The plugin cannot drive this joint.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

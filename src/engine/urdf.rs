@@ -7,7 +7,7 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot, urdf_rs};
 
 use super::mass::shank_foot_mass;
-use crate::subject::BodyParams;
+use crate::model::subject::BodyParams;
 
 /// The knee joint's name in a leg URDF.
 pub const KNEE_JOINT: &str = "knee";

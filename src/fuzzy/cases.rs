@@ -2,7 +2,7 @@
 //! per input, one row per case.
 
 use super::{Fis, FisError};
-use crate::csv_table::{CsvTable, LineError};
+use crate::formats::csv_table::{CsvTable, LineError};
 
 /// Parses the cases; the header must name as many columns as the system has inputs.
 pub fn parse_cases(text: &str, path: &str, fis: &Fis) -> Result<Vec<Vec<f64>>, FisError> {

@@ -12,18 +12,18 @@ use super::prior::{self, NodeGrid};
 use super::{Evaluator, TrialSeries};
 use crate::dynamics::RigidShankFoot;
 use crate::engine::{LegModel, LegSetup, Stepping, UrdfError};
+use crate::formats::stimulation::PulseTrain;
 use crate::fuzzy::{Inference, Mf};
+use crate::model::moments::MomentSet;
+use crate::model::moments::activation::Activation;
+use crate::model::moments::fuzzy::{ActiveModel, RuleBase};
+use crate::model::moments::passive::Passive;
+use crate::model::subject::{BodyParams, Subject};
 use crate::model::{ActivationMode, ActiveOptimizer, ModelFile, Stage2Settings};
-use crate::moments::MomentSet;
-use crate::moments::activation::Activation;
-use crate::moments::fuzzy::{ActiveModel, RuleBase};
-use crate::moments::passive::Passive;
 use crate::optim::checkpoint::CheckpointError;
 use crate::optim::problem::mean_square;
 use crate::optim::{Gene, LeastSquares, MultiProblem};
 use crate::sim::Backend;
-use crate::stimulation::PulseTrain;
-use crate::subject::{BodyParams, Subject};
 use rayon::prelude::*;
 
 /// What keeps a stage-2 fit from starting.
@@ -200,7 +200,7 @@ impl ActiveProblem {
             .pulsewidths_us
             .iter()
             .position(|&p| p > 0.0)? as f64
-            / crate::stimulation::PULSE_RATE_HZ;
+            / crate::formats::stimulation::PULSE_RATE_HZ;
         let trial = &self.evaluator.trial;
         let mut before: Vec<f64> = trial
             .time_s
@@ -282,7 +282,7 @@ impl ActiveProblem {
     pub fn leg_with(
         &self,
         passive: &Passive,
-        active: Box<dyn crate::moments::KneeMoment>,
+        active: Box<dyn crate::model::moments::KneeMoment>,
     ) -> Option<LegSetup> {
         let mut moments = passive.moment().ok()?.into_moments();
         moments.push(active);
@@ -387,7 +387,7 @@ impl ActiveProblem {
             })
             .collect();
         let r = subject.activation_ranges();
-        let span = |p: crate::subject::Param, k: usize| -> Vec<f64> {
+        let span = |p: crate::model::subject::Param, k: usize| -> Vec<f64> {
             (0..k)
                 .map(|i| p.range[0] + (p.range[1] - p.range[0]) * i as f64 / (k - 1).max(1) as f64)
                 .collect()
@@ -594,6 +594,6 @@ pub const PRIOR_SMOOTHNESS: (f64, f64) = (0.5, 0.05);
 
 /// The pulsewidth programme of a trial: its `pulsewidth_us` column held between samples
 /// (zero-order), times from the first sample; `None` for a trial without the column.
-pub fn programme_of(trial: &crate::trial::Trial) -> Option<PulseTrain> {
+pub fn programme_of(trial: &crate::formats::trial::Trial) -> Option<PulseTrain> {
     PulseTrain::of_trial(trial)
 }

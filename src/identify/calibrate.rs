@@ -11,11 +11,11 @@ use super::stage2::ActiveProblem;
 use super::validate::{Protocol, ValidateError, Validation, measure, predict_complete};
 use super::{TrialSeries, mse};
 use crate::engine::LegModel;
+use crate::formats::stimulation::PulseTrain;
+use crate::formats::trial::Trial;
 use crate::model::ModelFile;
+use crate::model::subject::Subject;
 use crate::optim::{Gene, GenerationStats, LeastSquares, LmConfig, polish_approximate};
-use crate::stimulation::PulseTrain;
-use crate::subject::Subject;
-use crate::trial::Trial;
 
 /// The fitness (strength scale) a calibration searches.
 pub const FITNESS_RANGE: [f64; 2] = [0.05, 1.5];

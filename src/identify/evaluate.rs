@@ -13,10 +13,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use super::TrialSeries;
 use crate::dynamics::LegGeometry;
 use crate::engine::{LegBatch, LegModel, LegSetup, Stepping, UrdfError};
-use crate::moments::KneeState;
+use crate::formats::stimulation::PulseTrain;
+use crate::model::moments::KneeState;
+use crate::model::subject::Subject;
 use crate::sim::{Backend, Leg, Observer, Stimulation, build_plant, run};
-use crate::stimulation::PulseTrain;
-use crate::subject::Subject;
 
 /// Most legs in one rapier world: beyond this a world's step gets no cheaper per leg.
 pub const MAX_LEGS_PER_WORLD: usize = 16;

@@ -5,8 +5,8 @@
 //! that stage 1 can fit.
 
 use super::TrialSeries;
-use crate::stimulation::{PULSE_RATE_HZ, PulseTrain};
-use crate::subject::Subject;
+use crate::formats::stimulation::{PULSE_RATE_HZ, PulseTrain};
+use crate::model::subject::Subject;
 
 /// Half-width of the moving average the turning point is found on (s).
 const SMOOTHING_S: f64 = 0.05;

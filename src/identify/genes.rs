@@ -2,7 +2,7 @@
 //! for each parameter of the fuzzy knee models (SPEC §3.2–3.3, §5). The models themselves
 //! (`moments::fuzzy`) only read and write their flat parameter vectors.
 
-use crate::moments::fuzzy::{MfShape, RuleBase};
+use crate::model::moments::fuzzy::{MfShape, RuleBase};
 use crate::optim::Gene;
 
 /// Bounds of one membership function's genes: three breakpoints in [−1.5, 1.5], or a centre

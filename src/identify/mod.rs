@@ -18,8 +18,8 @@ pub mod validate;
 
 pub use evaluate::Evaluator;
 
+use crate::formats::trial::Trial;
 use crate::optim::checkpoint::CheckpointError;
-use crate::trial::Trial;
 
 /// Why a fit ended without a model.
 #[derive(Debug, thiserror::Error)]

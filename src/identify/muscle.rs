@@ -27,18 +27,18 @@ use super::schedule::Schedule;
 use super::stage1::{RELEASE_WINDOW_DEG, pendulum_leg};
 use super::{Evaluator, TrialSeries, prior};
 use crate::engine::{LegSetup, Stepping};
+use crate::model::moments::activation::Activation;
+use crate::model::moments::fatigue::{self, Fatigue, Fatigued};
+use crate::model::moments::fuzzy::ActiveModel;
+use crate::model::moments::passive::Passive;
+use crate::model::moments::table::{ActivatedTable, MomentTable};
+use crate::model::subject::Subject;
 use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
-use crate::moments::activation::Activation;
-use crate::moments::fatigue::{self, Fatigue, Fatigued};
-use crate::moments::fuzzy::ActiveModel;
-use crate::moments::passive::Passive;
-use crate::moments::table::{ActivatedTable, MomentTable};
 use crate::optim::Problem;
 use crate::optim::problem::MeanSquare;
 use crate::optim::{
     Anchored, Gene, LeastSquares, LmConfig, Observer, Outcome, polish, polish_approximate,
 };
-use crate::subject::Subject;
 use rayon::prelude::*;
 
 /// The fitness parameters' start (`f_min`, `T_fat`, `T_rec`) before the grid.
@@ -456,7 +456,7 @@ impl<'a> MuscleProblem<'a> {
         &self,
         x: &[f64],
         fitness: f64,
-    ) -> Option<Box<dyn crate::moments::KneeMoment>> {
+    ) -> Option<Box<dyn crate::model::moments::KneeMoment>> {
         let m = self.unfatigued_moment(x)?;
         Some(match self.fatigue_of(x) {
             Some(f) => Box::new(Fatigued::new(m, Some(f), fitness)),
@@ -464,7 +464,7 @@ impl<'a> MuscleProblem<'a> {
         })
     }
 
-    fn unfatigued_moment(&self, x: &[f64]) -> Option<Box<dyn crate::moments::KneeMoment>> {
+    fn unfatigued_moment(&self, x: &[f64]) -> Option<Box<dyn crate::model::moments::KneeMoment>> {
         match self.rendering {
             Rendering::Table => {
                 let [a, v] = &self.frame.grid.nodes;

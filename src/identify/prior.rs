@@ -16,11 +16,11 @@ use nalgebra::{DMatrix, DVector};
 
 use super::TrialSeries;
 use crate::dynamics::RigidShankFoot;
-use crate::moments::activation::Activation;
-use crate::moments::passive::PassiveMoment;
-use crate::moments::table::bilinear;
-use crate::stimulation::PulseTrain;
-use crate::subject::BodyParams;
+use crate::formats::stimulation::PulseTrain;
+use crate::model::moments::activation::Activation;
+use crate::model::moments::passive::PassiveMoment;
+use crate::model::moments::table::bilinear;
+use crate::model::subject::BodyParams;
 
 /// Samples on each side of the local quadratic fit (9 samples, 0.4 s at 20 Hz).
 pub const HALF_WIDTH: usize = 4;

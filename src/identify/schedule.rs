@@ -3,10 +3,10 @@
 //! §3.6), not on the leg's motion, so the fitness at each trial's start follows from the
 //! programmes and the rests between them without simulating the leg.
 
-use crate::moments::activation::Activation;
-use crate::moments::fatigue::Fatigue;
-use crate::session::Session;
-use crate::stimulation::PulseTrain;
+use crate::formats::session::Session;
+use crate::formats::stimulation::PulseTrain;
+use crate::model::moments::activation::Activation;
+use crate::model::moments::fatigue::Fatigue;
 
 /// One entry: a trial or a history of stimulation.
 #[derive(Debug, Clone, PartialEq)]

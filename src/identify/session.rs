@@ -4,7 +4,7 @@
 //!
 //! - Stage 1 on the session's first fitting pendulum test ([`super::stage1`]).
 //! - Stage 2 on every fitting FES trial at once ([`super::muscle`]'s form, the passive model
-//!   refined under the pendulum): the fitness `f` ([`crate::moments::fatigue`]) scales the
+//!   refined under the pendulum): the fitness `f` ([`crate::model::moments::fatigue`]) scales the
 //!   active moment, starts each trial where the session's stimulation and rests left it
 //!   ([`Schedule`]), and its parameters `f_min`, `T_fat`, `T_rec` are genes of the fit.
 //! - **Each trial weighs as its own mean squared error**: trial `i`'s residuals are scaled by
@@ -21,6 +21,8 @@ use super::stage2::{ActiveProblem, Stage2Error};
 use super::validate::{Validation, predict_complete, predict_passive};
 use super::{Evaluator, FitError, TrialSeries};
 use crate::engine::{LegModel, UrdfError};
+use crate::formats::session::{Kind, Role, Session, SessionTrial};
+use crate::model::subject::Subject;
 use crate::model::{
     ActivationMode, ActiveOptimizer, ModelFile, PassiveFit, Stage1Settings, Stage2Fit,
     Stage2Settings,
@@ -28,8 +30,6 @@ use crate::model::{
 pub use crate::model::{Correlation, Estimate, SessionRecord, TrialScore};
 use crate::optim::Observer;
 use crate::optim::checkpoint::CheckpointError;
-use crate::session::{Kind, Role, Session, SessionTrial};
-use crate::subject::Subject;
 use rayon::prelude::*;
 
 /// What keeps a session from being fitted or scored.
@@ -402,7 +402,7 @@ pub fn start_of(problem: &ActiveProblem, offsets: bool) -> Start {
 /// identified) and the regular fuzzy passive partition of SPEC §3.2 at 1 Nm over ±90° and
 /// ±300 deg/s, which stage 2's correction reshapes where the FES trials swing.
 fn nominal_model(subject: &Subject) -> ModelFile {
-    use crate::moments::fuzzy::{MfShape, PassiveModel};
+    use crate::model::moments::fuzzy::{MfShape, PassiveModel};
     ModelFile {
         subject: subject.name.clone(),
         segments: Some(subject.segments.clone()),
@@ -458,7 +458,7 @@ fn identified(
         stage1.and_then(|(p, x)| Some((p, x, Uncertainty::at(p, x, STEP)?)))
     {
         let body = |x: &[f64]| stage1.decode(x).body;
-        type Combination = (&'static str, fn(&crate::subject::BodyParams) -> f64);
+        type Combination = (&'static str, fn(&crate::model::subject::BodyParams) -> f64);
         let combinations: [Combination; 3] = [
             ("I_k = I1 + m1 r1² + m2 (q2² + r2²) (kg m²)", |b| {
                 b.knee_inertia()

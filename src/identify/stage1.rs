@@ -10,17 +10,17 @@ use serde::Serialize;
 use super::{Evaluator, FitError, TrialSeries};
 use crate::engine::{LegModel, LegSetup, Stepping, UrdfError};
 use crate::model::ModelFile;
+use crate::model::moments::MomentSet;
+use crate::model::moments::fuzzy::{MfShape, PassiveModel};
+use crate::model::moments::passive::Passive;
+use crate::model::subject::{BodyParams, Subject};
 pub use crate::model::{LM_ITERATIONS, Optimizer, SEARCH_DT_S, Stage1Fit, Stage1Settings};
-use crate::moments::MomentSet;
-use crate::moments::fuzzy::{MfShape, PassiveModel};
-use crate::moments::passive::Passive;
 use crate::optim::checkpoint::{CheckpointError, polish_path};
 use crate::optim::{
     Anchored, CmaConfig, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, Outcome, Problem,
     StopReason, polish,
 };
 use crate::sim::Backend;
-use crate::subject::{BodyParams, Subject};
 
 /// Half-width of the release-angle gene's window around the first sample (deg): a measured
 /// first sample carries the goniometer's noise.

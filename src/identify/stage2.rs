@@ -7,15 +7,15 @@ pub use super::active_problem::{
     ActiveProblem, PRIOR_SMOOTHNESS, PriorFrame, Stage2Error, programme_of,
 };
 pub use super::muscle::PendulumTrial;
+use crate::model::moments::activation::Activation;
+use crate::model::moments::fuzzy::ActiveModel;
+use crate::model::moments::passive::Passive;
+use crate::model::subject::Subject;
 pub use crate::model::{ActivationMode, ActiveOptimizer, Pruning, Stage2Fit, Stage2Settings};
 use crate::model::{ModelFile, PassiveFit};
-use crate::moments::activation::Activation;
-use crate::moments::fuzzy::ActiveModel;
-use crate::moments::passive::Passive;
 use crate::optim::checkpoint::CheckpointError;
 use crate::optim::problem::mean_square;
 use crate::optim::{GaConfig, MeanSquare, MogaConfig, Observer};
-use crate::subject::Subject;
 
 /// A finished stage-2 fit.
 pub struct Stage2Result {

@@ -34,8 +34,8 @@ pub struct Validation {
 /// search within ±3° of the first (noisy) sample, as stage 1 does.
 pub fn validate_passive(
     evaluator: &Evaluator,
-    body: &crate::subject::BodyParams,
-    passive: &crate::moments::passive::Passive,
+    body: &crate::model::subject::BodyParams,
+    passive: &crate::model::moments::passive::Passive,
 ) -> Option<Validation> {
     predict_passive(evaluator, body, passive).map(|(v, _)| v)
 }
@@ -43,8 +43,8 @@ pub fn validate_passive(
 /// [`validate_passive`] with the predicted angles (deg) at the trial's samples.
 pub fn predict_passive(
     evaluator: &Evaluator,
-    body: &crate::subject::BodyParams,
-    passive: &crate::moments::passive::Passive,
+    body: &crate::model::subject::BodyParams,
+    passive: &crate::model::moments::passive::Passive,
 ) -> Option<(Validation, Vec<f64>)> {
     let a0 = evaluator.trial.angle_deg[0];
     let (mut lo, mut hi) = (a0 - RELEASE_WINDOW_DEG, a0 + RELEASE_WINDOW_DEG);
@@ -95,8 +95,8 @@ pub fn measure(
 /// programme of `problem` (SPEC §3.3, 002 §III).
 pub fn validate_fes(
     problem: &super::stage2::ActiveProblem,
-    active: &crate::moments::fuzzy::ActiveModel,
-    activation: Option<&crate::moments::activation::Activation>,
+    active: &crate::model::moments::fuzzy::ActiveModel,
+    activation: Option<&crate::model::moments::activation::Activation>,
 ) -> Option<Validation> {
     predict_fes(problem, active, activation).map(|(v, _)| v)
 }
@@ -104,8 +104,8 @@ pub fn validate_fes(
 /// [`validate_fes`] with the predicted angles (deg) at the trial's samples.
 pub fn predict_fes(
     problem: &super::stage2::ActiveProblem,
-    active: &crate::moments::fuzzy::ActiveModel,
-    activation: Option<&crate::moments::activation::Activation>,
+    active: &crate::model::moments::fuzzy::ActiveModel,
+    activation: Option<&crate::model::moments::activation::Activation>,
 ) -> Option<(Validation, Vec<f64>)> {
     fes_validation(problem, problem.predict(active, activation)?)
 }
@@ -137,7 +137,8 @@ pub fn predict_complete(
         .as_ref()?
         .knee_moment(file.activation.as_ref())
         .ok()?;
-    let moment = crate::moments::fatigue::Fatigued::new(Box::new(moment), file.fatigue, fitness);
+    let moment =
+        crate::model::moments::fatigue::Fatigued::new(Box::new(moment), file.fatigue, fitness);
     let leg = problem.leg_with(&problem.passive, Box::new(moment))?;
     let offset = problem.offset_deg(leg.theta0);
     let mut predicted = problem.evaluator.predict(leg)?;
@@ -167,9 +168,9 @@ pub enum ValidateError {
 /// rest angle; otherwise a pendulum trial, which the stage-1 part simulates from the release.
 pub fn validate_model(
     file: &crate::model::ModelFile,
-    trial: &crate::trial::Trial,
-    programme: Option<crate::stimulation::PulseTrain>,
-    subject: &crate::subject::Subject,
+    trial: &crate::formats::trial::Trial,
+    programme: Option<crate::formats::stimulation::PulseTrain>,
+    subject: &crate::model::subject::Subject,
     leg: crate::engine::LegModel,
 ) -> Result<Validation, ValidateError> {
     Ok(predict_model(file, trial, programme, subject, leg)?.0)
@@ -178,9 +179,9 @@ pub fn validate_model(
 /// [`validate_model`] with the predicted angles (deg) at the trial's samples.
 pub fn predict_model(
     file: &crate::model::ModelFile,
-    trial: &crate::trial::Trial,
-    programme: Option<crate::stimulation::PulseTrain>,
-    subject: &crate::subject::Subject,
+    trial: &crate::formats::trial::Trial,
+    programme: Option<crate::formats::stimulation::PulseTrain>,
+    subject: &crate::model::subject::Subject,
     leg: crate::engine::LegModel,
 ) -> Result<(Validation, Vec<f64>), ValidateError> {
     let series = super::TrialSeries::of(trial);

@@ -226,7 +226,7 @@ pub(super) fn fit_active(
             let path = stage1.stage1.as_ref().map(|f| PathBuf::from(&f.data));
             match path.filter(|p| p.is_file()) {
                 Some(p) => Some((
-                    crate::import::load_trial(&p, &Default::default()).map_err(to_py)?,
+                    crate::formats::import::load_trial(&p, &Default::default()).map_err(to_py)?,
                     Some(p),
                 )),
                 None => {
@@ -302,7 +302,7 @@ pub(super) fn fit_session(
 ) -> PyResult<Model> {
     use crate::identify::session::{self, SessionSettings};
     let (subject, leg) = (subject_of(subject)?, leg_of(urdf)?);
-    let session = crate::session::Session::load(&path).map_err(to_py)?;
+    let session = crate::formats::session::Session::load(&path).map_err(to_py)?;
     let settings = SessionSettings {
         fatigue,
         offsets,

@@ -14,9 +14,9 @@ use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 
 use crate::engine::LegModel;
+use crate::formats::stimulation::PulseTrain;
 use crate::model::SettingError;
-use crate::stimulation::PulseTrain;
-use crate::subject::Subject;
+use crate::model::subject::Subject;
 use trial::array_error;
 
 mod fit;
@@ -128,7 +128,7 @@ fn programme_of(argument: &str, value: &Bound<'_, PyAny>) -> PyResult<PulseTrain
         array(&format!("{argument} pulsewidth"), &pw)?,
     );
     let zeros = vec![0.0; time.len()];
-    let checked = crate::trial::Trial::from_arrays(time, zeros, Some(pw))
+    let checked = crate::formats::trial::Trial::from_arrays(time, zeros, Some(pw))
         .map_err(|e| array_error(&format!("{argument} "), e))?;
     let pw = checked.pulsewidth_us.unwrap_or_default();
     Ok(PulseTrain::hold(&checked.time_s, &pw))

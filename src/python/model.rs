@@ -9,9 +9,9 @@ use pyo3::types::PyDict;
 
 use super::trial::Trial;
 use super::{from_send, json_loads, json_of, leg_of, programme_of, subject_of, to_py};
+use crate::formats::stimulation::PulseTrain;
 use crate::model::ModelFile;
-use crate::moments::{KneeState, MomentSet};
-use crate::stimulation::PulseTrain;
+use crate::model::moments::{KneeState, MomentSet};
 
 /// An identified knee model (the JSON model file of `fesknee fit`).
 #[pyclass(module = "fesknee")]
@@ -79,7 +79,7 @@ impl Model {
         rate: f64,
         urdf: Option<PathBuf>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use crate::export::{Motion, simulate_model};
+        use crate::apps::export::{Motion, simulate_model};
         let leg = leg_of(urdf)?;
         let motion = match (release_deg, programme) {
             (Some(_), Some(_)) => {
@@ -170,7 +170,8 @@ impl Model {
             .lock()
             .map_err(|_| PyValueError::new_err("the model's state was poisoned by a panic"))?;
         if guard.is_none() {
-            let knee = crate::knee::KneeModel::from_file(self.file.clone()).map_err(to_py)?;
+            let knee =
+                crate::engine::knee::KneeModel::from_file(self.file.clone()).map_err(to_py)?;
             *guard = Some((knee.moments(), 0.0));
         }
         let (moments, t) = guard.as_mut().expect("set above");

@@ -12,7 +12,7 @@ use super::{array, to_py};
 /// positive) and, for an FES trial, the pulsewidth delivered (µs).
 #[pyclass(module = "fesknee", frozen)]
 pub struct Trial {
-    pub(super) trial: crate::trial::Trial,
+    pub(super) trial: crate::formats::trial::Trial,
     /// The file it was read from.
     pub(super) source: Option<PathBuf>,
 }
@@ -26,7 +26,7 @@ impl Trial {
         angle: &Bound<'_, PyAny>,
         pulsewidth: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let trial = crate::trial::Trial::from_arrays(
+        let trial = crate::formats::trial::Trial::from_arrays(
             array("time", time)?,
             array("angle", angle)?,
             pulsewidth.map(|p| array("pulsewidth", p)).transpose()?,
@@ -91,14 +91,14 @@ impl Trial {
 
 /// An array error naming the Python argument: `prefix` (e.g. `"programme "`) and the column's
 /// argument, `time`, `angle` or `pulsewidth`.
-pub(super) fn array_error(prefix: &str, e: crate::trial::ArrayError) -> PyErr {
+pub(super) fn array_error(prefix: &str, e: crate::formats::trial::ArrayError) -> PyErr {
     let argument = match e.column {
-        crate::trial::TIME => "time",
-        crate::trial::ANGLE => "angle",
+        crate::formats::trial::TIME => "time",
+        crate::formats::trial::ANGLE => "angle",
         _ => "pulsewidth",
     };
     let at = e.index.map_or(String::new(), |i| format!("[{i}]"));
-    let reason = e.reason.replace(crate::trial::TIME, "time");
+    let reason = e.reason.replace(crate::formats::trial::TIME, "time");
     PyValueError::new_err(format!("{prefix}{argument}{at}: {reason}"))
 }
 
@@ -118,7 +118,7 @@ pub(super) fn read_trial(
     flexion_positive: bool,
     radians: bool,
 ) -> PyResult<Trial> {
-    use crate::import::{AngleFrom, ImportOptions};
+    use crate::formats::import::{AngleFrom, ImportOptions};
     let angle_from = match angle_from {
         "vertical" => AngleFrom::Vertical,
         "horizontal" => AngleFrom::Horizontal,
@@ -137,7 +137,7 @@ pub(super) fn read_trial(
         flexion_positive,
         radians,
     };
-    let trial = crate::import::load_trial(&path, &options).map_err(to_py)?;
+    let trial = crate::formats::import::load_trial(&path, &options).map_err(to_py)?;
     Ok(Trial {
         trial,
         source: Some(path),

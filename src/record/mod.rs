@@ -90,7 +90,7 @@ pub struct Stage2Trace<'a> {
     /// The fitted model over the trial, with the leg drawn from `geometry`.
     pub simulated: Option<&'a Trajectory>,
     pub geometry: &'a LegGeometry,
-    pub active: &'a crate::moments::fuzzy::ActiveModel,
+    pub active: &'a crate::model::moments::fuzzy::ActiveModel,
     /// The active model reads an activation (an activation stage precedes it), not the
     /// pulsewidth.
     pub activation: bool,
@@ -315,7 +315,11 @@ impl Recorder {
     }
 
     /// A measured trial's angles (and pulsewidths) as `trial/<name>/...` series.
-    pub fn trial(&mut self, name: &str, trial: &crate::trial::Trial) -> Result<(), RecordError> {
+    pub fn trial(
+        &mut self,
+        name: &str,
+        trial: &crate::formats::trial::Trial,
+    ) -> Result<(), RecordError> {
         let angle = format!("trial/{name}/angle_deg");
         let pulsewidth = format!("trial/{name}/pulsewidth_us");
         let pw = trial
@@ -372,7 +376,7 @@ impl Recorder {
         history: &[crate::model::Generation],
         (time_s, measured_deg): (&[f64], &[f64]),
         simulated_deg: &[f64],
-        passive: &crate::moments::fuzzy::PassiveModel,
+        passive: &crate::model::moments::fuzzy::PassiveModel,
     ) -> Result<(), RecordError> {
         self.convergence(history)?;
         self.angle_series("fit/measured_deg", time_s, measured_deg)?;
@@ -435,7 +439,12 @@ impl Recorder {
                     .take(n)
                     .map(|c| Color::from_rgb(c[0], c[1], c[2])),
             )
-            .with_labels(crate::moments::fuzzy::TERM_NAMES.iter().take(n).copied())
+            .with_labels(
+                crate::model::moments::fuzzy::TERM_NAMES
+                    .iter()
+                    .take(n)
+                    .copied(),
+            )
             .with_radii([0.005f32]);
         self.rec
             .log_static(path.as_str(), &lines)

@@ -6,19 +6,21 @@ use crate::dynamics::{Kane, LegGeometry, RigidShankFoot, Rk4Plant};
 use crate::dynamics::{KneePlant, LinkPose};
 #[cfg(feature = "tool")]
 use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
-use crate::moments::{KneeState, MomentSet};
-
-mod run;
+use crate::model::moments::{KneeState, MomentSet};
 
 #[cfg(feature = "tool")]
-use crate::subject::BodyParams;
+pub mod limb_scene;
+mod run;
+#[cfg(feature = "tool")]
+pub mod scene;
+#[cfg(feature = "tool")]
+pub mod truth;
+
+#[cfg(feature = "tool")]
+use crate::model::subject::BodyParams;
 pub use run::{
     ByTime, Diverged, KneeWorld, Leg, Observer, Stimulation, Unstimulated, moment_failure, run,
 };
-
-/// Longest simulated or measured record (s): an hour, a long laboratory session (3.6 million
-/// steps of a 1 ms plant). Experiments, scenes, trials and programmes beyond it are refused.
-pub const MAX_DURATION_S: f64 = 3600.0;
 
 pub use crate::model::Backend;
 
@@ -74,7 +76,7 @@ pub struct Trajectory {
 impl Trajectory {
     /// Knee angle (deg) linearly interpolated at `times` (s); times outside the record clamp.
     pub fn angles_deg_at(&self, times: &[f64]) -> Vec<f64> {
-        interpolate(&self.time, &self.theta, times)
+        crate::formats::trial::interpolate(&self.time, &self.theta, times)
             .into_iter()
             .map(f64::to_degrees)
             .collect()
@@ -122,7 +124,7 @@ impl JointTrajectory {
         let columns: Vec<Vec<f64>> = self
             .angles
             .iter()
-            .map(|a| crate::sim::interpolate(&self.time, a, &times))
+            .map(|a| crate::formats::trial::interpolate(&self.time, a, &times))
             .collect();
         let mut out = String::from("time_s");
         for n in &self.names {
@@ -138,27 +140,6 @@ impl JointTrajectory {
         }
         out
     }
-}
-
-/// Linear interpolation of `(xs, ys)` at sorted `at`; `xs` is increasing.
-pub fn interpolate(xs: &[f64], ys: &[f64], at: &[f64]) -> Vec<f64> {
-    let mut j = 0;
-    at.iter()
-        .map(|&x| {
-            while j + 2 < xs.len() && xs[j + 1] < x {
-                j += 1;
-            }
-            if xs.len() < 2 || x <= xs[0] {
-                return ys[0];
-            }
-            let (x0, x1) = (xs[j], xs[j + 1]);
-            if x >= x1 {
-                return ys[j + 1];
-            }
-            let w = (x - x0) / (x1 - x0);
-            ys[j] + w * (ys[j + 1] - ys[j])
-        })
-        .collect()
 }
 
 /// Records a knee's angle (rad) at every step boundary: the fast path of identification.
@@ -232,10 +213,4 @@ pub fn simulate(
     };
     Leg::new(plant, moments).run(&mut ByTime(pulsewidth), &mut recorder, steps)?;
     Ok(recorder.traj)
-}
-
-/// Zero-order hold: `ys` at the last `xs` not after `t` (the first value before the record).
-pub fn interpolate_step(xs: &[f64], ys: &[f64], t: f64) -> f64 {
-    let i = xs.partition_point(|&x| x <= t + 1e-12);
-    ys[i.saturating_sub(1)]
 }

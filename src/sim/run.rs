@@ -8,7 +8,7 @@
 use crate::dynamics::KneePlant;
 #[cfg(feature = "tool")]
 use crate::engine::LegBatch;
-use crate::moments::{KneeState, MomentSet};
+use crate::model::moments::{KneeState, MomentSet};
 
 /// Why a run ended before its end: every loop (a fit's candidate, `simulate`, `export`,
 /// `control`, a limb scene) stops at the first of these and writes nothing past it.

@@ -5,14 +5,14 @@
 
 use std::path::{Path, PathBuf};
 
-use fesknee::import::c3d::{C3dFile, Processor};
-use fesknee::import::{AngleFrom, ImportOptions};
-use fesknee::trial::Trial;
+use fesknee::formats::import::c3d::{C3dFile, Processor};
+use fesknee::formats::import::{AngleFrom, ImportOptions};
+use fesknee::formats::trial::Trial;
 
 /// C3D files written from C3D.org's format description: a header block, a parameter section
 /// (groups POINT and ANALOG), then the frames.
 pub(crate) mod c3dw {
-    use fesknee::import::c3d::Processor;
+    use fesknee::formats::import::c3d::Processor;
 
     pub struct Point {
         pub label: &'static str,
@@ -313,7 +313,8 @@ fn knee_angles_import_from_a_point_or_an_analog_channel() {
         flexion_positive: true,
         ..Default::default()
     };
-    let trial = fesknee::import::load_trial(&data("cgm24_walking_excerpt.c3d"), &options).unwrap();
+    let trial =
+        fesknee::formats::import::load_trial(&data("cgm24_walking_excerpt.c3d"), &options).unwrap();
     let flexion = &reference("cgm24_walking")
         .into_iter()
         .find(|(k, l, a, _)| k == "point" && l == "LKneeAngles" && a == "X")
@@ -339,7 +340,8 @@ fn knee_angles_import_from_a_point_or_an_analog_channel() {
         ..Default::default()
     };
     let trial =
-        fesknee::import::load_trial(&data("mega_isokinetic_excerpt.c3d"), &options).unwrap();
+        fesknee::formats::import::load_trial(&data("mega_isokinetic_excerpt.c3d"), &options)
+            .unwrap();
     let angle = &reference("mega_isokinetic")
         .into_iter()
         .find(|(_, l, _, _)| l == "Angle")
@@ -428,7 +430,7 @@ fn written_files_read_as_computed_by_hand() {
                 angle_from: AngleFrom::Horizontal,
                 ..Default::default()
             };
-            let t = fesknee::import::load_trial(&path, &point_options).unwrap();
+            let t = fesknee::formats::import::load_trial(&path, &point_options).unwrap();
             // Frames 0, 2, 3 at 20 Hz, from the first kept; θ = 90 − flexion; the pulsewidth
             // at each frame's first analog sample (2 k of frame k).
             assert_eq!(t.time_s, [0.0, 0.1, 0.15], "{what}");
@@ -444,13 +446,13 @@ fn written_files_read_as_computed_by_hand() {
                 angle: Some("RKneeAngles:Z".into()),
                 ..Default::default()
             };
-            let t = fesknee::import::load_trial(&path, &options).unwrap();
+            let t = fesknee::formats::import::load_trial(&path, &options).unwrap();
             close(&t.knee_angle_deg, &[-2.0, -2.0, -2.0], &what);
             let options = ImportOptions {
                 analog: Some("Gonio".into()),
                 ..Default::default()
             };
-            let t = fesknee::import::load_trial(&path, &options).unwrap();
+            let t = fesknee::formats::import::load_trial(&path, &options).unwrap();
             let times: Vec<f64> = (0..8).map(|k| k as f64 / 40.0).collect();
             assert_eq!(t.time_s, times, "{what}");
             close(&t.knee_angle_deg, &tens, &what);
@@ -459,7 +461,7 @@ fn written_files_read_as_computed_by_hand() {
                 radians: true,
                 ..options
             };
-            let err = fesknee::import::load_trial(&path, &options).unwrap_err();
+            let err = fesknee::formats::import::load_trial(&path, &options).unwrap_err();
             assert!(
                 err.to_string().ends_with(
                     "written.c3d: option `radians`: `Gonio` is in deg (the file says so)"
@@ -476,7 +478,7 @@ fn bad_c3d_files_and_names_are_errors_that_say_why() {
     let path = data("cgm24_walking_excerpt.c3d");
     let bytes = std::fs::read(&path).unwrap();
     let read = |bytes: &[u8], options: &ImportOptions| {
-        fesknee::import::c3d::read_c3d(bytes, Path::new("gait.c3d"), options)
+        fesknee::formats::import::c3d::read_c3d(bytes, Path::new("gait.c3d"), options)
             .unwrap_err()
             .to_string()
     };
@@ -563,7 +565,7 @@ fn a_point_is_found_with_or_without_the_subject_vicon_prefixes() {
             angle: Some(angle.into()),
             ..Default::default()
         };
-        fesknee::import::c3d::read_c3d(&bytes, Path::new("s1.c3d"), &options)
+        fesknee::formats::import::c3d::read_c3d(&bytes, Path::new("s1.c3d"), &options)
             .map(|t| t.knee_angle_deg)
             .map_err(|e| e.to_string())
     };

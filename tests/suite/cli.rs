@@ -6,7 +6,7 @@ use std::process::Command;
 use crate::common::complete_model;
 
 use fesknee::model::ModelFile;
-use fesknee::moments::fuzzy::{MfShape, PassiveModel};
+use fesknee::model::moments::fuzzy::{MfShape, PassiveModel};
 
 fn fesknee(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_fesknee"))
@@ -139,7 +139,7 @@ fn simulate_writes_a_trial_at_the_requested_rate() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let trial = fesknee::trial::Trial::load(&csv).unwrap();
+    let trial = fesknee::formats::trial::Trial::load(&csv).unwrap();
     assert_eq!(trial.len(), 201);
     assert_eq!(trial.knee_angle_deg[0], 70.0);
     assert!((trial.time_s[200] - 10.0).abs() < 1e-9);
@@ -255,7 +255,7 @@ fn fit_validate_and_export_a_passive_model_on_a_tiny_budget() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let (w, h) = fesknee::figures::SIZE;
+    let (w, h) = fesknee::apps::figures::SIZE;
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.starts_with(&format!(r#"<svg width="{w}" height="{h}""#)));
     assert!(text.contains("measured") && text.contains("residual"));
@@ -348,7 +348,7 @@ fn pipeline_writes_everything_to_one_folder() {
             "active.svg"
         ]
     );
-    let (w, h) = fesknee::figures::SIZE;
+    let (w, h) = fesknee::apps::figures::SIZE;
     for f in figures {
         let svg = std::fs::read_to_string(dir.join("figures").join(f)).unwrap();
         assert!(
@@ -621,12 +621,12 @@ fn export_writes_a_motion_file_opensim_reads_as_the_knee_coordinate() {
     // programme), knee_angle_r = θ − 90° (flexion negative), read back by `import`.
     let leg = fesknee::engine::LegModel::load(std::path::Path::new("urdf/leg.urdf")).unwrap();
     let rest =
-        fesknee::control::model_plant(&complete_model(), &leg, fesknee::experiment::STEPPING)
+        fesknee::control::model_plant(&complete_model(), &leg, fesknee::sim::truth::STEPPING)
             .unwrap()
             .rest_deg;
     let text = std::fs::read_to_string(&mot).unwrap();
     assert!(text.contains("nRows=101") && text.contains("time\tknee_angle_r"));
-    let trial = fesknee::import::load_mot(&mot, None).unwrap();
+    let trial = fesknee::formats::import::load_mot(&mot, None).unwrap();
     assert_eq!(trial.len(), 101);
     // (Rapier holds the angle in f32.)
     assert!(
@@ -668,7 +668,7 @@ fn a_mat_pendulum_measured_from_the_horizontal_fits_and_validates_directly() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let trial = fesknee::trial::Trial::load(&csv).unwrap();
+    let trial = fesknee::formats::trial::Trial::load(&csv).unwrap();
     let values: Vec<f64> = trial
         .time_s
         .iter()
@@ -725,7 +725,7 @@ fn a_mat_pendulum_measured_from_the_horizontal_fits_and_validates_directly() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let imported = fesknee::trial::Trial::load(&out_csv).unwrap();
+    let imported = fesknee::formats::trial::Trial::load(&out_csv).unwrap();
     assert_eq!(imported.meta("angle"), Some("pendulum:2"));
     assert_eq!(imported.meta("angle_from"), Some("horizontal"));
     for (a, b) in imported.knee_angle_deg.iter().zip(&trial.knee_angle_deg) {
@@ -893,7 +893,7 @@ fn huge_counts_and_impossible_bodies_give_one_error_line_naming_the_file_and_fie
 #[test]
 fn a_c3d_pendulum_fits_validates_and_imports_like_a_mat_one() {
     use crate::c3d::c3dw::{Point, Writer};
-    use fesknee::import::c3d::Processor;
+    use fesknee::formats::import::c3d::Processor;
     // A pendulum trial, as Vicon writes a knee angle: a point `LKneeAngles` whose X is the
     // flexion from full extension (flexion positive), at 20 Hz, floats on an Intel processor.
     let csv = tmp("c3d-source.csv");
@@ -908,7 +908,7 @@ fn a_c3d_pendulum_fits_validates_and_imports_like_a_mat_one() {
         csv.to_str().unwrap(),
     ]);
     assert!(out.status.success());
-    let trial = fesknee::trial::Trial::load(&csv).unwrap();
+    let trial = fesknee::formats::trial::Trial::load(&csv).unwrap();
     let writer = Writer {
         processor: Processor::Intel,
         scale: -0.01,
@@ -975,7 +975,7 @@ fn a_c3d_pendulum_fits_validates_and_imports_like_a_mat_one() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let imported = fesknee::trial::Trial::load(&out_csv).unwrap();
+    let imported = fesknee::formats::trial::Trial::load(&out_csv).unwrap();
     assert_eq!(imported.time_s, trial.time_s);
     assert_eq!(imported.knee_angle_deg, trial.knee_angle_deg);
     assert_eq!(imported.meta("angle"), Some("point LKneeAngles:X"));

@@ -20,11 +20,11 @@ impl Observer for StopAfter {
 /// A spring `−2 θ` Nm until `t_fail` (s), NaN after: a moment that fails mid-run.
 pub struct FailsAt(pub f64);
 
-impl fesknee::moments::KneeMoment for FailsAt {
+impl fesknee::model::moments::KneeMoment for FailsAt {
     fn name(&self) -> &str {
         "fails"
     }
-    fn moment(&self, s: &fesknee::moments::KneeState) -> f64 {
+    fn moment(&self, s: &fesknee::model::moments::KneeState) -> f64 {
         if s.t > self.0 {
             f64::NAN
         } else {
@@ -36,9 +36,9 @@ impl fesknee::moments::KneeMoment for FailsAt {
 /// A complete model of the default subject, as `fit active` writes one: regular fuzzy parts
 /// (grid125) whose active moment rises with the activation, and an activation stage.
 pub fn complete_model() -> fesknee::model::ModelFile {
-    use fesknee::moments::activation::Activation;
-    use fesknee::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
-    let s1 = fesknee::subject::Subject::load(std::path::Path::new(concat!(
+    use fesknee::model::moments::activation::Activation;
+    use fesknee::model::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
+    let s1 = fesknee::model::subject::Subject::load(std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/scenes/subjects/s1.toml"
     )))

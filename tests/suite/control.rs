@@ -9,8 +9,8 @@ use fesknee::control::{
     Stimulator, Task,
 };
 use fesknee::dynamics::{LegGeometry, RigidShankFoot, Rk4Plant};
-use fesknee::moments::{KneeMoment, KneeState, MomentSet, SpringDamper};
-use fesknee::subject::Subject;
+use fesknee::model::moments::{KneeMoment, KneeState, MomentSet, SpringDamper};
+use fesknee::model::subject::Subject;
 use nalgebra::{Matrix3, Vector3};
 
 fn subject() -> Subject {
@@ -188,7 +188,7 @@ fn the_same_seed_gives_the_same_run_on_the_truth_plant() {
     let truth = Subject::load(Path::new("scenes/subjects/s1-truth.toml")).unwrap();
     let leg = fesknee::engine::LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
     let go = |seed| {
-        let mut p = control::truth_plant(&truth, &leg, fesknee::experiment::STEPPING).unwrap();
+        let mut p = control::truth_plant(&truth, &leg, fesknee::sim::truth::STEPPING).unwrap();
         let task = Task::parse("sine:0.2:20:60", p.rest_deg, 3.0).unwrap();
         control::run(
             &mut p.leg,
@@ -357,7 +357,7 @@ fn the_feedforward_holds_the_model_where_gravity_and_passive_need_it() {
     );
     // Open loop (no feedback gains, exact readings) on the model itself.
     let leg = fesknee::engine::LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
-    let mut plant = control::model_plant(&model, &leg, fesknee::experiment::STEPPING).unwrap();
+    let mut plant = control::model_plant(&model, &leg, fesknee::sim::truth::STEPPING).unwrap();
     let open_loop = Design::FfPid(PidGains {
         kp: 0.0,
         ki: 0.0,
@@ -394,7 +394,7 @@ fn the_feedforward_holds_the_model_where_gravity_and_passive_need_it() {
 
 #[test]
 fn fatigue_decays_fitness_at_the_rate_of_its_equation() {
-    use fesknee::moments::reference::{ActiveReference, Fatigue};
+    use fesknee::model::moments::reference::{ActiveReference, Fatigue};
     let fatigue = Fatigue::default();
     let params = ActiveReference {
         fatigue: Some(fatigue),
@@ -479,13 +479,13 @@ fn the_built_in_probe_is_the_default_trainings_trapezoids_that_fit() {
 
 #[test]
 fn calibration_before_control_recovers_a_tired_muscle_and_a_shifted_sensor() {
-    use fesknee::moments::fatigue::Fatigue;
+    use fesknee::model::moments::fatigue::Fatigue;
     let model = fesknee::model::ModelFile {
         fatigue: Some(Fatigue::from_array([0.3, 60.0, 1200.0])),
         ..crate::common::complete_model()
     };
     let leg = fesknee::engine::LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
-    let stepping = fesknee::experiment::STEPPING;
+    let stepping = fesknee::sim::truth::STEPPING;
     // The plant is the model itself, its muscle at 70 % and its goniometer 2° high (exact
     // readings but for 0.01° resolution).
     let (fitness, offset) = (0.7, 2.0);

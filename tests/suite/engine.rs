@@ -4,9 +4,9 @@ use std::path::Path;
 
 use fesknee::dynamics::{Kane, KneePlant, LegGeometry, RigidShankFoot, Rk4Plant};
 use fesknee::engine::{EngineLeg, LegModel, Stepping, UrdfError};
-use fesknee::moments::{ConstantMoment, MomentSet, SpringDamper};
+use fesknee::model::moments::{ConstantMoment, MomentSet, SpringDamper};
+use fesknee::model::subject::{BodyParams, Subject};
 use fesknee::sim::simulate_angles;
-use fesknee::subject::{BodyParams, Subject};
 
 fn subject() -> Subject {
     Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap()

@@ -2,14 +2,13 @@
 
 use std::path::Path;
 
+use fesknee::apps::experiment::{Fes, Goniometer, Pendulum};
 use fesknee::dynamics::{LegGeometry, RigidShankFoot, Rk4Plant};
 use fesknee::engine::LegModel;
-use fesknee::experiment::{
-    Fes, Goniometer, Pendulum, STEPPING, passive_equilibrium, reference_moments,
-};
+use fesknee::formats::stimulation::PulseTrain;
+use fesknee::model::subject::Subject;
+use fesknee::sim::truth::{STEPPING, passive_equilibrium, reference_moments};
 use fesknee::sim::{Trajectory, simulate_angles};
-use fesknee::stimulation::PulseTrain;
-use fesknee::subject::Subject;
 
 fn truth() -> Subject {
     Subject::load(Path::new("scenes/subjects/s1-truth.toml")).unwrap()

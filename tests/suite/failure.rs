@@ -6,11 +6,11 @@ use std::path::Path;
 use fesknee::control::{self, OnlineGoniometer, Task};
 use fesknee::dynamics::{Kane, LegGeometry, RigidShankFoot, Rk4Plant};
 use fesknee::engine::{EngineLeg, LegModel};
-use fesknee::moments::MomentSet;
+use fesknee::model::moments::MomentSet;
 
 use crate::common::FailsAt;
+use fesknee::model::subject::Subject;
 use fesknee::sim::{Diverged, simulate};
-use fesknee::subject::Subject;
 
 fn failing() -> MomentSet {
     MomentSet::new(vec![Box::new(FailsAt(0.5))])
@@ -37,7 +37,7 @@ fn simulate_ends_at_a_nan_moment_on_every_backend() {
     let s = subject();
     let body = s.body();
     let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
-    let stepping = fesknee::experiment::STEPPING;
+    let stepping = fesknee::sim::truth::STEPPING;
     // The rapier leg, which used to step on unactuated.
     let mut rapier = EngineLeg::new(&leg, &body, 0.5, 0.0, stepping).unwrap();
     let e = simulate(&mut rapier, &mut failing(), &|_| 0.0, 2000).unwrap_err();
@@ -54,11 +54,11 @@ fn control_ends_at_a_nan_moment() {
     let s = subject();
     let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
     let mut plant =
-        EngineLeg::new(&leg, &s.body(), 0.5, 0.0, fesknee::experiment::STEPPING).unwrap();
+        EngineLeg::new(&leg, &s.body(), 0.5, 0.0, fesknee::sim::truth::STEPPING).unwrap();
     let e = control::run(
         &mut plant,
         &mut failing(),
-        &mut fesknee::stimulation::PulseTrain::default_training(1.0),
+        &mut fesknee::formats::stimulation::PulseTrain::default_training(1.0),
         &Task::Hold { target: 30.0 },
         &mut OnlineGoniometer::new(0.0, 1),
         2.0,
@@ -72,9 +72,9 @@ fn export_ends_at_a_nan_moment_and_samples_nothing() {
     let s = subject();
     let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
     let mut plant =
-        EngineLeg::new(&leg, &s.body(), 0.5, 0.0, fesknee::experiment::STEPPING).unwrap();
-    match fesknee::export::sample_run(&mut plant, &mut failing(), None, 2.0, 100.0) {
-        Err(fesknee::export::ExportError::Diverged(e)) => assert_moment_failure(e),
+        EngineLeg::new(&leg, &s.body(), 0.5, 0.0, fesknee::sim::truth::STEPPING).unwrap();
+    match fesknee::apps::export::sample_run(&mut plant, &mut failing(), None, 2.0, 100.0) {
+        Err(fesknee::apps::export::ExportError::Diverged(e)) => assert_moment_failure(e),
         other => panic!("{other:?}"),
     }
 }
@@ -83,7 +83,7 @@ fn export_ends_at_a_nan_moment_and_samples_nothing() {
 struct Seen(usize, usize);
 
 impl<W: ?Sized> fesknee::sim::Observer<W> for Seen {
-    fn observe(&mut self, _: &W, _: usize, k: usize, _: &fesknee::moments::KneeState) {
+    fn observe(&mut self, _: &W, _: usize, k: usize, _: &fesknee::model::moments::KneeState) {
         self.0 += 1;
         self.1 = k;
     }
@@ -95,7 +95,7 @@ fn the_loop_shows_its_observer_nothing_past_a_failure() {
     let s = subject();
     let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
     let mut plant =
-        EngineLeg::new(&leg, &s.body(), 0.5, 0.0, fesknee::experiment::STEPPING).unwrap();
+        EngineLeg::new(&leg, &s.body(), 0.5, 0.0, fesknee::sim::truth::STEPPING).unwrap();
     let mut moments = failing();
     let mut seen = Seen(0, 0);
     let e = Leg::new(&mut plant, &mut moments)
@@ -107,7 +107,7 @@ fn the_loop_shows_its_observer_nothing_past_a_failure() {
     assert_eq!((seen.0, seen.1), (501, 500));
     // A run that does not fail shows every boundary, the last one included.
     let mut plant =
-        EngineLeg::new(&leg, &s.body(), 0.5, 0.0, fesknee::experiment::STEPPING).unwrap();
+        EngineLeg::new(&leg, &s.body(), 0.5, 0.0, fesknee::sim::truth::STEPPING).unwrap();
     let mut moments = MomentSet::new(vec![Box::new(FailsAt(10.0))]);
     let mut seen = Seen(0, 0);
     Leg::new(&mut plant, &mut moments)

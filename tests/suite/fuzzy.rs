@@ -5,8 +5,8 @@ use fesknee::fuzzy::{
     Clause, Connective, Defuzz, Fis, FisError, Inference, Mf, Rule, Term, Variable,
 };
 use fesknee::identify::genes::{active_genes, passive_genes};
-use fesknee::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
-use fesknee::moments::table::MomentTable;
+use fesknee::model::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
+use fesknee::model::moments::table::MomentTable;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

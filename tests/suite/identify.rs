@@ -6,15 +6,15 @@ use crate::common::StopAfter;
 use std::path::Path;
 
 use fesknee::engine::{LegModel, Stepping};
+use fesknee::formats::trial::Trial;
 use fesknee::identify::stage1::{self, Candidate, Optimizer, PassiveProblem, Stage1Settings};
 use fesknee::identify::validate::validate_passive;
 use fesknee::identify::{Evaluator, TrialSeries};
-use fesknee::moments::fuzzy::{MfShape, PassiveModel};
-use fesknee::moments::passive::Passive;
+use fesknee::model::moments::fuzzy::{MfShape, PassiveModel};
+use fesknee::model::moments::passive::Passive;
+use fesknee::model::subject::{BodyParams, Subject};
 use fesknee::optim::{GenerationStats, LeastSquares};
 use fesknee::sim::Backend;
-use fesknee::subject::{BodyParams, Subject};
-use fesknee::trial::Trial;
 
 fn subject() -> Subject {
     Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap()
@@ -229,7 +229,7 @@ fn batched_rapier_legs_equal_legs_alone_bit_for_bit_on_one_or_two_threads() {
                 let passive = Passive::uncorrected(model.clone());
                 let mut leg = stage1::pendulum_leg(&body, &passive, 40.0 + 3.0 * i as f64).unwrap();
                 if i == 3 {
-                    leg.moments = fesknee::moments::MomentSet::new(vec![Box::new(
+                    leg.moments = fesknee::model::moments::MomentSet::new(vec![Box::new(
                         crate::common::FailsAt(1.0),
                     )]);
                 }

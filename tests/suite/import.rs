@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use fesknee::import::{AngleFrom, ImportOptions, read_mot, to_mot};
-use fesknee::trial::Trial;
+use fesknee::formats::import::{AngleFrom, ImportOptions, read_mot, to_mot};
+use fesknee::formats::trial::Trial;
 
 fn read(text: &str, coordinate: Option<&str>) -> Result<Trial, String> {
     read_mot(text, Path::new("lab.mot"), coordinate).map_err(|e| e.to_string())
@@ -226,7 +226,8 @@ fn two_columns(name: &str, time: &[f64], q: &[f64]) -> Vec<u8> {
 }
 
 fn read_mat(bytes: &[u8], options: &ImportOptions) -> Result<Trial, String> {
-    fesknee::import::mat::read_mat(bytes, Path::new("lab.mat"), options).map_err(|e| e.to_string())
+    fesknee::formats::import::mat::read_mat(bytes, Path::new("lab.mat"), options)
+        .map_err(|e| e.to_string())
 }
 
 #[test]
@@ -406,7 +407,7 @@ fn options_that_do_not_apply_are_refused_by_name() {
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("trial.csv");
     std::fs::write(&csv, "time_s,knee_angle_deg\n0,10\n0.05,11\n").unwrap();
-    let err = fesknee::import::load_trial(
+    let err = fesknee::formats::import::load_trial(
         &csv,
         &ImportOptions {
             angle_from: AngleFrom::Horizontal,
@@ -423,7 +424,7 @@ fn options_that_do_not_apply_are_refused_by_name() {
     );
     let c3d = dir.join("gait.c3d");
     std::fs::write(&c3d, [0u8; 512]).unwrap();
-    let err = fesknee::import::load_trial(
+    let err = fesknee::formats::import::load_trial(
         &c3d,
         &ImportOptions {
             time: Some("1".into()),
@@ -439,12 +440,12 @@ fn options_that_do_not_apply_are_refused_by_name() {
         ),
         "{err}"
     );
-    let err = fesknee::import::load_trial(&c3d, &ImportOptions::default())
+    let err = fesknee::formats::import::load_trial(&c3d, &ImportOptions::default())
         .unwrap_err()
         .to_string();
     assert!(err.contains("gait.c3d: not a C3D file"), "{err}");
     let mat = dir.join("lab.mat");
-    let err = fesknee::import::load_trial(
+    let err = fesknee::formats::import::load_trial(
         &mat,
         &ImportOptions {
             analog: Some("Angle".into()),

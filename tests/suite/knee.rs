@@ -4,10 +4,10 @@
 
 use std::path::Path;
 
+use fesknee::engine::knee::{KneeError, KneeJointBuilder, KneeModel, KneeSet};
 use fesknee::engine::{LegModel, PluginError};
-use fesknee::knee::{KneeError, KneeJointBuilder, KneeModel, KneeSet};
+use fesknee::formats::stimulation::PulseTrain;
 use fesknee::rapier3d::prelude::*;
-use fesknee::stimulation::PulseTrain;
 
 /// The project's leg built by hand: a fixed thigh, the knee 0.4239 m along it (as
 /// `urdf/leg.urdf`), a shank–foot hanging along −z with the model's mass, the foot along +x,
@@ -56,7 +56,7 @@ fn a_knee_attached_through_the_api_follows_the_urdf_leg() {
     // The URDF path, as `fesknee export` runs it.
     let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
     let mut plant =
-        fesknee::control::model_plant(model.file(), &leg, fesknee::experiment::STEPPING).unwrap();
+        fesknee::control::model_plant(model.file(), &leg, fesknee::sim::truth::STEPPING).unwrap();
     let pw = |t: f64| programme.at(t);
     let urdf = fesknee::sim::simulate(&mut plant.leg, &mut plant.moments, &pw, steps).unwrap();
     // The same knee through the public API: the URDF's knee axis is −y (SPEC §2.3).
@@ -180,7 +180,7 @@ fn a_joint_that_breaks_the_conventions_is_refused() {
 #[test]
 fn a_knee_whose_moment_fails_ends_the_step_before_the_world_moves() {
     use crate::common::FailsAt;
-    use fesknee::moments::MomentSet;
+    use fesknee::model::moments::MomentSet;
     let model = model();
     let (mut world, joint) = own_world(&model, -Vector::Y, Pose::IDENTITY);
     let mut knees = KneeSet::new();

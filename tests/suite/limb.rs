@@ -4,11 +4,11 @@
 use std::path::{Path, PathBuf};
 
 use fesknee::engine::{EngineLeg, LegModel};
-use fesknee::experiment::STEPPING;
-use fesknee::limb_scene::{LimbScene, LimbWorld};
-use fesknee::moments::MomentSet;
+use fesknee::model::moments::MomentSet;
+use fesknee::model::subject::Subject;
+use fesknee::sim::limb_scene::{LimbScene, LimbWorld};
 use fesknee::sim::simulate_angles;
-use fesknee::subject::Subject;
+use fesknee::sim::truth::STEPPING;
 
 /// A limb scene written next to the default subject files (so its relative paths resolve).
 fn scene(name: &str, body: &str) -> PathBuf {
@@ -378,7 +378,7 @@ fn limb_scene_errors_name_the_field() {
 #[test]
 fn a_limb_scene_ends_at_a_nan_moment_before_the_world_steps() {
     use crate::common::FailsAt;
-    use fesknee::moments::MomentSet;
+    use fesknee::model::moments::MomentSet;
     let limb = load("harness-nan", &format!("{HARNESS_LEFT}{RIGHT_LEG_LOCKED}"));
     let mut w = limb.world().unwrap();
     w.actuators[1].moments = MomentSet::new(vec![Box::new(FailsAt(0.5))]);

@@ -14,6 +14,7 @@ mod fuzzy;
 mod identify;
 mod import;
 mod knee;
+mod layout;
 mod limb;
 mod model;
 mod optim;

@@ -124,8 +124,8 @@ fn a_fit_record_with_an_impossible_mse_or_angle_is_refused() {
 
 #[test]
 fn the_passive_correction_is_its_own_moment_and_old_files_keep_theirs() {
-    use fesknee::knee::KneeModel;
-    use fesknee::moments::KneeState;
+    use fesknee::engine::knee::KneeModel;
+    use fesknee::model::moments::KneeState;
     let table = json!({
         "angle_deg": [-90, 90],
         "velocity_deg_s": [-500, 500],

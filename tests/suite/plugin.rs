@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use fesknee::engine::{KneeActuator, KneeJoint, LegModel, step_with_knees};
-use fesknee::moments::{ConstantMoment, MomentSet};
-use fesknee::subject::Subject;
+use fesknee::model::moments::{ConstantMoment, MomentSet};
+use fesknee::model::subject::Subject;
 use rapier3d::prelude::*;
 
 fn world(dt: f32) -> PhysicsWorld {

@@ -6,9 +6,9 @@ use std::io::BufReader;
 use std::path::Path;
 
 use fesknee::dynamics::LegGeometry;
-use fesknee::moments::{MomentSet, SpringDamper};
+use fesknee::model::moments::{MomentSet, SpringDamper};
 use fesknee::record::{LINKS, Recorder};
-use fesknee::scene::Scene;
+use fesknee::sim::scene::Scene;
 use fesknee::sim::{Backend, simulate};
 use re_sdk::StoreKind;
 use re_sdk::log::{Chunk, LogMsg};
@@ -186,7 +186,7 @@ fn rrd_file_holds_the_leg_boxes_transforms_and_knee_series() {
 fn a_fit_recording_opens_on_its_convergence_with_the_membership_functions_as_lines() {
     use fesknee::identify::TrialSeries;
     use fesknee::model::Generation;
-    use fesknee::moments::fuzzy::{MfShape, PassiveModel};
+    use fesknee::model::moments::fuzzy::{MfShape, PassiveModel};
     let history: Vec<Generation> = (0..5)
         .map(|g| Generation {
             generation: g,
@@ -208,7 +208,8 @@ fn a_fit_recording_opens_on_its_convergence_with_the_membership_functions_as_lin
     let dir = std::env::temp_dir().join(format!("fesknee-record-fit-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("fit.rrd");
-    fesknee::recordings::stage1_fit(&path, &history, &measured, &simulated, &passive).unwrap();
+    fesknee::apps::recordings::stage1_fit(&path, &history, &measured, &simulated, &passive)
+        .unwrap();
 
     let (timeline, views) = blueprint(&path);
     assert_eq!(timeline.as_deref(), Some("generation"));
@@ -273,9 +274,9 @@ fn a_fit_recording_opens_on_its_convergence_with_the_membership_functions_as_lin
 fn a_control_recording_holds_the_angles_pulsewidth_activation_and_leg() {
     use fesknee::control::{self, OnlineGoniometer, Pid, PidGains, Task};
     let truth =
-        fesknee::subject::Subject::load(Path::new("scenes/subjects/s1-truth.toml")).unwrap();
+        fesknee::model::subject::Subject::load(Path::new("scenes/subjects/s1-truth.toml")).unwrap();
     let leg = fesknee::engine::LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
-    let mut plant = control::truth_plant(&truth, &leg, fesknee::experiment::STEPPING).unwrap();
+    let mut plant = control::truth_plant(&truth, &leg, fesknee::sim::truth::STEPPING).unwrap();
     let task = Task::Hold { target: 40.0 };
     let run = control::run(
         &mut plant.leg,
@@ -292,7 +293,7 @@ fn a_control_recording_holds_the_angles_pulsewidth_activation_and_leg() {
     let dir = std::env::temp_dir().join(format!("fesknee-record-ctl-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("control.rrd");
-    fesknee::recordings::control_run(&path, &run, Some(&LegGeometry::of(&truth))).unwrap();
+    fesknee::apps::recordings::control_run(&path, &run, Some(&LegGeometry::of(&truth))).unwrap();
     let found = entities(&path);
     for series in [
         "/control/reference_deg",
@@ -331,7 +332,8 @@ fn a_control_recording_holds_the_angles_pulsewidth_activation_and_leg() {
 
 #[test]
 fn a_limb_recording_holds_every_body_its_boxes_and_every_joint() {
-    let scene = fesknee::limb_scene::LimbScene::load(Path::new("scenes/harness.toml")).unwrap();
+    let scene =
+        fesknee::sim::limb_scene::LimbScene::load(Path::new("scenes/harness.toml")).unwrap();
     let traj = scene.run().unwrap();
     let dir = std::env::temp_dir().join(format!("fesknee-record-limb-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -377,7 +379,7 @@ fn a_stage2_fit_recording_shows_the_front_the_slices_and_the_trial_in_its_own_ta
     let dir = std::env::temp_dir().join(format!("fesknee-record-fit2-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("fit-active.rrd");
-    fesknee::recordings::stage2_fit(&path, &problem, &result).unwrap();
+    fesknee::apps::recordings::stage2_fit(&path, &problem, &result).unwrap();
     let (timeline, views) = blueprint(&path);
     assert_eq!(timeline.as_deref(), Some("generation"));
     assert_convergence_views(&views);

@@ -10,15 +10,15 @@ use std::path::{Path, PathBuf};
 
 use fesknee::control::{ControllerKind, Design};
 use fesknee::engine::{LegModel, LimbModel, LimbSetup, SideBody, Stepping};
+use fesknee::formats::stimulation::PulseTrain;
+use fesknee::formats::trial::Trial;
 use fesknee::fuzzy::fis_file::from_fis;
-use fesknee::limb_scene::LimbScene;
 use fesknee::model::ModelFile;
-use fesknee::moments::KneeState;
-use fesknee::moments::fuzzy::{MfShape, PassiveModel};
-use fesknee::scene::Scene;
-use fesknee::stimulation::PulseTrain;
-use fesknee::subject::Subject;
-use fesknee::trial::Trial;
+use fesknee::model::moments::KneeState;
+use fesknee::model::moments::fuzzy::{MfShape, PassiveModel};
+use fesknee::model::subject::Subject;
+use fesknee::sim::limb_scene::LimbScene;
+use fesknee::sim::scene::Scene;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -166,7 +166,7 @@ fn data_file_readers_never_panic() {
     });
     let mot = "pendulum\nversion=1\nnRows=3\ninDegrees=yes\nendheader\ntime\thip_flexion_r\tknee_angle_r\n0\t10\t-20\n0.05\t10\t-21.5\n0.1\t10\t-25\n";
     never_panics("opensim motion", mot, 8, |t| {
-        fesknee::import::read_mot(t, Path::new("lab.mot"), None).is_ok()
+        fesknee::formats::import::read_mot(t, Path::new("lab.mot"), None).is_ok()
     });
     never_panics("urdf", &file("urdf/leg.urdf"), 4, |t| {
         LegModel::from_str(t, Path::new("leg.urdf")).is_ok()
@@ -191,7 +191,7 @@ fn limb_readers_never_panic() {
     let s1 = Subject::load(&here("scenes/subjects/s1.toml")).unwrap();
     let side = SideBody {
         thigh_length_m: 0.42,
-        thigh: fesknee::anthropometry::THIGH.segment(80.0, 0.42),
+        thigh: fesknee::model::anthropometry::THIGH.segment(80.0, 0.42),
         shank_foot: s1.body(),
     };
     let setup = LimbSetup {
@@ -279,14 +279,14 @@ fn model_and_fis_readers_never_panic_and_what_they_accept_evaluates() {
             return false;
         };
         if let Some(Ok(p)) = m.passive.as_ref().map(PassiveModel::moment) {
-            let _ = fesknee::moments::KneeMoment::moment(&p, &state);
+            let _ = fesknee::model::moments::KneeMoment::moment(&p, &state);
         }
         if let Some(Ok(a)) = m
             .active
             .as_ref()
             .map(|a| a.knee_moment(m.activation.as_ref()))
         {
-            let _ = fesknee::moments::KneeMoment::moment(&a, &state);
+            let _ = fesknee::model::moments::KneeMoment::moment(&a, &state);
         }
         if let Some(p) = &m.passive {
             let _ = p.fis().map(|f| fesknee::fuzzy::fis_file::to_fis(&f));
@@ -370,8 +370,8 @@ fn bytes_never_panic(name: &str, valid: &[u8], seed: u64, read: impl Fn(&[u8]) -
 
 #[test]
 fn the_c3d_reader_never_panics() {
-    use fesknee::import::ImportOptions;
-    use fesknee::import::c3d::{C3dFile, read_c3d};
+    use fesknee::formats::import::ImportOptions;
+    use fesknee::formats::import::c3d::{C3dFile, read_c3d};
     // Real files of each processor and data type: every point and channel read, and a point
     // and a channel imported as a trial (markers in mm are no knee angle: those imports are
     // errors, which must not panic either).
@@ -414,7 +414,7 @@ fn the_c3d_reader_never_panics() {
 #[test]
 fn the_mat_reader_never_panics() {
     use crate::import::mat5;
-    use fesknee::import::ImportOptions;
+    use fesknee::formats::import::ImportOptions;
     let time: Vec<f64> = (0..6).map(|i| i as f64 * 0.05).collect();
     let values: Vec<f64> = time
         .iter()
@@ -422,7 +422,8 @@ fn the_mat_reader_never_panics() {
         .copied()
         .collect();
     let read = |b: &[u8]| {
-        fesknee::import::mat::read_mat(b, Path::new("lab.mat"), &ImportOptions::default()).is_ok()
+        fesknee::formats::import::mat::read_mat(b, Path::new("lab.mat"), &ImportOptions::default())
+            .is_ok()
     };
     for (seed, compressed) in [(13, false), (14, true)] {
         let w = mat5::Writer {
@@ -461,7 +462,7 @@ fn session_reader_never_panics() {
     let valid = "subject = \"S1\"\n[[trial]]\nkind = \"pendulum\"\nrole = \"fit\"\nfile = \"p.csv\"\nstart_s = 0\n[[trial]]\nkind = \"fes\"\nrole = \"history\"\nprogramme = \"prog.csv\"\nstart_s = 30\n[[trial]]\nname = \"later\"\nkind = \"fes\"\nrole = \"validate\"\nfile = \"f.csv\"\nstart_s = 90.5\n";
     let path = dir.join("session.toml");
     never_panics("session", valid, 11, |t| {
-        fesknee::session::Session::parse(t, &path)
+        fesknee::formats::session::Session::parse(t, &path)
             .map(|s| s.trials.iter().map(|t| t.end_s()).sum::<f64>())
             .is_ok()
     });

@@ -3,13 +3,13 @@
 
 use std::path::{Path, PathBuf};
 
+use fesknee::formats::session::{Kind, Role, Session};
+use fesknee::formats::stimulation::PulseTrain;
 use fesknee::identify::schedule::{Entry, Schedule};
 use fesknee::identify::session::trial_weights;
-use fesknee::moments::activation::Activation;
-use fesknee::moments::fatigue::{Fatigue, Fatigued};
-use fesknee::moments::{KneeMoment, KneeState};
-use fesknee::session::{Kind, Role, Session};
-use fesknee::stimulation::PulseTrain;
+use fesknee::model::moments::activation::Activation;
+use fesknee::model::moments::fatigue::{Fatigue, Fatigued};
+use fesknee::model::moments::{KneeMoment, KneeState};
 
 /// A moment of 10 Nm at a constant activation: only what [`Fatigued`] reads of it.
 struct Held(f64);
@@ -294,11 +294,11 @@ fn a_bad_session_is_refused_naming_the_field() {
 #[test]
 fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
     use fesknee::engine::LegModel;
+    use fesknee::formats::trial::Trial;
     use fesknee::identify::TrialSeries;
     use fesknee::identify::calibrate::calibrate;
     use fesknee::identify::stage2::ActiveProblem;
-    use fesknee::subject::Subject;
-    use fesknee::trial::Trial;
+    use fesknee::model::subject::Subject;
     let model = fesknee::model::ModelFile {
         fatigue: Some(FATIGUE),
         ..crate::common::complete_model()
@@ -378,7 +378,7 @@ fn an_fes_trial_starts_from_its_own_measured_rest() {
     use fesknee::identify::session::start_of;
     use fesknee::identify::stage2::ActiveProblem;
     use fesknee::identify::validate::predict_complete;
-    use fesknee::subject::Subject;
+    use fesknee::model::subject::Subject;
     let model = crate::common::complete_model();
     let subject = Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap();
     let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
@@ -431,11 +431,11 @@ fn an_fes_trial_starts_from_its_own_measured_rest() {
 
 #[test]
 fn a_free_swing_after_the_last_pulse_starts_at_a_turning_point() {
+    use fesknee::apps::experiment::{Fes, Goniometer};
     use fesknee::engine::LegModel;
-    use fesknee::experiment::{Fes, Goniometer};
     use fesknee::identify::TrialSeries;
     use fesknee::identify::free_swing::free_swing;
-    use fesknee::subject::Subject;
+    use fesknee::model::subject::Subject;
     let truth = Subject::load(Path::new("scenes/subjects/s1-truth.toml")).unwrap();
     let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
     let exact = Goniometer {

@@ -3,24 +3,24 @@
 
 use std::path::Path;
 
+use fesknee::apps::experiment::Fes;
 use fesknee::dynamics::RigidShankFoot;
 use fesknee::engine::LegModel;
-use fesknee::experiment::Fes;
+use fesknee::formats::stimulation::PulseTrain;
 use fesknee::fuzzy::Inference;
 use fesknee::identify::Evaluator;
 use fesknee::identify::TrialSeries;
 use fesknee::identify::muscle::{MuscleCandidate, MuscleProblem, PendulumTrial};
 use fesknee::identify::stage1::pendulum_leg;
 use fesknee::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem};
+use fesknee::model::moments::fuzzy::{MfShape, PassiveModel, RuleBase};
+use fesknee::model::moments::passive::Passive;
+use fesknee::model::moments::table::MomentTable;
+use fesknee::model::subject::{BodyParams, Subject};
 use fesknee::model::{ModelFile, PassiveFit, Stage2Settings};
-use fesknee::moments::fuzzy::{MfShape, PassiveModel, RuleBase};
-use fesknee::moments::passive::Passive;
-use fesknee::moments::table::MomentTable;
 use fesknee::optim::GenerationStats;
 use fesknee::optim::moga::dominates;
 use fesknee::sim::Backend;
-use fesknee::stimulation::PulseTrain;
-use fesknee::subject::{BodyParams, Subject};
 
 fn subject() -> Subject {
     Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap()

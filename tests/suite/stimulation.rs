@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use fesknee::stimulation::{PulseTrain, deliverable};
+use fesknee::formats::stimulation::{PulseTrain, deliverable};
 
 #[test]
 fn the_stimulator_delivers_whole_microseconds_zero_or_20_to_500() {

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use fesknee::subject::{Subject, SubjectError};
+use fesknee::model::subject::{Subject, SubjectError};
 
 const S1: &str = "scenes/subjects/s1.toml";
 

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use fesknee::trial::{Trial, TrialError};
+use fesknee::formats::trial::{Trial, TrialError};
 
 fn parse(text: &str) -> Result<Trial, TrialError> {
     Trial::parse(text, Path::new("lab.csv"))
@@ -149,7 +149,7 @@ fn missing_file_names_the_path() {
 
 #[test]
 fn arrays_make_a_trial_checked_as_a_file_is() {
-    use fesknee::trial::{ANGLE, PULSEWIDTH, TIME, Trial};
+    use fesknee::formats::trial::{ANGLE, PULSEWIDTH, TIME, Trial};
     let t = Trial::from_arrays(vec![0.0, 0.05, 0.1], vec![10.0, 11.0, 12.0], None).unwrap();
     assert_eq!((t.len(), t.knee_angle_deg[2]), (3, 12.0));
     let refused = |time: Vec<f64>, angle: Vec<f64>, pw: Option<Vec<f64>>| {

@@ -311,7 +311,7 @@ pub enum FitCommand {
     /// Stage 2: the fuzzy active FES moment (and activation stage), fitted to a stimulated
     /// swinging-leg trial with the stage-1 body and passive model held; writes the complete model.
     Active(FitActiveArgs),
-    /// A whole session (TOML: the trials in time order, see `fesknee::session`): stage 1 on its
+    /// A whole session (TOML: the trials in time order, see `fesknee::formats::session`): stage 1 on its
     /// fitting pendulum test, then stage 2 on every fitting FES trial jointly, each trial
     /// weighted as its own MSE, with the muscle's fatigue and recovery carried through the
     /// session; then every fitting and validation trial predicted and scored.
@@ -460,15 +460,15 @@ pub enum AngleFromArg {
 }
 
 impl ImportArgs {
-    pub fn options(&self) -> fesknee::import::ImportOptions {
-        fesknee::import::ImportOptions {
+    pub fn options(&self) -> fesknee::formats::import::ImportOptions {
+        fesknee::formats::import::ImportOptions {
             angle: self.angle.clone(),
             analog: self.analog.clone(),
             time: self.time.clone(),
             pulsewidth: self.pulsewidth.clone(),
             angle_from: match self.angle_from {
-                AngleFromArg::Vertical => fesknee::import::AngleFrom::Vertical,
-                AngleFromArg::Horizontal => fesknee::import::AngleFrom::Horizontal,
+                AngleFromArg::Vertical => fesknee::formats::import::AngleFrom::Vertical,
+                AngleFromArg::Horizontal => fesknee::formats::import::AngleFrom::Horizontal,
             },
             flexion_positive: self.flexion_positive,
             radians: self.radians,
@@ -727,11 +727,14 @@ pub fn in_cli_words(e: &anyhow::Error, mut line: String) -> String {
         };
         line = line.replace(&setting.to_string(), &flag.to_string());
     }
-    if e.chain().any(|c| c.is::<fesknee::import::ImportError>()) {
+    if e.chain()
+        .any(|c| c.is::<fesknee::formats::import::ImportError>())
+    {
         line = import_in_cli_words(&line);
     }
     if e.chain().any(|c| {
-        c.is::<fesknee::experiment::ExperimentError>() || c.is::<fesknee::control::TaskError>()
+        c.is::<fesknee::apps::experiment::ExperimentError>()
+            || c.is::<fesknee::control::TaskError>()
     }) {
         line = experiment_in_cli_words(&line);
     }

@@ -6,10 +6,10 @@ use std::path::Path;
 use fesknee::control::{self, ControllerKind, Design, OnlineGoniometer, Score, Task};
 use fesknee::dynamics::LegGeometry;
 use fesknee::engine::LegModel;
+use fesknee::formats::stimulation::PulseTrain;
 use fesknee::model::ModelFile;
+use fesknee::model::subject::Subject;
 use fesknee::optim::Progress;
-use fesknee::stimulation::PulseTrain;
-use fesknee::subject::Subject;
 
 use crate::args::{ControlArgs, ControllerArg};
 
@@ -18,8 +18,8 @@ const TUNE_GENERATIONS: usize = 60;
 
 pub fn cmd_control(a: &ControlArgs) -> Result<()> {
     let (min, max) = (
-        1.0 / fesknee::stimulation::PULSE_RATE_HZ,
-        fesknee::sim::MAX_DURATION_S,
+        1.0 / fesknee::formats::stimulation::PULSE_RATE_HZ,
+        fesknee::formats::trial::MAX_DURATION_S,
     );
     if !(a.duration >= min && a.duration <= max) {
         bail!(
@@ -68,7 +68,7 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
         None => None,
     };
     let leg = LegModel::load(&a.files.urdf)?;
-    let stepping = fesknee::experiment::STEPPING;
+    let stepping = fesknee::sim::truth::STEPPING;
     let model = ModelFile::load(&a.model)?;
     let design_rest = control::model_plant(&model, &leg, stepping)?.rest_deg;
     let mut plant = match &a.truth {
@@ -181,7 +181,7 @@ fn read_gains(kind: ControllerKind, p: &Path) -> Result<Design> {
 
 #[cfg(feature = "record")]
 fn record(path: &Path, run: &control::ControlRun, geometry: Option<&LegGeometry>) -> Result<()> {
-    Ok(fesknee::recordings::control_run(path, run, geometry)?)
+    Ok(fesknee::apps::recordings::control_run(path, run, geometry)?)
 }
 
 #[cfg(not(feature = "record"))]

@@ -4,16 +4,16 @@ use crate::args::*;
 use crate::on_ctrl_c;
 use anyhow::{Context, Result, bail};
 use fesknee::engine::LegModel;
+use fesknee::formats::stimulation::PulseTrain;
 use fesknee::identify::TrialSeries;
 use fesknee::identify::stage1::{self, Optimizer, PassiveProblem, Stage1Settings};
 use fesknee::model::ModelFile;
+use fesknee::model::moments::fuzzy::MfShape;
+use fesknee::model::moments::fuzzy::RuleBase;
+use fesknee::model::moments::passive::Passive;
+use fesknee::model::subject::Subject;
 use fesknee::model::{PassiveFit, Stage2Settings};
-use fesknee::moments::fuzzy::MfShape;
-use fesknee::moments::fuzzy::RuleBase;
-use fesknee::moments::passive::Passive;
 use fesknee::optim::Progress;
-use fesknee::stimulation::PulseTrain;
-use fesknee::subject::Subject;
 use std::path::{Path, PathBuf};
 
 /// The last component of `path`, for files named after it.
@@ -25,7 +25,7 @@ fn file_name(path: &Path) -> String {
 pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
-    let trial = fesknee::import::load_trial(&a.data, &a.import.options())?;
+    let trial = fesknee::formats::import::load_trial(&a.data, &a.import.options())?;
     let optimizer = match a.optimizer {
         OptimizerArg::Ga => Optimizer::Ga,
         OptimizerArg::Cmaes => Optimizer::Cmaes,
@@ -146,7 +146,7 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
     let stage1 = ModelFile::load(&a.model)?;
-    let trial = fesknee::import::load_trial(&a.data, &a.import.options())?;
+    let trial = fesknee::formats::import::load_trial(&a.data, &a.import.options())?;
     let (programme, source) = match &a.stimulation {
         Some(p) => (PulseTrain::load_csv(p)?, p.display().to_string()),
         None => (
@@ -255,7 +255,7 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
     use fesknee::identify::session::{self, SessionSettings};
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
-    let session = fesknee::session::Session::load(&a.session)?;
+    let session = fesknee::formats::session::Session::load(&a.session)?;
     let settings = SessionSettings {
         fatigue: !a.no_fatigue,
         offsets: !a.no_offsets,
@@ -273,8 +273,8 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
         eprintln!("wrote {}", path.display());
     }
     let has_pendulum = session
-        .with_role(fesknee::session::Role::Fit)
-        .any(|(_, t)| t.kind == fesknee::session::Kind::Pendulum);
+        .with_role(fesknee::formats::session::Role::Fit)
+        .any(|(_, t)| t.kind == fesknee::formats::session::Kind::Pendulum);
     match &model.stage1 {
         Some(fit) if !has_pendulum => eprintln!(
             "the session has no fitting pendulum test: stage 1 ran on {} (MSE {:.4} deg²)",
@@ -372,7 +372,10 @@ fn pendulum_trial(
             a.model.display()
         ),
     };
-    let trial = TrialSeries::of(&fesknee::import::load_trial(&path, &a.import.options())?);
+    let trial = TrialSeries::of(&fesknee::formats::import::load_trial(
+        &path,
+        &a.import.options(),
+    )?);
     let pendulum = fesknee::identify::stage2::PendulumTrial::for_model(
         trial,
         Some(&path),
@@ -389,14 +392,14 @@ fn pendulum_trial(
 fn record_session_fit(
     path: &Path,
     model: &ModelFile,
-    session: &fesknee::session::Session,
+    session: &fesknee::formats::session::Session,
     context: (
         &fesknee::identify::session::SessionSettings,
         &Subject,
         &LegModel,
     ),
 ) -> Result<()> {
-    Ok(fesknee::recordings::session_fit(
+    Ok(fesknee::apps::recordings::session_fit(
         path, model, session, context,
     )?)
 }
@@ -405,7 +408,7 @@ fn record_session_fit(
 fn record_session_fit(
     _: &Path,
     _: &ModelFile,
-    _: &fesknee::session::Session,
+    _: &fesknee::formats::session::Session,
     _: (
         &fesknee::identify::session::SessionSettings,
         &Subject,
@@ -421,7 +424,9 @@ pub fn record_active_fit(
     problem: &fesknee::identify::stage2::ActiveProblem,
     result: &fesknee::identify::stage2::Stage2Result,
 ) -> Result<()> {
-    Ok(fesknee::recordings::stage2_fit(path, problem, result)?)
+    Ok(fesknee::apps::recordings::stage2_fit(
+        path, problem, result,
+    )?)
 }
 
 #[cfg(not(feature = "record"))]
@@ -439,9 +444,9 @@ pub fn record_fit(
     history: &[fesknee::model::Generation],
     trial: &TrialSeries,
     predicted: &[f64],
-    passive: &fesknee::moments::fuzzy::PassiveModel,
+    passive: &fesknee::model::moments::fuzzy::PassiveModel,
 ) -> Result<()> {
-    Ok(fesknee::recordings::stage1_fit(
+    Ok(fesknee::apps::recordings::stage1_fit(
         path, history, trial, predicted, passive,
     )?)
 }
@@ -452,7 +457,7 @@ pub fn record_fit(
     _: &[fesknee::model::Generation],
     _: &TrialSeries,
     _: &[f64],
-    _: &fesknee::moments::fuzzy::PassiveModel,
+    _: &fesknee::model::moments::fuzzy::PassiveModel,
 ) -> Result<()> {
     bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
 }

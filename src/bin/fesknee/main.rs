@@ -12,19 +12,19 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 
+use fesknee::apps::experiment::{Fes, Goniometer, Pendulum};
 use fesknee::engine::LegModel;
-use fesknee::experiment::{Fes, Goniometer, Pendulum};
+use fesknee::formats::stimulation::PulseTrain;
+use fesknee::formats::trial::Trial;
 use fesknee::fuzzy::cases::parse_cases;
 use fesknee::fuzzy::table::describe;
 use fesknee::fuzzy::{Defuzz, Fis, fis_file};
 use fesknee::model::ModelFile;
+use fesknee::model::subject::Subject;
 use fesknee::optim::Progress;
 use fesknee::optim::checkpoint::CheckpointError;
-use fesknee::scene::Scene;
+use fesknee::sim::scene::Scene;
 use fesknee::sim::{Backend, Trajectory, simulate};
-use fesknee::stimulation::PulseTrain;
-use fesknee::subject::Subject;
-use fesknee::trial::Trial;
 
 /// Runs the command; a failure prints one line, `error: ` and the reason with its context.
 fn main() -> std::process::ExitCode {
@@ -169,7 +169,7 @@ fn run(command: Command) -> Result<()> {
 }
 
 fn cmd_pipeline(a: PipelineArgs) -> Result<()> {
-    use fesknee::pipeline::{Pipeline, Plan};
+    use fesknee::apps::pipeline::{Pipeline, Plan};
     let plan = Plan {
         generations: a.generations,
         seed: a.seed,
@@ -199,8 +199,8 @@ fn cmd_simulate(
     check_rate(rate)?;
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    if fesknee::limb_scene::is_limb_scene(&text) {
-        if out.is_some_and(fesknee::import::is_motion_file) {
+    if fesknee::sim::limb_scene::is_limb_scene(&text) {
+        if out.is_some_and(fesknee::formats::import::is_motion_file) {
             bail!(
                 "{}: a limb scene writes one column per joint as CSV, not an OpenSim motion file",
                 path.display()
@@ -224,9 +224,9 @@ fn cmd_simulate(
         .with_context(|| format!("simulating {}", path.display()))?;
     let trial = to_trial(&scene, backend, &traj, rate);
     match out {
-        Some(p) if fesknee::import::is_motion_file(p) => {
+        Some(p) if fesknee::formats::import::is_motion_file(p) => {
             let name = format!("fesknee simulate {}", path.display());
-            std::fs::write(p, fesknee::import::to_mot(&trial, &name))
+            std::fs::write(p, fesknee::formats::import::to_mot(&trial, &name))
                 .with_context(|| format!("cannot write {}", p.display()))?;
             eprintln!("wrote {} samples to {} (OpenSim)", trial.len(), p.display());
         }
@@ -245,7 +245,7 @@ fn cmd_simulate(
 
 /// `simulate` of a limb scene: one column per joint.
 fn simulate_limb(path: &Path, rate: f64, out: Option<&Path>, record: Option<&Path>) -> Result<()> {
-    let scene = fesknee::limb_scene::LimbScene::load(path)?;
+    let scene = fesknee::sim::limb_scene::LimbScene::load(path)?;
     let traj = scene
         .run()
         .with_context(|| format!("simulating {}", path.display()))?;
@@ -267,17 +267,17 @@ fn simulate_limb(path: &Path, rate: f64, out: Option<&Path>, record: Option<&Pat
 #[cfg(feature = "record")]
 fn record_limb(
     path: &Path,
-    scene: &fesknee::limb_scene::LimbScene,
+    scene: &fesknee::sim::limb_scene::LimbScene,
     traj: &fesknee::sim::JointTrajectory,
     rate: f64,
 ) -> Result<()> {
-    Ok(fesknee::recordings::limb(path, scene, traj, rate)?)
+    Ok(fesknee::apps::recordings::limb(path, scene, traj, rate)?)
 }
 
 #[cfg(not(feature = "record"))]
 fn record_limb(
     _: &Path,
-    _: &fesknee::limb_scene::LimbScene,
+    _: &fesknee::sim::limb_scene::LimbScene,
     _: &fesknee::sim::JointTrajectory,
     _: f64,
 ) -> Result<()> {
@@ -306,7 +306,9 @@ fn to_trial(scene: &Scene, backend: Backend, traj: &Trajectory, rate: f64) -> Tr
 #[cfg(feature = "record")]
 fn write_recording(path: &Path, scene: &Scene, traj: &Trajectory, rate: f64) -> Result<()> {
     let geometry = fesknee::dynamics::LegGeometry::of(&scene.subject);
-    Ok(fesknee::recordings::run(path, &geometry, traj, rate, None)?)
+    Ok(fesknee::apps::recordings::run(
+        path, &geometry, traj, rate, None,
+    )?)
 }
 
 #[cfg(not(feature = "record"))]
@@ -314,15 +316,20 @@ fn write_recording(_: &Path, _: &Scene, _: &Trajectory, _: f64) -> Result<()> {
     bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
 }
 
-fn cmd_import(file: &Path, options: &fesknee::import::ImportOptions, out: &Path) -> Result<()> {
-    if fesknee::import::FileKind::of(file) == fesknee::import::FileKind::TrialCsv {
+fn cmd_import(
+    file: &Path,
+    options: &fesknee::formats::import::ImportOptions,
+    out: &Path,
+) -> Result<()> {
+    if fesknee::formats::import::FileKind::of(file) == fesknee::formats::import::FileKind::TrialCsv
+    {
         bail!(
             "{}: cannot import this file type (supported: OpenSim .mot and .sto, MATLAB .mat, \
              C3D .c3d)",
             file.display()
         );
     }
-    let trial = fesknee::import::load_trial(file, options)?;
+    let trial = fesknee::formats::import::load_trial(file, options)?;
     trial.save(out)?;
     eprintln!("wrote {} samples to {}", trial.len(), out.display());
     Ok(())
@@ -330,7 +337,7 @@ fn cmd_import(file: &Path, options: &fesknee::import::ImportOptions, out: &Path)
 
 fn cmd_compare(path: &Path, json: bool) -> Result<()> {
     let scene = Scene::load(path)?;
-    let rows = fesknee::compare::compare(&scene)?;
+    let rows = fesknee::apps::compare::compare(&scene)?;
     if json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
@@ -388,7 +395,7 @@ fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
                 noise_deg,
                 seed,
             };
-            let plan = fesknee::experiment::SessionPlan::default_session();
+            let plan = fesknee::apps::experiment::SessionPlan::default_session();
             let (path, fitness) = plan.write(&truth, &LegModel::load(&urdf)?, &goniometer, &out)?;
             for (t, f) in plan.trials.iter().zip(fitness) {
                 eprintln!(
@@ -414,7 +421,7 @@ fn cmd_experiment(command: ExperimentCommand) -> Result<()> {
                 Some(p) => PulseTrain::load_csv(p)?,
                 None => Fes::default_training(scale)?.programme,
             };
-            let delivered = fesknee::experiment::programme_path(&common.out);
+            let delivered = fesknee::apps::experiment::programme_path(&common.out);
             programme.save(&delivered)?;
             eprintln!("wrote the delivered programme to {}", delivered.display());
             let (traj, mut trial) = Fes { programme }.trial(&subject, &leg, &goniometer)?;
@@ -452,7 +459,7 @@ fn record_experiment(
     trial: &Trial,
 ) -> Result<()> {
     let geometry = fesknee::dynamics::LegGeometry::of(subject);
-    Ok(fesknee::recordings::run(
+    Ok(fesknee::apps::recordings::run(
         path,
         &geometry,
         traj,
@@ -468,7 +475,7 @@ fn record_experiment(_: &Path, _: &Subject, _: &Trajectory, _: &Trial) -> Result
 
 fn cmd_validate(
     model: &Path,
-    (data, options): (&Path, &fesknee::import::ImportOptions),
+    (data, options): (&Path, &fesknee::formats::import::ImportOptions),
     stimulation: Option<&Path>,
     files: &LegFiles,
     json: bool,
@@ -500,19 +507,19 @@ fn cmd_validate(
 /// What `validate` reads: the model, the trial, its programme (if given), subject and leg.
 fn validation_inputs(
     model: &Path,
-    (data, options): (&Path, &fesknee::import::ImportOptions),
+    (data, options): (&Path, &fesknee::formats::import::ImportOptions),
     stimulation: Option<&Path>,
     files: &LegFiles,
 ) -> Result<(
     ModelFile,
-    fesknee::trial::Trial,
+    fesknee::formats::trial::Trial,
     Option<PulseTrain>,
     Subject,
     LegModel,
 )> {
     Ok((
         ModelFile::load(model)?,
-        fesknee::import::load_trial(data, options)?,
+        fesknee::formats::import::load_trial(data, options)?,
         stimulation.map(PulseTrain::load_csv).transpose()?,
         Subject::load(&files.subject)?,
         LegModel::load(&files.urdf)?,
@@ -521,7 +528,7 @@ fn validation_inputs(
 
 fn cmd_calibrate(
     model: &Path,
-    (data, options): (&Path, &fesknee::import::ImportOptions),
+    (data, options): (&Path, &fesknee::formats::import::ImportOptions),
     stimulation: Option<&Path>,
     probe_s: f64,
     files: &LegFiles,
@@ -554,7 +561,7 @@ fn cmd_calibrate(
 
 /// An output sample rate: (0, 10 kHz], as `export` takes it.
 fn check_rate(rate: f64) -> Result<()> {
-    let max = fesknee::export::MAX_RATE_HZ;
+    let max = fesknee::apps::export::MAX_RATE_HZ;
     if !(rate > 0.0 && rate <= max) {
         bail!("--rate must be in (0, {max}] Hz, got {rate}");
     }
@@ -568,7 +575,7 @@ fn cmd_export(
     urdf: &Path,
     out: &Path,
 ) -> Result<()> {
-    use fesknee::export::{Motion, simulate_model};
+    use fesknee::apps::export::{Motion, simulate_model};
     let file = ModelFile::load(model)?;
     let leg = LegModel::load(urdf)?;
     let motion = match (release_deg, stimulation) {
@@ -580,7 +587,7 @@ fn cmd_export(
         .with_context(|| format!("fesknee export {}", model.display()))?;
     trial.pulsewidth_us = None;
     let name = format!("fesknee export {}", model.display());
-    std::fs::write(out, fesknee::import::to_mot(&trial, &name))
+    std::fs::write(out, fesknee::formats::import::to_mot(&trial, &name))
         .with_context(|| format!("cannot write {}", out.display()))?;
     eprintln!(
         "wrote {} samples to {} (OpenSim)",
@@ -592,14 +599,14 @@ fn cmd_export(
 
 fn cmd_plot(
     model: &Path,
-    (data, options): (&Path, &fesknee::import::ImportOptions),
+    (data, options): (&Path, &fesknee::formats::import::ImportOptions),
     stimulation: Option<&Path>,
     files: &LegFiles,
     out: &Path,
 ) -> Result<()> {
     use fesknee::identify::{TrialSeries, validate::predict_model};
     let file = ModelFile::load(model)?;
-    let trial = fesknee::import::load_trial(data, options)?;
+    let trial = fesknee::formats::import::load_trial(data, options)?;
     let programme = stimulation.map(PulseTrain::load_csv).transpose()?;
     let (v, predicted) = predict_model(
         &file,
@@ -616,7 +623,7 @@ fn cmd_plot(
             .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into())
     };
     let title = format!("{} on {}: MSE {:.3} deg²", name(model), name(data), v.mse);
-    fesknee::figures::prediction(
+    fesknee::apps::figures::prediction(
         out,
         &title,
         &TrialSeries::of(&trial),
@@ -704,24 +711,26 @@ fn cmd_bench(
     let scene = Scene::load(scene)?;
     let subject = Subject::load(&files.subject)?;
     let leg = LegModel::load(&files.urdf)?;
-    let trial = fesknee::bench::default_trial(&Subject::load(truth)?, &leg)?;
-    let mut timings = fesknee::bench::dynamics(&scene)?;
-    timings.extend(fesknee::bench::leg_steps(&leg, &subject.body()));
-    timings.push(fesknee::bench::evaluations_per_second(
+    let trial = fesknee::apps::bench::default_trial(&Subject::load(truth)?, &leg)?;
+    let mut timings = fesknee::apps::bench::dynamics(&scene)?;
+    timings.extend(fesknee::apps::bench::leg_steps(&leg, &subject.body()));
+    timings.push(fesknee::apps::bench::evaluations_per_second(
         &trial, &subject, &leg,
     )?);
-    timings.extend(fesknee::bench::fuzzy());
-    timings.push(fesknee::bench::ga_overhead());
-    timings.push(fesknee::bench::trial_read());
+    timings.extend(fesknee::apps::bench::fuzzy());
+    timings.push(fesknee::apps::bench::ga_overhead());
+    timings.push(fesknee::apps::bench::trial_read());
     if !no_fit {
-        timings.extend(fesknee::bench::default_fit(&trial, &subject, &leg)?);
+        timings.extend(fesknee::apps::bench::default_fit(&trial, &subject, &leg)?);
     }
     if let Some(truth) = sessions {
         let dir =
             std::env::temp_dir().join(format!("fesknee-bench-session-{}", std::process::id()));
         eprintln!("session figures: writing the session to {}", dir.display());
         let truth = Subject::load(truth)?;
-        timings.extend(fesknee::bench::sessions(&truth, &subject, &leg, &dir)?);
+        timings.extend(fesknee::apps::bench::sessions(
+            &truth, &subject, &leg, &dir,
+        )?);
         std::fs::remove_dir_all(&dir).ok();
     }
     if json {

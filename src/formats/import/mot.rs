@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::ImportError;
-use crate::trial::Trial;
+use crate::formats::trial::Trial;
 
 /// The knee coordinates tried, in order, when none is named.
 pub const KNEE_COORDINATES: [&str; 2] = ["knee_angle_r", "knee_angle_l"];
@@ -97,7 +97,7 @@ pub fn read_mot(text: &str, path: &Path, coordinate: Option<&str>) -> Result<Tri
         origin.push(i + 1);
     }
     Trial::parse(&csv, path).map_err(|e| match e {
-        crate::trial::TrialError::Invalid { line, reason, .. } => invalid(
+        crate::formats::trial::TrialError::Invalid { line, reason, .. } => invalid(
             origin
                 .get(line.saturating_sub(1))
                 .copied()

@@ -102,15 +102,15 @@ impl MomentTable {
 #[derive(Debug, Clone)]
 pub struct ActivatedTable {
     pub map: MomentTable,
-    stage: crate::moments::activation::Activation,
-    lag: Option<crate::moments::activation::DelayedLag>,
+    stage: crate::model::moments::activation::Activation,
+    lag: Option<crate::model::moments::activation::DelayedLag>,
 }
 
 impl ActivatedTable {
     /// `dynamic`: through the stage's lag and delay; else its recruitment of the pulse now.
     pub fn new(
         map: MomentTable,
-        stage: crate::moments::activation::Activation,
+        stage: crate::model::moments::activation::Activation,
         dynamic: bool,
     ) -> Self {
         Self {
@@ -121,12 +121,12 @@ impl ActivatedTable {
     }
 }
 
-impl crate::moments::KneeMoment for ActivatedTable {
+impl crate::model::moments::KneeMoment for ActivatedTable {
     fn name(&self) -> &str {
         "activated_table"
     }
 
-    fn moment(&self, s: &crate::moments::KneeState) -> f64 {
+    fn moment(&self, s: &crate::model::moments::KneeState) -> f64 {
         let a = match &self.lag {
             Some(lag) => lag.value(),
             None => self.stage.recruitment(s.pulsewidth_us),
@@ -143,7 +143,7 @@ impl crate::moments::KneeMoment for ActivatedTable {
         self.lag.as_ref().map(|lag| lag.value())
     }
 
-    fn advance(&mut self, s: &crate::moments::KneeState, dt: f64) {
+    fn advance(&mut self, s: &crate::model::moments::KneeState, dt: f64) {
         if let Some(lag) = &mut self.lag {
             lag.advance(s.t, self.stage.recruitment(s.pulsewidth_us), dt);
         }

@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use super::{Columns, ImportError, ImportOptions};
-use crate::trial::Trial;
+use crate::formats::trial::Trial;
 
 /// Where one column of the trial comes from.
 #[derive(Debug, Clone, PartialEq)]

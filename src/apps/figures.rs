@@ -175,7 +175,7 @@ pub fn prediction(
     title: &str,
     series: &crate::identify::TrialSeries,
     predicted: &[f64],
-    programme: Option<&crate::stimulation::PulseTrain>,
+    programme: Option<&crate::formats::stimulation::PulseTrain>,
 ) -> Result<(), FigureError> {
     let pw = programme.map(|p| series.time_s.iter().map(|&t| p.at(t)).collect::<Vec<_>>());
     trial(
@@ -330,11 +330,14 @@ pub fn passive_slices(
 /// as slices).
 pub fn active_slices(
     path: &Path,
-    active: &crate::moments::fuzzy::FuzzyActive,
+    active: &crate::model::moments::fuzzy::FuzzyActive,
 ) -> Result<(), FigureError> {
     let (max, unit) = match active.stage() {
         Some(_) => (1.0, "activation"),
-        None => (crate::stimulation::MAX_PULSEWIDTH_US, "pulsewidth (µs)"),
+        None => (
+            crate::formats::stimulation::MAX_PULSEWIDTH_US,
+            "pulsewidth (µs)",
+        ),
     };
     let angles = [10.0, 30.0, 50.0, 70.0];
     let inputs = [0.25, 0.5, 0.75, 1.0].map(|f| f * max);

@@ -2,15 +2,15 @@
 
 use std::time::Instant;
 
+use crate::apps::experiment::{ExperimentError, Goniometer, Pendulum};
 use crate::engine::{EngineLeg, LegBatch, LegModel, LegSetup, Stepping, UrdfError};
-use crate::experiment::{ExperimentError, Goniometer, Pendulum};
 use crate::identify::TrialSeries;
 use crate::identify::stage1::{self, Optimizer, PassiveProblem, Stage1Settings};
-use crate::moments::MomentSet;
+use crate::model::moments::MomentSet;
+use crate::model::subject::{BodyParams, Subject};
 use crate::optim::GenerationStats;
-use crate::scene::{Scene, SceneError};
+use crate::sim::scene::{Scene, SceneError};
 use crate::sim::{Backend, Unstimulated, run, simulate_angles};
-use crate::subject::{BodyParams, Subject};
 
 /// One measured figure: a stable `key` for scripts, a description, the value and its unit.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -97,7 +97,7 @@ pub fn dynamics(scene: &Scene) -> Result<Vec<Timing>, SceneError> {
 /// µs per leg-step of rapier legs driven by the fuzzy passive model at the fit's stepping
 /// (dt 1 ms, 1 substep): one leg per world, and `n` legs stepped together in one world.
 pub fn leg_steps(leg: &LegModel, body: &BodyParams) -> Vec<Timing> {
-    use crate::moments::fuzzy::{MfShape, PassiveModel};
+    use crate::model::moments::fuzzy::{MfShape, PassiveModel};
     let passive = PassiveModel::regular(MfShape::Tri, 1.0 / 70.0, 1.0 / 300.0, 10.0, 0.9);
     let stepping = Stepping {
         dt: 0.001,
@@ -202,7 +202,7 @@ pub fn default_fit(
 /// (min/max; 625 rules also with product inference, the default active model's).
 pub fn fuzzy() -> Vec<Timing> {
     use crate::fuzzy::Inference;
-    use crate::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
+    use crate::model::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
     let n = 200_000;
     let passive = PassiveModel::regular(MfShape::Tri, 1.0 / 70.0, 1.0 / 300.0, 10.0, 0.9)
         .moment()
@@ -287,7 +287,7 @@ pub fn ga_overhead() -> Timing {
 
 /// Reading a one-hour 20 Hz FES trial (72 001 rows).
 pub fn trial_read() -> Timing {
-    use crate::trial::Trial;
+    use crate::formats::trial::Trial;
     let n = 72_001;
     let trial = Trial {
         comments: vec!["protocol=fes".into()],
@@ -310,9 +310,9 @@ pub fn trial_read() -> Timing {
 /// A programme of `seconds` s: ten trapezoid bursts peaking at 140…500 µs, each ramping up
 /// for 1 s after 1 s of rest, holding 2 s, ramping down 1 s, then resting (a recruitment
 /// curve stretched over the trial).
-fn bursts(seconds: f64) -> crate::stimulation::PulseTrain {
+fn bursts(seconds: f64) -> crate::formats::stimulation::PulseTrain {
     let period = seconds / 10.0;
-    crate::stimulation::PulseTrain::from_fn(seconds, |t| {
+    crate::formats::stimulation::PulseTrain::from_fn(seconds, |t| {
         let k = (t / period).floor().min(9.0);
         let peak = 140.0 + 40.0 * k;
         match t - k * period {
@@ -333,8 +333,8 @@ fn speed_session(
     leg: &LegModel,
     dir: &std::path::Path,
 ) -> Result<std::path::PathBuf, ExperimentError> {
-    use crate::experiment::{Fes, PlannedTrial, SessionPlan, SessionTest};
-    use crate::session::Role;
+    use crate::apps::experiment::{Fes, PlannedTrial, SessionPlan, SessionTest};
+    use crate::formats::session::Role;
     let fes = |programme| SessionTest::Fes(Fes { programme });
     let trial = |name: &str, test, start_s, role| PlannedTrial {
         name: name.into(),
@@ -374,7 +374,7 @@ pub enum SessionBenchError {
     #[error(transparent)]
     Experiment(#[from] ExperimentError),
     #[error(transparent)]
-    Session(#[from] crate::session::SessionError),
+    Session(#[from] crate::formats::session::SessionError),
     #[error(transparent)]
     Fit(#[from] crate::identify::session::SessionFitError),
     #[error(transparent)]
@@ -397,10 +397,10 @@ pub fn sessions(
     leg: &LegModel,
     dir: &std::path::Path,
 ) -> Result<Vec<Timing>, SessionBenchError> {
+    use crate::formats::session::{Role, Session};
     use crate::identify::calibrate::calibrate;
     use crate::identify::session::{self, SessionSettings};
     use crate::identify::stage2::{self, ActiveProblem, PendulumTrial};
-    use crate::session::{Role, Session};
     let path = speed_session(truth, leg, dir)?;
     let session = Session::load(&path)?;
     let settings = SessionSettings::defaults(1);

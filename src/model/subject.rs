@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::moments::reference::{ActiveReference, PassiveReference};
+use crate::model::moments::reference::{ActiveReference, PassiveReference};
 
 /// A problem with a subject file; every variant names the file.
 #[derive(Debug, thiserror::Error)]

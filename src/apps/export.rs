@@ -4,15 +4,16 @@
 //! complete model from its own rest under a stimulation programme.
 
 use crate::dynamics::KneePlant;
+use crate::engine::knee::{KneeModel, KneeModelError};
 use crate::engine::{EngineLeg, LegModel, UrdfError};
-use crate::experiment::STEPPING;
+use crate::formats::stimulation::PulseTrain;
+use crate::formats::trial::MAX_DURATION_S;
+use crate::formats::trial::Trial;
 use crate::fuzzy::FisError;
-use crate::knee::{KneeModel, KneeModelError};
 use crate::model::ModelFile;
-use crate::moments::MomentSet;
-use crate::sim::{Diverged, MAX_DURATION_S, simulate};
-use crate::stimulation::PulseTrain;
-use crate::trial::Trial;
+use crate::model::moments::MomentSet;
+use crate::sim::truth::STEPPING;
+use crate::sim::{Diverged, simulate};
 
 /// How the leg moves.
 #[derive(Debug, Clone)]

@@ -20,18 +20,19 @@ use serde::{Deserialize, Serialize};
 
 use crate::dynamics::{KneePlant, LegGeometry};
 use crate::engine::{LegModel, Stepping, UrdfError};
-use crate::experiment::{ExperimentError, Fes, passive_equilibrium};
+use crate::formats::stimulation::{PulseTrain, StimulationError};
+use crate::formats::trial::MAX_DURATION_S;
 use crate::fuzzy::FisError;
+use crate::model::moments::activation::Activation;
+use crate::model::moments::fatigue::{Fatigue, Fatigued};
+use crate::model::moments::fuzzy::ActiveModel;
+use crate::model::moments::passive::Passive;
+use crate::model::moments::reference::{ActiveReference, PassiveReference};
+use crate::model::moments::{ConstantMoment, KneeMoment, MomentSet, SpringDamper};
+use crate::model::subject::{BodyParams, Subject, SubjectError};
 use crate::model::{MIN_DT_S, ModelError, ModelFile};
-use crate::moments::activation::Activation;
-use crate::moments::fatigue::{Fatigue, Fatigued};
-use crate::moments::fuzzy::ActiveModel;
-use crate::moments::passive::Passive;
-use crate::moments::reference::{ActiveReference, PassiveReference};
-use crate::moments::{ConstantMoment, KneeMoment, MomentSet, SpringDamper};
-use crate::sim::{Backend, MAX_DURATION_S, build_plant};
-use crate::stimulation::{PulseTrain, StimulationError};
-use crate::subject::{BodyParams, Subject, SubjectError};
+use crate::sim::truth::{TruthError, passive_equilibrium};
+use crate::sim::{Backend, build_plant};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
@@ -342,13 +343,11 @@ pub(crate) fn programme(
     let dir = scene.parent().unwrap_or(Path::new("."));
     Ok(match spec {
         StimulationSpec::Training { scale } => {
-            Fes::default_training(*scale)
-                .map_err(|e| SceneError::Invalid {
-                    path: scene.to_path_buf(),
-                    field: format!("{field}.scale"),
-                    message: e.to_string(),
-                })?
-                .programme
+            PulseTrain::checked_training(*scale).map_err(|message| SceneError::Invalid {
+                path: scene.to_path_buf(),
+                field: format!("{field}.scale"),
+                message,
+            })?
         }
         StimulationSpec::Csv { path } => PulseTrain::load_csv(&dir.join(path))?,
     })
@@ -360,7 +359,7 @@ pub(crate) fn initial_angle(angle: &InitialAngle, subject: &Subject) -> Result<f
     match angle {
         InitialAngle::Degrees(d) if d.is_finite() && d.abs() <= 180.0 => Ok(d.to_radians()),
         InitialAngle::Named(n) if n == "passive_equilibrium" => {
-            passive_equilibrium(subject).map_err(|e: ExperimentError| e.to_string())
+            passive_equilibrium(subject).map_err(|e: TruthError| e.to_string())
         }
         other => Err(format!(
             "must be degrees within ±180 or \"passive_equilibrium\", got {other:?}"

@@ -26,20 +26,20 @@ use std::path::{Path, PathBuf};
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::anthropometry::{PELVIS_MASS, THIGH};
 use crate::dynamics::LinkPose;
 use crate::engine::{
     KneeActuator, KneeJoint, LimbModel, LimbSetup, SIDES, SideBody, Stepping, apply_knees,
     clear_torques, read_knees, settle_knees,
 };
-use crate::moments::{KneeState, MomentSet};
-use crate::scene::{
+use crate::formats::stimulation::PulseTrain;
+use crate::model::anthropometry::{PELVIS_MASS, THIGH};
+use crate::model::moments::{KneeState, MomentSet};
+use crate::model::subject::{BodyParams, Subject};
+use crate::sim::scene::{
     InitialAngle, MomentSpec, Resolved, SceneError, StimulationSpec, check_stepping, initial_angle,
     programme, resolve,
 };
 use crate::sim::{Diverged, JointTrajectory, KneeWorld, Observer, Stimulation, moment_failure};
-use crate::stimulation::PulseTrain;
-use crate::subject::{BodyParams, Subject};
 
 /// One joint of a limb scene as written.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

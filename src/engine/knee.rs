@@ -3,7 +3,7 @@
 //! ([`KneeJointBuilder`] checks it), and stepped with its clock and stimulation ([`KneeSet`]).
 //!
 //! ```no_run
-//! use fesknee::knee::{KneeJointBuilder, KneeModel, KneeSet};
+//! use fesknee::engine::knee::{KneeJointBuilder, KneeModel, KneeSet};
 //! # fn run(world: &mut fesknee::rapier3d::prelude::PhysicsWorld,
 //! #        joint: fesknee::rapier3d::prelude::MultibodyJointHandle)
 //! #     -> Result<(), Box<dyn std::error::Error>> {
@@ -24,13 +24,13 @@ use rapier3d::prelude::*;
 
 use crate::dynamics::RigidShankFoot;
 use crate::engine::{KneeActuator, KneeJoint, PluginError, apply_knees, read_knees, settle_knees};
+use crate::formats::stimulation::MAX_PULSEWIDTH_US;
+use crate::model::moments::fatigue::Fatigued;
+use crate::model::moments::fuzzy::FuzzyActive;
+use crate::model::moments::passive::PassiveMoment;
+use crate::model::moments::{KneeState, MomentSet};
+use crate::model::subject::BodyParams;
 use crate::model::{ModelError, ModelFile};
-use crate::moments::fatigue::Fatigued;
-use crate::moments::fuzzy::FuzzyActive;
-use crate::moments::passive::PassiveMoment;
-use crate::moments::{KneeState, MomentSet};
-use crate::stimulation::MAX_PULSEWIDTH_US;
-use crate::subject::BodyParams;
 
 pub use crate::engine::{
     KneeJointBuilder, MAX_AXIS_TILT_DEG, MAX_HANG_DEG, prepare_knee, shank_foot_mass_along,
@@ -132,7 +132,8 @@ impl KneeModel {
     /// [`KneeModel::moments`] with the muscle's fitness starting at `fitness` (0–1.5: a tired
     /// muscle, or a calibration's strength).
     pub fn moments_at(&self, fitness: f64) -> MomentSet {
-        let active: Box<dyn crate::moments::KneeMoment> = match (self.file.fatigue, fitness) {
+        let active: Box<dyn crate::model::moments::KneeMoment> = match (self.file.fatigue, fitness)
+        {
             (None, 1.0) => Box::new(self.active.clone()),
             (fatigue, _) => Box::new(Fatigued::new(
                 Box::new(self.active.clone()),

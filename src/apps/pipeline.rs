@@ -9,8 +9,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
+use crate::apps::experiment::{Fes, Goniometer, Pendulum, programme_path};
 use crate::engine::LegModel;
-use crate::experiment::{Fes, Goniometer, Pendulum, programme_path};
+use crate::formats::stimulation::PulseTrain;
+use crate::formats::trial::Trial;
 use crate::identify::stage1::{self, Candidate, PassiveProblem, Stage1Fit, Stage1Settings};
 use crate::identify::stage2::{
     self, ActivationMode, ActiveOptimizer, ActiveProblem, PendulumTrial, Stage2Result,
@@ -18,11 +20,9 @@ use crate::identify::stage2::{
 use crate::identify::validate::{Validation, predict_fes, predict_passive};
 use crate::identify::{Evaluator, TrialSeries};
 use crate::model::Stage2Settings;
-use crate::moments::passive::Passive;
+use crate::model::moments::passive::Passive;
+use crate::model::subject::{BodyParams, Subject};
 use crate::optim::Observer;
-use crate::stimulation::PulseTrain;
-use crate::subject::{BodyParams, Subject};
-use crate::trial::Trial;
 
 /// Inputs of the pipeline.
 #[derive(Debug, Clone)]
@@ -323,7 +323,7 @@ impl Pipeline {
         let scores = match active.is_empty() {
             true => Vec::new(),
             false => {
-                let session = crate::session::Session::load(&session_path)?;
+                let session = crate::formats::session::Session::load(&session_path)?;
                 let model = crate::model::ModelFile::load(&out.join("model.json"))?;
                 crate::identify::session::score(&model, &session, false, &subject, &leg)?
             }
@@ -423,8 +423,8 @@ fn session_report(scores: &[crate::identify::session::TrialScore]) -> String {
 /// The pipeline's four trials as a session (`fesknee fit session out/session.toml` fits them
 /// jointly): the trials minutes apart, in the order a lab would run them (the default subject's
 /// muscle does not tire, so the times only order them).
-fn session_file() -> crate::session::SessionFile {
-    use crate::session::{Kind, Role, SessionFile, TrialEntry};
+fn session_file() -> crate::formats::session::SessionFile {
+    use crate::formats::session::{Kind, Role, SessionFile, TrialEntry};
     let entry = |name: &str, kind, role, start_s| TrialEntry {
         name: Some(name.into()),
         kind,
@@ -458,8 +458,8 @@ pub fn stage2_label(s: &Stage2Settings) -> String {
         ActiveOptimizer::Ga => "ga",
     };
     let rules = match s.rule_base {
-        crate::moments::fuzzy::RuleBase::Grid125 => "grid125",
-        crate::moments::fuzzy::RuleBase::Full625 => "full625",
+        crate::model::moments::fuzzy::RuleBase::Grid125 => "grid125",
+        crate::model::moments::fuzzy::RuleBase::Full625 => "full625",
     };
     format!("{activation}, {rules}, {optimizer}")
 }
@@ -519,7 +519,7 @@ fn record(
     experiments: [(&crate::sim::Trajectory, &Trial, &str); 4],
     complete: Option<&(ActiveProblem, Stage2Result)>,
 ) -> Result<()> {
-    use crate::recordings;
+    use crate::apps::recordings;
     recordings::stage1_fit(
         &out.join("fit.rrd"),
         &fit.history,
@@ -545,7 +545,7 @@ struct Figures<'a> {
     /// Training and validation FES trials with the complete model's prediction.
     fes: Option<[(&'a Trial, &'a [f64], &'a PulseTrain); 2]>,
     stage1: &'a Stage1Fit,
-    passive: &'a crate::moments::fuzzy::PassiveModel,
+    passive: &'a crate::model::moments::fuzzy::PassiveModel,
     complete: Option<&'a Stage2Result>,
     /// The first Pareto front of the stage-2 fits (MOGA).
     front: Option<&'a [[f64; 2]]>,
@@ -554,7 +554,7 @@ struct Figures<'a> {
 impl Figures<'_> {
     /// Writes the figures to `out/figures/` and returns the report's section embedding them.
     fn write(&self, out: &Path) -> Result<String> {
-        use crate::figures;
+        use crate::apps::figures;
         let dir = out.join("figures");
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         let mut md = String::from("\n# Figures\n\n");

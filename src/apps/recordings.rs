@@ -7,18 +7,18 @@ use std::path::Path;
 use crate::control::ControlRun;
 use crate::dynamics::LegGeometry;
 use crate::engine::{LegModel, UrdfError};
+use crate::formats::session::Session;
+use crate::formats::trial::Trial;
 use crate::identify::TrialSeries;
 use crate::identify::schedule::Schedule;
 use crate::identify::session::{SessionFitError, SessionSettings};
 use crate::identify::stage2::{ActiveProblem, Stage2Result};
-use crate::limb_scene::LimbScene;
+use crate::model::moments::fuzzy::PassiveModel;
+use crate::model::subject::Subject;
 use crate::model::{Generation, ModelFile};
-use crate::moments::fuzzy::PassiveModel;
 use crate::record::{ControlTrace, RecordError, Recorder, SessionTrace, Stage2Trace};
-use crate::session::Session;
+use crate::sim::limb_scene::LimbScene;
 use crate::sim::{JointTrajectory, Trajectory};
-use crate::subject::Subject;
-use crate::trial::Trial;
 
 /// Why a recording could not be written.
 #[derive(Debug, thiserror::Error)]

@@ -1,8 +1,8 @@
 //! FES pulsewidth programmes (SPEC §4.4): piecewise constant at the 25 Hz pulse rate,
 //! 0 or 20–500 µs in 1 µs steps, as the HASOMED stimulator delivers them (002 Table I).
 
-use crate::csv_table::{CsvTable, LineError};
-use crate::sim::MAX_DURATION_S;
+use crate::formats::csv_table::{CsvTable, LineError};
+use crate::formats::trial::MAX_DURATION_S;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -92,6 +92,18 @@ impl PulseTrain {
         Self::trapezoids(&peaks, [1.0, 2.0, 1.0, 3.0])
     }
 
+    /// [`PulseTrain::default_training`], its 300 µs peak × `scale` within the stimulator's
+    /// 500 µs (else the allowed range).
+    pub fn checked_training(scale: f64) -> Result<Self, String> {
+        let max = MAX_PULSEWIDTH_US / 300.0;
+        if !(scale > 0.0 && scale <= max) {
+            return Err(format!(
+                "scale must be in (0, {max:.3}] (the 300 µs peak within 500 µs), got {scale}"
+            ));
+        }
+        Ok(Self::default_training(scale))
+    }
+
     /// The recruitment curve of SPEC §4.5: after 1 s rest, ten trapezoids peaking at 50, 100,
     /// …, 500 µs (ramp up 1 s, hold 1 s, ramp down 1 s, rest 3 s).
     pub fn recruitment_curve() -> Self {
@@ -158,12 +170,14 @@ impl PulseTrain {
     /// pulsewidth column.
     pub fn hold(times: &[f64], values: &[f64]) -> Self {
         let end = times.last().copied().unwrap_or(0.0);
-        Self::from_fn(end, |t| crate::sim::interpolate_step(times, values, t))
+        Self::from_fn(end, |t| {
+            crate::formats::trial::interpolate_step(times, values, t)
+        })
     }
 
     /// A trial's `pulsewidth_us` column held between samples (zero-order), times from its
     /// first sample; `None` for a trial without the column.
-    pub fn of_trial(trial: &crate::trial::Trial) -> Option<Self> {
+    pub fn of_trial(trial: &crate::formats::trial::Trial) -> Option<Self> {
         let pw = trial.pulsewidth_us.as_ref()?;
         let t0 = trial.time_s.first().copied().unwrap_or(0.0);
         let times: Vec<f64> = trial.time_s.iter().map(|t| t - t0).collect();

@@ -1,17 +1,22 @@
-//! Model files (JSON): what an identification produces and a simulation loads back — the
-//! subject's identified body parameters and the fuzzy knee moments.
+//! The knee model: the subject's body (subject files, de Leva's anthropometry), the knee
+//! moments, and model files (JSON) — what an identification produces and a simulation loads
+//! back: the subject's identified body parameters and the fuzzy knee moments.
+
+pub mod anthropometry;
+pub mod moments;
+pub mod subject;
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use crate::moments::activation::Activation;
-use crate::moments::fatigue::Fatigue;
-use crate::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
-use crate::moments::passive::Passive;
-use crate::moments::table::MomentTable;
-use crate::subject::{BodyParams, Segments, Subject};
+use crate::model::moments::activation::Activation;
+use crate::model::moments::fatigue::Fatigue;
+use crate::model::moments::fuzzy::{ActiveModel, MfShape, PassiveModel, RuleBase};
+use crate::model::moments::passive::Passive;
+use crate::model::moments::table::MomentTable;
+use crate::model::subject::{BodyParams, Segments, Subject};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
@@ -888,8 +893,8 @@ pub struct Stage2Fit {
 #[serde(deny_unknown_fields)]
 pub struct TrialScore {
     pub name: String,
-    pub kind: crate::trial::Kind,
-    pub role: crate::trial::Role,
+    pub kind: crate::formats::trial::Kind,
+    pub role: crate::formats::trial::Role,
     /// Seconds from the session's start.
     pub start_s: f64,
     /// The model's fitness at the trial's start (1 without fatigue).

@@ -5,8 +5,8 @@ use serde::{Deserialize, Serialize};
 
 use super::{MfShape, check_scales, normalise, physical, variable};
 use crate::fuzzy::{Clause, Connective, Fis, FisError, Inference, Mf, Rule};
-use crate::moments::activation::{Activation, DelayedLag};
-use crate::moments::{KneeMoment, KneeState};
+use crate::model::moments::activation::{Activation, DelayedLag};
+use crate::model::moments::{KneeMoment, KneeState};
 
 /// Which rule base the model was built with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

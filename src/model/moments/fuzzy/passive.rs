@@ -1,12 +1,12 @@
 //! The fuzzy passive viscoelasticity model (SPEC §3.2; 000 §2.7.2, 001 §2.4): knee angle (deg)
 //! and velocity (deg/s) → passive moment (Nm), 25 AND rules with Table 3's consequents. Stage
-//! 2's correction is a moment of its own ([`crate::moments::passive`]).
+//! 2's correction is a moment of its own ([`crate::model::moments::passive`]).
 
 use serde::{Deserialize, Serialize};
 
 use super::{MfShape, check_scales, normalise, physical, variable};
 use crate::fuzzy::{Clause, Connective, Fis, FisError, Mf, Rule};
-use crate::moments::{KneeMoment, KneeState};
+use crate::model::moments::{KneeMoment, KneeState};
 
 /// Table 3 of paper 000: consequent (0 = NB … 4 = PB) for angle term (rows) × velocity term.
 pub const TABLE3: [[usize; 5]; 5] = [

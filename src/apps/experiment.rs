@@ -6,25 +6,22 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::dynamics::{KneePlant, RigidShankFoot};
-use crate::engine::{EngineLeg, LegModel, Stepping, UrdfError};
-use crate::moments::MomentSet;
-use crate::moments::reference::{ActiveReference, PassiveReference};
-use crate::session::{Kind, Role, SessionFile, TrialEntry};
-use crate::sim::{Diverged, MAX_DURATION_S, Trajectory, simulate};
-use crate::stimulation::{MAX_PULSEWIDTH_US, PulseTrain};
-use crate::subject::Subject;
-use crate::trial::Trial;
+use crate::dynamics::KneePlant;
+use crate::engine::{EngineLeg, LegModel, UrdfError};
+use crate::formats::session::{Kind, Role, SessionFile, TrialEntry};
+use crate::formats::stimulation::PulseTrain;
+use crate::formats::trial::MAX_DURATION_S;
+use crate::formats::trial::Trial;
+use crate::model::subject::Subject;
+use crate::sim::truth::{
+    STEPPING, TruthError, passive_equilibrium, reference_moments, tiring_moments,
+};
+use crate::sim::{Diverged, Trajectory, simulate};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ExperimentError {
-    #[error(
-        "subject `{subject}` has no [{table}] table: experiments need the reference plant (SPEC §4)"
-    )]
-    NoReference {
-        subject: String,
-        table: &'static str,
-    },
+    #[error(transparent)]
+    Truth(#[from] TruthError),
     #[error(transparent)]
     Urdf(#[from] UrdfError),
     #[error(transparent)]
@@ -32,12 +29,6 @@ pub enum ExperimentError {
     #[error("{0}")]
     Invalid(String),
 }
-
-/// The physics the experiments run with: rapier at 1 ms, 4 substeps (SPEC §2.3).
-pub const STEPPING: Stepping = Stepping {
-    dt: 0.001,
-    substeps: 4,
-};
 
 /// Pendulum test (000 §2.4.1): the leg held still at `release_deg`, released with θ̇ = 0, free
 /// swing for `duration_s`. The hold is the initial condition; the record starts at release.
@@ -90,56 +81,6 @@ impl Default for Goniometer {
     }
 }
 
-fn passive(subject: &Subject) -> Result<PassiveReference, ExperimentError> {
-    subject
-        .passive_reference
-        .ok_or_else(|| ExperimentError::NoReference {
-            subject: subject.name.clone(),
-            table: "passive_reference",
-        })
-}
-
-/// Angle (rad) where gravity and the reference passive moment balance at rest (SPEC §2.1,
-/// §4.1): the leg's rest angle nearest hanging.
-pub fn passive_equilibrium(subject: &Subject) -> Result<f64, ExperimentError> {
-    let p = passive(subject)?;
-    RigidShankFoot::new(subject.body())
-        .rest_angle(|theta| p.total(theta, 0.0), 0.0)
-        .ok_or_else(|| {
-            ExperimentError::Invalid("no passive equilibrium between −60° and 80°".into())
-        })
-}
-
-/// The reference plant's moments for `subject` (passive, plus active when stimulated).
-pub fn reference_moments(
-    subject: &Subject,
-    stimulated: bool,
-) -> Result<MomentSet, ExperimentError> {
-    let mut m = MomentSet::new(vec![Box::new(passive(subject)?)]);
-    if stimulated {
-        m.push(Box::new(active(subject)?.plant()));
-    }
-    Ok(m)
-}
-
-/// The reference plant's moments under stimulation, its muscle's fitness starting at
-/// `fitness` (SPEC §4.5; a fitness that stays at 1 unless the subject's muscle tires).
-pub fn tiring_moments(subject: &Subject, fitness: f64) -> Result<MomentSet, ExperimentError> {
-    Ok(MomentSet::new(vec![
-        Box::new(passive(subject)?),
-        Box::new(active(subject)?.plant_with_fitness(fitness)),
-    ]))
-}
-
-fn active(subject: &Subject) -> Result<ActiveReference, ExperimentError> {
-    subject
-        .active_reference
-        .ok_or_else(|| ExperimentError::NoReference {
-            subject: subject.name.clone(),
-            table: "active_reference",
-        })
-}
-
 fn run(
     subject: &Subject,
     leg: &LegModel,
@@ -161,10 +102,10 @@ fn run_tiring(
     fitness: f64,
 ) -> Result<(Trajectory, f64), ExperimentError> {
     let mut plant = EngineLeg::new(leg, &subject.body(), theta0, 0.0, STEPPING)?;
-    let mut moments = MomentSet::new(vec![Box::new(passive(subject)?)]);
-    if programme.is_some() {
-        moments.push(Box::new(active(subject)?.plant_with_fitness(fitness)));
-    }
+    let mut moments = match programme {
+        Some(_) => tiring_moments(subject, fitness)?,
+        None => reference_moments(subject, false)?,
+    };
     let pw = |t: f64| programme.map_or(0.0, |p| p.at(t));
     let steps = (duration_s / plant.dt()).round() as usize;
     let traj = simulate(&mut plant, &mut moments, &pw, steps)?;
@@ -204,14 +145,8 @@ impl Fes {
     /// The default training input (SPEC §4.4) with its amplitudes scaled by `scale` (1.1 for the
     /// validation trial); the 300 µs peak must stay within the stimulator's 500 µs.
     pub fn default_training(scale: f64) -> Result<Self, ExperimentError> {
-        let max = MAX_PULSEWIDTH_US / 300.0;
-        if !(scale > 0.0 && scale <= max) {
-            return Err(ExperimentError::Invalid(format!(
-                "scale must be in (0, {max:.3}] (the 300 µs peak within 500 µs), got {scale}"
-            )));
-        }
         Ok(Self {
-            programme: PulseTrain::default_training(scale),
+            programme: PulseTrain::checked_training(scale).map_err(ExperimentError::Invalid)?,
         })
     }
 
@@ -319,7 +254,7 @@ impl Goniometer {
         let pulsewidth = stimulated.then(|| {
             times
                 .iter()
-                .map(|&t| crate::sim::interpolate_step(&traj.time, &traj.pulsewidth, t))
+                .map(|&t| crate::formats::trial::interpolate_step(&traj.time, &traj.pulsewidth, t))
                 .collect()
         });
         let mut trial = Trial {

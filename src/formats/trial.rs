@@ -6,8 +6,7 @@
 //! 0.00,70.12
 //! ```
 
-use crate::csv_table::{CsvTable, LineError};
-use crate::sim::MAX_DURATION_S;
+use crate::formats::csv_table::{CsvTable, LineError};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -343,4 +342,35 @@ fn fmt_number(x: f64) -> String {
         _ if x == 0.0 => "0".into(),
         _ => s,
     }
+}
+
+/// Longest simulated or measured record (s): an hour, a long laboratory session (3.6 million
+/// steps of a 1 ms plant). Experiments, scenes, trials and programmes beyond it are refused.
+pub const MAX_DURATION_S: f64 = 3600.0;
+
+/// Linear interpolation of `(xs, ys)` at sorted `at`; `xs` is increasing.
+pub fn interpolate(xs: &[f64], ys: &[f64], at: &[f64]) -> Vec<f64> {
+    let mut j = 0;
+    at.iter()
+        .map(|&x| {
+            while j + 2 < xs.len() && xs[j + 1] < x {
+                j += 1;
+            }
+            if xs.len() < 2 || x <= xs[0] {
+                return ys[0];
+            }
+            let (x0, x1) = (xs[j], xs[j + 1]);
+            if x >= x1 {
+                return ys[j + 1];
+            }
+            let w = (x - x0) / (x1 - x0);
+            ys[j] + w * (ys[j + 1] - ys[j])
+        })
+        .collect()
+}
+
+/// Zero-order hold: `ys` at the last `xs` not after `t` (the first value before the record).
+pub fn interpolate_step(xs: &[f64], ys: &[f64], t: f64) -> f64 {
+    let i = xs.partition_point(|&x| x <= t + 1e-12);
+    ys[i.saturating_sub(1)]
 }

@@ -16,7 +16,7 @@
 use std::path::Path;
 
 use super::{Columns, ImportError, ImportOptions};
-use crate::trial::Trial;
+use crate::formats::trial::Trial;
 
 const BLOCK: usize = 512;
 /// The most frames or samples a trial holds from a file: an hour at 10 kHz.

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 pub use mot::{KNEE_COORDINATES, load_mot, read_mot, to_mot};
 
-use crate::trial::Trial;
+use crate::formats::trial::Trial;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ImportError {
@@ -43,7 +43,7 @@ pub enum ImportError {
         reason: &'static str,
     },
     #[error(transparent)]
-    Csv(#[from] crate::trial::TrialError),
+    Csv(#[from] crate::formats::trial::TrialError),
 }
 
 /// Where the knee angle of a `.mat` or `.c3d` file is measured from.
@@ -290,8 +290,10 @@ impl Columns {
         }
         let angle = format!("the knee angle from `{}`", self.angle_source);
         Trial::parse(&csv, path).map_err(|e| match e {
-            crate::trial::TrialError::Invalid { line, reason, .. } if line > header_lines => {
-                let reason = reason.replace(crate::trial::ANGLE, &angle);
+            crate::formats::trial::TrialError::Invalid { line, reason, .. }
+                if line > header_lines =>
+            {
+                let reason = reason.replace(crate::formats::trial::ANGLE, &angle);
                 let i = line - header_lines - 1;
                 content(format!(
                     "sample {} (time {}): {reason}",
@@ -299,7 +301,7 @@ impl Columns {
                     self.time_s.get(i).copied().unwrap_or(f64::NAN)
                 ))
             }
-            crate::trial::TrialError::Invalid { reason, .. } => content(reason),
+            crate::formats::trial::TrialError::Invalid { reason, .. } => content(reason),
             other => ImportError::Csv(other),
         })
     }

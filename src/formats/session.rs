@@ -29,10 +29,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::import::{AngleFrom, ImportError, ImportOptions, load_trial};
-use crate::stimulation::{PulseTrain, StimulationError};
-use crate::trial::Trial;
-pub use crate::trial::{Kind, Role};
+use crate::formats::import::{AngleFrom, ImportError, ImportOptions, load_trial};
+use crate::formats::stimulation::{PulseTrain, StimulationError};
+use crate::formats::trial::Trial;
+pub use crate::formats::trial::{Kind, Role};
 
 /// A session file that cannot be used.
 #[derive(Debug, thiserror::Error)]

@@ -3,7 +3,7 @@
 use serde::Serialize;
 
 use crate::engine::Stepping;
-use crate::scene::{Scene, SceneError};
+use crate::sim::scene::{Scene, SceneError};
 use crate::sim::{Backend, Diverged, simulate_angles};
 
 /// Differences of one backend from the exact rigid body at one stepping.
