@@ -45,6 +45,12 @@ pub enum Stage2Error {
         "refining the passive model needs the pendulum trial it was fitted on: give it, or hold the stage-1 passive model (passive held)"
     )]
     NoPendulum,
+    #[error(
+        "refining the passive model needs the pendulum trial of stage 1, and the file its record names ({0}) is not there: give the trial, or hold the stage-1 passive model"
+    )]
+    NoStage1Data(String),
+    #[error(transparent)]
+    Import(#[from] crate::formats::import::ImportError),
     #[error("the trial is not stimulated: no pulsewidth above 0 µs in the programme")]
     Unstimulated,
     #[error("{0}")]

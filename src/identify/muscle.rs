@@ -76,6 +76,23 @@ pub struct PendulumTrial {
 }
 
 impl PendulumTrial {
+    /// Stage 1's own pendulum trial, read back (with `options`) from the file that `stage1`'s
+    /// record names: what a refined passive model keeps fitting when no other trial is given.
+    pub fn stage1_trial(
+        stage1: &crate::model::ModelFile,
+        options: &crate::formats::import::ImportOptions,
+    ) -> Result<(crate::formats::trial::Trial, std::path::PathBuf), Stage2Error> {
+        let data = stage1
+            .stage1
+            .as_ref()
+            .map(|f| std::path::PathBuf::from(&f.data));
+        match data {
+            Some(p) if p.is_file() => Ok((crate::formats::import::load_trial(&p, options)?, p)),
+            Some(p) => Err(Stage2Error::NoStage1Data(p.display().to_string())),
+            None => Err(Stage2Error::NoPendulum),
+        }
+    }
+
     /// The pendulum trial `trial` (read from `source`, if from a file) for refining `stage1`'s
     /// passive model: released from stage 1's identified angle when it is stage 1's own
     /// trial (`stage1.stage1.data` names the same file), else from its first sample.

@@ -222,21 +222,14 @@ pub(super) fn fit_active(
     let pendulum = match (settings.passive, pendulum) {
         (crate::model::PassiveFit::Held, _) => None,
         (_, Some(p)) => Some((p.trial.clone(), p.source.clone())),
-        (_, None) => {
-            let path = stage1.stage1.as_ref().map(|f| PathBuf::from(&f.data));
-            match path.filter(|p| p.is_file()) {
-                Some(p) => Some((
-                    crate::formats::import::load_trial(&p, &Default::default()).map_err(to_py)?,
-                    Some(p),
-                )),
-                None => {
-                    return Err(PyValueError::new_err(
-                        "pendulum: refining the passive model needs the pendulum trial of stage 1, \
-                         and the model's stage-1 data file is not there: give pendulum=, or passive=\"held\"",
-                    ));
-                }
+        (_, None) => match PendulumTrial::stage1_trial(stage1, &Default::default()) {
+            Ok((trial, path)) => Some((trial, Some(path))),
+            Err(e) => {
+                return Err(PyValueError::new_err(format!(
+                    "pendulum: {e}: give pendulum=, or passive=\"held\""
+                )));
             }
-        }
+        },
     };
     let pendulum = pendulum
         .map(|(t, source)| {

@@ -397,3 +397,38 @@ fn the_papers_moga_keeps_a_non_dominated_front_and_prunes_below_the_mean_weight(
     assert_eq!(result.active.rules.len(), pruning.rules_after);
     assert!(pruning.mse_after.is_finite() && result.fit.mse == pruning.mse_after);
 }
+
+#[test]
+fn a_refinement_reads_stage_1s_own_trial_back_and_names_a_missing_file() {
+    use fesknee::model::{Optimizer, Stage1Fit, Stage1Settings};
+    let dir = std::env::temp_dir().join(format!("fesknee-stage1-trial-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let data = dir.join("pendulum.csv");
+    std::fs::write(&data, "time_s,knee_angle_deg\n0,60\n0.05,59.5\n0.1,58\n").unwrap();
+    let record = |data: &Path| Stage1Fit {
+        settings: Stage1Settings::defaults(Optimizer::CmaesLm, 1),
+        data: data.display().to_string(),
+        mse: 1.0,
+        release_deg: 60.2,
+        evaluations: 1,
+        history: vec![],
+    };
+    let mut model = crate::common::complete_model();
+    model.stage1 = Some(record(&data));
+    let (trial, path) = PendulumTrial::stage1_trial(&model, &Default::default()).unwrap();
+    assert_eq!(path, data);
+    assert_eq!(trial.knee_angle_deg, vec![60.0, 59.5, 58.0]);
+    // A record whose file is gone is named; a model without a stage-1 record needs a trial.
+    let gone = dir.join("gone.csv");
+    model.stage1 = Some(record(&gone));
+    let err = PendulumTrial::stage1_trial(&model, &Default::default()).unwrap_err();
+    assert!(matches!(err, stage2::Stage2Error::NoStage1Data(_)), "{err}");
+    assert!(
+        err.to_string().contains("gone.csv") && !err.to_string().contains("--"),
+        "{err}"
+    );
+    model.stage1 = None;
+    let err = PendulumTrial::stage1_trial(&model, &Default::default()).unwrap_err();
+    assert!(matches!(err, stage2::Stage2Error::NoPendulum), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -14,7 +14,7 @@ use fesknee::model::moments::passive::Passive;
 use fesknee::model::subject::Subject;
 use fesknee::model::{PassiveFit, Stage2Settings};
 use fesknee::optim::Progress;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The last component of `path`, for files named after it.
 fn file_name(path: &Path) -> String {
@@ -363,21 +363,21 @@ fn pendulum_trial(
     leg: &LegModel,
     settings: &Stage2Settings,
 ) -> Result<(fesknee::identify::stage2::PendulumTrial, String)> {
-    let path = match (&a.pendulum, stage1.stage1.as_ref()) {
-        (Some(p), _) => p.clone(),
-        (None, Some(f)) if Path::new(&f.data).is_file() => PathBuf::from(&f.data),
-        _ => bail!(
-            "{}: refining the passive model needs the pendulum trial of stage 1 and its file \
-             is not there: give it with --pendulum, or use --passive held",
-            a.model.display()
+    use fesknee::identify::stage2::PendulumTrial;
+    let (trial, path) = match &a.pendulum {
+        Some(p) => (
+            fesknee::formats::import::load_trial(p, &a.import.options())?,
+            p.clone(),
         ),
+        None => PendulumTrial::stage1_trial(stage1, &a.import.options()).with_context(|| {
+            format!(
+                "{}: give the pendulum trial with --pendulum, or use --passive held",
+                a.model.display()
+            )
+        })?,
     };
-    let trial = TrialSeries::of(&fesknee::formats::import::load_trial(
-        &path,
-        &a.import.options(),
-    )?);
-    let pendulum = fesknee::identify::stage2::PendulumTrial::for_model(
-        trial,
+    let pendulum = PendulumTrial::for_model(
+        TrialSeries::of(&trial),
         Some(&path),
         stage1,
         subject,
