@@ -9,13 +9,14 @@ use super::{
 use crate::model::ModelFile;
 
 /// The controllers (issue 13).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ControllerKind {
     /// PID with a filtered derivative and anti-windup.
     Pid,
     /// Fuzzy PD on the Mamdani engine.
     Fuzzy,
     /// Inverse-model feedforward from the identified model plus PID feedback.
+    #[value(name = "ffpid")]
     FfPid,
 }
 

@@ -399,6 +399,7 @@ fn validate_stage2(f: &Stage2Fit) -> Result<(), (String, String)> {
 }
 
 /// Which optimiser fits stage 1.
+#[cfg_attr(feature = "tool", derive(clap::ValueEnum))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Optimizer {
@@ -661,6 +662,7 @@ pub struct Stage1Fit {
 }
 
 /// How the active model reads the stimulation (SPEC §3.6).
+#[cfg_attr(feature = "tool", derive(clap::ValueEnum))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum ActivationMode {
@@ -672,6 +674,7 @@ pub enum ActivationMode {
 }
 
 /// Which optimiser fits stage 2.
+#[cfg_attr(feature = "tool", derive(clap::ValueEnum))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum ActiveOptimizer {
@@ -695,6 +698,7 @@ pub const ACTIVE_RIDGE: f64 = 8.5e-5;
 pub const PASSIVE_RIDGE: f64 = 8.5e-3;
 
 /// What stage 2 does with the stage-1 passive model.
+#[cfg_attr(feature = "tool", derive(clap::ValueEnum))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum PassiveFit {

@@ -1,6 +1,10 @@
 //! The command line: every command, option and its help text (clap).
 
 use clap::{Parser, Subcommand};
+use fesknee::control::ControllerKind;
+use fesknee::formats::import::AngleFrom;
+use fesknee::model::moments::fuzzy::{MfShape, RuleBase};
+use fesknee::model::{ActivationMode, ActiveOptimizer, Optimizer, PassiveFit};
 use fesknee::sim::Backend;
 use std::path::PathBuf;
 
@@ -376,22 +380,22 @@ pub struct FitActiveArgs {
     /// active model on the FES and pendulum trials together, where the pendulum did not reach)
     /// or held (stage 1's as it is, the papers; default with moga and ga).
     #[arg(long, value_enum)]
-    pub passive: Option<PassiveArg>,
+    pub passive: Option<PassiveFit>,
     /// Rule base: full625 (default for lm and ga; the only one lm renders) or grid125 (default
     /// for moga).
     #[arg(long, value_enum)]
-    pub rules: Option<RulesArg>,
+    pub rules: Option<RuleBase>,
     /// dynamic (default: delay and first-order lag before the fuzzy map, SPEC §3.6) or static
     /// (the papers' map of the pulsewidth now).
     #[arg(long, value_enum, default_value = "dynamic")]
-    pub activation: ActivationArg,
+    pub activation: ActivationMode,
     /// lm (default: equation-error start, then Levenberg–Marquardt on the muscle's form
     /// activation × map of angle and velocity (29 genes, and 26 of the passive correction),
     /// first smooth, then as the product-inference fuzzy model that reproduces it),
     /// moga (the papers' MOGA,
     /// 50 × 200, grid125, pruned) or ga (the papers' GA, 50 × 170, full625).
     #[arg(long, value_enum, default_value = "lm")]
-    pub optimizer: ActiveOptimizerArg,
+    pub optimizer: ActiveOptimizer,
     /// MOGA/GA population (default 50).
     #[arg(long)]
     pub population: Option<usize>,
@@ -443,20 +447,13 @@ pub struct ImportArgs {
         default_value = "vertical",
         help_heading = "Lab files"
     )]
-    pub angle_from: AngleFromArg,
+    pub angle_from: AngleFrom,
     /// The file's angle grows with flexion (ours grows with extension). .mat and .c3d.
     #[arg(long, help_heading = "Lab files")]
     pub flexion_positive: bool,
     /// The file's angle is in radians (default degrees). .mat and .c3d.
     #[arg(long, help_heading = "Lab files")]
     pub radians: bool,
-}
-
-#[derive(Clone, Copy, Default, clap::ValueEnum)]
-pub enum AngleFromArg {
-    #[default]
-    Vertical,
-    Horizontal,
 }
 
 impl ImportArgs {
@@ -466,39 +463,11 @@ impl ImportArgs {
             analog: self.analog.clone(),
             time: self.time.clone(),
             pulsewidth: self.pulsewidth.clone(),
-            angle_from: match self.angle_from {
-                AngleFromArg::Vertical => fesknee::formats::import::AngleFrom::Vertical,
-                AngleFromArg::Horizontal => fesknee::formats::import::AngleFrom::Horizontal,
-            },
+            angle_from: self.angle_from,
             flexion_positive: self.flexion_positive,
             radians: self.radians,
         }
     }
-}
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum RulesArg {
-    Grid125,
-    Full625,
-}
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum PassiveArg {
-    Refined,
-    Held,
-}
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum ActivationArg {
-    Dynamic,
-    Static,
-}
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum ActiveOptimizerArg {
-    Lm,
-    Moga,
-    Ga,
 }
 
 /// The subject a model is fitted for and its leg URDF.
@@ -527,13 +496,13 @@ pub struct FitPassiveArgs {
     pub out: PathBuf,
     /// Membership functions: tri (73 fuzzy genes) or gauss (58).
     #[arg(long, value_enum, default_value = "tri")]
-    pub mf: Mf,
+    pub mf: MfShape,
     #[arg(long, default_value = "rapier")]
     pub dynamics: Backend,
     /// cmaes-lm (default: CMA-ES from the regular partition at the coarse --search-dt, then
     /// Levenberg–Marquardt at --dt), cmaes (CMA-ES alone at --dt) or ga (the papers' binary GA).
     #[arg(long, value_enum, default_value = "cmaes-lm")]
-    pub optimizer: OptimizerArg,
+    pub optimizer: Optimizer,
     /// GA population (default 50) or CMA-ES λ (default 20).
     #[arg(long)]
     pub population: Option<usize>,
@@ -574,19 +543,6 @@ pub struct FitPassiveArgs {
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
-}
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum Mf {
-    Tri,
-    Gauss,
-}
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum OptimizerArg {
-    CmaesLm,
-    Cmaes,
-    Ga,
 }
 
 #[derive(Subcommand)]
@@ -637,7 +593,7 @@ pub struct ControlArgs {
     /// pid (filtered derivative, anti-windup), fuzzy (fuzzy PD on the Mamdani engine) or ffpid
     /// (inverse-model feedforward from --model plus PID feedback).
     #[arg(long, value_enum, default_value = "pid")]
-    pub controller: ControllerArg,
+    pub controller: ControllerKind,
     /// step:DEG (from rest), sine:HZ:LOW:HIGH, chirp:F0:F1:LOW:HIGH (F0 → F1 over --duration)
     /// or hold:DEG.
     #[arg(long, default_value = "step:45")]
@@ -700,13 +656,6 @@ pub struct ControlArgs {
 #[derive(Clone, Copy, clap::ValueEnum)]
 pub enum PlantArg {
     Model,
-}
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum ControllerArg {
-    Pid,
-    Fuzzy,
-    Ffpid,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]

@@ -11,7 +11,7 @@ use fesknee::model::ModelFile;
 use fesknee::model::subject::Subject;
 use fesknee::optim::Progress;
 
-use crate::args::{ControlArgs, ControllerArg};
+use crate::args::ControlArgs;
 
 /// Generations of `--tune` (8 candidates each).
 const TUNE_GENERATIONS: usize = 60;
@@ -30,11 +30,7 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
     if !(0.0..=10.0).contains(&a.noise_deg) {
         bail!("--noise-deg must be in [0, 10]°, got {}", a.noise_deg);
     }
-    let kind = match a.controller {
-        ControllerArg::Pid => ControllerKind::Pid,
-        ControllerArg::Fuzzy => ControllerKind::Fuzzy,
-        ControllerArg::Ffpid => ControllerKind::FfPid,
-    };
+    let kind = a.controller;
     if !(0.05..=1.0).contains(&a.plant_fitness) {
         bail!(
             "--plant-fitness must be in [0.05, 1], got {}",

@@ -6,10 +6,8 @@ use anyhow::{Context, Result, bail};
 use fesknee::engine::LegModel;
 use fesknee::formats::stimulation::PulseTrain;
 use fesknee::identify::TrialSeries;
-use fesknee::identify::stage1::{self, Optimizer, PassiveProblem, Stage1Settings};
+use fesknee::identify::stage1::{self, PassiveProblem, Stage1Settings};
 use fesknee::model::ModelFile;
-use fesknee::model::moments::fuzzy::MfShape;
-use fesknee::model::moments::fuzzy::RuleBase;
 use fesknee::model::moments::passive::Passive;
 use fesknee::model::subject::Subject;
 use fesknee::model::{PassiveFit, Stage2Settings};
@@ -26,11 +24,7 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
     let trial = fesknee::formats::import::load_trial(&a.data, &a.import.options())?;
-    let optimizer = match a.optimizer {
-        OptimizerArg::Ga => Optimizer::Ga,
-        OptimizerArg::Cmaes => Optimizer::Cmaes,
-        OptimizerArg::CmaesLm => Optimizer::CmaesLm,
-    };
+    let optimizer = a.optimizer;
     if !(1..=100).contains(&a.runs) {
         bail!("--runs must be 1 to 100, got {}", a.runs);
     }
@@ -38,10 +32,7 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
         bail!("--checkpoint holds one run: use it with --runs 1");
     }
     let asked = fesknee::model::Stage1Overrides {
-        shape: Some(match a.mf {
-            Mf::Tri => MfShape::Tri,
-            Mf::Gauss => MfShape::Gauss,
-        }),
+        shape: Some(a.mf),
         dynamics: Some(a.dynamics),
         dt_s: Some(a.dt),
         substeps: Some(a.substeps),
@@ -142,7 +133,7 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
 }
 
 pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
-    use fesknee::identify::stage2::{self, ActivationMode, ActiveOptimizer, ActiveProblem};
+    use fesknee::identify::stage2::{self, ActiveProblem};
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
     let stage1 = ModelFile::load(&a.model)?;
@@ -159,28 +150,14 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
             format!("{} (pulsewidth_us column, held)", a.data.display()),
         ),
     };
-    let optimizer = match a.optimizer {
-        ActiveOptimizerArg::Lm => ActiveOptimizer::Lm,
-        ActiveOptimizerArg::Moga => ActiveOptimizer::Moga,
-        ActiveOptimizerArg::Ga => ActiveOptimizer::Ga,
-    };
-    let activation = match a.activation {
-        ActivationArg::Dynamic => ActivationMode::Dynamic,
-        ActivationArg::Static => ActivationMode::Static,
-    };
+    let (optimizer, activation) = (a.optimizer, a.activation);
     let asked = fesknee::model::Stage2Overrides {
-        rule_base: a.rules.map(|r| match r {
-            RulesArg::Grid125 => RuleBase::Grid125,
-            RulesArg::Full625 => RuleBase::Full625,
-        }),
+        rule_base: a.rules,
         population: a.population,
         generations: a.generations,
         render_iterations: a.render_iterations,
         ridge: a.ridge,
-        passive: a.passive.map(|p| match p {
-            PassiveArg::Refined => PassiveFit::Refined,
-            PassiveArg::Held => PassiveFit::Held,
-        }),
+        passive: a.passive,
     };
     let settings = Stage2Settings::asked((optimizer, activation), a.seed, &asked)?;
     if a.pendulum.is_some() && settings.passive == PassiveFit::Held {

@@ -47,6 +47,7 @@ pub enum ImportError {
 }
 
 /// Where the knee angle of a `.mat` or `.c3d` file is measured from.
+#[cfg_attr(feature = "tool", derive(clap::ValueEnum))]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum AngleFrom {
     /// 0° with the shank hanging (SPEC §1).

@@ -9,6 +9,7 @@ use crate::model::moments::activation::{Activation, DelayedLag};
 use crate::model::moments::{KneeMoment, KneeState};
 
 /// Which rule base the model was built with.
+#[cfg_attr(feature = "tool", derive(clap::ValueEnum))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RuleBase {

@@ -17,6 +17,7 @@ use crate::fuzzy::{FisError, Mf, Term, Variable};
 pub const TERM_NAMES: [&str; 5] = ["NB", "NS", "ZO", "PS", "PB"];
 
 /// Shape of the membership functions (the papers use triangular in 000, Gaussian in 001).
+#[cfg_attr(feature = "tool", derive(clap::ValueEnum))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum MfShape {
