@@ -435,7 +435,7 @@ impl KneeWorld for LimbWorld {
 
     fn step(&mut self, pulsewidths: &[f64]) -> bool {
         self.pulsewidths.copy_from_slice(pulsewidths);
-        self.step().is_err()
+        self.step_with(|_| {}).is_err()
     }
 
     fn failure(&self, i: usize) -> Option<Diverged> {

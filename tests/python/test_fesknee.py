@@ -194,15 +194,35 @@ def test_an_interrupted_fit_leaves_a_checkpoint_it_resumes_from(trials, tmp_path
     budget = dict(dynamics="rigid", optimizer="ga", population=20, generations=200, dt=0.002)
     whole = fesknee.fit_passive(trial, progress=False, **budget)
     checkpoint = tmp_path / "fit.checkpoint.json"
+    fitting = threading.Event()
+    fitting.set()
 
+    # Ctrl-C once the first checkpoint is saved, repeated until the fit has stopped (a signal
+    # that lands between two generations' checks is then not the test's only chance); only
+    # the first one raises.
     def interrupt_once_saved():
         while not checkpoint.exists():
             time.sleep(0.01)
-        os.kill(os.getpid(), signal.SIGINT)
+        while fitting.is_set():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
 
-    threading.Thread(target=interrupt_once_saved, daemon=True).start()
-    with pytest.raises(KeyboardInterrupt):
-        fesknee.fit_passive(trial, checkpoint=checkpoint, progress=False, **budget)
+    interrupted = []
+
+    def once(signum, frame):
+        if not interrupted:
+            interrupted.append(signum)
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, once)
+    try:
+        threading.Thread(target=interrupt_once_saved, daemon=True).start()
+        with pytest.raises(KeyboardInterrupt):
+            fesknee.fit_passive(trial, checkpoint=checkpoint, progress=False, **budget)
+    finally:
+        fitting.clear()
+        time.sleep(0.1)
+        signal.signal(signal.SIGINT, previous)
     saved = json.loads(checkpoint.read_text())
     assert 0 < saved["generation"] < budget["generations"]
     resumed = fesknee.fit_passive(trial, checkpoint=checkpoint, progress=False, **budget)
