@@ -7,8 +7,6 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
-
 use crate::apps::experiment::{Fes, Goniometer, Pendulum, programme_path};
 use crate::engine::LegModel;
 use crate::formats::stimulation::PulseTrain;
@@ -23,6 +21,60 @@ use crate::model::Stage2Settings;
 use crate::model::moments::passive::Passive;
 use crate::model::subject::{BodyParams, Subject};
 use crate::optim::Observer;
+
+/// What stops the pipeline: a setting, a file it reads or writes, or a fit.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error(transparent)]
+    Setting(#[from] crate::model::SettingError),
+    #[error("creating {}: {source}", path.display())]
+    CreateDir {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("writing {}: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Subject(#[from] crate::model::subject::SubjectError),
+    #[error(transparent)]
+    Urdf(#[from] crate::engine::UrdfError),
+    #[error(transparent)]
+    Experiment(#[from] crate::apps::experiment::ExperimentError),
+    #[error(transparent)]
+    Trial(#[from] crate::formats::trial::TrialError),
+    #[error(transparent)]
+    Stimulation(#[from] crate::formats::stimulation::StimulationError),
+    #[error(transparent)]
+    Session(#[from] crate::formats::session::SessionError),
+    #[error(transparent)]
+    Stage1(#[from] crate::identify::FitError),
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
+    #[error(transparent)]
+    Stage2(#[from] crate::identify::stage2::Stage2Error),
+    #[error(transparent)]
+    Score(#[from] crate::identify::session::SessionFitError),
+    #[error(transparent)]
+    Fis(#[from] crate::fuzzy::FisError),
+    #[error(transparent)]
+    Figure(#[from] crate::apps::figures::FigureError),
+    #[cfg(feature = "record")]
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
+    /// A fitted model diverges on a trial it is scored on.
+    #[error("the {model} model does not simulate {trial}")]
+    DoesNotSimulate {
+        model: &'static str,
+        trial: &'static str,
+    },
+    #[error("the complete model has no passive part")]
+    NoPassive,
+}
+
+type Result<T> = std::result::Result<T, PipelineError>;
 
 /// Inputs of the pipeline.
 #[derive(Debug, Clone)]
@@ -169,7 +221,10 @@ impl Pipeline {
             s.check()?;
         }
         let out = &self.out;
-        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        std::fs::create_dir_all(out).map_err(|source| PipelineError::CreateDir {
+            path: out.clone(),
+            source,
+        })?;
         let truth = Subject::load(&self.truth)?;
         let subject = Subject::load(&self.subject)?;
         let leg = LegModel::load(&self.urdf)?;
@@ -236,8 +291,12 @@ impl Pipeline {
         let evaluator_train = problem.evaluator.clone();
         let stage1_passive = Passive::uncorrected(candidate.passive.clone());
         let (validation, valid_predicted) =
-            predict_passive(&evaluator, &candidate.body, &stage1_passive)
-                .context("the fitted model does not simulate the validation trial")?;
+            predict_passive(&evaluator, &candidate.body, &stage1_passive).ok_or(
+                PipelineError::DoesNotSimulate {
+                    model: "fitted",
+                    trial: "the validation trial",
+                },
+            )?;
 
         // Stage 2: each requested fit, validated on the ×1.1 trial.
         let mut active = Vec::new();
@@ -270,16 +329,15 @@ impl Pipeline {
             )?;
             drop(observer);
             let model = result.model(&stage1_model);
-            let passive = model
-                .passive_model()
-                .context("the complete model has no passive part")?;
+            let passive = model.passive_model().ok_or(PipelineError::NoPassive)?;
             let problem = problem.refined(&passive)?;
             let pendulum_validation = match &result.passive {
                 Some(passive) => Some(
                     predict_passive(&evaluator, &candidate.body, passive)
-                        .context(
-                            "the refined model does not simulate the pendulum validation trial",
-                        )?
+                        .ok_or(PipelineError::DoesNotSimulate {
+                            model: "refined",
+                            trial: "the pendulum validation trial",
+                        })?
                         .0,
                 ),
                 None => None,
@@ -299,8 +357,12 @@ impl Pipeline {
                 settings,
             )?;
             let (v, fes_valid_predicted) =
-                predict_fes(&check, &result.active, result.activation.as_ref())
-                    .context("the fitted model does not simulate the FES validation trial")?;
+                predict_fes(&check, &result.active, result.activation.as_ref()).ok_or(
+                    PipelineError::DoesNotSimulate {
+                        model: "fitted",
+                        trial: "the FES validation trial",
+                    },
+                )?;
             active.push(ActiveReport {
                 settings: settings.clone(),
                 training_mse: result.fit.mse,
@@ -345,7 +407,10 @@ impl Pipeline {
         let train_predicted =
             stage1::pendulum_leg(&candidate.body, &stage1_passive, candidate.release_deg)
                 .and_then(|leg| problem.evaluator.predict(leg))
-                .context("the fitted model does not simulate its training trial")?;
+                .ok_or(PipelineError::DoesNotSimulate {
+                    model: "fitted",
+                    trial: "its training trial",
+                })?;
         let figures = Figures {
             pendulum: [
                 (&train, train_predicted.as_slice()),
@@ -366,7 +431,11 @@ impl Pipeline {
                 .find(|f| !f.is_empty()),
         };
         markdown.push_str(&figures.write(out)?);
-        std::fs::write(out.join("report.md"), &markdown)?;
+        let report = out.join("report.md");
+        std::fs::write(&report, &markdown).map_err(|source| PipelineError::Write {
+            path: report,
+            source,
+        })?;
         #[cfg(feature = "record")]
         {
             record(
@@ -556,7 +625,10 @@ impl Figures<'_> {
     fn write(&self, out: &Path) -> Result<String> {
         use crate::apps::figures;
         let dir = out.join("figures");
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(&dir).map_err(|source| PipelineError::CreateDir {
+            path: dir.clone(),
+            source,
+        })?;
         let mut md = String::from("\n# Figures\n\n");
         let mut add = |file: &str, caption: &str| {
             let _ = writeln!(md, "![{caption}](figures/{file})\n\n*{caption}.*\n");

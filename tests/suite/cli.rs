@@ -283,6 +283,34 @@ fn fit_validate_and_export_a_passive_model_on_a_tiny_budget() {
 }
 
 #[test]
+fn a_pipeline_whose_truth_file_is_missing_stops_with_a_typed_error_naming_it() {
+    use fesknee::apps::pipeline::{Pipeline, PipelineError, Plan};
+    let missing = tmp("no-such-truth.toml");
+    let pipeline = Pipeline::planned(
+        tmp("pipeline-missing-truth"),
+        (
+            missing.clone(),
+            "scenes/subjects/s1.toml".into(),
+            "urdf/leg.urdf".into(),
+        ),
+        Plan {
+            generations: 1,
+            seed: 1,
+            quick: true,
+            papers: false,
+        },
+    );
+    let err = pipeline
+        .run(&mut |_, _| {
+            Box::new(|_: &fesknee::optim::GenerationStats| {}) as Box<dyn fesknee::optim::Observer>
+        })
+        .map(|_| ())
+        .unwrap_err();
+    assert!(matches!(err, PipelineError::Subject(_)), "{err:?}");
+    assert!(err.to_string().contains(missing.to_str().unwrap()), "{err}");
+}
+
+#[test]
 fn pipeline_writes_everything_to_one_folder() {
     let dir = tmp("pipeline");
     let out = fesknee(&["pipeline", "--out", dir.to_str().unwrap(), "--quick"]);
