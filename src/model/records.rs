@@ -611,6 +611,14 @@ pub struct Estimate {
     pub at_bound: bool,
 }
 
+impl Estimate {
+    /// Whether the session pins the parameter: it ended inside its range, and its standard
+    /// error is at most half its value.
+    pub fn pinned(&self) -> bool {
+        !self.at_bound && self.std_error <= 0.5 * self.value.abs()
+    }
+}
+
 /// Two estimates the data cannot tell apart, and their correlation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

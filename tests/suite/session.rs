@@ -516,3 +516,27 @@ fn a_free_swing_after_the_last_pulse_starts_at_a_turning_point() {
     };
     assert!(free_swing(&still, &to_the_end, &truth).is_none());
 }
+
+#[test]
+fn an_estimate_is_pinned_inside_its_range_with_a_standard_error_at_most_half_its_value() {
+    use fesknee::model::Estimate;
+    let estimate = |value: f64, std_error: f64, at_bound: bool| Estimate {
+        name: "fatigue T_fat (s)".into(),
+        value,
+        std_error,
+        white_std_error: 0.0,
+        at_bound,
+    };
+    // The default session's T_fat (65.0 ± 1.2 s) and a recruitment curve's alone (516 ± 6000 s).
+    assert!(estimate(65.0, 1.2, false).pinned());
+    assert!(!estimate(516.0, 6000.0, false).pinned());
+    assert!(
+        estimate(-10.0, 5.0, false).pinned(),
+        "half of |value| is the edge"
+    );
+    assert!(!estimate(-10.0, 5.01, false).pinned());
+    assert!(
+        !estimate(3600.0, 0.0, true).pinned(),
+        "at a bound says nothing"
+    );
+}

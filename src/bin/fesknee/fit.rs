@@ -305,7 +305,7 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
                     e.name, e.value
                 );
             } else {
-                let unpinned = if e.std_error > 0.5 * e.value.abs() {
+                let unpinned = if !e.pinned() {
                     ": not pinned, the session cannot tell it"
                 } else {
                     ""
@@ -322,6 +322,18 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
                 c.a, c.b, c.correlation
             );
         }
+    }
+    let unpinned: Vec<&str> = record
+        .estimates
+        .iter()
+        .filter(|e| session::FATIGUE_ESTIMATES.contains(&e.name.as_str()) && !e.pinned())
+        .map(|e| e.name.as_str())
+        .collect();
+    if !unpinned.is_empty() {
+        eprintln!(
+            "warning: the session does not pin the muscle's fatigue ({}): its fitting trials show too little of the muscle tiring and recovering, so the fitness the model predicts for later trials is not identified; fit a long continuous trial too, after a second rest of another length (README: what a session must hold), and score later trials with `validate --calibrate S`",
+            unpinned.join(", ")
+        );
     }
     eprintln!(
         "wrote {} in {:.0} s",
