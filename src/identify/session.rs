@@ -67,10 +67,6 @@ pub struct SessionSettings {
     pub offsets: bool,
 }
 
-/// The names of the fatigue parameters among a session record's estimates.
-pub const FATIGUE_ESTIMATES: [&str; 3] =
-    ["fatigue f_min", "fatigue T_fat (s)", "fatigue T_rec (s)"];
-
 /// Stage 2's Levenberg–Marquardt iterations at most in a session (`fit active`'s 15 stop a
 /// session's fatigue short: on the default session its search-step phase stalls after 28,
 /// and T_fat moves from 70 s to 65 s (truth 60 s), f_min from 0.287 to 0.302 (0.3), T_rec from
@@ -515,7 +511,7 @@ fn identified(
         .into_iter()
         .zip(stage)
         .collect();
-        named.extend(FATIGUE_ESTIMATES.into_iter().zip(fatigue));
+        named.extend(crate::model::FATIGUE_ESTIMATES.into_iter().zip(fatigue));
         for &(name, g) in &named {
             estimates.push(Estimate {
                 name: name.into(),

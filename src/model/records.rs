@@ -537,6 +537,22 @@ pub struct SessionRecord {
     pub correlated: Vec<Correlation>,
 }
 
+/// The names of the fatigue parameters among a session record's estimates.
+pub const FATIGUE_ESTIMATES: [&str; 3] =
+    ["fatigue f_min", "fatigue T_fat (s)", "fatigue T_rec (s)"];
+
+impl SessionRecord {
+    /// The fatigue parameters the session does not pin ([`Estimate::pinned`]): the fitness
+    /// the model predicts for later trials is then not identified.
+    pub fn unpinned_fatigue(&self) -> Vec<&str> {
+        self.estimates
+            .iter()
+            .filter(|e| FATIGUE_ESTIMATES.contains(&e.name.as_str()) && !e.pinned())
+            .map(|e| e.name.as_str())
+            .collect()
+    }
+}
+
 /// Which dynamics integrate the shank–foot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]

@@ -540,3 +540,27 @@ fn an_estimate_is_pinned_inside_its_range_with_a_standard_error_at_most_half_its
         "at a bound says nothing"
     );
 }
+
+#[test]
+fn a_session_record_names_only_its_fatigue_parameters_that_are_not_pinned() {
+    use fesknee::model::{Estimate, SessionRecord};
+    let estimate = |name: &str, value: f64, std_error: f64| Estimate {
+        name: name.into(),
+        value,
+        std_error,
+        white_std_error: 0.0,
+        at_bound: false,
+    };
+    let record = SessionRecord {
+        file: "s.toml".into(),
+        trials: Vec::new(),
+        estimates: vec![
+            estimate("recruitment scale (µs)", 137.0, 100.0),
+            estimate("fatigue f_min", 0.3, 0.006),
+            estimate("fatigue T_fat (s)", 516.0, 6000.0),
+            estimate("fatigue T_rec (s)", 1232.0, 28.0),
+        ],
+        correlated: Vec::new(),
+    };
+    assert_eq!(record.unpinned_fatigue(), ["fatigue T_fat (s)"]);
+}
