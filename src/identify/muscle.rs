@@ -686,15 +686,40 @@ impl LeastSquares for MuscleProblem<'_> {
         let Some(p) = self.pendulum.filter(|_| self.refine) else {
             return fes();
         };
+        // The pendulum sees only the passive genes (the correction, the release), which most
+        // of a Jacobian's probes leave as they are: each distinct passive part is simulated
+        // once, and its residuals are shared.
         let pendulum = || {
-            p.evaluator.residuals_all(
-                candidates
+            let parts: Vec<&[f64]> = xs.iter().map(|x| &x[self.fatigue_genes().end..]).collect();
+            let same =
+                |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(u, v)| u.to_bits() == v.to_bits());
+            let mut distinct: Vec<usize> = Vec::new();
+            let shared: Vec<usize> = parts
+                .iter()
+                .enumerate()
+                .map(|(c, part)| {
+                    distinct
+                        .iter()
+                        .position(|&d| same(parts[d], part))
+                        .unwrap_or_else(|| {
+                            distinct.push(c);
+                            distinct.len() - 1
+                        })
+                })
+                .collect();
+            let simulated = p.evaluator.residuals_all(
+                distinct
                     .iter()
-                    .map(|(passive, release)| {
+                    .map(|&c| {
+                        let (passive, release) = &candidates[c];
                         pendulum_leg(&self.problem.body, passive, (*release)?)
                     })
                     .collect(),
-            )
+            );
+            shared
+                .into_iter()
+                .map(|k| simulated[k].clone())
+                .collect::<Vec<_>>()
         };
         let (fes, pendulum) = rayon::join(fes, pendulum);
         fes.into_iter()

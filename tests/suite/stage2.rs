@@ -287,6 +287,55 @@ fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_
 }
 
 #[test]
+fn candidates_evaluated_together_get_the_residuals_each_has_alone_when_some_share_the_pendulum() {
+    use fesknee::optim::problem::LeastSquares;
+    let subject = subject();
+    let s = Stage2Settings {
+        prior_grid: [2, 2, 2, 2],
+        ..settings(ActiveOptimizer::Lm, ActivationMode::Dynamic)
+    };
+    let p = ActiveProblem::new(times(8.0), burst(250.0), &subject, leg(), &stage1(), &s).unwrap();
+    let pendulum = PendulumTrial {
+        evaluator: Evaluator::new(times(6.0), &subject, leg(), Backend::Rapier, s.stepping())
+            .unwrap(),
+        release_deg: 40.0,
+    };
+    let (form, start) = MuscleProblem::new(&p, Some(&pendulum), &subject, &s);
+    // An active gene moved (the first map node), a passive one (the first correction node).
+    let moved = |i: usize| {
+        let mut x = start.clone();
+        let g = &form.genes()[i];
+        x[i] = 0.5 * (x[i] + g.hi());
+        x
+    };
+    let active = moved(0);
+    let passive = moved(form.fatigue_genes().end);
+    let together = form.residuals(&[
+        start.clone(),
+        active.clone(),
+        passive.clone(),
+        start.clone(),
+    ]);
+    // Each candidate's residuals are those it has alone, to the bit.
+    for (x, r) in [&start, &active, &passive, &start]
+        .into_iter()
+        .zip(&together)
+    {
+        let alone = form.residuals(std::slice::from_ref(x)).pop().unwrap();
+        assert_eq!(r, &alone);
+    }
+    // The pendulum's residuals (the last 121 samples) move with the passive gene only.
+    let tail =
+        |r: &Option<Vec<f64>>| r.as_ref().unwrap()[r.as_ref().unwrap().len() - 121..].to_vec();
+    assert_eq!(tail(&together[0]), tail(&together[1]));
+    assert_ne!(tail(&together[0]), tail(&together[2]));
+    assert_ne!(
+        together[0], together[1],
+        "the active gene moves the FES trial"
+    );
+}
+
+#[test]
 fn a_refined_passive_model_starts_the_trial_at_its_own_rest_and_needs_the_pendulum() {
     // A correction of +0.5 Nm everywhere moves the rest to where M_g + M_p + 0.5 = 0.
     let model = stage1();
