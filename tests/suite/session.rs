@@ -371,6 +371,117 @@ fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
 }
 
 #[test]
+fn calibration_fits_the_fatigue_time_too_when_the_session_did_not_pin_it() {
+    use fesknee::engine::LegModel;
+    use fesknee::formats::trial::Trial;
+    use fesknee::identify::TrialSeries;
+    use fesknee::identify::calibrate::calibrate;
+    use fesknee::identify::stage2::ActiveProblem;
+    use fesknee::model::subject::Subject;
+    use fesknee::model::{Estimate, SessionRecord};
+    // The truth tires with T_fat = 60 s; the model's session (bursts only) left it at 400 s,
+    // unpinned.
+    let truth_model = fesknee::model::ModelFile {
+        fatigue: Some(FATIGUE),
+        ..crate::common::complete_model()
+    };
+    let unpinned = SessionRecord {
+        file: "bursts.toml".into(),
+        trials: Vec::new(),
+        estimates: vec![Estimate {
+            name: "fatigue T_fat (s)".into(),
+            value: 400.0,
+            std_error: 3000.0,
+            white_std_error: 0.0,
+            at_bound: false,
+        }],
+        correlated: Vec::new(),
+    };
+    let model = fesknee::model::ModelFile {
+        fatigue: Some(Fatigue {
+            fatigue_time_s: 400.0,
+            ..FATIGUE
+        }),
+        session: Some(unpinned),
+        ..truth_model.clone()
+    };
+    let subject = Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    // 50 s of continuous stimulation after a second of rest.
+    let programme = PulseTrain::from_fn(51.0, |t| if t < 1.0 { 0.0 } else { 300.0 });
+    let time_s: Vec<f64> = (0..=1020).map(|i| i as f64 / 20.0).collect();
+    let placeholder = TrialSeries {
+        angle_deg: vec![0.0; time_s.len()],
+        time_s: time_s.clone(),
+    };
+    let (fitness, offset) = (0.8, 1.0);
+    let problem = ActiveProblem::for_model(
+        placeholder,
+        programme.clone(),
+        &subject,
+        leg.clone(),
+        &truth_model,
+    )
+    .unwrap();
+    let active = truth_model
+        .active
+        .as_ref()
+        .unwrap()
+        .knee_moment(truth_model.activation.as_ref())
+        .unwrap();
+    let moment = Fatigued::new(Box::new(active), truth_model.fatigue, fitness);
+    let truth = problem
+        .evaluator
+        .predict(
+            problem
+                .leg_with(&problem.passive, Box::new(moment))
+                .unwrap(),
+        )
+        .unwrap();
+    let trial = Trial {
+        time_s,
+        knee_angle_deg: truth.iter().map(|a| a + offset).collect(),
+        ..Default::default()
+    };
+    let c = calibrate(
+        &model,
+        &trial,
+        Some(programme.clone()),
+        20.0,
+        &subject,
+        leg.clone(),
+    )
+    .unwrap();
+    let t_fat = c
+        .fatigue_time_s
+        .expect("fitted: the session did not pin it");
+    println!(
+        "fitness {:.4}, offset {:.3}°, T_fat {t_fat:.2} s, rest MSE {:.5} deg²",
+        c.fitness, c.offset_deg, c.rest.mse
+    );
+    assert!((t_fat - 60.0).abs() < 3.0, "T_fat {t_fat}");
+    assert!((c.fitness - fitness).abs() < 0.02, "fitness {}", c.fitness);
+    assert!(
+        (c.offset_deg - offset).abs() < 0.1,
+        "offset {}",
+        c.offset_deg
+    );
+    assert!(c.rest.mse < 0.05, "rest MSE {}", c.rest.mse);
+    // Without the session's word the fatigue time is the model's, and the rest is missed.
+    let held = fesknee::model::ModelFile {
+        session: None,
+        ..model
+    };
+    let h = calibrate(&held, &trial, Some(programme), 20.0, &subject, leg).unwrap();
+    assert_eq!(h.fatigue_time_s, None);
+    assert!(
+        h.rest.mse > 20.0 * c.rest.mse.max(0.01),
+        "held {} deg²",
+        h.rest.mse
+    );
+}
+
+#[test]
 fn an_fes_trial_starts_from_its_own_measured_rest() {
     use fesknee::engine::LegModel;
     use fesknee::identify::TrialSeries;
