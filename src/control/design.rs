@@ -157,8 +157,7 @@ impl Design {
     }
 
     /// The stimulator for `task` after a calibration: the feedforward starts from the
-    /// calibrated fitness with the probe's pulses delivered (and tires at the calibrated
-    /// fatigue time, when the probe fitted one), and every controller reads the
+    /// calibrated fitness with the probe's pulses delivered, and every controller reads the
     /// goniometer less the calibrated offset.
     pub fn calibrated_stimulator(
         &self,
@@ -169,7 +168,7 @@ impl Design {
         let inner: Box<dyn Stimulator> = match *self {
             Self::FfPid(g) => Box::new(FfPid {
                 feedforward: FeedForward::calibrated(
-                    &calibration.state.model(model),
+                    model,
                     task,
                     calibration.state.fitness,
                     &calibration.probe,

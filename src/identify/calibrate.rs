@@ -3,13 +3,6 @@
 //! moment that then tires and recovers as the model's fatigue says — and the angle sensor's
 //! offset are fitted, on the trial's first `S` seconds; the model then predicts the rest, and
 //! only the samples after `S` are scored.
-//!
-//! When the model's session did not pin its fatigue time ([`SessionRecord::unpinned_fatigue`]:
-//! a session of short bursts only), the probe fits `T_fat` too (project extension): without
-//! it the fitness the model predicts under a long stimulation is not identified, and a probe of
-//! continuous stimulation shows how fast the muscle tires.
-//!
-//! [`SessionRecord::unpinned_fatigue`]: crate::model::SessionRecord::unpinned_fatigue
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -21,7 +14,6 @@ use crate::engine::LegModel;
 use crate::formats::stimulation::PulseTrain;
 use crate::formats::trial::Trial;
 use crate::model::ModelFile;
-use crate::model::moments::fatigue;
 use crate::model::subject::Subject;
 use crate::optim::{Gene, GenerationStats, LeastSquares, LmConfig, polish_approximate};
 
@@ -41,10 +33,6 @@ pub struct Calibration {
     pub fitness: f64,
     /// The sensor's offset (deg): measured = true + offset.
     pub offset_deg: f64,
-    /// The fatigue time `T_fat` (s) the probe fitted too, when the model's session did not
-    /// pin it (see the module's doc); the rest is predicted with it.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub fatigue_time_s: Option<f64>,
     /// MSE (deg²) on the probe.
     pub probe_mse: f64,
     /// The rest of the trial (t > probe_s) only.
@@ -71,30 +59,11 @@ pub enum CalibrateError {
     Validate(#[from] ValidateError),
 }
 
-/// The probe's problem: genes fitness and offset, then `T_fat` when it is fitted.
+/// The probe's problem: genes fitness and offset.
 struct Probe<'a> {
     problem: &'a ActiveProblem,
     model: &'a ModelFile,
-    genes: &'a [Gene],
-}
-
-/// Whether a calibration of `model` fits its fatigue time too: the model tires, and its
-/// session left `T_fat` unpinned.
-pub fn fits_fatigue_time(model: &ModelFile) -> bool {
-    model.fatigue.is_some()
-        && model.session.as_ref().is_some_and(|s| {
-            s.unpinned_fatigue()
-                .contains(&crate::model::FATIGUE_ESTIMATES[1])
-        })
-}
-
-/// `model` with the fatigue time `fatigue_time_s` (unchanged without one).
-fn with_fatigue_time(model: &ModelFile, fatigue_time_s: Option<f64>) -> ModelFile {
-    let mut model = model.clone();
-    if let (Some(f), Some(t)) = (model.fatigue.as_mut(), fatigue_time_s) {
-        f.fatigue_time_s = t;
-    }
-    model
+    genes: [Gene; 2],
 }
 
 /// The angles a sensor offset by `offset_deg` measures of `model`'s leg on `problem`'s trial,
@@ -111,15 +80,14 @@ fn predict(
 
 impl LeastSquares for Probe<'_> {
     fn genes(&self) -> &[Gene] {
-        self.genes
+        &self.genes
     }
 
     fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
         let measured = &self.problem.evaluator.trial.angle_deg;
         xs.par_iter()
             .map(|x| {
-                let model = with_fatigue_time(self.model, x.get(2).copied());
-                let p = predict(self.problem, &model, x[0], x[1])?;
+                let p = predict(self.problem, self.model, x[0], x[1])?;
                 Some(p.iter().zip(measured).map(|(p, m)| p - m).collect())
             })
             .collect()
@@ -133,24 +101,12 @@ pub struct MuscleState {
     pub fitness: f64,
     /// The sensor's offset (deg): measured = true + offset.
     pub offset_deg: f64,
-    /// The fatigue time `T_fat` (s) fitted too, when the model's session did not pin it.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub fatigue_time_s: Option<f64>,
     /// MSE (deg²) on the probe.
     pub probe_mse: f64,
 }
 
-impl MuscleState {
-    /// `model` as the probe found it: with the fitted fatigue time, when there is one (the
-    /// fitness is a state, given where a prediction starts).
-    pub fn model(&self, model: &ModelFile) -> ModelFile {
-        with_fatigue_time(model, self.fatigue_time_s)
-    }
-}
-
 /// Fits the muscle's fitness and the sensor's offset of `model` to the whole of `probe`, a
-/// stimulated trial under `programme` (a probe of its own, or a trial's first seconds), and
-/// its fatigue time when [`fits_fatigue_time`].
+/// stimulated trial under `programme` (a probe of its own, or a trial's first seconds).
 pub fn fit_state(
     model: &ModelFile,
     probe: TrialSeries,
@@ -165,20 +121,14 @@ pub fn fit_state(
     }
     let problem = ActiveProblem::for_model(probe, programme, subject, leg, model)
         .map_err(|e| CalibrateError::Validate(e.into()))?;
-    let mut genes = vec![
+    let genes = [
         Gene::real(FITNESS_RANGE[0], FITNESS_RANGE[1]),
         Gene::real(OFFSET_RANGE_DEG[0], OFFSET_RANGE_DEG[1]),
     ];
-    let mut start = vec![1.0, 0.0];
-    if let Some(f) = model.fatigue.filter(|_| fits_fatigue_time(model)) {
-        let [lo, hi] = fatigue::RANGES[1].1;
-        genes.push(Gene::real(lo, hi));
-        start.push(f.fatigue_time_s.clamp(lo, hi));
-    }
     let probe = Probe {
         problem: &problem,
         model,
-        genes: &genes,
+        genes,
     };
     // The Jacobians on the search step (as the fit's).
     let search = ActiveProblem::settings_of(model)
@@ -195,28 +145,20 @@ pub fn fit_state(
             &Probe {
                 problem: &searching,
                 model,
-                genes: &genes,
+                genes,
             },
         ),
         &config,
-        &start,
+        &[1.0, 0.0],
         (0, 0),
         &mut |_: &GenerationStats| {},
     )
     .map_err(|_| ValidateError::Failed)?;
     let x = out.best_x;
-    let fatigue_time_s = x.get(2).copied();
-    let predicted = predict(
-        &problem,
-        &with_fatigue_time(model, fatigue_time_s),
-        x[0],
-        x[1],
-    )
-    .ok_or(ValidateError::Failed)?;
+    let predicted = predict(&problem, model, x[0], x[1]).ok_or(ValidateError::Failed)?;
     Ok(MuscleState {
         fitness: x[0],
         offset_deg: x[1],
-        fatigue_time_s,
         probe_mse: mse(&problem.evaluator.trial.angle_deg, &predicted),
     })
 }
@@ -257,8 +199,8 @@ pub fn calibrate(
     let state = fit_state(model, probe_series, programme.clone(), subject, leg.clone())?;
     let full = ActiveProblem::for_model(series, programme, subject, leg, model)
         .map_err(|e| CalibrateError::Validate(e.into()))?;
-    let predicted = predict(&full, &state.model(model), state.fitness, state.offset_deg)
-        .ok_or(ValidateError::Failed)?;
+    let predicted =
+        predict(&full, model, state.fitness, state.offset_deg).ok_or(ValidateError::Failed)?;
     let measured = &full.evaluator.trial.angle_deg;
     let rest = measure(
         Protocol::Fes,
@@ -270,7 +212,6 @@ pub fn calibrate(
         probe_s,
         fitness: state.fitness,
         offset_deg: state.offset_deg,
-        fatigue_time_s: state.fatigue_time_s,
         probe_mse: state.probe_mse,
         rest,
         rest_samples: measured.len() - n,

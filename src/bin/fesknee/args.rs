@@ -97,8 +97,7 @@ pub enum Command {
         #[arg(long)]
         stimulation: Option<PathBuf>,
         /// Calibrate on the trial's first S seconds (FES trials): fit only the muscle's
-        /// fitness and the sensor's offset there (and the fatigue time, when the model's
-        /// session did not pin it), then predict and score the rest (t > S).
+        /// fitness and the sensor's offset there, then predict and score the rest (t > S).
         #[arg(long, value_name = "S")]
         calibrate: Option<f64>,
         #[command(flatten)]
@@ -622,8 +621,7 @@ pub struct ControlArgs {
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub sensor_offset: f64,
     /// Calibrate first: an open-loop probe of this many seconds (8–600) stimulates the plant,
-    /// its readings fit the model's muscle fitness and the sensor offset (and the fatigue time,
-    /// when the model's session did not pin it), and the controller
+    /// its readings fit the model's muscle fitness and the sensor offset, and the controller
     /// starts from them (the feedforward from the fitness, every controller reading the
     /// goniometer less the offset). The task's --duration and scores follow the probe.
     #[arg(long)]

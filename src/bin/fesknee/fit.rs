@@ -326,7 +326,7 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
     let unpinned = record.unpinned_fatigue();
     if !unpinned.is_empty() {
         eprintln!(
-            "warning: the session does not pin the muscle's fatigue ({}): its fitting trials show too little of the muscle tiring and recovering, so the fitness the model predicts for later trials is not identified; fit a long continuous trial too, after a second rest of another length (README: what a session must hold), and score later trials with `validate --calibrate S` (which then fits the fatigue time on the probe too)",
+            "warning: the session does not pin the muscle's fatigue ({}): its fitting trials show too little of the muscle tiring and recovering, so the fitness the model predicts for later trials is not identified; fit a long continuous trial too, after a second rest of another length (README: what a session must hold), and score later trials with `validate --calibrate S`",
             unpinned.join(", ")
         );
     }

@@ -543,13 +543,12 @@ fn cmd_calibrate(
         println!("{}", serde_json::to_string_pretty(&c)?);
     } else {
         println!(
-            "{} on {}, calibrated on the first {} s (fitness {:.3}, sensor offset {:+.2}°{}; probe MSE {:.4} deg²): the rest (t > {} s, {} samples) MSE {:.4} deg², max error {:.3}°",
+            "{} on {}, calibrated on the first {} s (fitness {:.3}, sensor offset {:+.2}°; probe MSE {:.4} deg²): the rest (t > {} s, {} samples) MSE {:.4} deg², max error {:.3}°",
             model.display(),
             data.display(),
             c.probe_s,
             c.fitness,
             c.offset_deg,
-            fatigue_time(c.fatigue_time_s),
             c.probe_mse,
             c.probe_s,
             c.rest_samples,
@@ -558,13 +557,6 @@ fn cmd_calibrate(
         );
     }
     Ok(())
-}
-
-/// A calibration's fitted fatigue time, for its line: empty when the session pinned it.
-fn fatigue_time(t: Option<f64>) -> String {
-    t.map_or(String::new(), |t| {
-        format!(", fatigue time {t:.1} s (the session did not pin it)")
-    })
 }
 
 /// An output sample rate: (0, 10 kHz], as `export` takes it.
