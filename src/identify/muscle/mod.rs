@@ -1,0 +1,396 @@
+//! The default stage-2 fit (project method, SPEC §3.6): the fuzzy active model searched in
+//! the muscle's own form, with the passive model corrected where the pendulum did not reach.
+//!
+//! - **Active:** `M_a = a · F(θ, θ̇)`, the activation `a` (SPEC §3.6's stage; `r(PW)` for the
+//!   static model) times a map of angle and velocity. The genes are the node moments `F_k` of
+//!   the equation-error start's grid ([`super::prior`]) and the activation stage; a gene vector
+//!   decodes into the full625 fuzzy model whose node `(a_j, k)` gives `a_j · F_k`
+//!   ([`ActiveProblem::prior_active`]). Every candidate is a fuzzy model that is zero without
+//!   activation and linear in it at the nodes, so it cannot explain a passive error and it
+//!   extrapolates to stronger pulses.
+//! - **Passive (refined):** the stage-1 fuzzy moment plus a correction table `ΔM(θ, θ̇)`
+//!   ([`MomentTable`]) over the angles and velocities of both trials. The pendulum swings
+//!   through the held, extended positions of the FES trial too fast to tell their moment; the
+//!   FES trial holds the leg there. Both trials are simulated for every candidate (the FES
+//!   trial from the candidate's own rest) and their residuals stacked, so the correction
+//!   moves only as far as the pendulum allows.
+//! - **Objective:** the stacked residuals (deg) plus ridges on the active nodes and the
+//!   correction (`Stage2Settings::ridge`, `passive_ridge`: a 1 Nm move of one node costs ρ
+//!   deg² of the stacked trials' MSE); Levenberg–Marquardt, first on the smooth form with the
+//!   ridges towards the start (the equation-error map, correction 0), then on its fuzzy
+//!   rendering with them towards the smooth form's result.
+//! - A refined fit corrects stage 1's fuzzy moment afresh: a correction already in the model
+//!   is replaced, not refined again ([`super::stage2::fit`] drops it first).
+
+use super::active_problem::{ActiveProblem, PriorFrame, Stage2Error};
+use super::schedule::Schedule;
+use crate::engine::Stepping;
+use crate::model::moments::activation::Activation;
+use crate::model::moments::fatigue::{Fatigue, Fatigued};
+use crate::model::moments::fuzzy::ActiveModel;
+use crate::model::moments::passive::Passive;
+use crate::model::moments::table::{ActivatedTable, MomentTable};
+use crate::model::subject::Subject;
+use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
+use crate::optim::{Anchored, Gene, LmConfig, Observer, Outcome, polish, polish_approximate};
+
+mod pendulum_trial;
+mod residuals;
+mod start;
+
+pub use pendulum_trial::PendulumTrial;
+pub use residuals::trial_weights;
+
+/// The smooth form's last iterations, at the fit's own step (the first ones are at the search
+/// step: the same path 4 × cheaper, then corrected). Their Jacobians must be the fit's own: on
+/// the search step's, a session's fatigue ends elsewhere (T_fat 98 s against 70 s, each
+/// trial's MSE 0.1–0.5 deg² worse).
+const FINE_ITERATIONS: usize = 3;
+
+/// Nodes of the passive correction per axis.
+const CORRECTION_NODES: usize = 5;
+
+/// How a candidate's active moment is simulated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rendering {
+    /// `a · F` bilinear between the nodes ([`ActivatedTable`]): smooth, fast to fit.
+    Table,
+    /// The fuzzy model that reproduces it at the nodes (what the model file holds).
+    Fuzzy,
+}
+
+/// One FES trial of a fit: its problem (whose [`ActiveProblem::start`] says where the leg
+/// starts and how the sensor reads it), the weight of its residuals and (in a session) its
+/// entry in the session's stimulation schedule.
+#[derive(Clone, Copy)]
+pub struct FesTrial<'a> {
+    pub problem: &'a ActiveProblem,
+    pub weight: f64,
+    pub entry: usize,
+}
+
+/// The muscle-structured problem over one or more [`ActiveProblem`]s (the first gives the
+/// equation-error start).
+#[derive(Clone)]
+pub struct MuscleProblem<'a> {
+    pub problem: &'a ActiveProblem,
+    /// Every FES trial fitted, the first being `problem`.
+    pub trials: Vec<FesTrial<'a>>,
+    pub rendering: Rendering,
+    pub pendulum: Option<&'a PendulumTrial>,
+    /// The weight of the pendulum's residuals.
+    pub pendulum_weight: f64,
+    /// The passive model is corrected (its table's genes follow the fatigue's); with the
+    /// pendulum when there is one, else on the FES trials alone.
+    pub refine: bool,
+    /// In a session fit with fatigue: the stimulation the muscle received, which carries the
+    /// fitness from trial to trial (its genes follow the activation stage's).
+    pub fatigue: Option<&'a Schedule>,
+    frame: PriorFrame,
+    correction_nodes: [Vec<f64>; 2],
+    genes: Vec<Gene>,
+}
+
+/// A decoded candidate.
+pub struct MuscleCandidate {
+    pub active: ActiveModel,
+    pub activation: Option<Activation>,
+    /// The fitness parameters, in a session fit with fatigue.
+    pub fatigue: Option<Fatigue>,
+    pub passive: Passive,
+    /// The pendulum's release (deg) when the passive model is refined.
+    pub release_deg: Option<f64>,
+}
+
+impl<'a> MuscleProblem<'a> {
+    /// Copies of its trials and pendulum at `stepping` (for [`MuscleProblem::on`]).
+    pub(crate) fn copies_at(
+        &self,
+        stepping: Stepping,
+    ) -> (Vec<ActiveProblem>, Option<PendulumTrial>) {
+        (
+            self.trials
+                .iter()
+                .map(|t| t.problem.with_stepping(stepping))
+                .collect(),
+            self.pendulum.map(|p| PendulumTrial {
+                evaluator: p.evaluator.with_stepping(stepping),
+                release_deg: p.release_deg,
+            }),
+        )
+    }
+
+    /// The same problem on other copies of its trials (the same trials at another step, in
+    /// order) and pendulum.
+    pub(crate) fn on<'b>(
+        &self,
+        problems: &'b [ActiveProblem],
+        pendulum: Option<&'b PendulumTrial>,
+    ) -> MuscleProblem<'b>
+    where
+        'a: 'b,
+    {
+        MuscleProblem {
+            problem: &problems[0],
+            trials: self
+                .trials
+                .iter()
+                .zip(problems)
+                .map(|(t, problem)| FesTrial { problem, ..*t })
+                .collect(),
+            pendulum,
+            ..self.clone()
+        }
+    }
+
+    /// The genes of the fitness parameters `f_min`, `T_fat`, `T_rec` (empty without fatigue).
+    pub fn fatigue_genes(&self) -> std::ops::Range<usize> {
+        let from = self.stage_genes().end;
+        from..from + if self.fatigue.is_some() { 3 } else { 0 }
+    }
+
+    /// The fitness parameters of a gene vector, in a fit with fatigue.
+    fn fatigue_of(&self, x: &[f64]) -> Option<Fatigue> {
+        self.fatigue.map(|_| {
+            let g = &x[self.fatigue_genes()];
+            Fatigue::from_array([g[0], g[1], g[2]])
+        })
+    }
+
+    /// The fitness at the start of each FES trial of a gene vector (1 without fatigue).
+    fn start_fitness(&self, x: &[f64]) -> Vec<f64> {
+        match (self.fatigue, self.fatigue_of(x)) {
+            (Some(schedule), Some(f)) => {
+                let dt = self.problem.evaluator.stepping.dt;
+                let at = schedule.fitness_at_starts(&self.stage(x), &f, dt);
+                self.trials.iter().map(|t| at[t.entry]).collect()
+            }
+            _ => vec![1.0; self.trials.len()],
+        }
+    }
+
+    /// Node count of the active map.
+    fn nodes(&self) -> usize {
+        self.frame.grid.nodes[0].len() * self.frame.grid.nodes[1].len()
+    }
+
+    /// The active model (product inference) and activation stage of a gene vector.
+    fn fuzzy(&self, x: &[f64]) -> (ActiveModel, Option<Activation>) {
+        let stage = self.stage(x);
+        let active = self
+            .problem
+            .prior_active(stage, &x[..self.nodes()], &self.frame);
+        let dynamic = self.problem.activation == ActivationMode::Dynamic;
+        (active, dynamic.then_some(stage))
+    }
+
+    /// The active moment of a gene vector, as [`MuscleProblem::rendering`] simulates it,
+    /// scaled by the fitness starting at `fitness` in a fit with fatigue.
+    fn active_moment(
+        &self,
+        x: &[f64],
+        fitness: f64,
+    ) -> Option<Box<dyn crate::model::moments::KneeMoment>> {
+        let m = self.unfatigued_moment(x)?;
+        Some(match self.fatigue_of(x) {
+            Some(f) => Box::new(Fatigued::new(m, Some(f), fitness)),
+            None => m,
+        })
+    }
+
+    fn unfatigued_moment(&self, x: &[f64]) -> Option<Box<dyn crate::model::moments::KneeMoment>> {
+        match self.rendering {
+            Rendering::Table => {
+                let [a, v] = &self.frame.grid.nodes;
+                let map = MomentTable {
+                    angle_deg: a.iter().map(|n| n / self.frame.s_angle).collect(),
+                    velocity_deg_s: v.iter().map(|n| n / self.frame.s_velocity).collect(),
+                    moment_nm: x[..self.nodes()].to_vec(),
+                };
+                let dynamic = self.problem.activation == ActivationMode::Dynamic;
+                Some(Box::new(ActivatedTable::new(map, self.stage(x), dynamic)))
+            }
+            Rendering::Fuzzy => {
+                let (active, activation) = self.fuzzy(x);
+                Some(Box::new(active.knee_moment(activation.as_ref()).ok()?))
+            }
+        }
+    }
+
+    /// The activation stage: its genes (static: recruitment only, no lag).
+    fn stage(&self, x: &[f64]) -> Activation {
+        let g = &x[self.stage_genes()];
+        match self.problem.activation {
+            ActivationMode::Dynamic => Activation {
+                time_constant_s: g[0],
+                delay_s: g[1],
+                threshold_us: g[2],
+                scale_us: g[3],
+            },
+            ActivationMode::Static => Activation {
+                time_constant_s: 0.0,
+                delay_s: 0.0,
+                threshold_us: g[0],
+                scale_us: g[1],
+            },
+        }
+    }
+
+    /// The genes of the activation stage: τ, δ, threshold, scale (static: threshold, scale).
+    pub fn stage_genes(&self) -> std::ops::Range<usize> {
+        let k = self.nodes();
+        match self.problem.activation {
+            ActivationMode::Dynamic => k..k + 4,
+            ActivationMode::Static => k..k + 2,
+        }
+    }
+
+    /// The passive model (stage 1's, corrected when refined) and pendulum release of a gene
+    /// vector.
+    fn passive(&self, x: &[f64]) -> (Passive, Option<f64>) {
+        let mut passive = self.problem.passive.clone();
+        if !self.refine {
+            return (passive, None);
+        }
+        let from = self.fatigue_genes().end;
+        let n = CORRECTION_NODES * CORRECTION_NODES;
+        passive.correction = Some(MomentTable {
+            angle_deg: self.correction_nodes[0].clone(),
+            velocity_deg_s: self.correction_nodes[1].clone(),
+            moment_nm: x[from..from + n].to_vec(),
+        });
+        (passive, self.pendulum.map(|_| x[from + n]))
+    }
+
+    /// The candidate as the model file holds it: the fuzzy model, whatever the rendering.
+    pub fn decode(&self, x: &[f64]) -> MuscleCandidate {
+        let (active, activation) = self.fuzzy(x);
+        let (passive, release_deg) = self.passive(x);
+        MuscleCandidate {
+            active,
+            activation,
+            fatigue: self.fatigue_of(x),
+            passive,
+            release_deg,
+        }
+    }
+
+    /// The ridge of each gene (see the module's doc): `ρ · samples · span²` on the residual
+    /// `√ρ' (x − prior)/span`, so that `ρ` is per sample and Nm².
+    pub fn ridges(&self, settings: &Stage2Settings) -> Vec<f64> {
+        let samples = self
+            .trials
+            .iter()
+            .map(|t| t.problem.evaluator.trial.time_s.len())
+            .sum::<usize>()
+            + self.pendulum.map_or(0, |p| p.evaluator.trial.time_s.len());
+        let k = self.nodes();
+        let correction_from = self.fatigue_genes().end;
+        let correction_to = correction_from
+            + if self.refine {
+                CORRECTION_NODES * CORRECTION_NODES
+            } else {
+                0
+            };
+        self.genes
+            .iter()
+            .enumerate()
+            .map(|(i, g)| {
+                let rho = if i < k {
+                    settings.ridge
+                } else if (correction_from..correction_to).contains(&i) {
+                    settings.passive_ridge
+                } else {
+                    0.0
+                };
+                rho * samples as f64 * (g.hi() - g.lo()).powi(2)
+            })
+            .collect()
+    }
+}
+
+/// Runs the fit: `settings.generations` iterations on the smooth form, `render_iterations` on
+/// its fuzzy rendering. `pendulum` is required when the passive model is refined.
+pub fn fit(
+    problem: &ActiveProblem,
+    pendulum: Option<&PendulumTrial>,
+    subject: &Subject,
+    settings: &Stage2Settings,
+    observer: &mut dyn Observer,
+) -> Result<(MuscleCandidate, Outcome), Stage2Error> {
+    let pendulum = match settings.passive {
+        PassiveFit::Held => None,
+        PassiveFit::Refined => Some(pendulum.ok_or(Stage2Error::NoPendulum)?),
+    };
+    let (table, start) = MuscleProblem::new(problem, pendulum, subject, settings);
+    run(&table, start, settings, observer)
+}
+
+/// Levenberg–Marquardt from `start`: `settings.generations` iterations on the smooth form,
+/// `render_iterations` on its fuzzy rendering (activation stage and fatigue held).
+pub fn run(
+    table: &MuscleProblem<'_>,
+    start: Vec<f64>,
+    settings: &Stage2Settings,
+    observer: &mut dyn Observer,
+) -> Result<(MuscleCandidate, Outcome), Stage2Error> {
+    let ridge = table.ridges(settings);
+    let config = |iterations| LmConfig {
+        max_iterations: iterations,
+        ..Default::default()
+    };
+    // 1. The smooth form, every gene free: first at the search step, the last
+    //    [`FINE_ITERATIONS`] at the fit's own.
+    let free = vec![true; start.len()];
+    let coarse_iterations = settings.generations.saturating_sub(FINE_ITERATIONS);
+    let (problems, pendulum) = table.copies_at(settings.search_stepping());
+    let searching = table.on(&problems, pendulum.as_ref());
+    let coarse = polish(
+        &Anchored::new(&searching, start.clone(), &free, ridge.clone()),
+        &config(coarse_iterations),
+        &start,
+        (0, 0),
+        None,
+        observer,
+    )?;
+    let fine = polish(
+        &Anchored::new(table, start.clone(), &free, ridge.clone()),
+        &config(settings.generations - coarse_iterations),
+        &coarse.best_x,
+        (coarse.generations, coarse.evaluations),
+        None,
+        observer,
+    )?;
+    let mut history = coarse.history;
+    history.extend(fine.history.iter().cloned());
+    let smooth = Outcome { history, ..fine };
+    // 2. Its fuzzy rendering (product inference): the same map between the nodes; it differs
+    //    where the terms end (below the lowest angle node) and, for the static model, in the
+    //    recruitment between pulsewidth nodes. The activation stage stays; the maps follow.
+    let fuzzy = MuscleProblem {
+        rendering: Rendering::Fuzzy,
+        ..table.clone()
+    };
+    let held = fuzzy.stage_genes().start..fuzzy.fatigue_genes().end;
+    let free: Vec<bool> = (0..start.len()).map(|i| !held.contains(&i)).collect();
+    // Its Jacobians on the search step: their differences stand in for the fit's own.
+    let fuzzy_searching = MuscleProblem {
+        rendering: Rendering::Fuzzy,
+        ..searching
+    };
+    let out = polish_approximate(
+        (
+            &Anchored::new(&fuzzy, smooth.best_x.clone(), &free, ridge.clone()),
+            &Anchored::new(&fuzzy_searching, smooth.best_x.clone(), &free, ridge),
+        ),
+        &config(settings.render_iterations),
+        &smooth.best_x,
+        (smooth.generations, smooth.evaluations),
+        observer,
+    )?;
+    let mut history = smooth.history;
+    history.extend(out.history.iter().cloned());
+    let candidate = fuzzy.decode(&out.best_x);
+    let out = Outcome { history, ..out };
+    Ok((candidate, out))
+}
