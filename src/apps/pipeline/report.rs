@@ -9,9 +9,13 @@ use crate::formats::stimulation::PulseTrain;
 use crate::formats::trial::Trial;
 use crate::identify::TrialSeries;
 use crate::identify::stage1::{Candidate, Stage1Fit};
-use crate::identify::stage2::{ActiveProblem, Stage2Result};
+#[cfg(feature = "record")]
+use crate::identify::stage2::ActiveProblem;
+use crate::identify::stage2::Stage2Result;
 use crate::identify::validate::Validation;
-use crate::model::subject::{BodyParams, Subject};
+use crate::model::subject::BodyParams;
+#[cfg(feature = "record")]
+use crate::model::subject::Subject;
 
 /// The report's session section: `model.json` on each scored trial of `session.toml`.
 pub(super) fn session_report(scores: &[crate::identify::session::TrialScore]) -> String {
