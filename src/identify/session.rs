@@ -334,6 +334,7 @@ pub fn fit(
     let mut model = ModelFile {
         passive: Some(candidate.passive.fuzzy.clone()),
         passive_correction: candidate.passive.correction.clone(),
+        passive_friction: candidate.passive.friction,
         active: Some(candidate.active.clone()),
         activation: candidate.activation,
         fatigue: candidate.fatigue,
@@ -512,6 +513,11 @@ fn identified(
         .zip(stage)
         .collect();
         named.extend(crate::model::FATIGUE_ESTIMATES.into_iter().zip(fatigue));
+        named.extend(
+            table
+                .friction_gene()
+                .map(|g| ("passive friction c (Nm)", g)),
+        );
         for &(name, g) in &named {
             estimates.push(Estimate {
                 name: name.into(),

@@ -11,6 +11,7 @@ use super::{Evaluator, FitError, TrialSeries};
 use crate::engine::{LegModel, LegSetup, Stepping, UrdfError};
 use crate::model::ModelFile;
 use crate::model::moments::MomentSet;
+use crate::model::moments::friction::{COULOMB_RANGE_NM, Friction};
 use crate::model::moments::fuzzy::{MfShape, PassiveModel};
 use crate::model::moments::passive::Passive;
 use crate::model::subject::{BodyParams, Subject};
@@ -40,13 +41,15 @@ pub fn pendulum_leg(body: &BodyParams, passive: &Passive, release_deg: f64) -> O
     })
 }
 
-/// The identification problem: genes = [m1, m2, I1, r1, r2] ++ passive genes ++ [θ0 (deg)].
+/// The identification problem: genes = [m1, m2, I1, r1, r2] ++ passive genes ++ [c (Nm), when
+/// the knee's dry friction is fitted] ++ [θ0 (deg)].
 #[derive(Clone)]
 pub struct PassiveProblem {
     pub evaluator: Evaluator,
     pub shape: MfShape,
     genes: Vec<Gene>,
     q2: f64,
+    friction: bool,
 }
 
 /// A decoded candidate.
@@ -54,7 +57,19 @@ pub struct PassiveProblem {
 pub struct Candidate {
     pub body: BodyParams,
     pub passive: PassiveModel,
+    /// The knee's dry friction, when fitted ([`Stage1Settings::friction`]).
+    pub friction: Option<Friction>,
     pub release_deg: f64,
+}
+
+impl Candidate {
+    /// The passive moment the leg feels: the fuzzy model and the friction.
+    pub fn passive_model(&self) -> Passive {
+        Passive {
+            friction: self.friction,
+            ..Passive::uncorrected(self.passive.clone())
+        }
+    }
 }
 
 impl PassiveProblem {
@@ -83,24 +98,67 @@ impl PassiveProblem {
             shape,
             genes,
             q2: subject.segments.shank_length_m,
+            friction: false,
         })
     }
 
-    /// The problem of a fit with `settings` (shape, dynamics, stepping).
+    /// The same problem with the knee's dry friction `c` a gene too (before the release).
+    pub fn with_friction(mut self) -> Self {
+        if !self.friction {
+            let [lo, hi] = COULOMB_RANGE_NM;
+            let at = self.genes.len() - 1;
+            self.genes.insert(at, Gene::real(lo, hi));
+            self.friction = true;
+        }
+        self
+    }
+
+    /// The same problem without the friction gene (the papers' genes).
+    pub fn without_friction(&self) -> Self {
+        let mut problem = self.clone();
+        if problem.friction {
+            let at = problem.genes.len() - 2;
+            problem.genes.remove(at);
+            problem.friction = false;
+        }
+        problem
+    }
+
+    /// A gene vector of [`Self::without_friction`] as this problem's, without friction.
+    pub fn with_no_friction(&self, x: &[f64]) -> Vec<f64> {
+        let mut x = x.to_vec();
+        if self.friction {
+            x.insert(x.len() - 1, 0.0);
+        }
+        x
+    }
+
+    /// The problem of a fit with `settings` (shape, dynamics, stepping, friction).
     pub fn for_settings(
         trial: TrialSeries,
         subject: &Subject,
         leg: LegModel,
         settings: &Stage1Settings,
     ) -> Result<Self, UrdfError> {
-        Self::new(
+        let problem = Self::new(
             trial,
             subject,
             leg,
             settings.shape,
             settings.dynamics,
             settings.stepping(),
-        )
+        )?;
+        Ok(if settings.friction {
+            problem.with_friction()
+        } else {
+            problem
+        })
+    }
+
+    /// The genes of the fuzzy passive model's membership functions and rule weights (its
+    /// three scales after them excluded).
+    pub fn fuzzy_genes(&self) -> std::ops::Range<usize> {
+        5..self.genes.len() - 4 - usize::from(self.friction)
     }
 
     /// The same problem simulated at another stepping.
@@ -118,6 +176,7 @@ impl PassiveProblem {
 
     pub fn decode(&self, x: &[f64]) -> Candidate {
         let n = x.len();
+        let k = usize::from(self.friction);
         Candidate {
             body: BodyParams {
                 m1: x[0],
@@ -127,7 +186,10 @@ impl PassiveProblem {
                 r2: x[4],
                 q2: self.q2,
             },
-            passive: PassiveModel::from_genes(self.shape, &x[5..n - 1]),
+            passive: PassiveModel::from_genes(self.shape, &x[5..n - 1 - k]),
+            friction: self.friction.then(|| Friction {
+                coulomb_nm: x[n - 2],
+            }),
             release_deg: x[n - 1],
         }
     }
@@ -136,6 +198,9 @@ impl PassiveProblem {
         let b = &c.body;
         let mut x = vec![b.m1, b.m2, b.i1, b.r1, b.r2];
         x.extend(c.passive.to_genes());
+        if self.friction {
+            x.push(c.friction.map_or(0.0, |f| f.coulomb_nm));
+        }
         x.push(c.release_deg);
         x
     }
@@ -169,6 +234,7 @@ impl PassiveProblem {
                 s3,
                 0.9,
             ),
+            friction: None,
             release_deg: t.angle_deg[0],
         })
     }
@@ -184,7 +250,7 @@ impl LeastSquares for PassiveProblem {
             xs.iter()
                 .map(|x| {
                     let c = self.decode(x);
-                    pendulum_leg(&c.body, &Passive::uncorrected(c.passive), c.release_deg)
+                    pendulum_leg(&c.body, &c.passive_model(), c.release_deg)
                 })
                 .collect(),
         )
@@ -223,7 +289,10 @@ pub fn fit(
             observer,
         )?,
         Optimizer::CmaesLm => {
-            let search = problem.with_stepping(Stepping {
+            // The search on the fuzzy model alone, the friction (if fitted) from none in the
+            // polish: searched globally too, a real pendulum test fitted at 2.14 deg² (6.46
+            // with c within 0.5 Nm) against 0.63 without it, and 0.557 so.
+            let search = problem.without_friction().with_stepping(Stepping {
                 dt: settings.search_dt_s,
                 substeps: settings.substeps,
             });
@@ -243,12 +312,13 @@ pub fn fit(
             };
             // The polish may move every gene, the fuzzy ones at a price: a ridge towards the
             // regular partition keeps the surface where the swing does not reach it smooth.
-            let regular =
-                problem.start_at(subject, problem.decode(&global.best_x).passive.s_moment);
+            let regular = problem.start_at(subject, search.decode(&global.best_x).passive.s_moment);
+            let from = problem.with_no_friction(&global.best_x);
             let n = regular.len();
+            let fuzzy = problem.fuzzy_genes();
             let ridge: Vec<f64> = (0..n)
                 .map(|i| {
-                    if (5..n - 4).contains(&i) {
+                    if fuzzy.contains(&i) {
                         settings.ridge
                     } else {
                         0.0
@@ -259,7 +329,7 @@ pub fn fit(
             let local = polish(
                 &anchored,
                 &config,
-                &global.best_x,
+                &from,
                 (global.generations, global.evaluations),
                 checkpoint.map(polish_path).as_deref(),
                 observer,
@@ -294,6 +364,7 @@ pub fn model_file(subject: &Subject, c: &Candidate, fit: Stage1Fit) -> ModelFile
         segments: Some(subject.segments.clone()),
         body: Some(c.body),
         passive: Some(c.passive.clone()),
+        passive_friction: c.friction,
         stage1: Some(fit),
         ..Default::default()
     }

@@ -21,19 +21,21 @@ use crate::optim::{GaConfig, MeanSquare, MogaConfig, Observer};
 pub struct Stage2Result {
     pub active: ActiveModel,
     pub activation: Option<Activation>,
-    /// The refined passive model (stage 1's with a correction), if it was refined.
+    /// The refined passive model (stage 1's with a correction and friction), if it was refined.
     pub passive: Option<Passive>,
     pub fit: Stage2Fit,
 }
 
 impl Stage2Result {
-    /// The complete model: `stage1`'s body and passive part (with its correction, if held)
-    /// with this active part; a refined fit's passive model and correction replace stage 1's.
+    /// The complete model: `stage1`'s body and passive part (with its correction and friction,
+    /// if held) with this active part; a refined fit's passive model, correction and friction
+    /// replace stage 1's.
     pub fn model(&self, stage1: &ModelFile) -> ModelFile {
         let passive = self.passive.clone().or_else(|| stage1.passive_model());
         ModelFile {
             passive: passive.as_ref().map(|p| p.fuzzy.clone()),
-            passive_correction: passive.and_then(|p| p.correction),
+            passive_correction: passive.as_ref().and_then(|p| p.correction.clone()),
+            passive_friction: passive.and_then(|p| p.friction),
             active: Some(self.active.clone()),
             activation: self.activation,
             stage2: Some(self.fit.clone()),
@@ -59,13 +61,15 @@ pub fn fit(
     let (mut active, activation, evaluations, history, stop) = match settings.optimizer {
         ActiveOptimizer::Lm => {
             // A refined fit corrects stage 1's fuzzy moment afresh (a correction the model
-            // already has is replaced).
+            // already has is replaced; its friction is where the fit starts).
             let uncorrected;
             let problem = if settings.passive == PassiveFit::Refined
                 && problem.passive.correction.is_some()
             {
-                uncorrected =
-                    problem.refined(&Passive::uncorrected(problem.passive.fuzzy.clone()))?;
+                uncorrected = problem.refined(&Passive {
+                    correction: None,
+                    ..problem.passive.clone()
+                })?;
                 &uncorrected
             } else {
                 problem

@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::moments::activation::Activation;
 use crate::model::moments::fatigue::Fatigue;
+use crate::model::moments::friction::Friction;
 use crate::model::moments::fuzzy::{ActiveModel, PassiveModel};
 use crate::model::moments::passive::Passive;
 use crate::model::moments::table::MomentTable;
@@ -76,6 +77,11 @@ pub struct ModelFile {
     /// model.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub passive_correction: Option<MomentTable>,
+    /// The knee's dry friction (project extension, not in the papers; [`moments::friction`]),
+    /// a moment of its own (`passive_friction`): fitted by stage 1 beside `passive` when asked
+    /// and refined by stage 2 with the correction. Absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub passive_friction: Option<Friction>,
     /// Fuzzy active properties (SPEC §3.3).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub active: Option<ActiveModel>,
@@ -91,7 +97,8 @@ pub struct ModelFile {
     /// How stage 1 produced `body` and `passive`: settings, seed, MSE, history.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stage1: Option<Stage1Fit>,
-    /// How stage 2 produced `active`, `activation` and (when refined) `passive_correction`.
+    /// How stage 2 produced `active`, `activation` and (when refined) `passive_correction` and
+    /// `passive_friction`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stage2: Option<Stage2Fit>,
     /// A session fit: its file and every trial's score under this model.
@@ -105,6 +112,7 @@ impl ModelFile {
         Some(Passive {
             fuzzy: self.passive.clone()?,
             correction: self.passive_correction.clone(),
+            friction: self.passive_friction,
         })
     }
 
@@ -183,6 +191,10 @@ impl ModelFile {
             table
                 .validate()
                 .map_err(|e| ("passive_correction".into(), e))?;
+        }
+        if let Some(f) = &self.passive_friction {
+            f.validate()
+                .map_err(|(field, e)| (format!("passive_friction.{field}"), e))?;
         }
         if let Some(a) = &self.activation {
             validate_activation(a)?;

@@ -68,6 +68,7 @@ pub struct Stage1Overrides {
     pub search_dt_s: Option<f64>,
     pub lm_iterations: Option<usize>,
     pub ridge: Option<f64>,
+    pub friction: Option<bool>,
 }
 
 /// What a stage-2 fit is asked for beyond its optimiser, activation stage and seed (the
@@ -106,6 +107,10 @@ pub struct Stage1Settings {
     /// functions, rule weights) towards the regular partition of SPEC §3.2.
     #[serde(default)]
     pub ridge: f64,
+    /// The knee's dry friction `c` fitted beside the fuzzy model (project extension, off by
+    /// default; with `cmaes-lm`, in its polish only). Written only when on.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub friction: bool,
 }
 
 fn default_search_dt() -> f64 {
@@ -220,6 +225,7 @@ impl Stage1Settings {
             search_dt_s: SEARCH_DT_S,
             lm_iterations: LM_ITERATIONS,
             ridge: RIDGE,
+            friction: false,
         }
     }
 
@@ -241,6 +247,7 @@ impl Stage1Settings {
             search_dt_s: asked.search_dt_s.unwrap_or(d.search_dt_s.max(dt_s)),
             lm_iterations: asked.lm_iterations.unwrap_or(d.lm_iterations),
             ridge: asked.ridge.unwrap_or(d.ridge),
+            friction: asked.friction.unwrap_or(d.friction),
             ..d
         };
         settings.check()?;

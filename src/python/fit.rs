@@ -98,7 +98,8 @@ impl Observer for Signals {
 #[pyfunction]
 #[pyo3(signature = (trial, *, subject=None, urdf=None, seed=1, optimizer="cmaes-lm",
     population=None, generations=None, lm_iterations=None, dynamics="rapier", dt=0.001,
-    substeps=1, search_dt=None, ridge=None, mf="tri", checkpoint=None, progress=true))]
+    substeps=1, search_dt=None, ridge=None, friction=None, mf="tri", checkpoint=None,
+    progress=true))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn fit_passive(
     py: Python<'_>,
@@ -115,6 +116,7 @@ pub(super) fn fit_passive(
     substeps: usize,
     search_dt: Option<f64>,
     ridge: Option<f64>,
+    friction: Option<bool>,
     mf: &str,
     checkpoint: Option<PathBuf>,
     progress: bool,
@@ -130,6 +132,7 @@ pub(super) fn fit_passive(
         search_dt_s: search_dt,
         lm_iterations,
         ridge,
+        friction,
     };
     let optimizer = parse_name("optimizer", optimizer)?;
     let settings = Stage1Settings::asked(optimizer, seed, &asked).map_err(to_py)?;

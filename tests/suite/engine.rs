@@ -255,3 +255,35 @@ fn one_urdf_serves_a_subject_of_another_shank_length() {
     let err = load_err(&at_knee);
     assert!(err.to_string().contains("away from the knee"), "{err}");
 }
+
+#[test]
+fn a_swing_under_dry_friction_loses_twice_its_moment_over_the_gravity_stiffness_each_half_swing() {
+    use fesknee::model::moments::friction::Friction;
+    // Small swings about the vertical (r2 = 0): I θ̈ = −k θ − c sign(θ̇), k = g (m1 r1 + m2 q2).
+    // Each half swing ends 2c/k closer to rest (the oscillator with Coulomb friction), where a
+    // viscous damper would take a fixed fraction instead.
+    let body = BodyParams {
+        r2: 0.0,
+        ..subject().body()
+    };
+    let c = 0.1;
+    let k = fesknee::dynamics::GRAVITY * body.shank_lever();
+    let friction = || MomentSet::new(vec![Box::new(Friction { coulomb_nm: c })]);
+    let theta = rapier_angles(&body, 6.0, friction, 4000);
+    let turning: Vec<f64> = theta
+        .windows(3)
+        .filter(|w| (w[1] - w[0]) * (w[2] - w[1]) <= 0.0 && w[1] != w[2])
+        .map(|w| w[1].abs())
+        .collect();
+    assert!(turning.len() >= 4, "{} turning points", turning.len());
+    let expected = 2.0 * c / k;
+    for pair in turning.windows(2).take(4) {
+        let loss = pair[0] - pair[1];
+        assert!(
+            (loss - expected).abs() < 0.05 * expected,
+            "lost {:.4}° in a half swing, 2c/k = {:.4}°",
+            loss.to_degrees(),
+            expected.to_degrees()
+        );
+    }
+}

@@ -91,6 +91,7 @@ fn genes_are_inertia_passive_and_release_angle() {
     let c = Candidate {
         body: truth_body(),
         passive: known(),
+        friction: None,
         release_deg: 70.0,
     };
     let x = p.encode(&c);
@@ -110,6 +111,7 @@ fn an_exploding_model_scores_worst() {
     let x = p.encode(&Candidate {
         body: truth_body(),
         passive: m,
+        friction: None,
         release_deg: 70.0,
     });
     let f = p.mse(&x);
@@ -311,4 +313,58 @@ fn the_default_fit_killed_in_either_phase_resumes_to_the_uninterrupted_result() 
         assert_eq!(resumed.best_f.to_bits(), straight.best_f.to_bits());
     }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn with_friction_the_genes_hold_the_knees_dry_friction_before_the_release_and_recover_it() {
+    use fesknee::model::moments::friction::Friction;
+    use fesknee::optim::{LmConfig, polish};
+    // The known model with 0.1 Nm of dry friction, swinging 5 s from 70° (noise-free).
+    let truth = Passive {
+        friction: Some(Friction { coulomb_nm: 0.1 }),
+        ..Passive::uncorrected(known())
+    };
+    let placeholder = known_trial();
+    let eval =
+        Evaluator::new(placeholder.clone(), &subject(), leg(), Backend::Rigid, STEP).unwrap();
+    let trial = TrialSeries {
+        angle_deg: eval
+            .predict(stage1::pendulum_leg(&truth_body(), &truth, 70.0).unwrap())
+            .unwrap(),
+        ..placeholder
+    };
+    let p = PassiveProblem::new(trial, &subject(), leg(), MfShape::Tri, Backend::Rigid, STEP)
+        .unwrap()
+        .with_friction();
+    assert_eq!(p.genes().len(), 5 + 73 + 1 + 1);
+    assert_eq!((p.genes()[78].lo(), p.genes()[78].hi()), (0.0, 2.0));
+    assert_eq!((p.genes()[79].lo(), p.genes()[79].hi()), (67.0, 73.0));
+    let c = Candidate {
+        body: truth_body(),
+        passive: known(),
+        friction: truth.friction,
+        release_deg: 70.0,
+    };
+    let x = p.encode(&c);
+    assert_eq!(p.decode(&x), c);
+    assert!(p.mse(&x) < 1e-20, "{}", p.mse(&x));
+    // Without the friction the model misses the swing; the fit, from none, finds 0.1 Nm.
+    let mut start = x.clone();
+    start[78] = 0.0;
+    assert!(p.mse(&start) > 1.0, "{}", p.mse(&start));
+    let free: Vec<bool> = (0..x.len()).map(|i| i == 78).collect();
+    let out = polish(
+        &fesknee::optim::Anchored::new(&p, start.clone(), &free, vec![0.0; x.len()]),
+        &LmConfig {
+            max_iterations: 20,
+            ..Default::default()
+        },
+        &start,
+        (0, 0),
+        None,
+        &mut |_: &GenerationStats| {},
+    )
+    .unwrap();
+    let found = out.best_x[78];
+    assert!((found - 0.1).abs() < 1e-3, "c = {found} Nm");
 }

@@ -77,6 +77,14 @@ fn a_complete_model_loads_and_every_bad_field_is_named_with_its_range() {
              nodes) expected, got 3",
         ),
         (
+            Box::new(|v| v["passive_friction"] = json!({ "coulomb_nm": -0.1 })),
+            "m.json: field `passive_friction.coulomb_nm`: must be a number in [0, 2] Nm, got -0.1",
+        ),
+        (
+            Box::new(|v| v["passive_friction"] = json!({ "coulomb_nm": 0.1, "eps": 1 })),
+            "m.json: ",
+        ),
+        (
             Box::new(|v| v["active"]["s_moment"] = json!(0)),
             "m.json: field `active`: ",
         ),
@@ -172,4 +180,38 @@ fn the_passive_correction_is_its_own_moment_and_old_files_keep_theirs() {
     assert!((moments.total(&s) - plain.moments().total(&s) - 0.5).abs() < 1e-12);
     // The extending correction raises the rest angle.
     assert!(knee.rest_angle() > plain.rest_angle());
+}
+
+#[test]
+fn the_passive_friction_is_its_own_moment_against_the_motion() {
+    use fesknee::engine::knee::KneeModel;
+    use fesknee::model::moments::KneeState;
+    let model = parse_edited(|v| v["passive_friction"] = json!({ "coulomb_nm": 0.2 })).unwrap();
+    let saved = serde_json::to_value(&model).unwrap();
+    assert_eq!(saved["passive_friction"], json!({ "coulomb_nm": 0.2 }));
+    let knee = KneeModel::from_file(model).unwrap();
+    let plain = KneeModel::from_file(complete_model()).unwrap();
+    let moments = knee.moments();
+    assert_eq!(
+        moments.names(),
+        ["fuzzy_passive", "passive_friction", "fuzzy_active"]
+    );
+    // −c tanh(θ̇/ε), ε = 0.05 rad/s: against the motion, its full size once the knee moves
+    // faster than a few ε, nothing at rest (which therefore does not move).
+    for (omega, expected) in [
+        (-0.5, 0.2 * 10f64.tanh()),
+        (0.025, -0.2 * 0.5f64.tanh()),
+        (0.0, 0.0),
+    ] {
+        let s = KneeState {
+            theta: 0.3,
+            omega,
+            ..Default::default()
+        };
+        let mut each = Vec::new();
+        moments.each(&s, &mut each);
+        assert!((each[1] - expected).abs() < 1e-15, "{} at {omega}", each[1]);
+        assert!((moments.total(&s) - plain.moments().total(&s) - expected).abs() < 1e-12);
+    }
+    assert_eq!(knee.rest_angle(), plain.rest_angle());
 }

@@ -203,10 +203,27 @@ fn a_known_active_model_is_recovered_from_its_own_noise_free_trial() {
     assert!(result.passive.is_none(), "the passive model was held");
 }
 
-#[test]
-fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_trials() {
-    // The plant: the known muscle-form model of the test above, on stage 1's passive model
-    // with a flexing −0.3 Nm everywhere the stage-1 fit did not know of.
+/// A 6 s pendulum test released at 40° (only its times matter).
+fn pendulum_6s(subject: &Subject, s: &Stage2Settings) -> PendulumTrial {
+    PendulumTrial {
+        evaluator: Evaluator::new(times(6.0), subject, leg(), Backend::Rapier, s.stepping())
+            .unwrap(),
+        release_deg: 40.0,
+    }
+}
+
+/// A refined fit on noise-free trials of a plant: the known muscle-form model of the test
+/// above on `truth`, a passive model stage 1's fit (`stage1`) did not know all of (an 8 s
+/// burst and a 6 s pendulum test released at 40°).
+struct RefinedFit {
+    result: stage2::Stage2Result,
+    /// The start's MSE on the pendulum (stage 1's passive model alone).
+    pendulum_start: f64,
+    /// The refined passive model's pendulum MSE released where the plant was.
+    at_true_release: f64,
+}
+
+fn refined_fit_on(truth: &Passive, stage1: &ModelFile) -> RefinedFit {
     let subject = subject();
     let s = Stage2Settings {
         prior_grid: [2, 2, 2, 2],
@@ -217,16 +234,8 @@ fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_
     assert_eq!(s.passive, PassiveFit::Refined);
     let programme = burst(300.0);
     let (placeholder, known) = known_model(&programme, &subject, &s);
-    let true_passive = Passive {
-        fuzzy: stage1().passive.unwrap(),
-        correction: Some(MomentTable {
-            angle_deg: vec![-90.0, 90.0],
-            velocity_deg_s: vec![-2000.0, 2000.0],
-            moment_nm: vec![-0.3; 4],
-        }),
-    };
     let fes_truth = placeholder
-        .refined(&true_passive)
+        .refined(truth)
         .unwrap()
         .predict(&known.active, known.activation.as_ref())
         .unwrap();
@@ -235,7 +244,7 @@ fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_
     let release = 40.0;
     let mut pendulum = times(6.0);
     pendulum.angle_deg = pendulum_evaluator(times(6.0))
-        .predict(pendulum_leg(&body(), &true_passive, release).unwrap())
+        .predict(pendulum_leg(&body(), truth, release).unwrap())
         .unwrap();
     let pendulum = PendulumTrial {
         evaluator: pendulum_evaluator(pendulum),
@@ -243,9 +252,9 @@ fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_
     };
     let mut trial = times(8.0);
     trial.angle_deg = fes_truth;
-    let p = ActiveProblem::new(trial, programme, &subject, leg(), &stage1(), &s).unwrap();
+    let p = ActiveProblem::new(trial, programme, &subject, leg(), stage1, &s).unwrap();
     // Stage 1's passive model alone misses the pendulum by the correction's swing.
-    let uncorrected = Passive::uncorrected(stage1().passive.unwrap());
+    let uncorrected = stage1.passive_model().unwrap();
     let pendulum_mse = |passive: &Passive| {
         let r = pendulum
             .evaluator
@@ -265,12 +274,10 @@ fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_
         &mut |_: &GenerationStats| {},
     )
     .unwrap();
-    let passive = result.passive.as_ref().expect("refined");
-    let correction = passive.correction.as_ref().expect("a correction table");
-    let at_rest = correction.eval_deg(result.fit.rest_deg, 0.0);
+    let at_true_release = pendulum_mse(result.passive.as_ref().expect("refined"));
     println!(
-        "refined: FES {fes_start:.3} → {:.4}, pendulum {pendulum_start:.3} → {:.4} deg², \
-         correction at rest {at_rest:.3} Nm, {} evaluations",
+        "refined: FES {fes_start:.3} → {:.4}, pendulum {pendulum_start:.3} → {:.4} deg² \
+         ({at_true_release:.4} from the true release), {} evaluations",
         result.fit.mse,
         result.fit.pendulum_mse.unwrap(),
         result.fit.evaluations
@@ -279,11 +286,62 @@ fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_
     assert!(result.fit.mse < 0.1 * fes_start, "{}", result.fit.mse);
     let fitted_pendulum = result.fit.pendulum_mse.unwrap();
     assert!(fitted_pendulum < 0.1 * pendulum_start, "{fitted_pendulum}");
+    RefinedFit {
+        result,
+        pendulum_start,
+        at_true_release,
+    }
+}
+
+#[test]
+fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_trials() {
+    // A flexing −0.3 Nm everywhere the stage-1 fit did not know of.
+    let truth = Passive {
+        fuzzy: stage1().passive.unwrap(),
+        correction: Some(MomentTable {
+            angle_deg: vec![-90.0, 90.0],
+            velocity_deg_s: vec![-2000.0, 2000.0],
+            moment_nm: vec![-0.3; 4],
+        }),
+        friction: None,
+    };
+    let fit = refined_fit_on(&truth, &stage1());
     // The refined passive model released where the plant was (not at its fitted release).
-    let at_true_release = pendulum_mse(passive);
-    assert!(at_true_release < 0.1 * pendulum_start, "{at_true_release}");
+    assert!(
+        fit.at_true_release < 0.1 * fit.pendulum_start,
+        "{}",
+        fit.at_true_release
+    );
     // Where both trials hold or pass the leg, the correction is the plant's −0.3 Nm.
+    let passive = fit.result.passive.as_ref().unwrap();
+    let correction = passive.correction.as_ref().expect("a correction table");
+    let at_rest = correction.eval_deg(fit.result.fit.rest_deg, 0.0);
     assert!((at_rest + 0.3).abs() < 0.05, "{at_rest} Nm");
+}
+
+#[test]
+fn a_refined_fit_recovers_a_known_dry_friction_from_both_trials() {
+    use fesknee::model::moments::friction::Friction;
+    // Stage 1's passive model with 0.15 Nm of dry friction, where stage 1 found 0.02 Nm: the
+    // plant stops the pendulum's last swings and the burst's ringing sooner.
+    let truth = Passive {
+        friction: Some(Friction { coulomb_nm: 0.15 }),
+        ..Passive::uncorrected(stage1().passive.unwrap())
+    };
+    let found = ModelFile {
+        passive_friction: Some(Friction { coulomb_nm: 0.02 }),
+        ..stage1()
+    };
+    let fit = refined_fit_on(&truth, &found);
+    let c = fit
+        .result
+        .passive
+        .as_ref()
+        .unwrap()
+        .friction
+        .unwrap()
+        .coulomb_nm;
+    assert!((c - 0.15).abs() < 0.03, "c = {c} Nm, the plant's 0.15");
 }
 
 #[test]
@@ -295,11 +353,7 @@ fn candidates_evaluated_together_get_the_residuals_each_has_alone_when_some_shar
         ..settings(ActiveOptimizer::Lm, ActivationMode::Dynamic)
     };
     let p = ActiveProblem::new(times(8.0), burst(250.0), &subject, leg(), &stage1(), &s).unwrap();
-    let pendulum = PendulumTrial {
-        evaluator: Evaluator::new(times(6.0), &subject, leg(), Backend::Rapier, s.stepping())
-            .unwrap(),
-        release_deg: 40.0,
-    };
+    let pendulum = pendulum_6s(&subject, &s);
     let (form, start) = MuscleProblem::new(&p, Some(&pendulum), &subject, &s);
     // An active gene moved (the first map node), a passive one (the first correction node).
     let moved = |i: usize| {
@@ -348,6 +402,7 @@ fn a_refined_passive_model_starts_the_trial_at_its_own_rest_and_needs_the_pendul
             velocity_deg_s: vec![-500.0, 500.0],
             moment_nm: vec![0.5; 4],
         }),
+        friction: None,
     };
     let refined = p.refined(&passive).unwrap();
     let fuzzy = model.passive.unwrap().moment().unwrap();
@@ -480,4 +535,30 @@ fn a_refinement_reads_stage_1s_own_trial_back_and_names_a_missing_file() {
     let err = PendulumTrial::stage1_trial(&model, &Default::default()).unwrap_err();
     assert!(matches!(err, stage2::Stage2Error::NoPendulum), "{err}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_refined_fit_brings_in_no_friction_that_stage_1_did_not_fit() {
+    // Stage 1's model without a friction (the papers' optimisers, a session's free swing):
+    // the refinement's genes are the map, the activation stage, the correction and the
+    // release, and its candidates have no friction moment.
+    let subject = subject();
+    let s = settings(ActiveOptimizer::Lm, ActivationMode::Dynamic);
+    let p = ActiveProblem::new(times(8.0), burst(250.0), &subject, leg(), &stage1(), &s).unwrap();
+    let pendulum = pendulum_6s(&subject, &s);
+    let (form, start) = MuscleProblem::new(&p, Some(&pendulum), &subject, &s);
+    assert_eq!(form.friction_gene(), None);
+    assert_eq!(start.len(), form.stage_genes().end + 25 + 1);
+    assert_eq!(form.decode(&start).passive.friction, None);
+    // With stage 1's friction, one gene more, after the correction, from stage 1's value.
+    use fesknee::model::moments::friction::Friction;
+    let with = ModelFile {
+        passive_friction: Some(Friction { coulomb_nm: 0.3 }),
+        ..stage1()
+    };
+    let p = ActiveProblem::new(times(8.0), burst(250.0), &subject, leg(), &with, &s).unwrap();
+    let (form, start) = MuscleProblem::new(&p, Some(&pendulum), &subject, &s);
+    assert_eq!(form.friction_gene(), Some(form.stage_genes().end + 25));
+    assert_eq!(start.len(), form.stage_genes().end + 25 + 2);
+    assert_eq!(start[form.stage_genes().end + 25], 0.3);
 }

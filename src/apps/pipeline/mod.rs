@@ -23,7 +23,6 @@ use crate::identify::stage2::{
 use crate::identify::validate::{Validation, predict_fes, predict_passive};
 use crate::identify::{Evaluator, TrialSeries};
 use crate::model::Stage2Settings;
-use crate::model::moments::passive::Passive;
 use crate::model::subject::{BodyParams, Subject};
 use crate::optim::Observer;
 
@@ -294,7 +293,7 @@ impl Pipeline {
             stepping,
         )?;
         let evaluator_train = problem.evaluator.clone();
-        let stage1_passive = Passive::uncorrected(candidate.passive.clone());
+        let stage1_passive = candidate.passive_model();
         let (validation, valid_predicted) =
             predict_passive(&evaluator, &candidate.body, &stage1_passive).ok_or(
                 PipelineError::DoesNotSimulate {

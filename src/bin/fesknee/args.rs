@@ -519,6 +519,10 @@ pub struct FitPassiveArgs {
     /// (default 0: none).
     #[arg(long)]
     pub ridge: Option<f64>,
+    /// Fit the knee's dry friction c (a constant moment against the motion, 0–2 Nm) beside the
+    /// fuzzy model (default false; with cmaes-lm, in the Levenberg–Marquardt polish, from 0).
+    #[arg(long, value_name = "true|false")]
+    pub friction: Option<bool>,
     /// Simulation step (s).
     #[arg(long, default_value_t = 0.001)]
     pub dt: f64,

@@ -8,7 +8,6 @@ use fesknee::formats::stimulation::PulseTrain;
 use fesknee::identify::TrialSeries;
 use fesknee::identify::stage1::{self, PassiveProblem, Stage1Settings};
 use fesknee::model::ModelFile;
-use fesknee::model::moments::passive::Passive;
 use fesknee::model::subject::Subject;
 use fesknee::model::{PassiveFit, Stage2Settings};
 use fesknee::optim::Progress;
@@ -41,6 +40,7 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
         search_dt_s: a.search_dt,
         lm_iterations: a.lm_iterations,
         ridge: a.ridge,
+        friction: a.friction,
     };
     let settings = Stage1Settings::asked(optimizer, a.seed, &asked)?;
     let problem = PassiveProblem::for_settings(TrialSeries::of(&trial), &subject, leg, &settings)?;
@@ -82,12 +82,8 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
         let predicted = problem
             .evaluator
             .predict(
-                stage1::pendulum_leg(
-                    &c.body,
-                    &Passive::uncorrected(c.passive.clone()),
-                    c.release_deg,
-                )
-                .context("the best model is invalid")?,
+                stage1::pendulum_leg(&c.body, &c.passive_model(), c.release_deg)
+                    .context("the best model is invalid")?,
             )
             .context("the best model no longer simulates")?;
         record_fit(

@@ -9,7 +9,8 @@
 //!   activation and linear in it at the nodes, so it cannot explain a passive error and it
 //!   extrapolates to stronger pulses.
 //! - **Passive (refined):** the stage-1 fuzzy moment plus a correction table `ΔM(θ, θ̇)`
-//!   ([`MomentTable`]) over the angles and velocities of both trials. The pendulum swings
+//!   ([`MomentTable`]) over the angles and velocities of both trials and the knee's dry
+//!   friction `c` ([`Friction`]) when stage 1 fitted one, from its value. The pendulum swings
 //!   through the held, extended positions of the FES trial too fast to tell their moment; the
 //!   FES trial holds the leg there. Both trials are simulated for every candidate (the FES
 //!   trial from the candidate's own rest) and their residuals stacked, so the correction
@@ -27,6 +28,7 @@ use super::schedule::Schedule;
 use crate::engine::Stepping;
 use crate::model::moments::activation::Activation;
 use crate::model::moments::fatigue::{Fatigue, Fatigued};
+use crate::model::moments::friction::Friction;
 use crate::model::moments::fuzzy::ActiveModel;
 use crate::model::moments::passive::Passive;
 use crate::model::moments::table::{ActivatedTable, MomentTable};
@@ -259,7 +261,23 @@ impl<'a> MuscleProblem<'a> {
             velocity_deg_s: self.correction_nodes[1].clone(),
             moment_nm: x[from..from + n].to_vec(),
         });
-        (passive, self.pendulum.map(|_| x[from + n]))
+        let release = match self.friction_gene() {
+            Some(g) => {
+                passive.friction = Some(Friction { coulomb_nm: x[g] });
+                g + 1
+            }
+            None => from + n,
+        };
+        (passive, self.pendulum.map(|_| x[release]))
+    }
+
+    /// The gene of the friction `c` (after the correction's), when the passive model is
+    /// refined and stage 1 fitted a friction: stage 2 refines it but does not bring one in
+    /// (from none, on a session's FES trials and pendulum it went to 0.003 Nm; on a
+    /// recruitment curve and its free swing alone it traded with the fatigue).
+    pub fn friction_gene(&self) -> Option<usize> {
+        (self.refine && self.problem.passive.friction.is_some())
+            .then(|| self.fatigue_genes().end + CORRECTION_NODES * CORRECTION_NODES)
     }
 
     /// The candidate as the model file holds it: the fuzzy model, whatever the rendering.

@@ -9,6 +9,7 @@ use crate::identify::{Evaluator, prior};
 use crate::model::ActivationMode;
 use crate::model::Stage2Settings;
 use crate::model::moments::fatigue::{self, Fatigue};
+use crate::model::moments::friction;
 use crate::model::subject::Subject;
 use crate::optim::problem::MeanSquare;
 use crate::optim::{Gene, Problem};
@@ -108,6 +109,12 @@ impl<'a> MuscleProblem<'a> {
                 CORRECTION_NODES * CORRECTION_NODES
             ]);
             tail.extend(vec![0.0; CORRECTION_NODES * CORRECTION_NODES]);
+        }
+        // The friction stage 1 fitted, from its value.
+        if let Some(f) = problem.passive.friction.filter(|_| refine) {
+            let [lo, hi] = friction::COULOMB_RANGE_NM;
+            genes.push(Gene::real(lo, hi));
+            tail.push(f.coulomb_nm);
         }
         if let Some(p) = pendulum.filter(|_| refine) {
             let a0 = p.evaluator.trial.angle_deg[0];

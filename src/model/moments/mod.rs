@@ -5,6 +5,7 @@
 
 pub mod activation;
 pub mod fatigue;
+pub mod friction;
 pub mod fuzzy;
 pub mod passive;
 pub mod reference;

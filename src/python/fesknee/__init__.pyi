@@ -60,6 +60,7 @@ def fit_passive(
     substeps: int = 1,
     search_dt: Optional[float] = None,
     ridge: Optional[float] = None,
+    friction: Optional[bool] = None,
     mf: str = "tri",
     checkpoint: Optional[Path] = None,
     progress: bool = True,
