@@ -422,12 +422,14 @@ pub fn sessions(
         crate::model::ActivationMode::Dynamic,
         1,
     );
+    // Stage 1 as `fit passive` runs it (the papers' genes, no friction).
+    let fit_passive = crate::model::Stage1Settings::defaults(crate::model::Optimizer::CmaesLm, 1);
     let (pendulum, _) = measured("pendulum");
-    let problem = PassiveProblem::for_settings(pendulum, subject, leg.clone(), &settings.stage1)?;
+    let problem = PassiveProblem::for_settings(pendulum, subject, leg.clone(), &fit_passive)?;
     let result = stage1::fit_runs(
         &problem,
         subject,
-        &settings.stage1,
+        &fit_passive,
         1,
         "pendulum",
         None,

@@ -74,11 +74,17 @@ pub struct SessionSettings {
 pub const LM_ITERATIONS: usize = 40;
 
 impl SessionSettings {
-    /// `fit active`'s stage 2 (lm, dynamic activation, refined passive model) run until it
-    /// stalls ([`LM_ITERATIONS`] at most), fatigue and offsets on.
+    /// `fit passive`'s stage 1 with the knee's dry friction (fitted on a pendulum test only:
+    /// on the default synthetic session it takes the 24-min trial from 1.71 to 1.40 deg², and a
+    /// real pendulum test from 0.630 to 0.557), `fit active`'s stage 2 (lm, dynamic activation,
+    /// refined passive model) run until it stalls ([`LM_ITERATIONS`] at most), fatigue and
+    /// offsets on.
     pub fn defaults(seed: u64) -> Self {
         Self {
-            stage1: Stage1Settings::defaults(crate::model::Optimizer::CmaesLm, seed),
+            stage1: Stage1Settings {
+                friction: true,
+                ..Stage1Settings::defaults(crate::model::Optimizer::CmaesLm, seed)
+            },
             stage2: Stage2Settings {
                 generations: LM_ITERATIONS,
                 ..Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Dynamic, seed)
@@ -229,7 +235,7 @@ pub fn fit(
     // FES trial ([`free_swing`]); without either, the subject's nominal body and a regular
     // fuzzy passive model that stage 2's correction reshapes on the FES trials.
     let swing = pendulum
-        .map(|p| (measured(p), p.source.clone()))
+        .map(|p| (measured(p), p.source.clone(), settings.stage1.clone()))
         .or_else(|| {
             fes.iter()
                 .filter_map(|(_, t)| {
@@ -240,19 +246,25 @@ pub fn fit(
                         t.name,
                         swing.start_s
                     );
-                    Some((swing.series, label))
+                    // Its friction is not fitted: it trades with the active moment's tail
+                    // (the recruitment-curve-only session's trial 1.56 → 3.30 deg²).
+                    let stage1 = Stage1Settings {
+                        friction: false,
+                        ..settings.stage1.clone()
+                    };
+                    Some((swing.series, label, stage1))
                 })
                 .max_by(|a, b| a.0.duration_s().total_cmp(&b.0.duration_s()))
         });
     let stage1 = match swing {
-        Some((series, source)) => {
+        Some((series, source, stage1_settings)) => {
             let problem =
-                PassiveProblem::for_settings(series, subject, leg.clone(), &settings.stage1)?;
-            let mut observer = progress("stage 1 fit", settings.stage1.progress_length());
+                PassiveProblem::for_settings(series, subject, leg.clone(), &stage1_settings)?;
+            let mut observer = progress("stage 1 fit", stage1_settings.progress_length());
             let result = stage1::fit_runs(
                 &problem,
                 subject,
-                &settings.stage1,
+                &stage1_settings,
                 1,
                 &source,
                 None,

@@ -18,8 +18,8 @@ use crate::model::subject::{BodyParams, Subject};
 pub use crate::model::{LM_ITERATIONS, Optimizer, SEARCH_DT_S, Stage1Fit, Stage1Settings};
 use crate::optim::checkpoint::{CheckpointError, polish_path};
 use crate::optim::{
-    Anchored, CmaConfig, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, Outcome, Problem,
-    StopReason, polish,
+    Anchored, CmaConfig, Continuing, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, Outcome,
+    Problem, StopReason, polish,
 };
 use crate::sim::Backend;
 
@@ -288,56 +288,7 @@ pub fn fit(
             checkpoint,
             observer,
         )?,
-        Optimizer::CmaesLm => {
-            // The search on the fuzzy model alone, the friction (if fitted) from none in the
-            // polish: searched globally too, a real pendulum test fitted at 2.14 deg² (6.46
-            // with c within 0.5 Nm) against 0.63 without it, and 0.557 so.
-            let search = problem.without_friction().with_stepping(Stepping {
-                dt: settings.search_dt_s,
-                substeps: settings.substeps,
-            });
-            let global = crate::optim::minimise_cma(
-                &MeanSquare(&search),
-                &cma,
-                Some(&search.start(subject)),
-                checkpoint,
-                observer,
-            )?;
-            if global.stop == StopReason::Interrupted {
-                return Err(interrupted(checkpoint, settings.optimizer));
-            }
-            let config = LmConfig {
-                max_iterations: settings.lm_iterations,
-                ..Default::default()
-            };
-            // The polish may move every gene, the fuzzy ones at a price: a ridge towards the
-            // regular partition keeps the surface where the swing does not reach it smooth.
-            let regular = problem.start_at(subject, search.decode(&global.best_x).passive.s_moment);
-            let from = problem.with_no_friction(&global.best_x);
-            let n = regular.len();
-            let fuzzy = problem.fuzzy_genes();
-            let ridge: Vec<f64> = (0..n)
-                .map(|i| {
-                    if fuzzy.contains(&i) {
-                        settings.ridge
-                    } else {
-                        0.0
-                    }
-                })
-                .collect();
-            let anchored = Anchored::new(problem, regular, &vec![true; n], ridge);
-            let local = polish(
-                &anchored,
-                &config,
-                &from,
-                (global.generations, global.evaluations),
-                checkpoint.map(polish_path).as_deref(),
-                observer,
-            )?;
-            let mut history = global.history;
-            history.extend(local.history);
-            Outcome { history, ..local }
-        }
+        Optimizer::CmaesLm => cmaes_lm(problem, subject, settings, checkpoint, observer)?,
     };
     if outcome.stop == StopReason::Interrupted {
         return Err(interrupted(checkpoint, settings.optimizer));
@@ -346,12 +297,152 @@ pub fn fit(
     Ok((problem.decode(&outcome.best_x), outcome))
 }
 
+/// `cmaes-lm`: [`search_and_polish`] on the fuzzy model alone, the friction (if fitted)
+/// polished in from none; then, with the friction, a second search and polish that has it as
+/// a gene from the start, and the better of the two fits kept. Either alone fails somewhere:
+/// searched globally, a real pendulum test fitted at 2.14 deg² against 0.557 polished in from
+/// none; polished in from none, the synthetic session's friction stays at 0.003 Nm (truth
+/// 0.1), its fuzzy model holding a viscous stand-in.
+fn cmaes_lm(
+    problem: &PassiveProblem,
+    subject: &Subject,
+    settings: &Stage1Settings,
+    checkpoint: Option<&Path>,
+    observer: &mut dyn crate::optim::Observer,
+) -> Result<Outcome, FitError> {
+    let alone = search_and_polish(problem, false, subject, settings, checkpoint, observer)?;
+    if !problem.friction || alone.stop == StopReason::Interrupted {
+        return Ok(alone);
+    }
+    // The second search's generation 0, its start, is the one after the first's last.
+    let mut after = Continuing {
+        inner: observer,
+        generations: alone.generations + 1,
+        evaluations: alone.evaluations,
+        best: alone.best_f,
+    };
+    let path = checkpoint.map(friction_path);
+    let with = search_and_polish(
+        problem,
+        true,
+        subject,
+        settings,
+        path.as_deref(),
+        &mut after,
+    )?;
+    let mut history = alone.history.clone();
+    history.extend(with.history.iter().map(|s| after.shift(s)));
+    let (generations, evaluations) = (
+        after.generations + with.generations,
+        alone.evaluations + with.evaluations,
+    );
+    let better = if with.stop == StopReason::Interrupted || with.best_f < alone.best_f {
+        with
+    } else {
+        alone
+    };
+    Ok(Outcome {
+        history,
+        generations,
+        evaluations,
+        ..better
+    })
+}
+
+/// `cmaes-lm`'s two phases: a CMA-ES search at the search step, on the fuzzy model alone or
+/// (`friction`) with the knee's dry friction too, then the LM polish of every gene of
+/// `problem` from its best.
+fn search_and_polish(
+    problem: &PassiveProblem,
+    friction: bool,
+    subject: &Subject,
+    settings: &Stage1Settings,
+    checkpoint: Option<&Path>,
+    observer: &mut dyn crate::optim::Observer,
+) -> Result<Outcome, FitError> {
+    let cma = CmaConfig {
+        population: Some(settings.population),
+        max_evaluations: settings.population * settings.generations + 1,
+        seed: settings.seed,
+        ..Default::default()
+    };
+    let searched = if friction {
+        problem.clone()
+    } else {
+        problem.without_friction()
+    };
+    let search = searched.with_stepping(Stepping {
+        dt: settings.search_dt_s,
+        substeps: settings.substeps,
+    });
+    let global = crate::optim::minimise_cma(
+        &MeanSquare(&search),
+        &cma,
+        Some(&search.start(subject)),
+        checkpoint,
+        observer,
+    )?;
+    if global.stop == StopReason::Interrupted {
+        return Ok(global);
+    }
+    let config = LmConfig {
+        max_iterations: settings.lm_iterations,
+        ..Default::default()
+    };
+    // The polish may move every gene, the fuzzy ones at a price: a ridge towards the
+    // regular partition keeps the surface where the swing does not reach it smooth.
+    let regular = problem.start_at(subject, search.decode(&global.best_x).passive.s_moment);
+    let from = if friction {
+        global.best_x.clone()
+    } else {
+        problem.with_no_friction(&global.best_x)
+    };
+    let n = regular.len();
+    let fuzzy = problem.fuzzy_genes();
+    let ridge: Vec<f64> = (0..n)
+        .map(|i| {
+            if fuzzy.contains(&i) {
+                settings.ridge
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let anchored = Anchored::new(problem, regular, &vec![true; n], ridge);
+    let local = polish(
+        &anchored,
+        &config,
+        &from,
+        (global.generations, global.evaluations),
+        checkpoint.map(polish_path).as_deref(),
+        observer,
+    )?;
+    let mut history = global.history;
+    history.extend(local.history);
+    Ok(Outcome { history, ..local })
+}
+
+/// Where the second search of a fit with friction ([`search_and_polish`] with the friction a
+/// gene) keeps its checkpoint: `<stem>.friction.json` beside the first's.
+fn friction_path(search: &Path) -> std::path::PathBuf {
+    let stem = search
+        .file_stem()
+        .map_or("checkpoint".into(), |s| s.to_string_lossy());
+    search.with_file_name(format!("{stem}.friction.json"))
+}
+
 /// The interruption of a fit, naming the checkpoint a rerun resumes from: the polish's if it
 /// began saving, else the search's, if any was saved yet.
 fn interrupted(checkpoint: Option<&Path>, optimizer: Optimizer) -> FitError {
     let saved = |p: std::path::PathBuf| p.exists().then_some(p);
     let path = checkpoint.and_then(|p| match optimizer {
-        Optimizer::CmaesLm => saved(polish_path(p)).or_else(|| saved(p.to_path_buf())),
+        Optimizer::CmaesLm => {
+            let friction = friction_path(p);
+            saved(polish_path(&friction))
+                .or_else(|| saved(friction))
+                .or_else(|| saved(polish_path(p)))
+                .or_else(|| saved(p.to_path_buf()))
+        }
         _ => saved(p.to_path_buf()),
     });
     CheckpointError::Interrupted { path }.into()

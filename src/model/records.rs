@@ -108,7 +108,7 @@ pub struct Stage1Settings {
     #[serde(default)]
     pub ridge: f64,
     /// The knee's dry friction `c` fitted beside the fuzzy model (project extension, off by
-    /// default; with `cmaes-lm`, in its polish only). Written only when on.
+    /// default; `cmaes-lm` runs a second search and polish for it). Written only when on.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub friction: bool,
 }
@@ -257,7 +257,9 @@ impl Stage1Settings {
     /// Generations and iterations the progress bar counts.
     pub fn progress_length(&self) -> usize {
         match self.optimizer {
-            Optimizer::CmaesLm => self.generations + self.lm_iterations,
+            Optimizer::CmaesLm => {
+                (self.generations + self.lm_iterations) * (1 + usize::from(self.friction))
+            }
             _ => self.generations,
         }
     }

@@ -39,7 +39,7 @@ pub use lm::{LmConfig, polish, polish_approximate};
 pub use moga::{MogaConfig, MogaOutcome, minimise_multi};
 #[cfg(feature = "tool")]
 pub use observer::Progress;
-pub use observer::{GenerationStats, Observer};
+pub use observer::{Continuing, GenerationStats, Observer};
 #[cfg(feature = "tool")]
 pub use problem::{Anchored, LeastSquares, MeanSquare, MultiProblem, Problem};
 #[cfg(feature = "tool")]

@@ -54,6 +54,38 @@ impl GenerationStats {
     }
 }
 
+/// A run's reports numbered on after an earlier run of `generations` generations,
+/// `evaluations` evaluations and best value `best`: two runs on one progress bar and history.
+pub struct Continuing<'a> {
+    pub inner: &'a mut dyn Observer,
+    pub generations: usize,
+    pub evaluations: usize,
+    pub best: f64,
+}
+
+impl Continuing<'_> {
+    /// `s` as a report of the two runs together.
+    pub fn shift(&self, s: &GenerationStats) -> GenerationStats {
+        GenerationStats {
+            generation: s.generation + self.generations,
+            evaluations: s.evaluations + self.evaluations,
+            best_ever: s.best_ever.min(self.best),
+            ..s.clone()
+        }
+    }
+}
+
+impl Observer for Continuing<'_> {
+    fn observe(&mut self, s: &GenerationStats) {
+        let s = self.shift(s);
+        self.inner.observe(&s);
+    }
+
+    fn interrupted(&self) -> bool {
+        self.inner.interrupted()
+    }
+}
+
 /// Told about every generation as it completes.
 pub trait Observer {
     fn observe(&mut self, stats: &GenerationStats);

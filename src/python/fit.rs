@@ -283,14 +283,15 @@ pub(super) fn fit_active(
 /// A session's fitting trials fitted jointly (`fesknee fit session`): stage 1, then the
 /// muscle with its fatigue on every fitting FES trial and the pendulum together.
 #[pyfunction]
-#[pyo3(signature = (path, *, fatigue=true, offsets=true, seed=1, subject=None, urdf=None,
-    progress=true))]
+#[pyo3(signature = (path, *, fatigue=true, offsets=true, friction=true, seed=1, subject=None,
+    urdf=None, progress=true))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn fit_session(
     py: Python<'_>,
     path: PathBuf,
     fatigue: bool,
     offsets: bool,
+    friction: bool,
     seed: u64,
     subject: Option<PathBuf>,
     urdf: Option<PathBuf>,
@@ -299,11 +300,12 @@ pub(super) fn fit_session(
     use crate::identify::session::{self, SessionSettings};
     let (subject, leg) = (subject_of(subject)?, leg_of(urdf)?);
     let session = crate::formats::session::Session::load(&path).map_err(to_py)?;
-    let settings = SessionSettings {
+    let mut settings = SessionSettings {
         fatigue,
         offsets,
         ..SessionSettings::defaults(seed)
     };
+    settings.stage1.friction = friction;
     let interrupt = Interrupt::default();
     let model = py.detach(|| {
         session::fit(&session, &subject, &leg, &settings, &mut |label, length| {

@@ -274,10 +274,45 @@ fn batched_rapier_legs_equal_legs_alone_bit_for_bit_on_one_or_two_threads() {
     assert_eq!((eval.failures(), coarse.failures()), (3, 3));
 }
 
-#[test]
-fn the_default_fit_killed_in_either_phase_resumes_to_the_uninterrupted_result() {
+/// Kills a stage-1 fit after each of `afters` reports and resumes it from its checkpoint:
+/// every resumed fit equals `straight`, the uninterrupted one.
+fn resumes_after(
+    p: &PassiveProblem,
+    settings: &Stage1Settings,
+    straight: &fesknee::optim::Outcome,
+    afters: &[(&str, usize)],
+) {
     use fesknee::identify::FitError;
     use fesknee::optim::checkpoint::CheckpointError;
+    let s = subject();
+    let quiet = &mut |_: &GenerationStats| {};
+    let dir = std::env::temp_dir().join(format!(
+        "fesknee-ck-fit-{}-{}",
+        std::process::id(),
+        settings.friction
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    for &(phase, after) in afters {
+        let path = dir.join(format!("{phase}.json"));
+        let mut stop = StopAfter { seen: 0, after };
+        let e = stage1::fit(p, &s, settings, Some(&path), &mut stop).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                FitError::Checkpoint(CheckpointError::Interrupted { path: Some(_) })
+            ),
+            "{phase}: {e}"
+        );
+        assert!(e.to_string().contains("run the same command again"), "{e}");
+        let (_, resumed) = stage1::fit(p, &s, settings, Some(&path), quiet).unwrap();
+        assert_eq!(&resumed, straight, "interrupted in {phase}");
+        assert_eq!(resumed.best_f.to_bits(), straight.best_f.to_bits());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_default_fit_killed_in_either_phase_resumes_to_the_uninterrupted_result() {
     let s = subject();
     let p =
         PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP).unwrap();
@@ -294,25 +329,54 @@ fn the_default_fit_killed_in_either_phase_resumes_to_the_uninterrupted_result() 
     let quiet = &mut |_: &GenerationStats| {};
     let (_, straight) = stage1::fit(&p, &s, &settings, None, quiet).unwrap();
     assert!(straight.history.len() > 6, "the polish ran");
-    let dir = std::env::temp_dir().join(format!("fesknee-ck-fit-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    for (phase, after) in [("CMA-ES", 3), ("LM", 7)] {
-        let path = dir.join(format!("{phase}.json"));
-        let mut stop = StopAfter { seen: 0, after };
-        let e = stage1::fit(&p, &s, &settings, Some(&path), &mut stop).unwrap_err();
-        assert!(
-            matches!(
-                e,
-                FitError::Checkpoint(CheckpointError::Interrupted { path: Some(_) })
-            ),
-            "{phase}: {e}"
-        );
-        assert!(e.to_string().contains("run the same command again"), "{e}");
-        let (_, resumed) = stage1::fit(&p, &s, &settings, Some(&path), quiet).unwrap();
-        assert_eq!(resumed, straight, "interrupted in {phase}");
-        assert_eq!(resumed.best_f.to_bits(), straight.best_f.to_bits());
-    }
-    std::fs::remove_dir_all(&dir).unwrap();
+    resumes_after(&p, &settings, &straight, &[("CMA-ES", 3), ("LM", 7)]);
+
+    // With the friction: the same search and polish (the friction polished in from none),
+    // then a second search and polish with it a gene from the start; the better fit kept,
+    // the two runs numbered on one history, each phase resumable.
+    let with = Stage1Settings {
+        friction: true,
+        ..settings.clone()
+    };
+    let pf = p.clone().with_friction();
+    let mut reports = Vec::new();
+    let (c, both) = stage1::fit(&pf, &s, &with, None, &mut |g: &GenerationStats| {
+        reports.push(g.clone())
+    })
+    .unwrap();
+    assert!(c.friction.is_some());
+    assert_eq!(
+        reports, both.history,
+        "the observer saw what the history holds"
+    );
+    let generations: Vec<usize> = both.history.iter().map(|g| g.generation).collect();
+    assert!(
+        generations.windows(2).all(|w| w[1] > w[0]),
+        "one numbering over both runs: {generations:?}"
+    );
+    let n = straight.history.len();
+    assert!(
+        both.history.len() > n + 6,
+        "the second search and its polish ran"
+    );
+    assert_eq!(both.evaluations, both.history.last().unwrap().evaluations);
+    assert_eq!(both.generations, both.history.last().unwrap().generation);
+    // The kept fit is the better of the two: its best is the two runs' last best.
+    let alone_best = both.history[n - 1].best_ever;
+    let last = both.history.last().unwrap();
+    assert_eq!(both.best_f, alone_best.min(last.best_ever));
+    assert!(both.best_f <= alone_best);
+    resumes_after(
+        &pf,
+        &with,
+        &both,
+        &[
+            ("CMA-ES", 3),
+            ("LM", 7),
+            ("CMA-ES 2", n + 3),
+            ("LM 2", n + 7),
+        ],
+    );
 }
 
 #[test]

@@ -339,6 +339,11 @@ pub struct FitSessionArgs {
     /// rest angle); the leg then starts at that measured rest, read as it is.
     #[arg(long)]
     pub no_offsets: bool,
+    /// Fit the knee's dry friction in stage 1 when the session has a pendulum test (as `fit
+    /// passive --friction true`, twice stage 1's time; a free swing of an FES trial is fitted
+    /// without: there it trades with the muscle's moment).
+    #[arg(long, value_name = "true|false", default_value_t = true, action = clap::ArgAction::Set)]
+    pub friction: bool,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Print the trials' scores as JSON.
@@ -520,7 +525,9 @@ pub struct FitPassiveArgs {
     #[arg(long)]
     pub ridge: Option<f64>,
     /// Fit the knee's dry friction c (a constant moment against the motion, 0–2 Nm) beside the
-    /// fuzzy model (default false; with cmaes-lm, in the Levenberg–Marquardt polish, from 0).
+    /// fuzzy model (default false; cmaes-lm then searches and polishes twice, the friction
+    /// polished in from 0 after a search on the fuzzy model alone, and a gene of the search
+    /// too, and keeps the better fit; twice the time).
     #[arg(long, value_name = "true|false")]
     pub friction: Option<bool>,
     /// Simulation step (s).

@@ -229,11 +229,12 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
     let session = fesknee::formats::session::Session::load(&a.session)?;
-    let settings = SessionSettings {
+    let mut settings = SessionSettings {
         fatigue: !a.no_fatigue,
         offsets: !a.no_offsets,
         ..SessionSettings::defaults(a.seed)
     };
+    settings.stage1.friction = a.friction;
     let started = std::time::Instant::now();
     let flag = on_ctrl_c()?;
     let model = session::fit(&session, &subject, &leg, &settings, &mut |label, length| {

@@ -89,6 +89,7 @@ def fit_session(
     *,
     fatigue: bool = True,
     offsets: bool = True,
+    friction: bool = True,
     seed: int = 1,
     subject: Optional[Path] = None,
     urdf: Optional[Path] = None,
