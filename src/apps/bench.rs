@@ -422,14 +422,12 @@ pub fn sessions(
         crate::model::ActivationMode::Dynamic,
         1,
     );
-    // Stage 1 as `fit passive` runs it (the papers' genes, no friction).
-    let fit_passive = crate::model::Stage1Settings::defaults(crate::model::Optimizer::CmaesLm, 1);
     let (pendulum, _) = measured("pendulum");
-    let problem = PassiveProblem::for_settings(pendulum, subject, leg.clone(), &fit_passive)?;
+    let problem = PassiveProblem::for_settings(pendulum, subject, leg.clone(), &settings.stage1)?;
     let result = stage1::fit_runs(
         &problem,
         subject,
-        &fit_passive,
+        &settings.stage1,
         1,
         "pendulum",
         None,

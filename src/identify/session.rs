@@ -74,17 +74,12 @@ pub struct SessionSettings {
 pub const LM_ITERATIONS: usize = 40;
 
 impl SessionSettings {
-    /// `fit passive`'s stage 1 with the knee's dry friction (fitted on a pendulum test only:
-    /// on the default synthetic session it takes the 24-min trial from 1.71 to 1.40 deg², and a
-    /// real pendulum test from 0.630 to 0.557), `fit active`'s stage 2 (lm, dynamic activation,
-    /// refined passive model) run until it stalls ([`LM_ITERATIONS`] at most), fatigue and
-    /// offsets on.
+    /// `fit passive`'s stage 1 (with the knee's dry friction, fitted on a pendulum test only),
+    /// `fit active`'s stage 2 (lm, dynamic activation, refined passive model) run until it
+    /// stalls ([`LM_ITERATIONS`] at most), fatigue and offsets on.
     pub fn defaults(seed: u64) -> Self {
         Self {
-            stage1: Stage1Settings {
-                friction: true,
-                ..Stage1Settings::defaults(crate::model::Optimizer::CmaesLm, seed)
-            },
+            stage1: Stage1Settings::defaults(crate::model::Optimizer::CmaesLm, seed),
             stage2: Stage2Settings {
                 generations: LM_ITERATIONS,
                 ..Stage2Settings::defaults(ActiveOptimizer::Lm, ActivationMode::Dynamic, seed)

@@ -107,8 +107,9 @@ pub struct Stage1Settings {
     /// functions, rule weights) towards the regular partition of SPEC §3.2.
     #[serde(default)]
     pub ridge: f64,
-    /// The knee's dry friction `c` fitted beside the fuzzy model (project extension, off by
-    /// default; `cmaes-lm` runs a second search and polish for it). Written only when on.
+    /// The knee's dry friction `c` fitted beside the fuzzy model (project extension; by default
+    /// with `cmaes-lm`, which runs a second search and polish for it, and not with `ga` or
+    /// `cmaes`, the papers' genes). Written only when on: a file without it was fitted without.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub friction: bool,
 }
@@ -225,7 +226,10 @@ impl Stage1Settings {
             search_dt_s: SEARCH_DT_S,
             lm_iterations: LM_ITERATIONS,
             ridge: RIDGE,
-            friction: false,
+            // On the pipeline's trials the complete model then validates at 1.388 deg² on the
+            // FES trial (1.593 without), the default session's 24-min trial at 1.40 (1.71),
+            // and a real pendulum test fits at 0.557 (0.630).
+            friction: optimizer == Optimizer::CmaesLm,
         }
     }
 

@@ -324,6 +324,7 @@ fn the_default_fit_killed_in_either_phase_resumes_to_the_uninterrupted_result() 
         population: 6,
         generations: 5,
         lm_iterations: 3,
+        friction: false,
         ..Stage1Settings::defaults(Optimizer::CmaesLm, 2)
     };
     let quiet = &mut |_: &GenerationStats| {};

@@ -303,5 +303,13 @@ against each other and against I1 along directions that leave these combinations
 unchanged. Moreover the fuzzy passive moment can absorb part of the gravity moment, so even the \
 combinations are determined only as well as the passive model is constrained by the data."
     );
+    if let Some(f) = c.friction {
+        let _ = writeln!(
+            s,
+            "\nThe knee's dry friction (beyond the papers; the model's `passive_friction`, a moment \
+−c tanh(θ̇/ε) against the motion): c = {:.3} Nm.",
+            f.coulomb_nm
+        );
+    }
     s
 }

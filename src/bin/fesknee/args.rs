@@ -340,8 +340,8 @@ pub struct FitSessionArgs {
     #[arg(long)]
     pub no_offsets: bool,
     /// Fit the knee's dry friction in stage 1 when the session has a pendulum test (as `fit
-    /// passive --friction true`, twice stage 1's time; a free swing of an FES trial is fitted
-    /// without: there it trades with the muscle's moment).
+    /// passive` does by default; a free swing of an FES trial is fitted without: there it
+    /// trades with the muscle's moment).
     #[arg(long, value_name = "true|false", default_value_t = true, action = clap::ArgAction::Set)]
     pub friction: bool,
     #[arg(long, default_value_t = 1)]
@@ -525,9 +525,10 @@ pub struct FitPassiveArgs {
     #[arg(long)]
     pub ridge: Option<f64>,
     /// Fit the knee's dry friction c (a constant moment against the motion, 0–2 Nm) beside the
-    /// fuzzy model (default false; cmaes-lm then searches and polishes twice, the friction
-    /// polished in from 0 after a search on the fuzzy model alone, and a gene of the search
-    /// too, and keeps the better fit; twice the time).
+    /// fuzzy model (default: true with cmaes-lm, which then searches and polishes twice, the
+    /// friction polished in from 0 after a search on the fuzzy model alone, then a gene of the
+    /// search too, and keeps the better fit, in twice the time; false with ga and cmaes, the
+    /// papers' genes).
     #[arg(long, value_name = "true|false")]
     pub friction: Option<bool>,
     /// Simulation step (s).
