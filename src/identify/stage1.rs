@@ -297,12 +297,13 @@ pub fn fit(
     Ok((problem.decode(&outcome.best_x), outcome))
 }
 
-/// `cmaes-lm`: [`search_and_polish`] on the fuzzy model alone, the friction (if fitted)
-/// polished in from none; then, with the friction, a second search and polish that has it as
-/// a gene from the start, and the better of the two fits kept. Either alone fails somewhere:
-/// searched globally, a real pendulum test fitted at 2.14 deg² against 0.557 polished in from
-/// none; polished in from none, the synthetic session's friction stays at 0.003 Nm (truth
-/// 0.1), its fuzzy model holding a viscous stand-in.
+/// `cmaes-lm`: [`search_and_polish`] on the papers' genes; with the friction, then `c` polished
+/// in from 0 at that fit (Levenberg–Marquardt takes only steps that lower the MSE, so this
+/// fits at least as well as the papers' genes), and a second search and polish that has `c` a
+/// gene from the start; the better of the last two kept. Each alone fails somewhere: searched
+/// globally, a real pendulum test fitted at 2.14 deg² against 0.557 polished in; polished in,
+/// the synthetic session's friction stays at 0.003 Nm (truth 0.1), its fuzzy model holding a
+/// viscous stand-in, at 1.020 deg² against 0.930.
 fn cmaes_lm(
     problem: &PassiveProblem,
     subject: &Subject,
@@ -310,19 +311,43 @@ fn cmaes_lm(
     checkpoint: Option<&Path>,
     observer: &mut dyn crate::optim::Observer,
 ) -> Result<Outcome, FitError> {
-    let alone = search_and_polish(problem, false, subject, settings, checkpoint, observer)?;
+    let papers = problem.without_friction();
+    let alone = search_and_polish(&papers, false, subject, settings, checkpoint, observer)?;
     if !problem.friction || alone.stop == StopReason::Interrupted {
         return Ok(alone);
+    }
+    let n = problem.genes.len();
+    let from = problem.with_no_friction(&alone.best_x);
+    let polished_in = polish(
+        &Anchored::new(
+            problem,
+            from.clone(),
+            &vec![true; n],
+            ridge_of(problem, settings),
+        ),
+        &LmConfig {
+            max_iterations: settings.lm_iterations,
+            ..Default::default()
+        },
+        &from,
+        (alone.generations, alone.evaluations),
+        checkpoint
+            .map(|p| part_path(p, "friction-polish"))
+            .as_deref(),
+        observer,
+    )?;
+    if polished_in.stop == StopReason::Interrupted {
+        return Ok(polished_in);
     }
     // The second search's generation 0, its start, is the one after the first's last.
     let mut after = Continuing {
         inner: observer,
-        generations: alone.generations + 1,
-        evaluations: alone.evaluations,
-        best: alone.best_f,
+        generations: polished_in.generations + 1,
+        evaluations: polished_in.evaluations,
+        best: polished_in.best_f,
     };
-    let path = checkpoint.map(friction_path);
-    let with = search_and_polish(
+    let path = checkpoint.map(|p| part_path(p, "friction"));
+    let searched = search_and_polish(
         problem,
         true,
         subject,
@@ -330,16 +355,18 @@ fn cmaes_lm(
         path.as_deref(),
         &mut after,
     )?;
-    let mut history = alone.history.clone();
-    history.extend(with.history.iter().map(|s| after.shift(s)));
+    let mut history = alone.history;
+    history.extend(polished_in.history.iter().cloned());
+    history.extend(searched.history.iter().map(|s| after.shift(s)));
     let (generations, evaluations) = (
-        after.generations + with.generations,
-        alone.evaluations + with.evaluations,
+        after.generations + searched.generations,
+        polished_in.evaluations + searched.evaluations,
     );
-    let better = if with.stop == StopReason::Interrupted || with.best_f < alone.best_f {
-        with
+    let better = if searched.stop == StopReason::Interrupted || searched.best_f < polished_in.best_f
+    {
+        searched
     } else {
-        alone
+        polished_in
     };
     Ok(Outcome {
         history,
@@ -398,17 +425,12 @@ fn search_and_polish(
         problem.with_no_friction(&global.best_x)
     };
     let n = regular.len();
-    let fuzzy = problem.fuzzy_genes();
-    let ridge: Vec<f64> = (0..n)
-        .map(|i| {
-            if fuzzy.contains(&i) {
-                settings.ridge
-            } else {
-                0.0
-            }
-        })
-        .collect();
-    let anchored = Anchored::new(problem, regular, &vec![true; n], ridge);
+    let anchored = Anchored::new(
+        problem,
+        regular,
+        &vec![true; n],
+        ridge_of(problem, settings),
+    );
     let local = polish(
         &anchored,
         &config,
@@ -422,13 +444,28 @@ fn search_and_polish(
     Ok(Outcome { history, ..local })
 }
 
-/// Where the second search of a fit with friction ([`search_and_polish`] with the friction a
-/// gene) keeps its checkpoint: `<stem>.friction.json` beside the first's.
-fn friction_path(search: &Path) -> std::path::PathBuf {
+/// The polish's ridge on each gene: `settings.ridge` on the fuzzy model's membership functions
+/// and rule weights, none elsewhere.
+fn ridge_of(problem: &PassiveProblem, settings: &Stage1Settings) -> Vec<f64> {
+    let fuzzy = problem.fuzzy_genes();
+    (0..problem.genes.len())
+        .map(|i| {
+            if fuzzy.contains(&i) {
+                settings.ridge
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// Where a later part of a fit with friction ([`cmaes_lm`]) keeps its checkpoint:
+/// `<stem>.<part>.json` beside the first search's.
+fn part_path(search: &Path, part: &str) -> std::path::PathBuf {
     let stem = search
         .file_stem()
         .map_or("checkpoint".into(), |s| s.to_string_lossy());
-    search.with_file_name(format!("{stem}.friction.json"))
+    search.with_file_name(format!("{stem}.{part}.json"))
 }
 
 /// The interruption of a fit, naming the checkpoint a rerun resumes from: the polish's if it
@@ -437,9 +474,10 @@ fn interrupted(checkpoint: Option<&Path>, optimizer: Optimizer) -> FitError {
     let saved = |p: std::path::PathBuf| p.exists().then_some(p);
     let path = checkpoint.and_then(|p| match optimizer {
         Optimizer::CmaesLm => {
-            let friction = friction_path(p);
+            let friction = part_path(p, "friction");
             saved(polish_path(&friction))
                 .or_else(|| saved(friction))
+                .or_else(|| saved(part_path(p, "friction-polish")))
                 .or_else(|| saved(polish_path(p)))
                 .or_else(|| saved(p.to_path_buf()))
         }

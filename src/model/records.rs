@@ -262,7 +262,8 @@ impl Stage1Settings {
     pub fn progress_length(&self) -> usize {
         match self.optimizer {
             Optimizer::CmaesLm => {
-                (self.generations + self.lm_iterations) * (1 + usize::from(self.friction))
+                let runs = 1 + usize::from(self.friction);
+                (self.generations + self.lm_iterations) * runs + self.lm_iterations * (runs - 1)
             }
             _ => self.generations,
         }

@@ -332,9 +332,9 @@ fn the_default_fit_killed_in_either_phase_resumes_to_the_uninterrupted_result() 
     assert!(straight.history.len() > 6, "the polish ran");
     resumes_after(&p, &settings, &straight, &[("CMA-ES", 3), ("LM", 7)]);
 
-    // With the friction: the same search and polish (the friction polished in from none),
-    // then a second search and polish with it a gene from the start; the better fit kept,
-    // the two runs numbered on one history, each phase resumable.
+    // With the friction: the papers' fit above, then the friction polished in from 0 at it,
+    // then a second search and polish with it a gene from the start; the better of the last
+    // two kept, all numbered on one history, each part resumable.
     let with = Stage1Settings {
         friction: true,
         ..settings.clone()
@@ -350,23 +350,33 @@ fn the_default_fit_killed_in_either_phase_resumes_to_the_uninterrupted_result() 
         reports, both.history,
         "the observer saw what the history holds"
     );
+    let n = straight.history.len();
+    assert_eq!(
+        both.history[..n],
+        straight.history[..],
+        "the papers' fit first"
+    );
     let generations: Vec<usize> = both.history.iter().map(|g| g.generation).collect();
     assert!(
         generations.windows(2).all(|w| w[1] > w[0]),
-        "one numbering over both runs: {generations:?}"
+        "one numbering over every part: {generations:?}"
     );
-    let n = straight.history.len();
     assert!(
-        both.history.len() > n + 6,
-        "the second search and its polish ran"
+        both.history.len() > n + 7,
+        "the polish in, the second search and its polish ran"
     );
     assert_eq!(both.evaluations, both.history.last().unwrap().evaluations);
     assert_eq!(both.generations, both.history.last().unwrap().generation);
-    // The kept fit is the better of the two: its best is the two runs' last best.
-    let alone_best = both.history[n - 1].best_ever;
-    let last = both.history.last().unwrap();
-    assert_eq!(both.best_f, alone_best.min(last.best_ever));
-    assert!(both.best_f <= alone_best);
+    // Levenberg–Marquardt only takes steps that lower the MSE: with the friction the fit is at
+    // least as good as with the papers' genes, and the kept fit is the best seen.
+    assert!(
+        both.best_f <= straight.best_f,
+        "{} > {}",
+        both.best_f,
+        straight.best_f
+    );
+    assert_eq!(both.best_f, both.history.last().unwrap().best_ever);
+    let last = both.history.len();
     resumes_after(
         &pf,
         &with,
@@ -374,8 +384,9 @@ fn the_default_fit_killed_in_either_phase_resumes_to_the_uninterrupted_result() 
         &[
             ("CMA-ES", 3),
             ("LM", 7),
-            ("CMA-ES 2", n + 3),
-            ("LM 2", n + 7),
+            ("polish in", n + 1),
+            ("CMA-ES 2", n + 5),
+            ("LM 2", last - 1),
         ],
     );
 }
