@@ -301,9 +301,9 @@ pub fn fit(
 /// in from 0 at that fit (Levenberg–Marquardt takes only steps that lower the MSE, so this
 /// fits at least as well as the papers' genes), and a second search and polish that has `c` a
 /// gene from the start; the better of the last two kept. Each alone fails somewhere: searched
-/// globally, a real pendulum test fitted at 2.14 deg² against 0.557 polished in; polished in,
-/// the synthetic session's friction stays at 0.003 Nm (truth 0.1), its fuzzy model holding a
-/// viscous stand-in, at 1.020 deg² against 0.930.
+/// globally, a real pendulum test fitted at 2.14 deg² against 0.520 polished in; polished in,
+/// the synthetic session's friction stays near 0 (truth 0.1 Nm), its fuzzy model holding a
+/// viscous stand-in, where the search with it fits 0.930 deg².
 fn cmaes_lm(
     problem: &PassiveProblem,
     subject: &Subject,
@@ -312,7 +312,7 @@ fn cmaes_lm(
     observer: &mut dyn crate::optim::Observer,
 ) -> Result<Outcome, FitError> {
     let papers = problem.without_friction();
-    let alone = search_and_polish(&papers, false, subject, settings, checkpoint, observer)?;
+    let alone = search_and_polish(&papers, subject, settings, checkpoint, observer)?;
     if !problem.friction || alone.stop == StopReason::Interrupted {
         return Ok(alone);
     }
@@ -347,14 +347,7 @@ fn cmaes_lm(
         best: polished_in.best_f,
     };
     let path = checkpoint.map(|p| part_path(p, "friction"));
-    let searched = search_and_polish(
-        problem,
-        true,
-        subject,
-        settings,
-        path.as_deref(),
-        &mut after,
-    )?;
+    let searched = search_and_polish(problem, subject, settings, path.as_deref(), &mut after)?;
     let mut history = alone.history;
     history.extend(polished_in.history.iter().cloned());
     history.extend(searched.history.iter().map(|s| after.shift(s)));
@@ -376,12 +369,10 @@ fn cmaes_lm(
     })
 }
 
-/// `cmaes-lm`'s two phases: a CMA-ES search at the search step, on the fuzzy model alone or
-/// (`friction`) with the knee's dry friction too, then the LM polish of every gene of
-/// `problem` from its best.
+/// `cmaes-lm`'s two phases: a CMA-ES search of `problem`'s genes at the search step, then the
+/// LM polish of every gene from its best.
 fn search_and_polish(
     problem: &PassiveProblem,
-    friction: bool,
     subject: &Subject,
     settings: &Stage1Settings,
     checkpoint: Option<&Path>,
@@ -393,12 +384,7 @@ fn search_and_polish(
         seed: settings.seed,
         ..Default::default()
     };
-    let searched = if friction {
-        problem.clone()
-    } else {
-        problem.without_friction()
-    };
-    let search = searched.with_stepping(Stepping {
+    let search = problem.with_stepping(Stepping {
         dt: settings.search_dt_s,
         substeps: settings.substeps,
     });
@@ -419,11 +405,6 @@ fn search_and_polish(
     // The polish may move every gene, the fuzzy ones at a price: a ridge towards the
     // regular partition keeps the surface where the swing does not reach it smooth.
     let regular = problem.start_at(subject, search.decode(&global.best_x).passive.s_moment);
-    let from = if friction {
-        global.best_x.clone()
-    } else {
-        problem.with_no_friction(&global.best_x)
-    };
     let n = regular.len();
     let anchored = Anchored::new(
         problem,
@@ -434,7 +415,7 @@ fn search_and_polish(
     let local = polish(
         &anchored,
         &config,
-        &from,
+        &global.best_x,
         (global.generations, global.evaluations),
         checkpoint.map(polish_path).as_deref(),
         observer,

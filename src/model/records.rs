@@ -108,8 +108,9 @@ pub struct Stage1Settings {
     #[serde(default)]
     pub ridge: f64,
     /// The knee's dry friction `c` fitted beside the fuzzy model (project extension; by default
-    /// with `cmaes-lm`, which runs a second search and polish for it, and not with `ga` or
-    /// `cmaes`, the papers' genes). Written only when on: a file without it was fitted without.
+    /// with `cmaes-lm`, which polishes it in at the papers' fit and searches for it once more,
+    /// and not with `ga` or `cmaes`, the papers' genes). Written only when on: a file without
+    /// it was fitted without.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub friction: bool,
 }

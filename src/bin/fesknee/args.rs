@@ -525,10 +525,10 @@ pub struct FitPassiveArgs {
     #[arg(long)]
     pub ridge: Option<f64>,
     /// Fit the knee's dry friction c (a constant moment against the motion, 0–2 Nm) beside the
-    /// fuzzy model (default: true with cmaes-lm, which then searches and polishes twice, the
-    /// friction polished in from 0 after a search on the fuzzy model alone, then a gene of the
-    /// search too, and keeps the better fit, in twice the time; false with ga and cmaes, the
-    /// papers' genes).
+    /// fuzzy model (default: true with cmaes-lm, which then polishes c in from 0 at the papers'
+    /// fit, never fitting worse than it, then searches and polishes again with c a gene from
+    /// the start and keeps the better fit, in about twice the time; false with ga and cmaes,
+    /// the papers' genes).
     #[arg(long, value_name = "true|false")]
     pub friction: Option<bool>,
     /// Simulation step (s).
