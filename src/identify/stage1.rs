@@ -5,6 +5,7 @@
 
 use std::path::Path;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use super::{Evaluator, FitError, TrialSeries};
@@ -14,6 +15,7 @@ use crate::model::moments::MomentSet;
 use crate::model::moments::friction::{COULOMB_RANGE_NM, Friction};
 use crate::model::moments::fuzzy::{MfShape, PassiveModel};
 use crate::model::moments::passive::Passive;
+use crate::model::moments::tape::{self, Taped};
 use crate::model::subject::{BodyParams, Subject};
 pub use crate::model::{LM_ITERATIONS, Optimizer, SEARCH_DT_S, Stage1Fit, Stage1Settings};
 use crate::optim::checkpoint::{CheckpointError, polish_path};
@@ -254,6 +256,64 @@ impl LeastSquares for PassiveProblem {
                 })
                 .collect(),
         )
+    }
+
+    /// A move of the fuzzy model alone whose moments answer the base's run the same
+    /// ([`MomentSet::replays`]) swings the leg the same: its residuals are the base's.
+    fn moved(&self, base: (&[f64], &[f64]), xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        let inert = self.inert(base, xs);
+        let to_run: Vec<Vec<f64>> = (xs.iter().zip(&inert))
+            .filter(|(_, inert)| !**inert)
+            .map(|(x, _)| x.clone())
+            .collect();
+        let mut run = self.residuals(&to_run).into_iter();
+        inert
+            .iter()
+            .map(|&inert| {
+                if inert {
+                    Some(base.1.to_vec())
+                } else {
+                    run.next().flatten()
+                }
+            })
+            .collect()
+    }
+}
+
+impl PassiveProblem {
+    /// Which of `xs`, moves of `base` (whose residuals are `base_r`), swing the leg exactly as
+    /// `base` does: the same body, friction and release, and a fuzzy model that answers every
+    /// call of `base`'s run with the same moment. All `false` if `base`'s run, taped, does not
+    /// give `base_r` back bit for bit.
+    pub fn inert(&self, (base, base_r): (&[f64], &[f64]), xs: &[Vec<f64>]) -> Vec<bool> {
+        let at = self.decode(base);
+        let none = vec![false; xs.len()];
+        let Some(mut leg) = pendulum_leg(&at.body, &at.passive_model(), at.release_deg) else {
+            return none;
+        };
+        let tape;
+        (leg.moments, tape) = Taped::around(leg.moments);
+        let same_run = self.evaluator.predict(leg).is_some_and(|p| {
+            p.len() == base_r.len()
+                && (p.iter().zip(&self.evaluator.trial.angle_deg))
+                    .zip(base_r)
+                    .all(|((p, m), r)| (p - m).to_bits() == r.to_bits())
+        });
+        let calls = tape::take(&tape);
+        if !same_run {
+            return none;
+        }
+        xs.par_iter()
+            .map(|x| {
+                let c = self.decode(x);
+                c.body == at.body
+                    && c.friction == at.friction
+                    && c.release_deg.to_bits() == at.release_deg.to_bits()
+                    && c.passive_model()
+                        .moment()
+                        .is_ok_and(|m| MomentSet::new(m.into_moments()).replays(&calls))
+            })
+            .collect()
     }
 }
 

@@ -1,6 +1,7 @@
 //! Levenberg–Marquardt on a residual vector (Marquardt 1963; Nocedal & Wright 2006 §10.3): the
 //! local polish after a global search. Each iteration takes the forward-difference Jacobian
-//! (one batch of `n` evaluations, which batched physics makes cheap) and solves
+//! (one batch of `n` evaluations, which batched physics makes cheap; a problem may answer a
+//! move it knows changes nothing without evaluating it, [`LeastSquares::moved`]) and solves
 //!
 //! `(JᵀJ + λ diag(JᵀJ)) δ = −Jᵀr`
 //!
@@ -246,8 +247,8 @@ fn run(
         });
         evaluations += xs.len();
         let (columns, base) = match &approximate {
-            Some((a, base)) => (a.residuals(&xs), base),
-            None => (problem.residuals(&xs), &r),
+            Some((a, base)) => (a.moved((&x, base), &xs), base),
+            None => (problem.moved((&x, &r), &xs), &r),
         };
         let mut jac = DMatrix::<f64>::zeros(m, free.len());
         for (c, (col, &(_, h))) in columns.iter().zip(&probes).enumerate() {

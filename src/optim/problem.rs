@@ -43,6 +43,14 @@ pub trait LeastSquares: Sync {
     fn series(&self, m: usize) -> Vec<usize> {
         vec![m]
     }
+    /// The residuals of `xs`, each a small move of `base` whose residuals `base_r` are known
+    /// (a Jacobian's columns), as [`LeastSquares::residuals`] gives them. A problem may answer
+    /// a move it can tell changes nothing, bit for bit, with `base_r` itself and not evaluate
+    /// it; by default every move is evaluated.
+    fn moved(&self, base: (&[f64], &[f64]), xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        let _ = base;
+        self.residuals(xs)
+    }
 }
 
 /// Mean square of a residual vector; `+∞` for a failed evaluation or a non-finite residual.
@@ -171,8 +179,35 @@ impl<L: LeastSquares + ?Sized> LeastSquares for Anchored<'_, L> {
     }
 
     fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
-        self.inner
-            .residuals(xs)
+        self.anchored(self.inner.residuals(xs), xs)
+    }
+
+    /// The inner problem's series, then each anchor residual a series of its own.
+    fn series(&self, m: usize) -> Vec<usize> {
+        let anchors = self.anchors();
+        let mut series = self.inner.series(m.saturating_sub(anchors));
+        series.extend(std::iter::repeat_n(1, anchors.min(m)));
+        series
+    }
+
+    /// The inner problem's moves (on its part of `base_r`), anchored.
+    fn moved(&self, (base, base_r): (&[f64], &[f64]), xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        let inner = &base_r[..base_r.len().saturating_sub(self.anchors())];
+        self.anchored(self.inner.moved((base, inner), xs), xs)
+    }
+}
+
+impl<L: ?Sized> Anchored<'_, L> {
+    /// Anchor residuals: one per free gene with a ridge.
+    fn anchors(&self) -> usize {
+        (self.genes.iter().zip(&self.ridge))
+            .filter(|(g, rho)| g.hi() > g.lo() && **rho > 0.0)
+            .count()
+    }
+
+    /// The inner residuals of `xs`, each followed by its anchor residuals.
+    fn anchored(&self, inner: Vec<Option<Vec<f64>>>, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        inner
             .into_iter()
             .zip(xs)
             .map(|(r, x)| {
@@ -186,15 +221,5 @@ impl<L: LeastSquares + ?Sized> LeastSquares for Anchored<'_, L> {
                 Some(r)
             })
             .collect()
-    }
-
-    /// The inner problem's series, then each anchor residual a series of its own.
-    fn series(&self, m: usize) -> Vec<usize> {
-        let anchors = (self.genes.iter().zip(&self.ridge))
-            .filter(|(g, rho)| g.hi() > g.lo() && **rho > 0.0)
-            .count();
-        let mut series = self.inner.series(m.saturating_sub(anchors));
-        series.extend(std::iter::repeat_n(1, anchors.min(m)));
-        series
     }
 }

@@ -56,7 +56,7 @@ impl Uncertainty {
             .filter(|(_, g)| g.hi() > g.lo())
             .map(|(i, _)| i)
             .collect();
-        let mut xs = vec![x.to_vec()];
+        let mut xs = Vec::with_capacity(genes.len());
         let mut steps = Vec::with_capacity(genes.len());
         for &j in &genes {
             let g = problem.genes()[j];
@@ -69,14 +69,14 @@ impl Uncertainty {
             steps.push(h);
             xs.push(v);
         }
-        let mut r = problem.residuals(&xs).into_iter();
-        let r0 = r.next()??;
+        let r0 = problem.residuals(&[x.to_vec()]).pop()??;
+        let r = problem.moved((x, &r0), &xs);
         let (m, n) = (r0.len(), genes.len());
         if m <= n {
             return None;
         }
         let mut jac = DMatrix::zeros(m, n);
-        for (c, (rj, h)) in r.zip(&steps).enumerate() {
+        for (c, (rj, h)) in r.into_iter().zip(&steps).enumerate() {
             let rj = rj?;
             for i in 0..m {
                 jac[(i, c)] = (rj[i] - r0[i]) / h;

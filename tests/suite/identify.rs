@@ -100,6 +100,117 @@ fn genes_are_inertia_passive_and_release_angle() {
     assert!(p.mse(&x) < 1e-20, "{}", p.mse(&x));
 }
 
+/// Each gene of `x` moved as a Levenberg–Marquardt Jacobian moves it (1e-3 of its range).
+fn jacobian_moves(p: &PassiveProblem, x: &[f64]) -> Vec<Vec<f64>> {
+    (0..x.len())
+        .map(|j| {
+            let g = &p.genes()[j];
+            let mut v = x.to_vec();
+            v[j] += 1e-3 * (g.hi() - g.lo());
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn a_move_the_swing_never_feels_is_answered_without_simulating_and_as_the_simulation_would() {
+    for backend in [Backend::Rigid, Backend::Rapier] {
+        let s = subject();
+        let p = PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, backend, STEP)
+            .unwrap()
+            .with_friction();
+        let x = p.encode(&Candidate {
+            body: truth_body(),
+            passive: known(),
+            friction: Some(fesknee::model::moments::friction::Friction { coulomb_nm: 0.2 }),
+            release_deg: 70.0,
+        });
+        let base_r = p
+            .residuals(std::slice::from_ref(&x))
+            .pop()
+            .flatten()
+            .unwrap();
+        let xs = jacobian_moves(&p, &x);
+        let inert = p.inert((&x, &base_r), &xs);
+        let simulated = p.residuals(&xs);
+        let moved = p.moved((&x, &base_r), &xs);
+        // The truth: every column's own simulation, bit for bit.
+        for (j, (m, r)) in moved.iter().zip(&simulated).enumerate() {
+            let (m, r) = (m.as_ref().unwrap(), r.as_ref().unwrap());
+            assert!(
+                m.iter().zip(r).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{backend:?}: gene {j}"
+            );
+            if inert[j] {
+                assert!(
+                    r.iter()
+                        .zip(&base_r)
+                        .all(|(a, b)| a.to_bits() == b.to_bits())
+                );
+            }
+        }
+        // The body, the friction and the release always move the swing; rules whose angle and
+        // velocity never meet on a 70° swing (extended and fast) do not.
+        let n = xs.len();
+        assert!(!inert[..5].iter().any(|&i| i) && !inert[n - 2] && !inert[n - 1]);
+        let skipped = inert.iter().filter(|&&i| i).count();
+        assert!(
+            (5..n - 7).contains(&skipped),
+            "{backend:?}: {skipped} of {n}"
+        );
+        // A move of a gene the swing feels is simulated: S3 (the output scale) scales every
+        // moment.
+        assert!(!inert[n - 3]);
+    }
+}
+
+#[test]
+fn a_taped_run_is_the_run_itself_and_replays_only_for_moments_that_answer_it_the_same() {
+    use fesknee::engine::LegSetup;
+    use fesknee::model::moments::tape::{self, Call, Taped};
+    use fesknee::model::moments::{MomentSet, SpringDamper};
+    let spring = |stiffness| -> MomentSet {
+        MomentSet::new(vec![Box::new(SpringDamper {
+            stiffness,
+            damping: 0.4,
+            rest_angle: 0.3,
+        })])
+    };
+    let leg = |moments| LegSetup {
+        body: truth_body(),
+        moments,
+        theta0: 1.2,
+        omega0: 0.0,
+    };
+    let eval = Evaluator::new(
+        known_trial(),
+        &subject(),
+        self::leg(),
+        Backend::Rapier,
+        STEP,
+    )
+    .unwrap();
+    let plain = eval.predict(leg(spring(8.0))).unwrap();
+    let (taped, tape) = Taped::around(spring(8.0));
+    let taped = eval.predict(leg(taped)).unwrap();
+    assert!(
+        plain
+            .iter()
+            .zip(&taped)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+    );
+    let calls = tape::take(&tape);
+    // One moment and one advance per step of the 5 s trial at 2 ms.
+    let moments = calls
+        .iter()
+        .filter(|c| matches!(c, Call::Moment(..)))
+        .count();
+    assert_eq!(moments, calls.len() - moments);
+    assert!((2500..=2502).contains(&moments), "{moments}");
+    assert!(spring(8.0).replays(&calls));
+    assert!(!spring(8.0 + 1e-12).replays(&calls));
+}
+
 #[test]
 fn an_exploding_model_scores_worst() {
     let s = subject();

@@ -390,6 +390,41 @@ fn candidates_evaluated_together_get_the_residuals_each_has_alone_when_some_shar
 }
 
 #[test]
+fn a_jacobian_move_a_trial_never_feels_is_not_simulated_and_answered_as_its_simulation() {
+    use fesknee::optim::problem::LeastSquares;
+    let subject = subject();
+    let s = settings(ActiveOptimizer::Lm, ActivationMode::Dynamic);
+    let p = ActiveProblem::new(times(8.0), burst(250.0), &subject, leg(), &stage1(), &s).unwrap();
+    let pendulum = pendulum_6s(&subject, &s);
+    let (form, start) = MuscleProblem::new(&p, Some(&pendulum), &subject, &s);
+    let base_r = form
+        .residuals(std::slice::from_ref(&start))
+        .pop()
+        .flatten()
+        .unwrap();
+    // Every gene moved as Levenberg–Marquardt's Jacobian moves it (1e-3 of its range).
+    let xs: Vec<Vec<f64>> = (0..start.len())
+        .map(|j| {
+            let g = &form.genes()[j];
+            let mut x = start.clone();
+            x[j] += 1e-3 * (g.hi() - g.lo());
+            x
+        })
+        .collect();
+    let inert = form.inert((&start, &base_r), &xs).unwrap().pop().unwrap();
+    let moved = form.moved((&start, &base_r), &xs);
+    // The truth: each move's own simulation, bit for bit.
+    let simulated = form.residuals(&xs);
+    assert_eq!(moved, simulated);
+    // A single burst at 250 µs reaches a few of the map's nodes: the rest are not simulated;
+    // the activation stage (its four genes after the map's) always is.
+    let stage = form.stage_genes();
+    let skipped = inert.iter().filter(|&&i| i).count();
+    assert!(skipped >= xs.len() / 4, "{skipped} of {}", xs.len());
+    assert!(!inert[stage].iter().any(|&i| i));
+}
+
+#[test]
 fn a_refined_passive_model_starts_the_trial_at_its_own_rest_and_needs_the_pendulum() {
     // A correction of +0.5 Nm everywhere moves the rest to where M_g + M_p + 0.5 = 0.
     let model = stage1();

@@ -1,10 +1,13 @@
 //! The muscle fit's residuals: every FES trial's and the pendulum's, each trial weighted as
 //! its own MSE.
 
+use rayon::prelude::*;
+
 use super::MuscleProblem;
 use crate::engine::LegSetup;
 use crate::identify::stage1::pendulum_leg;
 use crate::model::moments::passive::Passive;
+use crate::model::moments::tape::{self, Call, Taped};
 use crate::optim::{Gene, LeastSquares};
 
 /// `√(N / (T nᵢ))` for trials of `nᵢ` samples: each trial's squared residuals then sum to
@@ -19,9 +22,6 @@ pub fn trial_weights(counts: &[usize]) -> Vec<f64> {
         .collect()
 }
 
-/// One trial's residuals of each candidate, and each candidate's sensor offset there (deg).
-type TrialResiduals = (Vec<Option<Vec<f64>>>, Vec<f64>);
-
 /// `r · w`, unchanged when `w` is 1.
 fn weighted(mut r: Vec<f64>, w: f64) -> Vec<f64> {
     if w != 1.0 {
@@ -30,46 +30,85 @@ fn weighted(mut r: Vec<f64>, w: f64) -> Vec<f64> {
     r
 }
 
-impl LeastSquares for MuscleProblem<'_> {
-    fn genes(&self) -> &[Gene] {
-        &self.genes
+/// `(r + offset) · w`: a trial's simulated residuals as the stacked vector holds them.
+fn finished(mut r: Vec<f64>, offset: f64, w: f64) -> Vec<f64> {
+    if offset != 0.0 {
+        r.iter_mut().for_each(|v| *v += offset);
+    }
+    weighted(r, w)
+}
+
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(u, v)| u.to_bits() == v.to_bits())
+}
+
+/// What moves of a base are known to leave in each FES trial: the base's part of the stacked
+/// residuals there, and which moves swing that trial exactly as the base does.
+struct Known {
+    base: Vec<Vec<f64>>,
+    /// `[trial][candidate]`
+    inert: Vec<Vec<bool>>,
+}
+
+/// Each candidate's passive part (model, release) and its fitness at each FES trial's start.
+type Decoded = (Vec<(Passive, Option<f64>)>, Vec<Vec<f64>>);
+
+impl MuscleProblem<'_> {
+    fn decoded(&self, xs: &[Vec<f64>]) -> Decoded {
+        (
+            xs.iter().map(|x| self.passive(x)).collect(),
+            xs.par_iter().map(|x| self.start_fitness(x)).collect(),
+        )
     }
 
-    /// Each candidate's residuals: every FES trial's (times its weight) in order, then the
-    /// pendulum's.
-    fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
-        let candidates: Vec<(Passive, Option<f64>)> = xs.iter().map(|x| self.passive(x)).collect();
-        let fitness: Vec<Vec<f64>> = xs.iter().map(|x| self.start_fitness(x)).collect();
+    /// The stacked residuals of `xs`; a trial `known` says a candidate leaves as the base had
+    /// it is not simulated.
+    fn stacked(
+        &self,
+        xs: &[Vec<f64>],
+        (candidates, fitness): &Decoded,
+        known: Option<&Known>,
+    ) -> Vec<Option<Vec<f64>>> {
         let fes = || {
-            let per_trial: Vec<TrialResiduals> = self
+            let per_trial: Vec<Vec<Option<Vec<f64>>>> = self
                 .trials
                 .iter()
                 .enumerate()
                 .map(|(i, t)| {
-                    let legs: Vec<Option<LegSetup>> = candidates
-                        .iter()
-                        .zip(xs)
-                        .zip(&fitness)
-                        .map(|(((passive, _), x), f)| {
-                            t.problem.leg_with(passive, self.active_moment(x, f[i])?)
+                    let skip = |c: usize| known.is_some_and(|k| k.inert[i][c]);
+                    let legs: Vec<Option<LegSetup>> = (0..xs.len())
+                        .filter(|&c| !skip(c))
+                        .map(|c| {
+                            let active = self.active_moment(&xs[c], fitness[c][i])?;
+                            t.problem.leg_with(&candidates[c].0, active)
                         })
                         .collect();
-                    let offsets = legs
+                    let offsets: Vec<f64> = legs
                         .iter()
                         .map(|l| l.as_ref().map_or(0.0, |l| t.problem.offset_deg(l.theta0)))
                         .collect();
-                    (t.problem.evaluator.residuals_all(legs), offsets)
+                    let mut run = t
+                        .problem
+                        .evaluator
+                        .residuals_all(legs)
+                        .into_iter()
+                        .zip(offsets);
+                    (0..xs.len())
+                        .map(|c| match known.filter(|_| skip(c)) {
+                            Some(k) => Some(k.base[i].clone()),
+                            None => {
+                                let (r, offset) = run.next().expect("one per simulated leg");
+                                r.map(|r| finished(r, offset, t.weight))
+                            }
+                        })
+                        .collect()
                 })
                 .collect();
             (0..xs.len())
                 .map(|c| {
                     let mut r = Vec::new();
-                    for ((trial, offsets), t) in per_trial.iter().zip(&self.trials) {
-                        let mut ri = trial[c].clone()?;
-                        if offsets[c] != 0.0 {
-                            ri.iter_mut().for_each(|v| *v += offsets[c]);
-                        }
-                        r.extend(weighted(ri, t.weight));
+                    for trial in &per_trial {
+                        r.extend(trial[c].clone()?);
                     }
                     Some(r)
                 })
@@ -83,8 +122,6 @@ impl LeastSquares for MuscleProblem<'_> {
         // once, and its residuals are shared.
         let pendulum = || {
             let parts: Vec<&[f64]> = xs.iter().map(|x| &x[self.fatigue_genes().end..]).collect();
-            let same =
-                |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(u, v)| u.to_bits() == v.to_bits());
             let mut distinct: Vec<usize> = Vec::new();
             let shared: Vec<usize> = parts
                 .iter()
@@ -92,7 +129,7 @@ impl LeastSquares for MuscleProblem<'_> {
                 .map(|(c, part)| {
                     distinct
                         .iter()
-                        .position(|&d| same(parts[d], part))
+                        .position(|&d| same_bits(parts[d], part))
                         .unwrap_or_else(|| {
                             distinct.push(c);
                             distinct.len() - 1
@@ -123,6 +160,97 @@ impl LeastSquares for MuscleProblem<'_> {
             })
             .collect()
     }
+
+    /// Which of the candidates, moves of `base` (stacked residuals `base_r`), swing each FES
+    /// trial exactly as `base` does: the same start, and moments that answer every call of
+    /// `base`'s run there the same ([`MomentSet::replays`]). `None` where `base`'s runs, taped,
+    /// do not give `base_r` back bit for bit.
+    ///
+    /// [`MomentSet::replays`]: crate::model::moments::MomentSet::replays
+    fn known(
+        &self,
+        (base, base_r): (&[f64], &[f64]),
+        xs: &[Vec<f64>],
+        decoded: &Decoded,
+    ) -> Option<Known> {
+        let (bases, base_fitness) = self.decoded(&[base.to_vec()]);
+        let ((passive, _), fitness) = (&bases[0], &base_fitness[0]);
+        let mut from = 0;
+        let slices: Vec<&[f64]> = (self.trials.iter())
+            .map(|t| {
+                let n = t.problem.evaluator.trial.angle_deg.len();
+                from += n;
+                base_r.get(from - n..from)
+            })
+            .collect::<Option<_>>()?;
+        // Each trial's base run, taped (the trials in parallel).
+        let tapes: Vec<(Vec<Call>, (u64, u64))> = (self.trials.par_iter().zip(&slices))
+            .enumerate()
+            .map(|(i, (t, slice))| {
+                let measured = &t.problem.evaluator.trial.angle_deg;
+                let mut leg = t
+                    .problem
+                    .leg_with(passive, self.active_moment(base, fitness[i])?)?;
+                let start = (leg.theta0.to_bits(), leg.omega0.to_bits());
+                let offset = t.problem.offset_deg(leg.theta0);
+                let tape;
+                (leg.moments, tape) = Taped::around(leg.moments);
+                let run = t.problem.evaluator.predict(leg)?;
+                let r: Vec<f64> = run.iter().zip(measured).map(|(p, m)| p - m).collect();
+                same_bits(&finished(r, offset, t.weight), slice).then(|| (tape::take(&tape), start))
+            })
+            .collect::<Option<_>>()?;
+        let (candidates, fitness) = decoded;
+        let known = Known {
+            base: slices.iter().map(|s| s.to_vec()).collect(),
+            inert: (self.trials.iter().zip(&tapes))
+                .enumerate()
+                .map(|(i, (t, (calls, start)))| {
+                    (xs.par_iter().zip(candidates).zip(fitness))
+                        .map(|((x, (passive, _)), f)| {
+                            let Some(active) = self.active_moment(x, f[i]) else {
+                                return false;
+                            };
+                            t.problem.leg_with(passive, active).is_some_and(|mut leg| {
+                                (leg.theta0.to_bits(), leg.omega0.to_bits()) == *start
+                                    && leg.moments.replays(calls)
+                            })
+                        })
+                        .collect()
+                })
+                .collect(),
+        };
+        Some(known)
+    }
+
+    /// For each FES trial, which of `xs` (moves of `base`, stacked residuals `base_r`) swing it
+    /// exactly as `base` does, and are not simulated there by [`LeastSquares::moved`]; `None`
+    /// where `base`'s runs, taped, do not give `base_r` back.
+    pub fn inert(&self, base: (&[f64], &[f64]), xs: &[Vec<f64>]) -> Option<Vec<Vec<bool>>> {
+        Some(self.known(base, xs, &self.decoded(xs))?.inert)
+    }
+}
+
+impl LeastSquares for MuscleProblem<'_> {
+    fn genes(&self) -> &[Gene] {
+        &self.genes
+    }
+
+    /// Each candidate's residuals: every FES trial's (times its weight) in order, then the
+    /// pendulum's.
+    fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        self.stacked(xs, &self.decoded(xs), None)
+    }
+
+    /// A Jacobian's moves: in each FES trial, a move whose moments answer the base's run there
+    /// the same is not simulated (most of the active map's and the correction's nodes lie
+    /// where a trial never swings).
+    fn moved(&self, base: (&[f64], &[f64]), xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        let decoded = self.decoded(xs);
+        let known = self.known(base, xs, &decoded);
+        self.stacked(xs, &decoded, known.as_ref())
+    }
+
     /// Every FES trial's samples, then the pendulum's when it is refitted.
     fn series(&self, _: usize) -> Vec<usize> {
         let fes = self

@@ -11,6 +11,7 @@ pub mod passive;
 pub mod reference;
 mod simple;
 pub mod table;
+pub mod tape;
 
 pub use simple::{ConstantMoment, SpringDamper};
 
