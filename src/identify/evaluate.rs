@@ -15,6 +15,7 @@ use crate::dynamics::LegGeometry;
 use crate::engine::{LegBatch, LegModel, LegSetup, Stepping, UrdfError};
 use crate::formats::stimulation::PulseTrain;
 use crate::model::moments::KneeState;
+use crate::model::moments::tape::{self, Call, Taped};
 use crate::model::subject::Subject;
 use crate::sim::{Backend, Leg, Observer, Stimulation, build_plant, run};
 
@@ -112,6 +113,14 @@ impl Evaluator {
     /// One leg.
     pub fn predict(&self, leg: LegSetup) -> Option<Vec<f64>> {
         self.predict_all(vec![leg]).pop().flatten()
+    }
+
+    /// One leg, and every call its moments received ([`Taped`]), in order.
+    pub fn predict_taped(&self, mut leg: LegSetup) -> Option<(Vec<f64>, Vec<Call>)> {
+        let tape;
+        (leg.moments, tape) = Taped::around(leg.moments);
+        let predicted = self.predict(leg)?;
+        Some((predicted, tape::take(&tape)))
     }
 
     /// Residuals `predicted − measured` (deg) of each leg; `None` where there is no leg (an

@@ -15,7 +15,6 @@ use crate::model::moments::MomentSet;
 use crate::model::moments::friction::{COULOMB_RANGE_NM, Friction};
 use crate::model::moments::fuzzy::{MfShape, PassiveModel};
 use crate::model::moments::passive::Passive;
-use crate::model::moments::tape::{self, Taped};
 use crate::model::subject::{BodyParams, Subject};
 pub use crate::model::{LM_ITERATIONS, Optimizer, SEARCH_DT_S, Stage1Fit, Stage1Settings};
 use crate::optim::checkpoint::{CheckpointError, polish_path};
@@ -288,18 +287,15 @@ impl PassiveProblem {
     pub fn inert(&self, (base, base_r): (&[f64], &[f64]), xs: &[Vec<f64>]) -> Vec<bool> {
         let at = self.decode(base);
         let none = vec![false; xs.len()];
-        let Some(mut leg) = pendulum_leg(&at.body, &at.passive_model(), at.release_deg) else {
+        let taped = pendulum_leg(&at.body, &at.passive_model(), at.release_deg)
+            .and_then(|leg| self.evaluator.predict_taped(leg));
+        let Some((run, calls)) = taped else {
             return none;
         };
-        let tape;
-        (leg.moments, tape) = Taped::around(leg.moments);
-        let same_run = self.evaluator.predict(leg).is_some_and(|p| {
-            p.len() == base_r.len()
-                && (p.iter().zip(&self.evaluator.trial.angle_deg))
-                    .zip(base_r)
-                    .all(|((p, m), r)| (p - m).to_bits() == r.to_bits())
-        });
-        let calls = tape::take(&tape);
+        let same_run = run.len() == base_r.len()
+            && (run.iter().zip(&self.evaluator.trial.angle_deg))
+                .zip(base_r)
+                .all(|((p, m), r)| (p - m).to_bits() == r.to_bits());
         if !same_run {
             return none;
         }

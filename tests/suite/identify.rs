@@ -167,7 +167,7 @@ fn a_move_the_swing_never_feels_is_answered_without_simulating_and_as_the_simula
 #[test]
 fn a_taped_run_is_the_run_itself_and_replays_only_for_moments_that_answer_it_the_same() {
     use fesknee::engine::LegSetup;
-    use fesknee::model::moments::tape::{self, Call, Taped};
+    use fesknee::model::moments::tape::Call;
     use fesknee::model::moments::{MomentSet, SpringDamper};
     let spring = |stiffness| -> MomentSet {
         MomentSet::new(vec![Box::new(SpringDamper {
@@ -191,15 +191,13 @@ fn a_taped_run_is_the_run_itself_and_replays_only_for_moments_that_answer_it_the
     )
     .unwrap();
     let plain = eval.predict(leg(spring(8.0))).unwrap();
-    let (taped, tape) = Taped::around(spring(8.0));
-    let taped = eval.predict(leg(taped)).unwrap();
+    let (taped, calls) = eval.predict_taped(leg(spring(8.0))).unwrap();
     assert!(
         plain
             .iter()
             .zip(&taped)
             .all(|(a, b)| a.to_bits() == b.to_bits())
     );
-    let calls = tape::take(&tape);
     // One moment and one advance per step of the 5 s trial at 2 ms.
     let moments = calls
         .iter()

@@ -7,7 +7,7 @@ use super::MuscleProblem;
 use crate::engine::LegSetup;
 use crate::identify::stage1::pendulum_leg;
 use crate::model::moments::passive::Passive;
-use crate::model::moments::tape::{self, Call, Taped};
+use crate::model::moments::tape::Call;
 use crate::optim::{Gene, LeastSquares};
 
 /// `√(N / (T nᵢ))` for trials of `nᵢ` samples: each trial's squared residuals then sum to
@@ -188,16 +188,14 @@ impl MuscleProblem<'_> {
             .enumerate()
             .map(|(i, (t, slice))| {
                 let measured = &t.problem.evaluator.trial.angle_deg;
-                let mut leg = t
+                let leg = t
                     .problem
                     .leg_with(passive, self.active_moment(base, fitness[i])?)?;
                 let start = (leg.theta0.to_bits(), leg.omega0.to_bits());
                 let offset = t.problem.offset_deg(leg.theta0);
-                let tape;
-                (leg.moments, tape) = Taped::around(leg.moments);
-                let run = t.problem.evaluator.predict(leg)?;
+                let (run, calls) = t.problem.evaluator.predict_taped(leg)?;
                 let r: Vec<f64> = run.iter().zip(measured).map(|(p, m)| p - m).collect();
-                same_bits(&finished(r, offset, t.weight), slice).then(|| (tape::take(&tape), start))
+                same_bits(&finished(r, offset, t.weight), slice).then_some((calls, start))
             })
             .collect::<Option<_>>()?;
         let (candidates, fitness) = decoded;
