@@ -459,10 +459,14 @@ pub fn sessions(
     let stage2_seconds = started.elapsed().as_secs_f64();
 
     // The session, then each validation calibrated.
+    // When each part of the fit starts: its progress bar is asked for then.
     let started = Instant::now();
-    let model = session::fit(&session, subject, leg, &settings, &mut |_, _| {
+    let mut parts = Vec::new();
+    let model = session::fit(&session, subject, leg, &settings, &mut |part, _| {
+        parts.push((part.to_string(), started.elapsed().as_secs_f64()));
         Box::new(|_: &GenerationStats| {}) as Box<dyn crate::optim::Observer>
     })?;
+    let fitted = started.elapsed().as_secs_f64();
     let mut calibrated = Vec::new();
     for t in session.trials.iter().filter(|t| t.role == Role::Validate) {
         let c = calibrate(
@@ -504,5 +508,15 @@ pub fn sessions(
             "deg²",
         ),
     ]);
+    // The last part runs to the fit's end: its standard errors and validations too.
+    let ends = parts.iter().skip(1).map(|p| p.1).chain([fitted]);
+    out.extend(parts.iter().zip(ends).map(|((part, from), to)| {
+        timing(format!("of which the session's {part} on"), to - from, "s")
+    }));
+    out.push(timing(
+        "of which the three calibrations",
+        session_seconds - fitted,
+        "s",
+    ));
     Ok(out)
 }

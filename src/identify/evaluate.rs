@@ -22,6 +22,32 @@ use crate::sim::{Backend, Leg, Observer, Stimulation, build_plant, run};
 /// Most legs in one rapier world: beyond this a world's step gets no cheaper per leg.
 pub const MAX_LEGS_PER_WORLD: usize = 16;
 
+/// A world's step costs about as much as this many more legs in it (`fesknee bench`: one leg
+/// alone steps in 2.8–4.0 µs, sixteen together in 1.05–1.1 µs each).
+const WORLD_COST_IN_LEGS: f64 = 3.0;
+
+/// How many of `legs` to step in each world when `threads` step worlds at once: the size whose
+/// worlds, each taken by the thread that is free first, end soonest (55 legs on 2 threads: four
+/// worlds of 14, where 16, 16, 16 and 7 would leave one thread idle for the last).
+fn legs_per_world(legs: usize, threads: usize) -> usize {
+    let threads = threads.max(1);
+    let finish = |per_world: usize| {
+        let mut busy = vec![0.0_f64; threads];
+        for start in (0..legs).step_by(per_world) {
+            let size = per_world.min(legs - start);
+            let first_free = (0..threads)
+                .min_by(|&a, &b| busy[a].total_cmp(&busy[b]))
+                .expect("a thread");
+            busy[first_free] += size as f64 + WORLD_COST_IN_LEGS;
+        }
+        busy.into_iter().fold(0.0, f64::max)
+    };
+    (1..=MAX_LEGS_PER_WORLD.min(legs.max(1)))
+        .rev()
+        .min_by(|&a, &b| finish(a).total_cmp(&finish(b)))
+        .expect("at least one size")
+}
+
 /// Simulates candidates on one trial.
 #[derive(Clone)]
 pub struct Evaluator {
@@ -89,8 +115,7 @@ impl Evaluator {
         }
         match self.dynamics {
             Backend::Rapier => {
-                let threads = rayon::current_num_threads().max(1);
-                let per_world = legs.len().div_ceil(threads).clamp(1, MAX_LEGS_PER_WORLD);
+                let per_world = legs_per_world(legs.len(), rayon::current_num_threads());
                 let mut batches: Vec<Vec<LegSetup>> = Vec::new();
                 for leg in legs {
                     match batches.last_mut() {

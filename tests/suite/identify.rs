@@ -314,7 +314,7 @@ fn trial_series_starts_at_zero_and_estimates_velocity() {
 }
 
 #[test]
-fn batched_rapier_legs_equal_legs_alone_bit_for_bit_on_one_or_two_threads() {
+fn batched_rapier_legs_equal_legs_alone_bit_for_bit_on_one_two_or_three_threads() {
     let s = subject();
     let times: Vec<f64> = (0..=60).map(|i| i as f64 * 0.05).collect();
     let trial = TrialSeries {
@@ -351,7 +351,8 @@ fn batched_rapier_legs_equal_legs_alone_bit_for_bit_on_one_or_two_threads() {
     let alone: Vec<Option<Vec<f64>>> = legs().into_iter().map(|l| eval.predict(l)).collect();
     assert!(alone[3].is_none(), "the failing leg fails");
     assert_eq!(alone.iter().filter(|p| p.is_some()).count(), 9);
-    for threads in [1, 2] {
+    // One world of ten, two of five, or three of four, four and two.
+    for threads in [1, 2, 3] {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
