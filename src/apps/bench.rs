@@ -390,7 +390,7 @@ pub enum SessionBenchError {
 /// Issue 20's speed figures on a session of `truth` (its muscle tiring) written to `dir`:
 /// stage 2 alone on a 90 s, 200 Hz FES trial (after an untimed stage 1 on the pendulum), and
 /// the whole session fit (pendulum and that trial) with three 60 s validations calibrated on
-/// their first 30 s; wall times and MSEs.
+/// their first 30 s; wall times (the session's also part by part) and MSEs.
 pub fn sessions(
     truth: &Subject,
     subject: &Subject,

@@ -192,8 +192,9 @@ pub enum Command {
         #[arg(long)]
         no_fit: bool,
         /// Also measure the session figures (several minutes): stage 2 on a 90 s, 200 Hz FES
-        /// trial, and a session fit with three calibrated validations, on a session of this
-        /// truth subject (its muscle tiring) written to a temporary folder.
+        /// trial, and a session fit with three calibrated validations (and the time its stage 1,
+        /// stage 2 and calibrations take), on a session of this truth subject (its muscle
+        /// tiring) written to a temporary folder.
         #[arg(long, value_name = "TRUTH", num_args = 0..=1, default_missing_value = "scenes/subjects/s1-session-truth.toml")]
         sessions: Option<PathBuf>,
         /// Print the figures as JSON.
