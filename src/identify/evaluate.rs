@@ -64,6 +64,8 @@ pub struct Evaluator {
     /// Candidates that failed in [`Evaluator::residuals_all`], shared with the evaluator's
     /// other steppings.
     failures: Arc<AtomicUsize>,
+    /// Legs simulated, shared likewise.
+    simulated: Arc<AtomicUsize>,
 }
 
 impl Evaluator {
@@ -87,6 +89,7 @@ impl Evaluator {
             at,
             steps,
             failures: Arc::default(),
+            simulated: Arc::default(),
         })
     }
 
@@ -113,6 +116,7 @@ impl Evaluator {
         if legs.is_empty() {
             return vec![];
         }
+        self.simulated.fetch_add(legs.len(), Ordering::Relaxed);
         match self.dynamics {
             Backend::Rapier => {
                 let per_world = legs_per_world(legs.len(), rayon::current_num_threads());
@@ -176,6 +180,13 @@ impl Evaluator {
     /// Candidates that failed to simulate (diverged, or invalid) so far, at any stepping.
     pub fn failures(&self) -> usize {
         self.failures.load(Ordering::Relaxed)
+    }
+
+    /// Legs simulated so far, at any stepping: an optimiser's evaluations less the moves it
+    /// answered without simulating ([`crate::optim::LeastSquares::moved`]), plus the taped
+    /// runs that told it which.
+    pub fn simulations(&self) -> usize {
+        self.simulated.load(Ordering::Relaxed)
     }
 
     fn run_batch(&self, legs: Vec<LegSetup>) -> Vec<Option<Vec<f64>>> {

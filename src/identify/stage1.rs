@@ -545,6 +545,9 @@ pub struct RunSummary {
     pub evaluations: usize,
     /// Evaluations whose candidate failed to simulate (diverged, or an invalid model).
     pub failed: usize,
+    /// Legs simulated ([`super::Evaluator::simulations`]): fewer than the evaluations where a
+    /// Jacobian's moves were answered from the base's run.
+    pub simulated: usize,
     /// Wall time of the run (s).
     pub seconds: f64,
 }
@@ -581,7 +584,10 @@ pub fn fit_runs(
             ..settings.clone()
         };
         let started = std::time::Instant::now();
-        let failed_before = problem.evaluator.failures();
+        let (failed_before, simulated_before) = (
+            problem.evaluator.failures(),
+            problem.evaluator.simulations(),
+        );
         let (candidate, outcome) = fit(problem, subject, &settings, checkpoint, observer)?;
         summaries.push(RunSummary {
             seed,
@@ -589,6 +595,7 @@ pub fn fit_runs(
             mse: outcome.best_f,
             evaluations: outcome.evaluations,
             failed: problem.evaluator.failures() - failed_before,
+            simulated: problem.evaluator.simulations() - simulated_before,
             seconds: started.elapsed().as_secs_f64(),
         });
         if best.as_ref().is_none_or(|(_, f)| outcome.best_f < f.mse) {

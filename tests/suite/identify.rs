@@ -133,7 +133,11 @@ fn a_move_the_swing_never_feels_is_answered_without_simulating_and_as_the_simula
         let xs = jacobian_moves(&p, &x);
         let inert = p.inert((&x, &base_r), &xs);
         let simulated = p.residuals(&xs);
+        let before = p.evaluator.simulations();
         let moved = p.moved((&x, &base_r), &xs);
+        // It simulates the base once (taped) and the moves the swing feels, no more.
+        let felt = inert.iter().filter(|&&i| !i).count();
+        assert_eq!(p.evaluator.simulations() - before, 1 + felt, "{backend:?}");
         // The truth: every column's own simulation, bit for bit.
         for (j, (m, r)) in moved.iter().zip(&simulated).enumerate() {
             let (m, r) = (m.as_ref().unwrap(), r.as_ref().unwrap());

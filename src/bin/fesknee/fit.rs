@@ -68,13 +68,14 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     progress.finish();
     for r in &result.runs {
         eprintln!(
-            "seed {}: MSE {:.4} deg² after {} evaluations ({} failed to simulate) in {:.1} s ({:.1} evaluations/s)",
+            "seed {}: MSE {:.4} deg² after {} evaluations ({} simulated, {} failed to simulate) in {:.1} s ({:.1} simulations/s)",
             r.seed,
             r.mse,
             r.evaluations,
+            r.simulated,
             r.failed,
             r.seconds,
-            r.evaluations as f64 / r.seconds
+            r.simulated as f64 / r.seconds
         );
     }
     let c = &result.candidate;
