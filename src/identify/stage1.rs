@@ -505,20 +505,26 @@ fn part_path(search: &Path, part: &str) -> std::path::PathBuf {
     search.with_file_name(format!("{stem}.{part}.json"))
 }
 
-/// The interruption of a fit, naming the checkpoint a rerun resumes from: the polish's if it
-/// began saving, else the search's, if any was saved yet.
+/// Every file a fit given `checkpoint` may save, its last part's first: the polish of the
+/// search with friction, that search, the friction polished in, the first polish, the first
+/// search (`ga` and `cmaes` save only the last). A finished fit's are removed together.
+pub fn checkpoint_files(checkpoint: &Path) -> [std::path::PathBuf; 5] {
+    let friction = part_path(checkpoint, "friction");
+    [
+        polish_path(&friction),
+        friction,
+        part_path(checkpoint, "friction-polish"),
+        polish_path(checkpoint),
+        checkpoint.to_path_buf(),
+    ]
+}
+
+/// The interruption of a fit, naming the checkpoint a rerun resumes from: the latest part's
+/// that began saving, if any was saved yet.
 fn interrupted(checkpoint: Option<&Path>, optimizer: Optimizer) -> FitError {
-    let saved = |p: std::path::PathBuf| p.exists().then_some(p);
     let path = checkpoint.and_then(|p| match optimizer {
-        Optimizer::CmaesLm => {
-            let friction = part_path(p, "friction");
-            saved(polish_path(&friction))
-                .or_else(|| saved(friction))
-                .or_else(|| saved(part_path(p, "friction-polish")))
-                .or_else(|| saved(polish_path(p)))
-                .or_else(|| saved(p.to_path_buf()))
-        }
-        _ => saved(p.to_path_buf()),
+        Optimizer::CmaesLm => checkpoint_files(p).into_iter().find(|f| f.exists()),
+        _ => p.exists().then(|| p.to_path_buf()),
     });
     CheckpointError::Interrupted { path }.into()
 }

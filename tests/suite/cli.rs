@@ -1050,3 +1050,61 @@ fn an_import_option_the_file_has_no_use_for_is_named_by_its_flag() {
         "{err}"
     );
 }
+
+#[test]
+fn a_finished_default_fit_leaves_no_checkpoint_and_the_next_fit_to_its_file_runs_afresh() {
+    // cmaes-lm with the friction (the default) saves five checkpoints as it goes; a second fit
+    // to the same --out on another trial must not meet the first one's.
+    let dir = std::env::temp_dir().join(format!("fesknee-cli-ck-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("m.json");
+    for (seed, release) in [("5", "60"), ("6", "45")] {
+        let trial = dir.join(format!("trial-{seed}.csv"));
+        let out = fesknee(&[
+            "experiment",
+            "pendulum",
+            "--duration",
+            "2",
+            "--release-deg",
+            release,
+            "--seed",
+            seed,
+            "--out",
+            trial.to_str().unwrap(),
+        ]);
+        assert!(out.status.success());
+        let out = fesknee(&[
+            "fit",
+            "passive",
+            "--data",
+            trial.to_str().unwrap(),
+            "--out",
+            model.to_str().unwrap(),
+            "--dynamics",
+            "rigid",
+            "--dt",
+            "0.002",
+            "--population",
+            "4",
+            "--generations",
+            "2",
+            "--lm-iterations",
+            "1",
+        ]);
+        assert!(
+            out.status.success(),
+            "release {release}°: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let mut left: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with("m.json"))
+            .collect();
+        left.sort();
+        assert_eq!(left, ["m.json"], "release {release}°");
+        let fitted = ModelFile::load(&model).unwrap();
+        let data = fitted.stage1.unwrap().data;
+        assert!(data.ends_with(&format!("trial-{seed}.csv")), "{data}");
+    }
+}

@@ -545,9 +545,10 @@ pub struct FitPassiveArgs {
     pub runs: u64,
     /// Checkpoint file (JSON), saved atomically every generation and resumed from if it
     /// exists: the resumed fit ends exactly as an uninterrupted one. With cmaes-lm the polish
-    /// keeps its own beside it (`<stem>.lm.json`). Default (one run): `<out>.checkpoint.json`,
-    /// removed when the fit ends. Ctrl-C saves and stops; run the same command again to
-    /// resume.
+    /// keeps its own beside it (`<stem>.lm.json`), and with the friction its later parts too
+    /// (`<stem>.friction-polish.json`, `<stem>.friction.json`, `<stem>.friction.lm.json`).
+    /// Default (one run): `<out>.checkpoint.json`, removed with the others when the fit ends.
+    /// Ctrl-C saves and stops; run the same command again to resume.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
     /// Rerun recording: convergence, measured vs simulated, membership functions, surface.

@@ -117,7 +117,7 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
         );
     }
     if let (Some(p), None) = (&checkpoint, &a.checkpoint) {
-        for done in [p.clone(), fesknee::optim::checkpoint::polish_path(p)] {
+        for done in stage1::checkpoint_files(p) {
             if done.exists() {
                 std::fs::remove_file(&done).with_context(|| {
                     format!("removing the finished checkpoint {}", done.display())
