@@ -34,8 +34,9 @@ fn interrupted_message(path: Option<&Path>) -> String {
             "interrupted: the run is saved in {}; run the same command again to resume it",
             p.display()
         ),
-        None => "interrupted: nothing saved (give the fit a checkpoint file to make it resumable)"
-            .into(),
+        // `fit active`, `fit session` and `fit passive --runs N` keep no checkpoint: a hint to
+        // give one would name an option they do not have.
+        None => "interrupted: nothing was saved; the same command starts the fit afresh".into(),
     }
 }
 
