@@ -1,5 +1,11 @@
 //! `fesknee`: the command line. Parses, calls the library, prints.
 
+/// mimalloc: rapier's multibody step allocates and frees its temporaries every step, where
+/// glibc's allocator took a tenth of a fit's samples (README, "Build cost": a fit runs 5.8 %
+/// fewer instructions and a leg stepped alone about 30 % faster, bit-identical).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 mod args;
 mod control;
 mod fit;
