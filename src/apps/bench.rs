@@ -462,7 +462,7 @@ pub fn sessions(
     // When each part of the fit starts: its progress bar is asked for then.
     let started = Instant::now();
     let mut parts = Vec::new();
-    let model = session::fit(&session, subject, leg, &settings, &mut |part, _| {
+    let model = session::fit(&session, subject, leg, &settings, None, &mut |part, _| {
         parts.push((part.to_string(), started.elapsed().as_secs_f64()));
         Box::new(|_: &GenerationStats| {}) as Box<dyn crate::optim::Observer>
     })?;

@@ -151,6 +151,7 @@ pub fn fit_state(
         &config,
         &[1.0, 0.0],
         (0, 0),
+        None,
         &mut |_: &GenerationStats| {},
     )
     .map_err(|_| ValidateError::Failed)?;

@@ -29,8 +29,9 @@ use crate::model::{
 };
 pub use crate::model::{Correlation, Estimate, SessionRecord, TrialScore};
 use crate::optim::Observer;
-use crate::optim::checkpoint::CheckpointError;
+use crate::optim::checkpoint::{CheckpointError, part_path};
 use rayon::prelude::*;
+use std::path::{Path, PathBuf};
 
 /// What keeps a session from being fitted or scored.
 #[derive(Debug, thiserror::Error)]
@@ -202,12 +203,24 @@ pub fn predict(
     scored.into_iter().collect()
 }
 
+/// Every file a session fit given `checkpoint` may save, the latest part's first: stage 2's
+/// ([`super::muscle::checkpoint_files`] of `<stem>.stage2.json`), then stage 1's
+/// ([`stage1::checkpoint_files`] of `checkpoint`). A finished fit's are removed together.
+pub fn checkpoint_files(checkpoint: &Path) -> Vec<PathBuf> {
+    let mut files = super::muscle::checkpoint_files(&part_path(checkpoint, "stage2")).to_vec();
+    files.extend(stage1::checkpoint_files(checkpoint));
+    files
+}
+
 /// Fits `session`'s complete model. `progress(label, length)` gives each stage its observer.
+/// With `checkpoint`, both stages save their state as they go ([`checkpoint_files`]) and a
+/// fit whose checkpoint exists resumes from it, bit-identical to one not interrupted.
 pub fn fit(
     session: &Session,
     subject: &Subject,
     leg: &LegModel,
     settings: &SessionSettings,
+    checkpoint: Option<&Path>,
     progress: &mut dyn FnMut(&str, usize) -> Box<dyn Observer>,
 ) -> Result<ModelFile, SessionFitError> {
     settings.stage1.check()?;
@@ -262,7 +275,7 @@ pub fn fit(
                 &stage1_settings,
                 1,
                 &source,
-                None,
+                checkpoint,
                 observer.as_mut(),
             )?;
             drop(observer);
@@ -333,9 +346,17 @@ pub fn fit(
         s2,
     );
     let mut observer = progress("stage 2 fit (session)", s2.progress_length());
-    let (candidate, out) = super::muscle::run(&table, start.clone(), s2, observer.as_mut())?;
+    let stage2_checkpoint = checkpoint.map(|p| part_path(p, "stage2"));
+    let (candidate, out) = super::muscle::run(
+        &table,
+        start.clone(),
+        s2,
+        stage2_checkpoint.as_deref(),
+        observer.as_mut(),
+    )?;
     if out.stop == crate::optim::StopReason::Interrupted || observer.interrupted() {
-        return Err(CheckpointError::Interrupted { path: None }.into());
+        let path = checkpoint.and_then(|p| checkpoint_files(p).into_iter().find(|f| f.exists()));
+        return Err(CheckpointError::Interrupted { path }.into());
     }
     drop(observer);
     let mut model = ModelFile {

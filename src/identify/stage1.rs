@@ -17,7 +17,7 @@ use crate::model::moments::fuzzy::{MfShape, PassiveModel};
 use crate::model::moments::passive::Passive;
 use crate::model::subject::{BodyParams, Subject};
 pub use crate::model::{LM_ITERATIONS, Optimizer, SEARCH_DT_S, Stage1Fit, Stage1Settings};
-use crate::optim::checkpoint::{CheckpointError, polish_path};
+use crate::optim::checkpoint::{CheckpointError, part_path, polish_path};
 use crate::optim::{
     Anchored, CmaConfig, Continuing, GaConfig, Gene, LeastSquares, LmConfig, MeanSquare, Outcome,
     Problem, StopReason, polish,
@@ -494,15 +494,6 @@ fn ridge_of(problem: &PassiveProblem, settings: &Stage1Settings) -> Vec<f64> {
             }
         })
         .collect()
-}
-
-/// Where a later part of a fit with friction ([`cmaes_lm`]) keeps its checkpoint:
-/// `<stem>.<part>.json` beside the first search's.
-fn part_path(search: &Path, part: &str) -> std::path::PathBuf {
-    let stem = search
-        .file_stem()
-        .map_or("checkpoint".into(), |s| s.to_string_lossy());
-    search.with_file_name(format!("{stem}.{part}.json"))
 }
 
 /// Every file a fit given `checkpoint` may save, its last part's first: the polish of the

@@ -34,8 +34,8 @@ fn interrupted_message(path: Option<&Path>) -> String {
             "interrupted: the run is saved in {}; run the same command again to resume it",
             p.display()
         ),
-        // `fit active`, `fit session` and `fit passive --runs N` keep no checkpoint: a hint to
-        // give one would name an option they do not have.
+        // `fit active` and `fit passive --runs N` keep no checkpoint: a hint to give one
+        // would name an option they do not have.
         None => "interrupted: nothing was saved; the same command starts the fit afresh".into(),
     }
 }
@@ -43,10 +43,16 @@ fn interrupted_message(path: Option<&Path>) -> String {
 /// Where the polish after a global search keeps its checkpoint: `<stem>.lm.json` beside the
 /// search's.
 pub fn polish_path(search: &Path) -> PathBuf {
-    let stem = search
+    part_path(search, "lm")
+}
+
+/// Where a later part of a fit keeps its checkpoint: `<stem>.<part>.json` beside the first
+/// part's.
+pub fn part_path(first: &Path, part: &str) -> PathBuf {
+    let stem = first
         .file_stem()
         .map_or("checkpoint".into(), |s| s.to_string_lossy());
-    search.with_file_name(format!("{stem}.lm.json"))
+    first.with_file_name(format!("{stem}.{part}.json"))
 }
 
 /// The exact position of a ChaCha8 stream.

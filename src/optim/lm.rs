@@ -94,12 +94,13 @@ pub fn polish(
 /// solved with, and judged on, `problem`'s residuals, so the polish still ends where
 /// `problem`'s mean square stops falling; each iteration costs one more evaluation of
 /// `approximation` (at the current point). Where `approximation` fails at the current point,
-/// that iteration's Jacobian is `problem`'s own. It keeps no checkpoint.
+/// that iteration's Jacobian is `problem`'s own. Its checkpoint is [`polish`]'s.
 pub fn polish_approximate(
     (problem, approximation): (&dyn LeastSquares, &dyn LeastSquares),
     config: &LmConfig,
     start: &[f64],
     counts: (usize, usize),
+    checkpoint: Option<&Path>,
     observer: &mut dyn Observer,
 ) -> Result<Outcome, CheckpointError> {
     run(
@@ -108,7 +109,7 @@ pub fn polish_approximate(
         config,
         start,
         counts,
-        None,
+        checkpoint,
         observer,
     )
 }

@@ -284,7 +284,7 @@ pub(super) fn fit_active(
 /// muscle with its fatigue on every fitting FES trial and the pendulum together.
 #[pyfunction]
 #[pyo3(signature = (path, *, fatigue=true, offsets=true, friction=true, seed=1, subject=None,
-    urdf=None, progress=true))]
+    urdf=None, checkpoint=None, progress=true))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn fit_session(
     py: Python<'_>,
@@ -295,6 +295,7 @@ pub(super) fn fit_session(
     seed: u64,
     subject: Option<PathBuf>,
     urdf: Option<PathBuf>,
+    checkpoint: Option<PathBuf>,
     progress: bool,
 ) -> PyResult<Model> {
     use crate::identify::session::{self, SessionSettings};
@@ -308,9 +309,16 @@ pub(super) fn fit_session(
     settings.stage1.friction = friction;
     let interrupt = Interrupt::default();
     let model = py.detach(|| {
-        session::fit(&session, &subject, &leg, &settings, &mut |label, length| {
-            Box::new(Signals::new(label, length, progress, &interrupt)) as Box<dyn Observer>
-        })
+        session::fit(
+            &session,
+            &subject,
+            &leg,
+            &settings,
+            checkpoint.as_deref(),
+            &mut |label, length| {
+                Box::new(Signals::new(label, length, progress, &interrupt)) as Box<dyn Observer>
+            },
+        )
     });
     interrupt.raise()?;
     model.map_err(to_py).map(Model::of)

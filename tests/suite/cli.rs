@@ -812,9 +812,37 @@ fn fit_session_and_calibrate_refuse_bad_input_in_one_line() {
     );
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(!tmp("never.json").exists());
-    // A trial too short to calibrate on.
+    // A model file whose folder does not exist: refused before the fit, not after it (where
+    // the first checkpoint would fail to save), by every fit.
+    let nowhere = dir.join("no-such-folder").join("m.json");
     let model = tmp("calibrate-model.json");
     complete_model().save(&model).unwrap();
+    let (p, f) = (dir.join("p.csv"), dir.join("f.csv"));
+    for args in [
+        vec!["fit", "session", session.to_str().unwrap()],
+        vec!["fit", "passive", "--data", p.to_str().unwrap()],
+        vec![
+            "fit",
+            "active",
+            "--data",
+            f.to_str().unwrap(),
+            "--model",
+            model.to_str().unwrap(),
+        ],
+    ] {
+        let mut args = args;
+        args.extend(["--out", nowhere.to_str().unwrap()]);
+        let err = one_error_line(&fesknee(&args));
+        assert!(
+            err.contains(&format!(
+                "--out {}: the folder {} does not exist",
+                nowhere.display(),
+                nowhere.parent().unwrap().display()
+            )),
+            "{args:?}: {err}"
+        );
+    }
+    // A trial too short to calibrate on.
     let out = fesknee(&[
         "validate",
         "--model",

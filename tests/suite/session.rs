@@ -1,7 +1,9 @@
 //! Sessions (SPEC §4.5): the fitness ODE against its closed form, the session's stimulation
 //! schedule, session files refused field by field, and per-trial weights by hand.
 
+use std::cell::Cell;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 
 use fesknee::formats::session::{Kind, Role, Session};
 use fesknee::formats::stimulation::PulseTrain;
@@ -563,4 +565,108 @@ fn a_session_record_names_only_its_fatigue_parameters_that_are_not_pinned() {
         correlated: Vec::new(),
     };
     assert_eq!(record.unpinned_fatigue(), ["fatigue T_fat (s)"]);
+}
+
+/// Counts the reports of every stage of a session fit in `seen` and interrupts it (as Ctrl-C
+/// does) once `after` of them have been seen, whichever stage is running.
+struct Counting(Rc<Cell<usize>>, usize);
+
+impl fesknee::optim::Observer for Counting {
+    fn observe(&mut self, _: &fesknee::optim::GenerationStats) {
+        self.0.set(self.0.get() + 1);
+    }
+    fn interrupted(&self) -> bool {
+        self.0.get() >= self.1
+    }
+}
+
+#[test]
+fn a_session_fit_killed_in_either_stage_resumes_to_the_uninterrupted_model() {
+    use fesknee::engine::LegModel;
+    use fesknee::identify::session::{self, SessionSettings, checkpoint_files};
+    use fesknee::model::subject::Subject;
+    let dir = folder("resume");
+    let s = load(
+        &dir,
+        r#"
+subject = "S1"
+[[trial]]
+kind = "pendulum"
+role = "fit"
+file = "p.csv"
+start_s = 0
+[[trial]]
+kind = "fes"
+role = "fit"
+file = "f.csv"
+start_s = 60
+"#,
+    )
+    .unwrap();
+    let subject = Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    // Both stages on a small budget, every part of each (stage 1 with its friction: five
+    // parts; stage 2: the smooth form at the search step and its own, then the rendering).
+    let mut settings = SessionSettings::defaults(3);
+    settings.stage1.population = 6;
+    settings.stage1.generations = 3;
+    settings.stage1.lm_iterations = 2;
+    settings.stage2.generations = 5;
+    settings.stage2.render_iterations = 2;
+    let fit = |checkpoint: Option<&Path>, after: usize| {
+        let seen = Rc::new(Cell::new(0));
+        let mut labels = Vec::new();
+        let model = session::fit(
+            &s,
+            &subject,
+            &leg,
+            &settings,
+            checkpoint,
+            &mut |label, _| {
+                labels.push((label.to_string(), seen.get()));
+                Box::new(Counting(seen.clone(), after)) as Box<dyn fesknee::optim::Observer>
+            },
+        );
+        (model, labels, seen.get())
+    };
+    let (straight, labels, reports) = fit(None, usize::MAX);
+    let straight = serde_json::to_string(&straight.unwrap()).unwrap();
+    let stage2_from = labels[1].1;
+    assert_eq!(labels[1].0, "stage 2 fit (session)");
+    assert!(
+        stage2_from > 8 && reports > stage2_from + 5,
+        "{labels:?} {reports}"
+    );
+    let path = dir.join("m.json.checkpoint.json");
+    // In stage 1's first search and its last polish; in stage 2 between the smooth form's two
+    // polishes, in the second, and in the rendering.
+    for after in [
+        2,
+        stage2_from - 1,
+        stage2_from + 2,
+        stage2_from + 4,
+        reports - 1,
+    ] {
+        let (e, _, _) = fit(Some(&path), after);
+        let e = e.unwrap_err().to_string();
+        assert!(
+            e.contains("run the same command again"),
+            "after {after}: {e}"
+        );
+        // The latest part's file is named, and a stage-2 part's once stage 2 has reported.
+        let saved = checkpoint_files(&path)
+            .into_iter()
+            .find(|f| f.exists())
+            .unwrap();
+        assert!(e.contains(&saved.display().to_string()), "{e}");
+        let in_stage2 = saved.to_string_lossy().contains(".stage2");
+        assert_eq!(in_stage2, after > stage2_from, "after {after}: {e}");
+        let (resumed, _, _) = fit(Some(&path), usize::MAX);
+        let resumed = serde_json::to_string(&resumed.unwrap()).unwrap();
+        assert!(resumed == straight, "interrupted after {after} reports");
+        for f in checkpoint_files(&path) {
+            std::fs::remove_file(&f).ok();
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -354,6 +354,15 @@ pub struct FitSessionArgs {
     /// trial measured and predicted, the muscle's fitness through the session.
     #[arg(long)]
     pub record: Option<PathBuf>,
+    /// Checkpoint file (JSON) of stage 1's search, saved atomically every generation and
+    /// resumed from if it exists: the resumed fit ends exactly as an uninterrupted one. The
+    /// later parts keep their own beside it: stage 1's as in `fit passive` (`<stem>.lm.json`,
+    /// `<stem>.friction-polish.json`, `<stem>.friction.json`, `<stem>.friction.lm.json`), and
+    /// stage 2's three polishes (`<stem>.stage2.json`, `<stem>.stage2.fine.json`,
+    /// `<stem>.stage2.render.json`). Default: `<out>.checkpoint.json`, removed with the others
+    /// when the fit ends. Ctrl-C saves and stops; run the same command again to resume.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]

@@ -11,7 +11,7 @@ use fesknee::model::ModelFile;
 use fesknee::model::subject::Subject;
 use fesknee::model::{PassiveFit, Stage2Settings};
 use fesknee::optim::Progress;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The last component of `path`, for files named after it.
 fn file_name(path: &Path) -> String {
@@ -19,7 +19,21 @@ fn file_name(path: &Path) -> String {
         .map_or("fit".into(), |n| n.to_string_lossy().into_owned())
 }
 
+/// A fit's `--out` can be written at the end (and its checkpoint beside it as it goes): its
+/// folder exists. Checked before the fit, not after minutes of it.
+fn check_out(out: &Path) -> Result<()> {
+    match out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(dir) if !dir.is_dir() => bail!(
+            "--out {}: the folder {} does not exist",
+            out.display(),
+            dir.display()
+        ),
+        _ => Ok(()),
+    }
+}
+
 pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
+    check_out(&a.out)?;
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
     let trial = fesknee::formats::import::load_trial(&a.data, &a.import.options())?;
@@ -45,12 +59,10 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     let settings = Stage1Settings::asked(optimizer, a.seed, &asked)?;
     let problem = PassiveProblem::for_settings(TrialSeries::of(&trial), &subject, leg, &settings)?;
     // One run is always resumable: by default its checkpoint sits beside the model file.
-    let checkpoint = a.checkpoint.clone().or_else(|| {
-        (a.runs == 1).then(|| {
-            a.out
-                .with_file_name(format!("{}.checkpoint.json", file_name(&a.out)))
-        })
-    });
+    let checkpoint = a
+        .checkpoint
+        .clone()
+        .or_else(|| (a.runs == 1).then(|| default_checkpoint(&a.out)));
     if let Some(p) = checkpoint.as_deref().filter(|p| p.exists()) {
         eprintln!("resuming the fit saved in {}", p.display());
     }
@@ -117,20 +129,29 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
         );
     }
     if let (Some(p), None) = (&checkpoint, &a.checkpoint) {
-        for done in stage1::checkpoint_files(p) {
-            if done.exists() {
-                std::fs::remove_file(&done).with_context(|| {
-                    format!("removing the finished checkpoint {}", done.display())
-                })?;
-            }
-        }
+        remove_finished(&stage1::checkpoint_files(p))?;
     }
     eprintln!("wrote {}", a.out.display());
     Ok(())
 }
 
+/// A fit's checkpoint by default: `<out>.checkpoint.json` beside the model file.
+fn default_checkpoint(out: &Path) -> PathBuf {
+    out.with_file_name(format!("{}.checkpoint.json", file_name(out)))
+}
+
+/// Removes a finished fit's checkpoint files (those it saved).
+fn remove_finished(files: &[PathBuf]) -> Result<()> {
+    for done in files.iter().filter(|f| f.exists()) {
+        std::fs::remove_file(done)
+            .with_context(|| format!("removing the finished checkpoint {}", done.display()))?;
+    }
+    Ok(())
+}
+
 pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
     use fesknee::identify::stage2::{self, ActiveProblem};
+    check_out(&a.out)?;
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
     let stage1 = ModelFile::load(&a.model)?;
@@ -227,6 +248,7 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
 
 pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
     use fesknee::identify::session::{self, SessionSettings};
+    check_out(&a.out)?;
     let subject = Subject::load(&a.leg.subject)?;
     let leg = LegModel::load(&a.leg.urdf)?;
     let session = fesknee::formats::session::Session::load(&a.session)?;
@@ -237,12 +259,32 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
     };
     settings.stage1.friction = a.friction;
     let started = std::time::Instant::now();
+    let checkpoint = a
+        .checkpoint
+        .clone()
+        .unwrap_or_else(|| default_checkpoint(&a.out));
+    if let Some(p) = session::checkpoint_files(&checkpoint)
+        .into_iter()
+        .find(|p| p.exists())
+    {
+        eprintln!("resuming the fit saved in {}", p.display());
+    }
     let flag = on_ctrl_c()?;
-    let model = session::fit(&session, &subject, &leg, &settings, &mut |label, length| {
-        Box::new(Progress::new(length, label).interruptible(flag.clone()))
-            as Box<dyn fesknee::optim::Observer>
-    })?;
+    let model = session::fit(
+        &session,
+        &subject,
+        &leg,
+        &settings,
+        Some(&checkpoint),
+        &mut |label, length| {
+            Box::new(Progress::new(length, label).interruptible(flag.clone()))
+                as Box<dyn fesknee::optim::Observer>
+        },
+    )?;
     model.save(&a.out)?;
+    if a.checkpoint.is_none() {
+        remove_finished(&session::checkpoint_files(&checkpoint))?;
+    }
     if let Some(path) = &a.record {
         record_session_fit(path, &model, &session, (&settings, &subject, &leg))?;
         eprintln!("wrote {}", path.display());

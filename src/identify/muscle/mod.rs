@@ -34,7 +34,11 @@ use crate::model::moments::passive::Passive;
 use crate::model::moments::table::{ActivatedTable, MomentTable};
 use crate::model::subject::Subject;
 use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
-use crate::optim::{Anchored, Gene, LmConfig, Observer, Outcome, polish, polish_approximate};
+use crate::optim::checkpoint::part_path;
+use crate::optim::{
+    Anchored, Gene, LmConfig, Observer, Outcome, StopReason, polish, polish_approximate,
+};
+use std::path::{Path, PathBuf};
 
 mod pendulum_trial;
 mod residuals;
@@ -341,17 +345,34 @@ pub fn fit(
         PassiveFit::Refined => Some(pendulum.ok_or(Stage2Error::NoPendulum)?),
     };
     let (table, start) = MuscleProblem::new(problem, pendulum, subject, settings);
-    run(&table, start, settings, observer)
+    run(&table, start, settings, None, observer)
+}
+
+/// The checkpoints of [`run`]'s three polishes given `checkpoint`, its last's first:
+/// `<stem>.render.json`, `<stem>.fine.json` and `checkpoint` itself (the search step's).
+pub fn checkpoint_files(checkpoint: &Path) -> [PathBuf; 3] {
+    [
+        part_path(checkpoint, "render"),
+        part_path(checkpoint, "fine"),
+        checkpoint.to_path_buf(),
+    ]
 }
 
 /// Levenberg–Marquardt from `start`: `settings.generations` iterations on the smooth form,
-/// `render_iterations` on its fuzzy rendering (activation stage and fatigue held).
+/// `render_iterations` on its fuzzy rendering (activation stage and fatigue held). With
+/// `checkpoint`, each polish saves its state after every iteration ([`checkpoint_files`]) and
+/// resumes from it, bit-identical to a run not interrupted.
 pub fn run(
     table: &MuscleProblem<'_>,
     start: Vec<f64>,
     settings: &Stage2Settings,
+    checkpoint: Option<&Path>,
     observer: &mut dyn Observer,
 ) -> Result<(MuscleCandidate, Outcome), Stage2Error> {
+    let [render_path, fine_path, coarse_path] = match checkpoint {
+        Some(p) => checkpoint_files(p).map(Some),
+        None => [None, None, None],
+    };
     let ridge = table.ridges(settings);
     let config = |iterations| LmConfig {
         max_iterations: iterations,
@@ -368,17 +389,23 @@ pub fn run(
         &config(coarse_iterations),
         &start,
         (0, 0),
-        None,
+        coarse_path.as_deref(),
         observer,
     )?;
+    if coarse.stop == StopReason::Interrupted {
+        return Ok((table.decode(&coarse.best_x), coarse));
+    }
     let fine = polish(
         &Anchored::new(table, start.clone(), &free, ridge.clone()),
         &config(settings.generations - coarse_iterations),
         &coarse.best_x,
         (coarse.generations, coarse.evaluations),
-        None,
+        fine_path.as_deref(),
         observer,
     )?;
+    if fine.stop == StopReason::Interrupted {
+        return Ok((table.decode(&fine.best_x), fine));
+    }
     let mut history = coarse.history;
     history.extend(fine.history.iter().cloned());
     let smooth = Outcome { history, ..fine };
@@ -404,6 +431,7 @@ pub fn run(
         &config(settings.render_iterations),
         &smooth.best_x,
         (smooth.generations, smooth.evaluations),
+        render_path.as_deref(),
         observer,
     )?;
     let mut history = smooth.history;

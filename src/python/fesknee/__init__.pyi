@@ -93,6 +93,7 @@ def fit_session(
     seed: int = 1,
     subject: Optional[Path] = None,
     urdf: Optional[Path] = None,
+    checkpoint: Optional[Path] = None,
     progress: bool = True,
 ) -> Model: ...
 
