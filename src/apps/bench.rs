@@ -454,6 +454,7 @@ pub fn sessions(
         subject,
         &fit_active,
         ("bursts-90s", "bursts-90s programme"),
+        None,
         &mut |_: &GenerationStats| {},
     )?;
     let stage2_seconds = started.elapsed().as_secs_f64();

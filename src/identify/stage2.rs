@@ -16,6 +16,7 @@ use crate::model::{ModelFile, PassiveFit};
 use crate::optim::checkpoint::CheckpointError;
 use crate::optim::problem::mean_square;
 use crate::optim::{GaConfig, MeanSquare, MogaConfig, Observer};
+use std::path::{Path, PathBuf};
 
 /// A finished stage-2 fit.
 pub struct Stage2Result {
@@ -44,14 +45,24 @@ impl Stage2Result {
     }
 }
 
+/// Every file a fit given `checkpoint` may save, the latest part's first: the default `lm`
+/// fit's three polishes ([`super::muscle::checkpoint_files`]); `moga` and `ga` save only
+/// `checkpoint`, the last of them.
+pub fn checkpoint_files(checkpoint: &Path) -> [PathBuf; 3] {
+    super::muscle::checkpoint_files(checkpoint)
+}
+
 /// Runs the chosen optimiser. `data` and `stimulation` name the sources in the record;
-/// `pendulum` is the pendulum trial a refined passive model keeps fitting.
+/// `pendulum` is the pendulum trial a refined passive model keeps fitting. With `checkpoint`,
+/// the fit saves its state as it goes ([`checkpoint_files`]) and a fit whose checkpoint exists
+/// resumes from it, bit-identical to one not interrupted.
 pub fn fit(
     problem: &ActiveProblem,
     pendulum: Option<(&PendulumTrial, &str)>,
     subject: &Subject,
     settings: &Stage2Settings,
     (data, stimulation): (&str, &str),
+    checkpoint: Option<&Path>,
     observer: &mut dyn Observer,
 ) -> Result<Stage2Result, Stage2Error> {
     settings.check()?;
@@ -74,8 +85,14 @@ pub fn fit(
             } else {
                 problem
             };
-            let (c, out) =
-                super::muscle::fit(problem, pendulum.map(|p| p.0), subject, settings, observer)?;
+            let (c, out) = super::muscle::fit(
+                problem,
+                pendulum.map(|p| p.0),
+                subject,
+                settings,
+                checkpoint,
+                observer,
+            )?;
             refined = c.release_deg.map(|release| (c.passive, release));
             (
                 c.active,
@@ -92,7 +109,8 @@ pub fn fit(
                 seed: settings.seed,
                 ..Default::default()
             };
-            let out = crate::optim::minimise(&MeanSquare(problem), &config, &[], None, observer)?;
+            let out =
+                crate::optim::minimise(&MeanSquare(problem), &config, &[], checkpoint, observer)?;
             let (a, s) = problem.decode(&out.best_x);
             (a, s, out.evaluations, out.history, out.stop)
         }
@@ -103,7 +121,7 @@ pub fn fit(
                 seed: settings.seed,
                 ..Default::default()
             };
-            let out = crate::optim::minimise_multi(problem, &config, &[], None, observer)?;
+            let out = crate::optim::minimise_multi(problem, &config, &[], checkpoint, observer)?;
             front = out.front.iter().map(|e| [e.f[0], e.f[1]]).collect();
             let chosen = choose_from_front(
                 &out.front
@@ -122,7 +140,8 @@ pub fn fit(
         }
     };
     if stop == crate::optim::StopReason::Interrupted || observer.interrupted() {
-        return Err(CheckpointError::Interrupted { path: None }.into());
+        let path = checkpoint.and_then(|p| checkpoint_files(p).into_iter().find(|f| f.exists()));
+        return Err(CheckpointError::Interrupted { path }.into());
     }
     let passive = refined.as_ref().map_or(&problem.passive, |r| &r.0);
     let final_problem = problem.refined(passive)?;

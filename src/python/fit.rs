@@ -168,7 +168,8 @@ pub(super) fn fit_passive(
 #[pyfunction]
 #[pyo3(signature = (trial, model, *, stimulation=None, pendulum=None, passive=None,
     activation="dynamic", optimizer="lm", seed=1, subject=None, urdf=None, generations=None,
-    population=None, render_iterations=None, ridge=None, rules=None, progress=true))]
+    population=None, render_iterations=None, ridge=None, rules=None, checkpoint=None,
+    progress=true))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn fit_active(
     py: Python<'_>,
@@ -187,6 +188,7 @@ pub(super) fn fit_active(
     render_iterations: Option<usize>,
     ridge: Option<f64>,
     rules: Option<&str>,
+    checkpoint: Option<PathBuf>,
     progress: bool,
 ) -> PyResult<Model> {
     let (subject, leg) = (subject_of(subject)?, leg_of(urdf)?);
@@ -272,6 +274,7 @@ pub(super) fn fit_active(
                 &subject,
                 &settings,
                 (&data, &source),
+                checkpoint.as_deref(),
                 o,
             )
         },

@@ -1136,3 +1136,47 @@ fn a_finished_default_fit_leaves_no_checkpoint_and_the_next_fit_to_its_file_runs
         assert!(data.ends_with(&format!("trial-{seed}.csv")), "{data}");
     }
 }
+
+#[test]
+fn a_finished_default_stage_2_fit_leaves_no_checkpoint() {
+    // `fit active` saves `<out>.checkpoint.json` every generation by default and removes it
+    // when the fit ends.
+    let dir = std::env::temp_dir().join(format!("fesknee-cli-ck2-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (trial, stage1, model) = (dir.join("fes.csv"), dir.join("s1.json"), dir.join("m.json"));
+    complete_model().save(&stage1).unwrap();
+    let out = fesknee(&["experiment", "fes", "--out", trial.to_str().unwrap()]);
+    assert!(out.status.success());
+    let out = fesknee(&[
+        "fit",
+        "active",
+        "--data",
+        trial.to_str().unwrap(),
+        "--model",
+        stage1.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+        "--passive",
+        "held",
+        "--optimizer",
+        "ga",
+        "--population",
+        "4",
+        "--generations",
+        "2",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut left: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("m.json"))
+        .collect();
+    left.sort();
+    assert_eq!(left, ["m.json"]);
+    assert!(ModelFile::load(&model).unwrap().stage2.is_some());
+    std::fs::remove_dir_all(&dir).ok();
+}

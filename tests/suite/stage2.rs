@@ -190,6 +190,7 @@ fn a_known_active_model_is_recovered_from_its_own_noise_free_trial() {
         &subject,
         &s,
         ("known", "burst"),
+        None,
         &mut |_: &GenerationStats| {},
     )
     .unwrap();
@@ -271,6 +272,7 @@ fn refined_fit_on(truth: &Passive, stage1: &ModelFile) -> RefinedFit {
         &subject,
         &s,
         ("known", "burst"),
+        None,
         &mut |_: &GenerationStats| {},
     )
     .unwrap();
@@ -461,6 +463,7 @@ fn a_refined_passive_model_starts_the_trial_at_its_own_rest_and_needs_the_pendul
         &subject(),
         &s,
         ("x", "y"),
+        None,
         &mut |_: &GenerationStats| {},
     )
     .err()
@@ -496,6 +499,7 @@ pub(crate) fn small_moga_fit() -> (ActiveProblem, stage2::Stage2Result) {
         &subject,
         &s,
         ("steps", "burst"),
+        None,
         &mut |_: &GenerationStats| {},
     )
     .unwrap();
@@ -596,4 +600,64 @@ fn a_refined_fit_brings_in_no_friction_that_stage_1_did_not_fit() {
     assert_eq!(form.friction_gene(), Some(form.stage_genes().end + 25));
     assert_eq!(start.len(), form.stage_genes().end + 25 + 2);
     assert_eq!(start[form.stage_genes().end + 25], 0.3);
+}
+
+#[test]
+fn a_stage_2_fit_killed_in_any_part_resumes_to_the_uninterrupted_model() {
+    use crate::common::StopAfter;
+    let subject = subject();
+    let mut trial = times(8.0);
+    for (a, t) in trial.angle_deg.iter_mut().zip(&trial.time_s) {
+        *a = if (1.5..4.5).contains(t) { 40.0 } else { 5.0 };
+    }
+    let dir = std::env::temp_dir().join(format!("fesknee-ck-stage2-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // lm: the smooth form at the search step (2 iterations) and its own (3), the rendering
+    // (2); the papers' MOGA: 4 generations.
+    let lm = Stage2Settings {
+        prior_grid: [2, 2, 2, 2],
+        generations: 5,
+        render_iterations: 2,
+        passive: PassiveFit::Held,
+        search_dt_s: 0.008,
+        ..settings(ActiveOptimizer::Lm, ActivationMode::Dynamic)
+    };
+    let moga = Stage2Settings {
+        population: 8,
+        generations: 4,
+        ..settings(ActiveOptimizer::Moga, ActivationMode::Static)
+    };
+    for (s, afters) in [(lm, vec![1, 3, 4, 6]), (moga, vec![2])] {
+        let p = ActiveProblem::new(trial.clone(), burst(250.0), &subject, leg(), &stage1(), &s)
+            .unwrap();
+        let fit = |checkpoint: Option<&Path>, observer: &mut dyn fesknee::optim::Observer| {
+            stage2::fit(
+                &p,
+                None,
+                &subject,
+                &s,
+                ("steps", "burst"),
+                checkpoint,
+                observer,
+            )
+            .map(|r| serde_json::to_string(&r.model(&stage1())).unwrap())
+        };
+        let straight = fit(None, &mut |_: &GenerationStats| {}).unwrap();
+        let path = dir.join(format!("{:?}.json", s.optimizer));
+        for after in afters {
+            let mut stop = StopAfter { seen: 0, after };
+            let e = fit(Some(&path), &mut stop).unwrap_err().to_string();
+            assert!(e.contains("run the same command again"), "{e}");
+            let resumed = fit(Some(&path), &mut |_: &GenerationStats| {}).unwrap();
+            assert!(
+                resumed == straight,
+                "{:?} interrupted after {after}",
+                s.optimizer
+            );
+            for f in stage2::checkpoint_files(&path) {
+                std::fs::remove_file(&f).ok();
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }

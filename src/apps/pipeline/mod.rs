@@ -329,6 +329,7 @@ impl Pipeline {
                 &subject,
                 settings,
                 (&fes_train_path.display().to_string(), &programme_file),
+                None,
                 observer.as_mut(),
             )?;
             drop(observer);

@@ -432,6 +432,13 @@ pub struct FitActiveArgs {
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Checkpoint file (JSON), saved atomically every generation and resumed from if it
+    /// exists: the resumed fit ends exactly as an uninterrupted one. lm keeps its later
+    /// polishes beside it (`<stem>.fine.json`, `<stem>.render.json`). Default:
+    /// `<out>.checkpoint.json`, removed with the others when the fit ends. Ctrl-C saves and
+    /// stops; run the same command again to resume.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
 }
 
 /// How a lab file's columns are read (`import`, and `--data` of `fit`, `validate`, `plot`).

@@ -194,6 +194,16 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
         &settings,
     )?;
     let started = std::time::Instant::now();
+    let checkpoint = a
+        .checkpoint
+        .clone()
+        .unwrap_or_else(|| default_checkpoint(&a.out));
+    if let Some(p) = stage2::checkpoint_files(&checkpoint)
+        .into_iter()
+        .find(|p| p.exists())
+    {
+        eprintln!("resuming the fit saved in {}", p.display());
+    }
     let mut progress =
         Progress::new(settings.progress_length(), "stage 2 fit").interruptible(on_ctrl_c()?);
     let result = stage2::fit(
@@ -202,12 +212,16 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
         &subject,
         &settings,
         (&a.data.display().to_string(), &source),
+        Some(&checkpoint),
         &mut progress,
     )?;
     progress.finish();
     let seconds = started.elapsed().as_secs_f64();
     let model = result.model(&stage1);
     model.save(&a.out)?;
+    if a.checkpoint.is_none() {
+        remove_finished(&stage2::checkpoint_files(&checkpoint))?;
+    }
     if let Some(p) = &a.record {
         let passive = model
             .passive_model()

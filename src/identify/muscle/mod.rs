@@ -332,12 +332,14 @@ impl<'a> MuscleProblem<'a> {
 }
 
 /// Runs the fit: `settings.generations` iterations on the smooth form, `render_iterations` on
-/// its fuzzy rendering. `pendulum` is required when the passive model is refined.
+/// its fuzzy rendering, saving to and resuming from `checkpoint` as [`run`] does. `pendulum` is
+/// required when the passive model is refined.
 pub fn fit(
     problem: &ActiveProblem,
     pendulum: Option<&PendulumTrial>,
     subject: &Subject,
     settings: &Stage2Settings,
+    checkpoint: Option<&Path>,
     observer: &mut dyn Observer,
 ) -> Result<(MuscleCandidate, Outcome), Stage2Error> {
     let pendulum = match settings.passive {
@@ -345,7 +347,7 @@ pub fn fit(
         PassiveFit::Refined => Some(pendulum.ok_or(Stage2Error::NoPendulum)?),
     };
     let (table, start) = MuscleProblem::new(problem, pendulum, subject, settings);
-    run(&table, start, settings, None, observer)
+    run(&table, start, settings, checkpoint, observer)
 }
 
 /// The checkpoints of [`run`]'s three polishes given `checkpoint`, its last's first:

@@ -82,6 +82,7 @@ def fit_active(
     render_iterations: Optional[int] = None,
     ridge: Optional[float] = None,
     rules: Optional[str] = None,
+    checkpoint: Optional[Path] = None,
     progress: bool = True,
 ) -> Model: ...
 def fit_session(
