@@ -1079,6 +1079,17 @@ fn an_import_option_the_file_has_no_use_for_is_named_by_its_flag() {
     );
 }
 
+/// The names of the files in `dir` that start with `prefix`, sorted.
+fn files_from(dir: &std::path::Path, prefix: &str) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(prefix))
+        .collect();
+    names.sort();
+    names
+}
+
 #[test]
 fn a_finished_default_fit_leaves_no_checkpoint_and_the_next_fit_to_its_file_runs_afresh() {
     // cmaes-lm with the friction (the default) saves five checkpoints as it goes; a second fit
@@ -1124,13 +1135,7 @@ fn a_finished_default_fit_leaves_no_checkpoint_and_the_next_fit_to_its_file_runs
             "release {release}°: {}",
             String::from_utf8_lossy(&out.stderr)
         );
-        let mut left: Vec<String> = std::fs::read_dir(&dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .filter(|n| n.starts_with("m.json"))
-            .collect();
-        left.sort();
-        assert_eq!(left, ["m.json"], "release {release}°");
+        assert_eq!(files_from(&dir, "m.json"), ["m.json"], "release {release}°");
         let fitted = ModelFile::load(&model).unwrap();
         let data = fitted.stage1.unwrap().data;
         assert!(data.ends_with(&format!("trial-{seed}.csv")), "{data}");
@@ -1170,13 +1175,7 @@ fn a_finished_default_stage_2_fit_leaves_no_checkpoint() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let mut left: Vec<String> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.starts_with("m.json"))
-        .collect();
-    left.sort();
-    assert_eq!(left, ["m.json"]);
+    assert_eq!(files_from(&dir, "m.json"), ["m.json"]);
     assert!(ModelFile::load(&model).unwrap().stage2.is_some());
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -59,13 +59,11 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     let settings = Stage1Settings::asked(optimizer, a.seed, &asked)?;
     let problem = PassiveProblem::for_settings(TrialSeries::of(&trial), &subject, leg, &settings)?;
     // One run is always resumable: by default its checkpoint sits beside the model file.
-    let checkpoint = a
-        .checkpoint
-        .clone()
-        .or_else(|| (a.runs == 1).then(|| default_checkpoint(&a.out)));
-    if let Some(p) = checkpoint.as_deref().filter(|p| p.exists()) {
-        eprintln!("resuming the fit saved in {}", p.display());
-    }
+    let checkpoint = (a.runs == 1).then(|| {
+        resumable(a.checkpoint.as_deref(), &a.out, |p| {
+            stage1::checkpoint_files(p).to_vec()
+        })
+    });
     let mut progress =
         Progress::new(settings.progress_length(), "stage 1 fit").interruptible(on_ctrl_c()?);
     let result = stage1::fit_runs(
@@ -140,6 +138,16 @@ fn default_checkpoint(out: &Path) -> PathBuf {
     out.with_file_name(format!("{}.checkpoint.json", file_name(out)))
 }
 
+/// The checkpoint of a fit: `asked`, else [`default_checkpoint`] beside `out`; says so when
+/// one of the files the fit saves there (`files`) exists, which it then resumes from.
+fn resumable(asked: Option<&Path>, out: &Path, files: impl Fn(&Path) -> Vec<PathBuf>) -> PathBuf {
+    let checkpoint = asked.map_or_else(|| default_checkpoint(out), Path::to_path_buf);
+    if let Some(p) = files(&checkpoint).into_iter().find(|p| p.exists()) {
+        eprintln!("resuming the fit saved in {}", p.display());
+    }
+    checkpoint
+}
+
 /// Removes a finished fit's checkpoint files (those it saved).
 fn remove_finished(files: &[PathBuf]) -> Result<()> {
     for done in files.iter().filter(|f| f.exists()) {
@@ -194,16 +202,9 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
         &settings,
     )?;
     let started = std::time::Instant::now();
-    let checkpoint = a
-        .checkpoint
-        .clone()
-        .unwrap_or_else(|| default_checkpoint(&a.out));
-    if let Some(p) = stage2::checkpoint_files(&checkpoint)
-        .into_iter()
-        .find(|p| p.exists())
-    {
-        eprintln!("resuming the fit saved in {}", p.display());
-    }
+    let checkpoint = resumable(a.checkpoint.as_deref(), &a.out, |p| {
+        stage2::checkpoint_files(p).to_vec()
+    });
     let mut progress =
         Progress::new(settings.progress_length(), "stage 2 fit").interruptible(on_ctrl_c()?);
     let result = stage2::fit(
@@ -273,16 +274,7 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
     };
     settings.stage1.friction = a.friction;
     let started = std::time::Instant::now();
-    let checkpoint = a
-        .checkpoint
-        .clone()
-        .unwrap_or_else(|| default_checkpoint(&a.out));
-    if let Some(p) = session::checkpoint_files(&checkpoint)
-        .into_iter()
-        .find(|p| p.exists())
-    {
-        eprintln!("resuming the fit saved in {}", p.display());
-    }
+    let checkpoint = resumable(a.checkpoint.as_deref(), &a.out, session::checkpoint_files);
     let flag = on_ctrl_c()?;
     let model = session::fit(
         &session,
