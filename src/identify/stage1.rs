@@ -496,6 +496,27 @@ fn ridge_of(problem: &PassiveProblem, settings: &Stage1Settings) -> Vec<f64> {
         .collect()
 }
 
+/// Where the run of `seed` keeps its checkpoint in a fit of `runs` runs given `checkpoint`:
+/// `checkpoint` itself for one run, else `<stem>.seed-<seed>.json` beside it, so that a
+/// resumed fit takes the runs that finished from their own (their last state) and goes on
+/// with the one that was interrupted.
+pub fn run_path(checkpoint: &Path, runs: u64, seed: u64) -> std::path::PathBuf {
+    if runs > 1 {
+        part_path(checkpoint, &format!("seed-{seed}"))
+    } else {
+        checkpoint.to_path_buf()
+    }
+}
+
+/// Every file [`fit_runs`] given `checkpoint` may save for `runs` runs from `seed` on: each
+/// run's [`checkpoint_files`] at its [`run_path`], the last run's first.
+pub fn run_checkpoint_files(checkpoint: &Path, runs: u64, seed: u64) -> Vec<std::path::PathBuf> {
+    (seed..seed + runs.max(1))
+        .rev()
+        .flat_map(|s| checkpoint_files(&run_path(checkpoint, runs, s)))
+        .collect()
+}
+
 /// Every file a fit given `checkpoint` may save, its last part's first: the polish of the
 /// search with friction, that search, the friction polished in, the first polish, the first
 /// search (`ga` and `cmaes` save only the last). A finished fit's are removed together.
@@ -580,6 +601,8 @@ pub fn fit_runs(
             seed,
             ..settings.clone()
         };
+        let run_checkpoint = checkpoint.map(|p| run_path(p, runs, seed));
+        let checkpoint = run_checkpoint.as_deref();
         let started = std::time::Instant::now();
         let (failed_before, simulated_before) = (
             problem.evaluator.failures(),

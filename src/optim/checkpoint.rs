@@ -34,8 +34,8 @@ fn interrupted_message(path: Option<&Path>) -> String {
             "interrupted: the run is saved in {}; run the same command again to resume it",
             p.display()
         ),
-        // `fit passive --runs N` keeps no checkpoint: a hint to give one would name an
-        // option it does not have.
+        // A fit given none (the library's, the pipeline's stages): a hint to give one would
+        // name an option the caller may not have.
         None => "interrupted: nothing was saved; the same command starts the fit afresh".into(),
     }
 }

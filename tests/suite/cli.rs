@@ -188,6 +188,7 @@ fn fit_validate_and_export_a_passive_model_on_a_tiny_budget() {
         "--dt",
         "0.002",
     ];
+    let unrecorded = args.len();
     if cfg!(feature = "record") {
         args.extend(["--record", rrd.to_str().unwrap()]);
     }
@@ -262,23 +263,22 @@ fn fit_validate_and_export_a_passive_model_on_a_tiny_budget() {
     // Titled by the files' names, as a paper's figure: no temporary directory in it.
     assert!(text.contains("fit.json on short.csv: MSE"), "{text}");
     assert!(!text.contains(&*std::env::temp_dir().to_string_lossy()));
-    // A checkpoint holds one run: several runs with one are refused clearly.
-    let out = fesknee(&[
-        "fit",
-        "passive",
-        "--data",
-        trial.to_str().unwrap(),
-        "--out",
-        model.to_str().unwrap(),
-        "--checkpoint",
-        tmp("ck.json").to_str().unwrap(),
-        "--runs",
-        "2",
-    ]);
+    // Several runs keep one checkpoint each: by default beside the model file, removed when
+    // the fit ends; given with --checkpoint, kept.
+    assert!(files_from(model.parent().unwrap(), "fit.json.checkpoint").is_empty());
+    let ck = tmp("runs-ck").join("ck.json");
+    std::fs::create_dir_all(ck.parent().unwrap()).unwrap();
+    args.truncate(unrecorded);
+    args.extend(["--checkpoint", ck.to_str().unwrap()]);
+    let out = fesknee(&args);
     assert!(
-        !out.status.success()
-            && String::from_utf8_lossy(&out.stderr)
-                .contains("--checkpoint holds one run: use it with --runs 1")
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        files_from(ck.parent().unwrap(), "ck"),
+        ["ck.seed-1.json", "ck.seed-2.json"]
     );
 }
 

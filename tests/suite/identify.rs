@@ -558,3 +558,61 @@ fn with_friction_the_genes_hold_the_knees_dry_friction_before_the_release_and_re
     let found = out.best_x[78];
     assert!((found - 0.1).abs() < 1e-3, "c = {found} Nm");
 }
+
+#[test]
+fn a_fit_of_several_runs_killed_in_its_second_resumes_to_the_uninterrupted_result() {
+    use fesknee::identify::FitError;
+    use fesknee::optim::checkpoint::CheckpointError;
+    let s = subject();
+    let p =
+        PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP).unwrap();
+    // Three seeded runs of the default optimiser on a small budget (6 + 3 reports each).
+    let settings = Stage1Settings {
+        dynamics: Backend::Rigid,
+        dt_s: STEP.dt,
+        search_dt_s: 0.004,
+        population: 6,
+        generations: 5,
+        lm_iterations: 3,
+        friction: false,
+        ..Stage1Settings::defaults(Optimizer::CmaesLm, 4)
+    };
+    let quiet = &mut |_: &GenerationStats| {};
+    let runs = |checkpoint: Option<&Path>, observer: &mut dyn fesknee::optim::Observer| {
+        stage1::fit_runs(&p, &s, &settings, 3, "known", checkpoint, observer)
+    };
+    let straight = runs(None, quiet).unwrap();
+    let per_run = straight.fit.history.len();
+    let dir = std::env::temp_dir().join(format!("fesknee-ck-runs-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("ck.json");
+    // One observer sees every run: the second run's search, after the first run's reports.
+    let total: usize = straight.runs.len();
+    assert_eq!(total, 3);
+    let mut stop = StopAfter {
+        seen: 0,
+        after: per_run + 3,
+    };
+    let Err(e) = runs(Some(&path), &mut stop) else {
+        panic!("the fit was not interrupted");
+    };
+    let saved = stage1::run_path(&path, 3, 5);
+    assert!(
+        matches!(&e, FitError::Checkpoint(CheckpointError::Interrupted { path: Some(p) }) if *p == saved),
+        "{e}"
+    );
+    // Each run keeps its own: the first's finished, the second's begun, no third.
+    assert!(stage1::run_path(&path, 3, 4).exists() && saved.exists());
+    assert!(!stage1::run_path(&path, 3, 6).exists() && !path.exists());
+    let resumed = runs(Some(&path), quiet).unwrap();
+    assert_eq!(resumed.candidate, straight.candidate);
+    assert_eq!(resumed.fit, straight.fit);
+    let scores = |r: &stage1::Stage1Result| -> Vec<(u64, u64, usize)> {
+        r.runs
+            .iter()
+            .map(|r| (r.seed, r.mse.to_bits(), r.evaluations))
+            .collect()
+    };
+    assert_eq!(scores(&resumed), scores(&straight));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -563,8 +563,10 @@ pub struct FitPassiveArgs {
     /// exists: the resumed fit ends exactly as an uninterrupted one. With cmaes-lm the polish
     /// keeps its own beside it (`<stem>.lm.json`), and with the friction its later parts too
     /// (`<stem>.friction-polish.json`, `<stem>.friction.json`, `<stem>.friction.lm.json`).
-    /// Default (one run): `<out>.checkpoint.json`, removed with the others when the fit ends.
-    /// Ctrl-C saves and stops; run the same command again to resume.
+    /// With --runs N each run keeps its own (`<stem>.seed-<seed>.json`, its parts beside it),
+    /// so a resumed fit repeats none that finished. Default: `<out>.checkpoint.json`, removed
+    /// with the others when the fit ends. Ctrl-C saves and stops; run the same command again
+    /// to resume.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
     /// Rerun recording: convergence, measured vs simulated, membership functions, surface.

@@ -41,9 +41,6 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     if !(1..=100).contains(&a.runs) {
         bail!("--runs must be 1 to 100, got {}", a.runs);
     }
-    if a.checkpoint.is_some() && a.runs > 1 {
-        bail!("--checkpoint holds one run: use it with --runs 1");
-    }
     let asked = fesknee::model::Stage1Overrides {
         shape: Some(a.mf),
         dynamics: Some(a.dynamics),
@@ -58,12 +55,9 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     };
     let settings = Stage1Settings::asked(optimizer, a.seed, &asked)?;
     let problem = PassiveProblem::for_settings(TrialSeries::of(&trial), &subject, leg, &settings)?;
-    // One run is always resumable: by default its checkpoint sits beside the model file.
-    let checkpoint = (a.runs == 1).then(|| {
-        resumable(a.checkpoint.as_deref(), &a.out, |p| {
-            stage1::checkpoint_files(p).to_vec()
-        })
-    });
+    // Every run is resumable: by default their checkpoints sit beside the model file.
+    let files = |p: &Path| stage1::run_checkpoint_files(p, a.runs, a.seed);
+    let checkpoint = resumable(a.checkpoint.as_deref(), &a.out, files);
     let mut progress =
         Progress::new(settings.progress_length(), "stage 1 fit").interruptible(on_ctrl_c()?);
     let result = stage1::fit_runs(
@@ -72,7 +66,7 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
         &settings,
         a.runs,
         &a.data.display().to_string(),
-        checkpoint.as_deref(),
+        Some(&checkpoint),
         &mut progress,
     )?;
     progress.finish();
@@ -126,8 +120,8 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
             b.shank_lever()
         );
     }
-    if let (Some(p), None) = (&checkpoint, &a.checkpoint) {
-        remove_finished(&stage1::checkpoint_files(p))?;
+    if a.checkpoint.is_none() {
+        remove_finished(&files(&checkpoint))?;
     }
     eprintln!("wrote {}", a.out.display());
     Ok(())
