@@ -425,12 +425,18 @@ fn resumes_after(
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-#[test]
-fn the_default_fit_killed_in_either_phase_resumes_to_the_uninterrupted_result() {
-    let s = subject();
-    let p =
-        PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP).unwrap();
-    // The default optimiser (CMA-ES then LM) on a small budget: 5 + 1 CMA reports, then LM.
+/// The known trial's problem (rigid body) and the default optimiser (CMA-ES then LM) on a
+/// small budget from `seed`: 5 + 1 CMA reports, then 3 of LM.
+fn small_default_fit(seed: u64) -> (PassiveProblem, Stage1Settings) {
+    let p = PassiveProblem::new(
+        known_trial(),
+        &subject(),
+        leg(),
+        MfShape::Tri,
+        Backend::Rigid,
+        STEP,
+    )
+    .unwrap();
     let settings = Stage1Settings {
         dynamics: Backend::Rigid,
         dt_s: STEP.dt,
@@ -439,8 +445,15 @@ fn the_default_fit_killed_in_either_phase_resumes_to_the_uninterrupted_result() 
         generations: 5,
         lm_iterations: 3,
         friction: false,
-        ..Stage1Settings::defaults(Optimizer::CmaesLm, 2)
+        ..Stage1Settings::defaults(Optimizer::CmaesLm, seed)
     };
+    (p, settings)
+}
+
+#[test]
+fn the_default_fit_killed_in_either_phase_resumes_to_the_uninterrupted_result() {
+    let s = subject();
+    let (p, settings) = small_default_fit(2);
     let quiet = &mut |_: &GenerationStats| {};
     let (_, straight) = stage1::fit(&p, &s, &settings, None, quiet).unwrap();
     assert!(straight.history.len() > 6, "the polish ran");
@@ -564,19 +577,8 @@ fn a_fit_of_several_runs_killed_in_its_second_resumes_to_the_uninterrupted_resul
     use fesknee::identify::FitError;
     use fesknee::optim::checkpoint::CheckpointError;
     let s = subject();
-    let p =
-        PassiveProblem::new(known_trial(), &s, leg(), MfShape::Tri, Backend::Rigid, STEP).unwrap();
-    // Three seeded runs of the default optimiser on a small budget (6 + 3 reports each).
-    let settings = Stage1Settings {
-        dynamics: Backend::Rigid,
-        dt_s: STEP.dt,
-        search_dt_s: 0.004,
-        population: 6,
-        generations: 5,
-        lm_iterations: 3,
-        friction: false,
-        ..Stage1Settings::defaults(Optimizer::CmaesLm, 4)
-    };
+    // Three seeded runs (4, 5, 6) of the small default fit.
+    let (p, settings) = small_default_fit(4);
     let quiet = &mut |_: &GenerationStats| {};
     let runs = |checkpoint: Option<&Path>, observer: &mut dyn fesknee::optim::Observer| {
         stage1::fit_runs(&p, &s, &settings, 3, "known", checkpoint, observer)
@@ -587,8 +589,7 @@ fn a_fit_of_several_runs_killed_in_its_second_resumes_to_the_uninterrupted_resul
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("ck.json");
     // One observer sees every run: the second run's search, after the first run's reports.
-    let total: usize = straight.runs.len();
-    assert_eq!(total, 3);
+    assert_eq!(straight.runs.len(), 3);
     let mut stop = StopAfter {
         seen: 0,
         after: per_run + 3,
