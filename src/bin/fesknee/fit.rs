@@ -56,8 +56,9 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
     let settings = Stage1Settings::asked(optimizer, a.seed, &asked)?;
     let problem = PassiveProblem::for_settings(TrialSeries::of(&trial), &subject, leg, &settings)?;
     // Every run is resumable: by default their checkpoints sit beside the model file.
-    let files = |p: &Path| stage1::run_checkpoint_files(p, a.runs, a.seed);
-    let checkpoint = resumable(a.checkpoint.as_deref(), &a.out, files);
+    let checkpoint = Resumable::of(a.checkpoint.as_deref(), &a.out, |p| {
+        stage1::run_checkpoint_files(p, a.runs, a.seed)
+    });
     let mut progress =
         Progress::new(settings.progress_length(), "stage 1 fit").interruptible(on_ctrl_c()?);
     let result = stage1::fit_runs(
@@ -66,7 +67,7 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
         &settings,
         a.runs,
         &a.data.display().to_string(),
-        Some(&checkpoint),
+        Some(&checkpoint.path),
         &mut progress,
     )?;
     progress.finish();
@@ -120,9 +121,7 @@ pub fn cmd_fit_passive(a: &FitPassiveArgs) -> Result<()> {
             b.shank_lever()
         );
     }
-    if a.checkpoint.is_none() {
-        remove_finished(&files(&checkpoint))?;
-    }
+    checkpoint.finish()?;
     eprintln!("wrote {}", a.out.display());
     Ok(())
 }
@@ -132,23 +131,39 @@ fn default_checkpoint(out: &Path) -> PathBuf {
     out.with_file_name(format!("{}.checkpoint.json", file_name(out)))
 }
 
-/// The checkpoint of a fit: `asked`, else [`default_checkpoint`] beside `out`; says so when
-/// one of the files the fit saves there (`files`) exists, which it then resumes from.
-fn resumable(asked: Option<&Path>, out: &Path, files: impl Fn(&Path) -> Vec<PathBuf>) -> PathBuf {
-    let checkpoint = asked.map_or_else(|| default_checkpoint(out), Path::to_path_buf);
-    if let Some(p) = files(&checkpoint).into_iter().find(|p| p.exists()) {
-        eprintln!("resuming the fit saved in {}", p.display());
-    }
-    checkpoint
+/// A fit's checkpoint: the file it is given (`path`), every file it may save there (`files`,
+/// the latest part's first), and whether it is the default one.
+struct Resumable {
+    path: PathBuf,
+    files: Vec<PathBuf>,
+    default: bool,
 }
 
-/// Removes a finished fit's checkpoint files (those it saved).
-fn remove_finished(files: &[PathBuf]) -> Result<()> {
-    for done in files.iter().filter(|f| f.exists()) {
-        std::fs::remove_file(done)
-            .with_context(|| format!("removing the finished checkpoint {}", done.display()))?;
+impl Resumable {
+    /// `asked`, else [`default_checkpoint`] beside `out`; says so when one of its `files`
+    /// exists, which the fit then resumes from.
+    fn of(asked: Option<&Path>, out: &Path, files: impl Fn(&Path) -> Vec<PathBuf>) -> Self {
+        let path = asked.map_or_else(|| default_checkpoint(out), Path::to_path_buf);
+        let files = files(&path);
+        if let Some(p) = files.iter().find(|p| p.exists()) {
+            eprintln!("resuming the fit saved in {}", p.display());
+        }
+        Self {
+            path,
+            files,
+            default: asked.is_none(),
+        }
     }
-    Ok(())
+
+    /// After the model is written: removes the default checkpoint's files (a checkpoint given
+    /// with `--checkpoint` is kept).
+    fn finish(&self) -> Result<()> {
+        for done in self.files.iter().filter(|f| self.default && f.exists()) {
+            std::fs::remove_file(done)
+                .with_context(|| format!("removing the finished checkpoint {}", done.display()))?;
+        }
+        Ok(())
+    }
 }
 
 pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
@@ -196,7 +211,7 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
         &settings,
     )?;
     let started = std::time::Instant::now();
-    let checkpoint = resumable(a.checkpoint.as_deref(), &a.out, |p| {
+    let checkpoint = Resumable::of(a.checkpoint.as_deref(), &a.out, |p| {
         stage2::checkpoint_files(p).to_vec()
     });
     let mut progress =
@@ -207,16 +222,14 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
         &subject,
         &settings,
         (&a.data.display().to_string(), &source),
-        Some(&checkpoint),
+        Some(&checkpoint.path),
         &mut progress,
     )?;
     progress.finish();
     let seconds = started.elapsed().as_secs_f64();
     let model = result.model(&stage1);
     model.save(&a.out)?;
-    if a.checkpoint.is_none() {
-        remove_finished(&stage2::checkpoint_files(&checkpoint))?;
-    }
+    checkpoint.finish()?;
     if let Some(p) = &a.record {
         let passive = model
             .passive_model()
@@ -268,23 +281,21 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
     };
     settings.stage1.friction = a.friction;
     let started = std::time::Instant::now();
-    let checkpoint = resumable(a.checkpoint.as_deref(), &a.out, session::checkpoint_files);
+    let checkpoint = Resumable::of(a.checkpoint.as_deref(), &a.out, session::checkpoint_files);
     let flag = on_ctrl_c()?;
     let model = session::fit(
         &session,
         &subject,
         &leg,
         &settings,
-        Some(&checkpoint),
+        Some(&checkpoint.path),
         &mut |label, length| {
             Box::new(Progress::new(length, label).interruptible(flag.clone()))
                 as Box<dyn fesknee::optim::Observer>
         },
     )?;
     model.save(&a.out)?;
-    if a.checkpoint.is_none() {
-        remove_finished(&session::checkpoint_files(&checkpoint))?;
-    }
+    checkpoint.finish()?;
     if let Some(path) = &a.record {
         record_session_fit(path, &model, &session, (&settings, &subject, &leg))?;
         eprintln!("wrote {}", path.display());
