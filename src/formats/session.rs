@@ -13,7 +13,8 @@
 //! kind = "fes"
 //! role = "fit"
 //! file = "recruitment.mat"
-//! programme = "recruitment-programme.csv"   # default: the trial's pulsewidth_us column
+//! programme = "recruitment-programme.csv"   # default: the trial's pulsewidth_us column;
+//!                                           # its times on the trial file's clock
 //! start_s = 60.0
 //! import = { angle = "imu:2", time = "imu:1", pulsewidth = "pw", angle_from = "horizontal" }
 //! # a C3D trial: import = { angle = "LKneeAngles:X", angle_from = "horizontal", flexion_positive = true }
@@ -23,14 +24,15 @@
 //! trial file and programme exists and reads; trials are in time order and do not overlap
 //! (a trial lasts from its start to its last sample, a history entry as long as its
 //! programme); a history entry is stimulation only (a programme, no file needed); a pendulum
-//! test has no programme.
+//! test has no programme; an FES trial's programme file delivers a pulse while the trial runs
+//! (both on the trial file's clock, whose first sample is the trial's zero).
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use crate::formats::import::{AngleFrom, ImportError, ImportOptions, load_trial};
-use crate::formats::stimulation::{PulseTrain, StimulationError};
+use crate::formats::stimulation::{PULSE_RATE_HZ, PulseTrain, StimulationError};
 use crate::formats::trial::Trial;
 pub use crate::formats::trial::{Kind, Role};
 
@@ -357,13 +359,18 @@ impl Session {
                             format!("{} does not exist", p.display()),
                         )));
                     }
-                    Some(PulseTrain::load_csv(&p).map_err(|source| {
+                    let t0 = trial.as_ref().map_or(0.0, Trial::start_s);
+                    let programme = PulseTrain::load_csv_from(&p, t0).map_err(|source| {
                         SessionError::Programme {
                             path: path.to_path_buf(),
                             field: field("programme"),
                             source,
                         }
-                    })?)
+                    })?;
+                    if let Some(t) = &trial {
+                        check_overlap(&programme, t, t0).map_err(|m| invalid((field("programme"), m)))?;
+                    }
+                    Some(programme)
                 }
                 (None, Some(t)) if entry.kind == Kind::Fes => {
                     Some(PulseTrain::of_trial(t).ok_or_else(|| {
@@ -448,5 +455,22 @@ impl SessionFile {
             path: path.to_path_buf(),
             source,
         })
+    }
+}
+
+/// A programme file and its trial's samples are on one clock: it must deliver a pulse while
+/// the trial runs.
+fn check_overlap(programme: &PulseTrain, trial: &Trial, t0: f64) -> Result<(), String> {
+    let end = trial.time_s.last().copied().unwrap_or(t0);
+    let first = programme.pulsewidths_us.iter().position(|&p| p > 0.0);
+    match first {
+        Some(k) if t0 + k as f64 / PULSE_RATE_HZ <= end => Ok(()),
+        _ => Err(format!(
+            "delivers no pulse while the trial runs ({t0} s to {end} s on the trial file's clock{}): a programme's time_s is read on its trial file's clock",
+            first.map_or(String::new(), |k| format!(
+                ", its first pulse at {} s",
+                t0 + k as f64 / PULSE_RATE_HZ
+            ))
+        )),
     }
 }

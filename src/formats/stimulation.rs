@@ -121,14 +121,28 @@ impl PulseTrain {
     /// a trial's `knee_angle_deg`, are ignored): each value holds until the next row; pulses
     /// sample it at 25 Hz up to the last row's time.
     pub fn load_csv(path: &Path) -> Result<Self, StimulationError> {
+        Self::load_csv_from(path, 0.0)
+    }
+
+    /// [`PulseTrain::load_csv`] on a trial's clock: the file's times are those of the trial
+    /// file it was logged with, whose first sample `t0` (s) is the trial's zero, so pulse `k`
+    /// is the file's pulsewidth at `t0 + k / 25 Hz`.
+    pub fn load_csv_from(path: &Path, t0: f64) -> Result<Self, StimulationError> {
         let text = std::fs::read_to_string(path).map_err(|source| StimulationError::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::parse_csv(&text, path)
+        let (times, values) = Self::rows(&text, path)?;
+        Ok(Self::hold_from(&times, &values, t0))
     }
 
     pub fn parse_csv(text: &str, path: &Path) -> Result<Self, StimulationError> {
+        let (times, values) = Self::rows(text, path)?;
+        Ok(Self::hold(&times, &values))
+    }
+
+    /// The checked `(time_s, pulsewidth_us)` rows of a programme CSV.
+    fn rows(text: &str, path: &Path) -> Result<(Vec<f64>, Vec<f64>), StimulationError> {
         let invalid = |(line, reason): LineError| StimulationError::Invalid {
             path: path.to_path_buf(),
             line,
@@ -162,16 +176,21 @@ impl PulseTrain {
         if times.is_empty() {
             return Err(invalid((table.last_line, "no data rows".into())));
         }
-        Ok(Self::hold(&times, &values))
+        Ok((times, values))
     }
 
     /// The programme of samples `values` at increasing `times` (s), each held until the next
     /// (zero-order hold), sampled at the pulses up to the last time; e.g. a trial's 20 Hz
     /// pulsewidth column.
     pub fn hold(times: &[f64], values: &[f64]) -> Self {
-        let end = times.last().copied().unwrap_or(0.0);
-        Self::from_fn(end, |t| {
-            crate::formats::trial::interpolate_step(times, values, t)
+        Self::hold_from(times, values, 0.0)
+    }
+
+    /// [`PulseTrain::hold`] with pulse 0 at `t0` on the samples' clock.
+    pub fn hold_from(times: &[f64], values: &[f64], t0: f64) -> Self {
+        let end = times.last().copied().unwrap_or(0.0) - t0;
+        Self::from_fn(end.max(0.0), |t| {
+            crate::formats::trial::interpolate_step(times, values, t0 + t)
         })
     }
 

@@ -197,6 +197,12 @@ impl Trial {
         self.time_s.len()
     }
 
+    /// The time of the first sample (s), the trial's zero (0 without samples); a programme
+    /// file logged with the trial is read on this clock.
+    pub fn start_s(&self) -> f64 {
+        self.time_s.first().copied().unwrap_or(0.0)
+    }
+
     pub fn is_empty(&self) -> bool {
         self.time_s.is_empty()
     }

@@ -51,8 +51,14 @@ pub enum Stage2Error {
     NoStage1Data(String),
     #[error(transparent)]
     Import(#[from] crate::formats::import::ImportError),
-    #[error("the trial is not stimulated: no pulsewidth above 0 µs in the programme")]
+    #[error(
+        "the trial is not stimulated: no pulsewidth above 0 µs in the programme (a programme file is read on its trial file's clock, from the trial's first sample)"
+    )]
     Unstimulated,
+    #[error(
+        "the programme delivers no pulse while the trial runs (its samples span 0–{trial_s:.2} s from the first, its first pulse is at {first_pulse_s:.2} s): a programme file's time_s is read on the trial file's clock, so both must come from the same recording"
+    )]
+    NoPulseInTrial { first_pulse_s: f64, trial_s: f64 },
     #[error("{0}")]
     Checkpoint(#[from] CheckpointError),
     #[error("{0}")]
@@ -113,8 +119,16 @@ impl ActiveProblem {
             return Err(Stage2Error::NoStage1(model.subject.clone()));
         };
         model.check_subject(subject)?;
-        if programme.pulsewidths_us.iter().all(|&p| p <= 0.0) {
+        let Some(first) = programme.pulsewidths_us.iter().position(|&p| p > 0.0) else {
             return Err(Stage2Error::Unstimulated);
+        };
+        let first_pulse_s = first as f64 / crate::formats::stimulation::PULSE_RATE_HZ;
+        let trial_s = trial.duration_s();
+        if first_pulse_s > trial_s {
+            return Err(Stage2Error::NoPulseInTrial {
+                first_pulse_s,
+                trial_s,
+            });
         }
         let rest = rest_of(&body, &passive, &trial)?.ok_or(Stage2Error::NoRest)?;
         let max_pw = programme

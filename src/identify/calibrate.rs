@@ -7,7 +7,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::stage2::ActiveProblem;
+use super::stage2::{ActiveProblem, Stage2Error};
 use super::validate::{Protocol, ValidateError, Validation, measure, predict_complete};
 use super::{TrialSeries, mse};
 use crate::engine::LegModel;
@@ -55,6 +55,10 @@ pub enum CalibrateError {
         "calibration needs a stimulated trial (a programme): a pendulum test has no muscle state"
     )]
     Unstimulated,
+    #[error(
+        "the calibration probe (the first {probe_s:.2} s) holds no pulse, the first is at {first_pulse_s:.2} s: the probe must reach into the stimulation"
+    )]
+    ProbeUnstimulated { probe_s: f64, first_pulse_s: f64 },
     #[error(transparent)]
     Validate(#[from] ValidateError),
 }
@@ -119,8 +123,17 @@ pub fn fit_state(
             samples: probe.time_s.len(),
         });
     }
-    let problem = ActiveProblem::for_model(probe, programme, subject, leg, model)
-        .map_err(|e| CalibrateError::Validate(e.into()))?;
+    let problem =
+        ActiveProblem::for_model(probe, programme, subject, leg, model).map_err(|e| match e {
+            Stage2Error::NoPulseInTrial {
+                first_pulse_s,
+                trial_s,
+            } => CalibrateError::ProbeUnstimulated {
+                probe_s: trial_s,
+                first_pulse_s,
+            },
+            e => CalibrateError::Validate(e.into()),
+        })?;
     let genes = [
         Gene::real(FITNESS_RANGE[0], FITNESS_RANGE[1]),
         Gene::real(OFFSET_RANGE_DEG[0], OFFSET_RANGE_DEG[1]),

@@ -198,7 +198,7 @@ pub(super) fn fit_active(
         .map_or("<arrays>".into(), |p| p.display().to_string());
     let (programme, source) = match stimulation {
         Some(s) => (
-            programme_of("stimulation", s)?,
+            programme_of("stimulation", s, trial.trial.start_s())?,
             (s.extract::<PathBuf>()).map_or("<arrays>".into(), |p| p.display().to_string()),
         ),
         None => (

@@ -113,10 +113,11 @@ fn leg_of(path: Option<PathBuf>) -> PyResult<LegModel> {
 }
 
 /// A pulsewidth programme given as `argument`: a CSV file's path, or `(time_s,
-/// pulsewidth_us)` arrays held between samples (checked as a trial's columns are).
-fn programme_of(argument: &str, value: &Bound<'_, PyAny>) -> PyResult<PulseTrain> {
+/// pulsewidth_us)` arrays held between samples (checked as a trial's columns are); its times
+/// on the clock of a trial whose first sample is at `t0` (s).
+fn programme_of(argument: &str, value: &Bound<'_, PyAny>, t0: f64) -> PyResult<PulseTrain> {
     if let Ok(path) = value.extract::<PathBuf>() {
-        return PulseTrain::load_csv(&path).map_err(to_py);
+        return PulseTrain::load_csv_from(&path, t0).map_err(to_py);
     }
     let (time, pw): (Bound<'_, PyAny>, Bound<'_, PyAny>) = value.extract().map_err(|_| {
         PyValueError::new_err(format!(
@@ -131,7 +132,7 @@ fn programme_of(argument: &str, value: &Bound<'_, PyAny>) -> PyResult<PulseTrain
     let checked = crate::formats::trial::Trial::from_arrays(time, zeros, Some(pw))
         .map_err(|e| array_error(&format!("{argument} "), e))?;
     let pw = checked.pulsewidth_us.unwrap_or_default();
-    Ok(PulseTrain::hold(&checked.time_s, &pw))
+    Ok(PulseTrain::hold_from(&checked.time_s, &pw, t0))
 }
 
 /// An error carried out of a GIL-free closure: whether it is an I/O error, and its message.

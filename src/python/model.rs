@@ -88,7 +88,7 @@ impl Model {
                 ));
             }
             (Some(release_deg), None) => Motion::Release { release_deg },
-            (None, Some(p)) => Motion::Programme(programme_of("programme", p)?),
+            (None, Some(p)) => Motion::Programme(programme_of("programme", p, 0.0)?),
             (None, None) => Motion::Programme(PulseTrain::default_training(1.0)),
         };
         let trial = py
@@ -117,7 +117,9 @@ impl Model {
         urdf: Option<PathBuf>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let (subject, leg) = (subject_of(subject)?, leg_of(urdf)?);
-        let programme = (stimulation.map(|s| programme_of("stimulation", s))).transpose()?;
+        let programme = (stimulation
+            .map(|s| programme_of("stimulation", s, trial.trial.start_s())))
+        .transpose()?;
         let json = py.detach(|| match calibrate {
             None => json_of(crate::identify::validate::validate_model(
                 &self.file,

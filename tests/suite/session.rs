@@ -221,6 +221,53 @@ start_clock = "10:01:30.5"
 }
 
 #[test]
+fn a_programme_file_is_read_on_its_trial_files_clock() {
+    // A goniometer and a stimulator log recorded together: both on a clock at 1000 s (the
+    // trial `late.csv`: 2 s at 20 Hz from 1000 s; its log 300 µs from 1001 s to 1009 s).
+    let dir = folder("clock");
+    let mut late = String::from("time_s,knee_angle_deg\n");
+    for i in 0..=40 {
+        late.push_str(&format!("{},5\n", 1000.0 + i as f64 / 20.0));
+    }
+    std::fs::write(dir.join("late.csv"), late).unwrap();
+    std::fs::write(
+        dir.join("late-prog.csv"),
+        "time_s,pulsewidth_us\n1000,0\n1001,300\n1009,0\n",
+    )
+    .unwrap();
+    let fes = |file: &str, programme: &str| {
+        format!(
+            "subject = \"S1\"\n[[trial]]\nkind = \"fes\"\nrole = \"fit\"\nfile = \"{file}\"\nprogramme = \"{programme}\"\nstart_s = 0\n"
+        )
+    };
+    let s = load(&dir, &fes("late.csv", "late-prog.csv")).unwrap();
+    // The trial's zero is its first sample, 1000 s: the pulses start 1 s in, as in `prog.csv`
+    // (the same programme from 0 s) beside a trial from 0 s.
+    let p = s.trials[0].programme.as_ref().unwrap();
+    let same = load(&dir, &fes("f.csv", "prog.csv")).unwrap();
+    assert_eq!(p, same.trials[0].programme.as_ref().unwrap());
+    assert_eq!(
+        (p.at(0.96), p.at(1.0), p.at(8.96), p.at(9.0)),
+        (0.0, 300.0, 300.0, 0.0)
+    );
+    // Logs on two different clocks deliver no pulse while the trial runs: refused, naming
+    // the field and both spans.
+    for (file, programme, want) in [
+        ("late.csv", "prog.csv", "1000 s to 1002 s"),
+        ("f.csv", "late-prog.csv", "its first pulse at 1001 s"),
+    ] {
+        let e = load(&dir, &fes(file, programme)).unwrap_err();
+        for w in [
+            "trial[0].programme",
+            "delivers no pulse while the trial runs",
+            want,
+        ] {
+            assert!(e.contains(w), "`{w}` not in: {e}");
+        }
+    }
+}
+
+#[test]
 fn a_bad_session_is_refused_naming_the_field() {
     let dir = folder("bad");
     let trial = |kind: &str, role: &str, extra: &str| {
@@ -370,6 +417,22 @@ fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("probe") && e.contains("29.00 s"), "{e}");
+    // A probe inside the programme's first second of rest sees no pulse: refused, not a
+    // fitness left at its start.
+    let e = calibrate(
+        &model,
+        &model_trial,
+        Some(PulseTrain::default_training(1.0)),
+        0.6,
+        &subject,
+        LegModel::load(Path::new("urdf/leg.urdf")).unwrap(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("the first 0.60 s") && e.contains("holds no pulse"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -174,7 +174,10 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
     let stage1 = ModelFile::load(&a.model)?;
     let trial = fesknee::formats::import::load_trial(&a.data, &a.import.options())?;
     let (programme, source) = match &a.stimulation {
-        Some(p) => (PulseTrain::load_csv(p)?, p.display().to_string()),
+        Some(p) => (
+            PulseTrain::load_csv_from(p, trial.start_s())?,
+            p.display().to_string(),
+        ),
         None => (
             stage2::programme_of(&trial).with_context(|| {
                 format!(

@@ -370,10 +370,15 @@ fn validation_inputs(
     Subject,
     LegModel,
 )> {
+    let file = ModelFile::load(model)?;
+    let trial = fesknee::formats::import::load_trial(data, options)?;
+    let programme = stimulation
+        .map(|p| PulseTrain::load_csv_from(p, trial.start_s()))
+        .transpose()?;
     Ok((
-        ModelFile::load(model)?,
-        fesknee::formats::import::load_trial(data, options)?,
-        stimulation.map(PulseTrain::load_csv).transpose()?,
+        file,
+        trial,
+        programme,
         Subject::load(&files.subject)?,
         LegModel::load(&files.urdf)?,
     ))
@@ -460,7 +465,9 @@ fn cmd_plot(
     use fesknee::identify::{TrialSeries, validate::predict_model};
     let file = ModelFile::load(model)?;
     let trial = fesknee::formats::import::load_trial(data, options)?;
-    let programme = stimulation.map(PulseTrain::load_csv).transpose()?;
+    let programme = stimulation
+        .map(|p| PulseTrain::load_csv_from(p, trial.start_s()))
+        .transpose()?;
     let (v, predicted) = predict_model(
         &file,
         &trial,
