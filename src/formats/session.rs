@@ -14,7 +14,8 @@
 //! role = "fit"
 //! file = "recruitment.mat"
 //! programme = "recruitment-programme.csv"   # default: the trial's pulsewidth_us column;
-//!                                           # its times on the trial file's clock
+//!                                           # its times on the trial file's clock (a history
+//!                                           # entry's from its first row)
 //! start_s = 60.0
 //! import = { angle = "imu:2", time = "imu:1", pulsewidth = "pw", angle_from = "horizontal" }
 //! # a C3D trial: import = { angle = "LKneeAngles:X", angle_from = "horizontal", flexion_positive = true }
@@ -359,16 +360,18 @@ impl Session {
                             format!("{} does not exist", p.display()),
                         )));
                     }
-                    let t0 = trial.as_ref().map_or(0.0, Trial::start_s);
-                    let programme = PulseTrain::load_csv_from(&p, t0).map_err(|source| {
-                        SessionError::Programme {
-                            path: path.to_path_buf(),
-                            field: field("programme"),
-                            source,
-                        }
+                    let programme = match &trial {
+                        Some(t) => PulseTrain::load_csv_from(&p, t.start_s()),
+                        None => PulseTrain::load_log(&p),
+                    }
+                    .map_err(|source| SessionError::Programme {
+                        path: path.to_path_buf(),
+                        field: field("programme"),
+                        source,
                     })?;
                     if let Some(t) = &trial {
-                        check_overlap(&programme, t, t0).map_err(|m| invalid((field("programme"), m)))?;
+                        check_overlap(&programme, t)
+                            .map_err(|m| invalid((field("programme"), m)))?;
                     }
                     Some(programme)
                 }
@@ -460,7 +463,8 @@ impl SessionFile {
 
 /// A programme file and its trial's samples are on one clock: it must deliver a pulse while
 /// the trial runs.
-fn check_overlap(programme: &PulseTrain, trial: &Trial, t0: f64) -> Result<(), String> {
+fn check_overlap(programme: &PulseTrain, trial: &Trial) -> Result<(), String> {
+    let t0 = trial.start_s();
     let end = trial.time_s.last().copied().unwrap_or(t0);
     let first = programme.pulsewidths_us.iter().position(|&p| p > 0.0);
     match first {

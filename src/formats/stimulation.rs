@@ -136,6 +136,17 @@ impl PulseTrain {
         Ok(Self::hold_from(&times, &values, t0))
     }
 
+    /// A stimulator log with no trial beside it (a session's history entry): its first row is
+    /// its zero, whatever clock it was logged on.
+    pub fn load_log(path: &Path) -> Result<Self, StimulationError> {
+        let text = std::fs::read_to_string(path).map_err(|source| StimulationError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let (times, values) = Self::rows(&text, path)?;
+        Ok(Self::hold_from(&times, &values, times[0]))
+    }
+
     pub fn parse_csv(text: &str, path: &Path) -> Result<Self, StimulationError> {
         let (times, values) = Self::rows(text, path)?;
         Ok(Self::hold(&times, &values))

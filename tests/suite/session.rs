@@ -250,6 +250,21 @@ fn a_programme_file_is_read_on_its_trial_files_clock() {
         (p.at(0.96), p.at(1.0), p.at(8.96), p.at(9.0)),
         (0.0, 300.0, 300.0, 0.0)
     );
+    // A history entry has no trial: its log counts from its own first row.
+    let history = |programme: &str| {
+        format!(
+            "[[trial]]\nkind = \"fes\"\nrole = \"history\"\nprogramme = \"{programme}\"\nstart_s = 30\n"
+        )
+    };
+    let logged = load(
+        &dir,
+        &(fes("late.csv", "late-prog.csv") + &history("late-prog.csv")),
+    );
+    let from_zero = load(&dir, &(fes("f.csv", "prog.csv") + &history("prog.csv")));
+    assert_eq!(
+        logged.unwrap().trials[1].programme,
+        from_zero.unwrap().trials[1].programme
+    );
     // Logs on two different clocks deliver no pulse while the trial runs: refused, naming
     // the field and both spans.
     for (file, programme, want) in [
