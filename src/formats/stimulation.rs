@@ -128,23 +128,24 @@ impl PulseTrain {
     /// file it was logged with, whose first sample `t0` (s) is the trial's zero, so pulse `k`
     /// is the file's pulsewidth at `t0 + k / 25 Hz`.
     pub fn load_csv_from(path: &Path, t0: f64) -> Result<Self, StimulationError> {
-        let text = std::fs::read_to_string(path).map_err(|source| StimulationError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let (times, values) = Self::rows(&text, path)?;
+        let (times, values) = Self::read(path)?;
         Ok(Self::hold_from(&times, &values, t0))
     }
 
     /// A stimulator log with no trial beside it (a session's history entry): its first row is
     /// its zero, whatever clock it was logged on.
     pub fn load_log(path: &Path) -> Result<Self, StimulationError> {
+        let (times, values) = Self::read(path)?;
+        Ok(Self::hold_from(&times, &values, times[0]))
+    }
+
+    /// The checked rows of the programme CSV at `path`.
+    fn read(path: &Path) -> Result<(Vec<f64>, Vec<f64>), StimulationError> {
         let text = std::fs::read_to_string(path).map_err(|source| StimulationError::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        let (times, values) = Self::rows(&text, path)?;
-        Ok(Self::hold_from(&times, &values, times[0]))
+        Self::rows(&text, path)
     }
 
     pub fn parse_csv(text: &str, path: &Path) -> Result<Self, StimulationError> {
