@@ -33,7 +33,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::formats::import::{AngleFrom, ImportError, ImportOptions, load_trial};
-use crate::formats::stimulation::{PULSE_RATE_HZ, PulseTrain, StimulationError};
+use crate::formats::stimulation::{PulseTrain, StimulationError};
 use crate::formats::trial::Trial;
 pub use crate::formats::trial::{Kind, Role};
 
@@ -466,14 +466,15 @@ impl SessionFile {
 fn check_overlap(programme: &PulseTrain, trial: &Trial) -> Result<(), String> {
     let t0 = trial.start_s();
     let end = trial.time_s.last().copied().unwrap_or(t0);
-    let first = programme.pulsewidths_us.iter().position(|&p| p > 0.0);
-    match first {
-        Some(k) if t0 + k as f64 / PULSE_RATE_HZ <= end => Ok(()),
-        _ => Err(format!(
+    // On the trial file's clock, to the millisecond.
+    let clock = |t: f64| ((t0 + t) * 1e3).round() / 1e3;
+    match programme.first_pulse_s() {
+        Some(first) if t0 + first <= end => Ok(()),
+        first => Err(format!(
             "delivers no pulse while the trial runs ({t0} s to {end} s on the trial file's clock{}): a programme's time_s is read on its trial file's clock",
-            first.map_or(String::new(), |k| format!(
+            first.map_or(String::new(), |f| format!(
                 ", its first pulse at {} s",
-                t0 + k as f64 / PULSE_RATE_HZ
+                clock(f)
             ))
         )),
     }

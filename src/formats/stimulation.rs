@@ -236,6 +236,12 @@ impl PulseTrain {
         })
     }
 
+    /// When the first pulse above 0 µs starts (s), if there is one.
+    pub fn first_pulse_s(&self) -> Option<f64> {
+        let k = self.pulsewidths_us.iter().position(|&p| p > 0.0)?;
+        Some(k as f64 / PULSE_RATE_HZ)
+    }
+
     /// Duration covered by the pulses (s).
     pub fn duration(&self) -> f64 {
         self.pulsewidths_us.len() as f64 / PULSE_RATE_HZ

@@ -119,10 +119,9 @@ impl ActiveProblem {
             return Err(Stage2Error::NoStage1(model.subject.clone()));
         };
         model.check_subject(subject)?;
-        let Some(first) = programme.pulsewidths_us.iter().position(|&p| p > 0.0) else {
+        let Some(first_pulse_s) = programme.first_pulse_s() else {
             return Err(Stage2Error::Unstimulated);
         };
-        let first_pulse_s = first as f64 / crate::formats::stimulation::PULSE_RATE_HZ;
         let trial_s = trial.duration_s();
         if first_pulse_s > trial_s {
             return Err(Stage2Error::NoPulseInTrial {
@@ -215,12 +214,7 @@ impl ActiveProblem {
     /// The trial's own rest (deg): the median of its samples before the first pulse, if there
     /// are at least [`MIN_REST_SAMPLES`] of them.
     pub fn measured_rest_deg(&self) -> Option<f64> {
-        let first = self
-            .programme
-            .pulsewidths_us
-            .iter()
-            .position(|&p| p > 0.0)? as f64
-            / crate::formats::stimulation::PULSE_RATE_HZ;
+        let first = self.programme.first_pulse_s()?;
         let trial = &self.evaluator.trial;
         let mut before: Vec<f64> = trial
             .time_s
