@@ -132,6 +132,15 @@ impl PulseTrain {
         Ok(Self::hold_from(&times, &values, t0))
     }
 
+    /// The programme file at `path`, when one is given, on `trial`'s clock.
+    pub fn load_for(
+        path: Option<&Path>,
+        trial: &crate::formats::trial::Trial,
+    ) -> Result<Option<Self>, StimulationError> {
+        path.map(|p| Self::load_csv_from(p, trial.start_s()))
+            .transpose()
+    }
+
     /// A stimulator log with no trial beside it (a session's history entry): its first row is
     /// its zero, whatever clock it was logged on.
     pub fn load_log(path: &Path) -> Result<Self, StimulationError> {

@@ -372,9 +372,7 @@ fn validation_inputs(
 )> {
     let file = ModelFile::load(model)?;
     let trial = fesknee::formats::import::load_trial(data, options)?;
-    let programme = stimulation
-        .map(|p| PulseTrain::load_csv_from(p, trial.start_s()))
-        .transpose()?;
+    let programme = PulseTrain::load_for(stimulation, &trial)?;
     Ok((
         file,
         trial,
@@ -465,9 +463,7 @@ fn cmd_plot(
     use fesknee::identify::{TrialSeries, validate::predict_model};
     let file = ModelFile::load(model)?;
     let trial = fesknee::formats::import::load_trial(data, options)?;
-    let programme = stimulation
-        .map(|p| PulseTrain::load_csv_from(p, trial.start_s()))
-        .transpose()?;
+    let programme = PulseTrain::load_for(stimulation, &trial)?;
     let (v, predicted) = predict_model(
         &file,
         &trial,
