@@ -421,29 +421,23 @@ fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
         time_s: trial.time_s.clone(),
         ..Default::default()
     };
-    let e = calibrate(
-        &model,
-        &model_trial,
-        Some(PulseTrain::default_training(1.0)),
-        40.0,
-        &subject,
-        LegModel::load(Path::new("urdf/leg.urdf")).unwrap(),
-    )
-    .unwrap_err()
-    .to_string();
+    let refused = |probe_s: f64| {
+        calibrate(
+            &model,
+            &model_trial,
+            Some(PulseTrain::default_training(1.0)),
+            probe_s,
+            &subject,
+            LegModel::load(Path::new("urdf/leg.urdf")).unwrap(),
+        )
+        .unwrap_err()
+        .to_string()
+    };
+    let e = refused(40.0);
     assert!(e.contains("probe") && e.contains("29.00 s"), "{e}");
     // A probe inside the programme's first second of rest sees no pulse: refused, not a
     // fitness left at its start.
-    let e = calibrate(
-        &model,
-        &model_trial,
-        Some(PulseTrain::default_training(1.0)),
-        0.6,
-        &subject,
-        LegModel::load(Path::new("urdf/leg.urdf")).unwrap(),
-    )
-    .unwrap_err()
-    .to_string();
+    let e = refused(0.6);
     assert!(
         e.contains("the first 0.60 s") && e.contains("holds no pulse"),
         "{e}"
