@@ -157,7 +157,8 @@ impl Design {
     }
 
     /// The stimulator for `task` after a calibration: the feedforward starts from the
-    /// calibrated fitness with the probe's pulses delivered, and every controller reads the
+    /// calibrated fitness with the probe's pulses delivered (and tires at the fatigue time the
+    /// probe pinned, if it pinned one), and every controller reads the
     /// goniometer less the calibrated offset.
     pub fn calibrated_stimulator(
         &self,
@@ -168,7 +169,7 @@ impl Design {
         let inner: Box<dyn Stimulator> = match *self {
             Self::FfPid(g) => Box::new(FfPid {
                 feedforward: FeedForward::calibrated(
-                    model,
+                    &calibration.state.model(model),
                     task,
                     calibration.state.fitness,
                     &calibration.probe,

@@ -3,6 +3,19 @@
 //! moment that then tires and recovers as the model's fatigue says — and the angle sensor's
 //! offset are fitted, on the trial's first `S` seconds; the model then predicts the rest, and
 //! only the samples after `S` are scored.
+//!
+//! The fatigue time `T_fat` too (project extension), when the model's session did not pin it
+//! ([`SessionRecord::unpinned_fatigue`]: a session of short bursts, or a recruitment curve
+//! alone) and the probe shows it. Without it, the fitness such a model predicts under long
+//! stimulation is not identified. Fitted beside the state on the probe's first two thirds, it
+//! must predict the last third better than the state alone, beyond chance (the
+//! Diebold–Mariano test at 5 %) and by a tenth of that MSE; then, fitted on the whole probe,
+//! it is kept if the probe pins it (inside its range, a standard error ([`Uncertainty`]) at
+//! most half its value: the session's rule for a pinned parameter). A probe of continuous
+//! stimulation shows how fast the muscle tires; one of a few short bursts seldom does, and its
+//! state is fitted alone (from the first part's).
+//!
+//! [`SessionRecord::unpinned_fatigue`]: crate::model::SessionRecord::unpinned_fatigue
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -13,9 +26,13 @@ use super::{TrialSeries, mse};
 use crate::engine::LegModel;
 use crate::formats::stimulation::PulseTrain;
 use crate::formats::trial::Trial;
-use crate::model::ModelFile;
+use crate::model::moments::fatigue;
 use crate::model::subject::Subject;
-use crate::optim::{Gene, GenerationStats, LeastSquares, LmConfig, polish_approximate};
+use crate::model::{FATIGUE_ESTIMATES, ModelFile};
+use crate::optim::{
+    Gene, GenerationStats, LeastSquares, LmConfig, Uncertainty, long_run_variance,
+    polish_approximate,
+};
 
 /// The fitness (strength scale) a calibration searches.
 pub const FITNESS_RANGE: [f64; 2] = [0.05, 1.5];
@@ -23,6 +40,15 @@ pub const FITNESS_RANGE: [f64; 2] = [0.05, 1.5];
 pub const OFFSET_RANGE_DEG: [f64; 2] = [-15.0, 15.0];
 /// Samples the probe needs at least.
 const MIN_PROBE_SAMPLES: usize = 10;
+/// The fraction of the probe a fitted fatigue time is first fitted on; the rest tests it.
+const HELD_OUT: f64 = 2.0 / 3.0;
+/// The one-sided 5 % point of the standard normal.
+const DM_CRITICAL: f64 = 1.645;
+/// How much better (a fraction of its MSE) a fitted fatigue time must predict the probe's
+/// held-out third than the state alone: the rest of a trial lasts minutes, where the two
+/// part far more than over those seconds, so a gain the user would not notice there is not
+/// evidence enough.
+const MARGIN: f64 = 0.1;
 
 /// What a calibration found and how the model then predicts the rest of the trial.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -33,6 +59,10 @@ pub struct Calibration {
     pub fitness: f64,
     /// The sensor's offset (deg): measured = true + offset.
     pub offset_deg: f64,
+    /// The fatigue time `T_fat` (s) the probe pinned, when the session did not (the module's
+    /// doc); the rest is predicted with it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fatigue_time_s: Option<f64>,
     /// MSE (deg²) on the probe.
     pub probe_mse: f64,
     /// The rest of the trial (t > probe_s) only.
@@ -63,11 +93,30 @@ pub enum CalibrateError {
     Validate(#[from] ValidateError),
 }
 
-/// The probe's problem: genes fitness and offset.
+/// The probe's problem: genes fitness and offset, then `T_fat` when it is fitted.
 struct Probe<'a> {
     problem: &'a ActiveProblem,
     model: &'a ModelFile,
-    genes: [Gene; 2],
+    genes: &'a [Gene],
+}
+
+/// Whether a calibration of `model` may fit its fatigue time: the model tires, and its
+/// session left `T_fat` unpinned.
+pub fn may_fit_fatigue_time(model: &ModelFile) -> bool {
+    model.fatigue.is_some()
+        && model
+            .session
+            .as_ref()
+            .is_some_and(|s| s.unpinned_fatigue().contains(&FATIGUE_ESTIMATES[1]))
+}
+
+/// `model` with the fatigue time `fatigue_time_s` (unchanged without one).
+fn with_fatigue_time(model: &ModelFile, fatigue_time_s: Option<f64>) -> ModelFile {
+    let mut model = model.clone();
+    if let (Some(f), Some(t)) = (model.fatigue.as_mut(), fatigue_time_s) {
+        f.fatigue_time_s = t;
+    }
+    model
 }
 
 /// The angles a sensor offset by `offset_deg` measures of `model`'s leg on `problem`'s trial,
@@ -84,14 +133,22 @@ fn predict(
 
 impl LeastSquares for Probe<'_> {
     fn genes(&self) -> &[Gene] {
-        &self.genes
+        self.genes
     }
 
     fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
         let measured = &self.problem.evaluator.trial.angle_deg;
         xs.par_iter()
             .map(|x| {
-                let p = predict(self.problem, self.model, x[0], x[1])?;
+                let p = match x.get(2) {
+                    Some(&t) => predict(
+                        self.problem,
+                        &with_fatigue_time(self.model, Some(t)),
+                        x[0],
+                        x[1],
+                    ),
+                    None => predict(self.problem, self.model, x[0], x[1]),
+                }?;
                 Some(p.iter().zip(measured).map(|(p, m)| p - m).collect())
             })
             .collect()
@@ -105,12 +162,24 @@ pub struct MuscleState {
     pub fitness: f64,
     /// The sensor's offset (deg): measured = true + offset.
     pub offset_deg: f64,
+    /// The fatigue time `T_fat` (s) the probe pinned, when the model's session did not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fatigue_time_s: Option<f64>,
     /// MSE (deg²) on the probe.
     pub probe_mse: f64,
 }
 
+impl MuscleState {
+    /// `model` as the probe found it: with the fatigue time it pinned, if any (the fitness is
+    /// a state: it is where a prediction starts).
+    pub fn model(&self, model: &ModelFile) -> ModelFile {
+        with_fatigue_time(model, self.fatigue_time_s)
+    }
+}
+
 /// Fits the muscle's fitness and the sensor's offset of `model` to the whole of `probe`, a
-/// stimulated trial under `programme` (a probe of its own, or a trial's first seconds).
+/// stimulated trial under `programme` (a probe of its own, or a trial's first seconds), and
+/// its fatigue time where the module's doc says.
 pub fn fit_state(
     model: &ModelFile,
     probe: TrialSeries,
@@ -123,27 +192,103 @@ pub fn fit_state(
             samples: probe.time_s.len(),
         });
     }
-    let problem =
-        ActiveProblem::for_model(probe, programme, subject, leg, model).map_err(|e| match e {
-            Stage2Error::NoPulseInTrial {
-                first_pulse_s,
-                trial_s,
-            } => CalibrateError::ProbeUnstimulated {
-                probe_s: trial_s,
-                first_pulse_s,
+    // Where the probe's first part ends: enough samples on either side to test.
+    let all = probe.time_s.len();
+    let n = probe
+        .time_s
+        .partition_point(|&t| t <= probe.time_s[all - 1] * HELD_OUT);
+    let head = TrialSeries {
+        time_s: probe.time_s[..n].to_vec(),
+        angle_deg: probe.angle_deg[..n].to_vec(),
+    };
+    let on = |series| {
+        ActiveProblem::for_model(series, programme.clone(), subject, leg.clone(), model).map_err(
+            |e| match e {
+                Stage2Error::NoPulseInTrial {
+                    first_pulse_s,
+                    trial_s,
+                } => CalibrateError::ProbeUnstimulated {
+                    probe_s: trial_s,
+                    first_pulse_s,
+                },
+                e => CalibrateError::Validate(e.into()),
             },
-            e => CalibrateError::Validate(e.into()),
-        })?;
-    let genes = [
+        )
+    };
+    let problem = on(probe)?;
+    let state = [
         Gene::real(FITNESS_RANGE[0], FITNESS_RANGE[1]),
         Gene::real(OFFSET_RANGE_DEG[0], OFFSET_RANGE_DEG[1]),
     ];
-    let probe = Probe {
-        problem: &problem,
-        model,
-        genes,
+    // The probe's first part, when a fatigue time may be tested on the rest (a part without a
+    // pulse cannot say how the muscle tires).
+    let tested = n >= MIN_PROBE_SAMPLES && all - n >= MIN_PROBE_SAMPLES;
+    let head = match model.fatigue {
+        Some(f) if tested && may_fit_fatigue_time(model) => on(head).ok().map(|h| (f, h)),
+        _ => None,
     };
-    // The Jacobians on the search step (as the fit's).
+    let x = match head {
+        None => fit(&problem, model, &state, &[1.0, 0.0])?,
+        Some((f, head)) => {
+            let [lo, hi] = fatigue::RANGES[1].1;
+            let genes = [state[0], state[1], Gene::real(lo, hi)];
+            // Each fitted on the probe's first part, then asked to predict the rest of it.
+            let without = fit(&head, model, &state, &[1.0, 0.0])?;
+            let t0 = f.fatigue_time_s.clamp(lo, hi);
+            let with = fit(&head, model, &genes, &[without[0], without[1], t0])?;
+            let errors = |x: &[f64]| -> Option<Vec<f64>> {
+                let p = predict(
+                    &problem,
+                    &with_fatigue_time(model, x.get(2).copied()),
+                    x[0],
+                    x[1],
+                )?;
+                let measured = &problem.evaluator.trial.angle_deg[n..];
+                Some(p[n..].iter().zip(measured).map(|(p, m)| p - m).collect())
+            };
+            let better = match (errors(&without), errors(&with)) {
+                (Some(a), Some(b)) => predicts_better(&a, &b),
+                _ => false,
+            };
+            let kept = if better {
+                Some(fit(&problem, model, &genes, &with)?)
+            } else {
+                None
+            };
+            let whole = Probe {
+                problem: &problem,
+                model,
+                genes: &genes,
+            };
+            match kept.filter(|x| pins_fatigue_time(&whole, x)) {
+                Some(x) => x,
+                None => fit(&problem, model, &state, &without)?,
+            }
+        }
+    };
+    let predicted = predict(
+        &problem,
+        &with_fatigue_time(model, x.get(2).copied()),
+        x[0],
+        x[1],
+    )
+    .ok_or(ValidateError::Failed)?;
+    Ok(MuscleState {
+        fitness: x[0],
+        offset_deg: x[1],
+        fatigue_time_s: x.get(2).copied(),
+        probe_mse: mse(&problem.evaluator.trial.angle_deg, &predicted),
+    })
+}
+
+/// Levenberg–Marquardt on `genes` of `model` on `problem`'s trial from `start`, its Jacobians
+/// on the search step (as the fit's).
+fn fit(
+    problem: &ActiveProblem,
+    model: &ModelFile,
+    genes: &[Gene],
+    start: &[f64],
+) -> Result<Vec<f64>, CalibrateError> {
     let search = ActiveProblem::settings_of(model)
         .map_err(|e| CalibrateError::Validate(e.into()))?
         .search_stepping();
@@ -154,7 +299,11 @@ pub fn fit_state(
     };
     let out = polish_approximate(
         (
-            &probe,
+            &Probe {
+                problem,
+                model,
+                genes,
+            },
             &Probe {
                 problem: &searching,
                 model,
@@ -162,18 +311,41 @@ pub fn fit_state(
             },
         ),
         &config,
-        &[1.0, 0.0],
+        start,
         (0, 0),
         None,
         &mut |_: &GenerationStats| {},
     )
     .map_err(|_| ValidateError::Failed)?;
-    let x = out.best_x;
-    let predicted = predict(&problem, model, x[0], x[1]).ok_or(ValidateError::Failed)?;
-    Ok(MuscleState {
-        fitness: x[0],
-        offset_deg: x[1],
-        probe_mse: mse(&problem.evaluator.trial.angle_deg, &predicted),
+    Ok(out.best_x)
+}
+
+/// Whether the errors `b` of one prediction are smaller than the errors `a` of another beyond
+/// chance: the Diebold–Mariano test (Diebold & Mariano 1995), one-sided at 5 %, on the loss
+/// differences `d_t = a_t² − b_t²`: `d̄ / √(σ²_LR / m) > 1.645`, with `σ²_LR` robust to their
+/// correlation from sample to sample ([`long_run_variance`]).
+fn predicts_better(a: &[f64], b: &[f64]) -> bool {
+    let d: Vec<f64> = a.iter().zip(b).map(|(a, b)| a * a - b * b).collect();
+    let m = d.len() as f64;
+    let mean = d.iter().sum::<f64>() / m;
+    let se = (long_run_variance(&d) / m).sqrt();
+    let loss = a.iter().map(|a| a * a).sum::<f64>() / m;
+    mean > DM_CRITICAL * se && mean >= MARGIN * loss
+}
+
+/// Whether the probe pins `T_fat` (gene 2) at `x`: inside its range, its standard error at
+/// most half its value ([`crate::model::Estimate::pinned`], the session's rule).
+fn pins_fatigue_time(probe: &Probe<'_>, x: &[f64]) -> bool {
+    const STEP: f64 = 1e-3;
+    Uncertainty::at(probe, x, STEP).is_some_and(|u| {
+        crate::model::Estimate {
+            name: FATIGUE_ESTIMATES[1].into(),
+            value: x[2],
+            std_error: u.std_error(2),
+            white_std_error: 0.0,
+            at_bound: super::session::at_bound(probe, x, 2),
+        }
+        .pinned()
     })
 }
 
@@ -213,8 +385,8 @@ pub fn calibrate(
     let state = fit_state(model, probe_series, programme.clone(), subject, leg.clone())?;
     let full = ActiveProblem::for_model(series, programme, subject, leg, model)
         .map_err(|e| CalibrateError::Validate(e.into()))?;
-    let predicted =
-        predict(&full, model, state.fitness, state.offset_deg).ok_or(ValidateError::Failed)?;
+    let predicted = predict(&full, &state.model(model), state.fitness, state.offset_deg)
+        .ok_or(ValidateError::Failed)?;
     let measured = &full.evaluator.trial.angle_deg;
     let rest = measure(
         Protocol::Fes,
@@ -226,6 +398,7 @@ pub fn calibrate(
         probe_s,
         fitness: state.fitness,
         offset_deg: state.offset_deg,
+        fatigue_time_s: state.fatigue_time_s,
         probe_mse: state.probe_mse,
         rest,
         rest_samples: measured.len() - n,

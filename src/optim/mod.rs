@@ -43,4 +43,4 @@ pub use observer::{Continuing, GenerationStats, Observer};
 #[cfg(feature = "tool")]
 pub use problem::{Anchored, LeastSquares, MeanSquare, MultiProblem, Problem};
 #[cfg(feature = "tool")]
-pub use uncertainty::Uncertainty;
+pub use uncertainty::{Uncertainty, long_run_variance};

@@ -191,6 +191,24 @@ fn bandwidth(r: &[f64]) -> usize {
     (2 * zero).min(len.saturating_sub(1))
 }
 
+/// The long-run variance of a series `d` (Newey & West 1987): `γ_0 + 2 Σ_{l=1}^{L} (1 − l/(L+1)) γ_l`,
+/// `γ_l = Σ_t (d_t − d̄)(d_{t+l} − d̄) / m`, at [`bandwidth`]'s `L`, so that `√(σ²_LR / m)` is
+/// the standard error of the mean `d̄` of correlated samples (0 for fewer than two).
+pub fn long_run_variance(d: &[f64]) -> f64 {
+    let m = d.len();
+    if m < 2 {
+        return 0.0;
+    }
+    let mean = d.iter().sum::<f64>() / m as f64;
+    let r: Vec<f64> = d.iter().map(|v| v - mean).collect();
+    let l = bandwidth(&r);
+    let gamma = |k: usize| r.iter().zip(&r[k..]).map(|(a, b)| a * b).sum::<f64>() / m as f64;
+    let weighted: f64 = (1..=l)
+        .map(|k| (1.0 - k as f64 / (l + 1) as f64) * gamma(k))
+        .sum();
+    (gamma(0) + 2.0 * weighted).max(0.0)
+}
+
 /// `S` of the module's sandwich and each series' bandwidth. Within a series the Bartlett sum
 /// `h_t = Σ_|l|≤L (1 − |l|/K) g_{t+l}`, `K = L + 1`, is two running boxes of `K` samples
 /// (`(K − |l|)/K` is a box convolved with itself), so `S = Σ_t g_t h_tᵀ` costs `O(m n²)`.

@@ -690,3 +690,17 @@ fn standard_errors_under_independent_errors_stay_the_white_ones() {
         u.std_error(1)
     );
 }
+
+#[test]
+fn the_long_run_variance_is_the_hand_computed_one_and_an_ar1_ones() {
+    use fesknee::optim::long_run_variance;
+    // d = 1, −1, 1, −1 (mean 0): the lag-1 sum −3 ≤ 0, so L = 2; γ₀ = 1, γ₁ = −3/4, γ₂ = 2/4:
+    // 1 + 2 (2/3 · −3/4 + 1/3 · 1/2) = 1/3.
+    let v = long_run_variance(&[1.0, -1.0, 1.0, -1.0]);
+    assert!((v - 1.0 / 3.0).abs() < 1e-12, "{v}");
+    assert_eq!(long_run_variance(&[2.0]), 0.0);
+    // An AR(1) of ρ = 0.5 with unit innovations: σ²_LR = 1/(1 − ρ)² = 4 (its variance is only
+    // 4/3); the Bartlett window's estimate within 15 % on 50 000 samples.
+    let v = long_run_variance(&ar1(50_000, 0.5, 5));
+    assert!((v / 4.0 - 1.0).abs() < 0.15, "{v}");
+}

@@ -355,36 +355,28 @@ fn a_bad_session_is_refused_naming_the_field() {
     }
 }
 
-#[test]
-fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
+/// `model`'s leg under `programme`, its muscle starting at `fitness`, read noise-free at
+/// 20 Hz for `samples` intervals by a sensor reading `offset` degrees high: the trial, and the
+/// true angles.
+fn noise_free_trial(
+    model: &fesknee::model::ModelFile,
+    programme: &PulseTrain,
+    samples: usize,
+    (fitness, offset): (f64, f64),
+) -> (fesknee::formats::trial::Trial, Vec<f64>) {
     use fesknee::engine::LegModel;
-    use fesknee::formats::trial::Trial;
     use fesknee::identify::TrialSeries;
-    use fesknee::identify::calibrate::calibrate;
     use fesknee::identify::stage2::ActiveProblem;
     use fesknee::model::subject::Subject;
-    let model = fesknee::model::ModelFile {
-        fatigue: Some(FATIGUE),
-        ..crate::common::complete_model()
-    };
     let subject = Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap();
     let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
-    let programme = PulseTrain::default_training(1.0);
-    let time_s: Vec<f64> = (0..=580).map(|i| i as f64 / 20.0).collect();
+    let time_s: Vec<f64> = (0..=samples).map(|i| i as f64 / 20.0).collect();
     let placeholder = TrialSeries {
         angle_deg: vec![0.0; time_s.len()],
         time_s: time_s.clone(),
     };
-    // The known state: a muscle at 60 % of its strength, a sensor reading 2.5° high.
-    let (fitness, offset) = (0.6, 2.5);
-    let problem = ActiveProblem::for_model(
-        placeholder,
-        programme.clone(),
-        &subject,
-        leg.clone(),
-        &model,
-    )
-    .unwrap();
+    let problem =
+        ActiveProblem::for_model(placeholder, programme.clone(), &subject, leg, model).unwrap();
     let active = model
         .active
         .as_ref()
@@ -400,11 +392,30 @@ fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
                 .unwrap(),
         )
         .unwrap();
-    let trial = Trial {
+    let trial = fesknee::formats::trial::Trial {
         time_s,
         knee_angle_deg: truth.iter().map(|a| a + offset).collect(),
         ..Default::default()
     };
+    (trial, truth)
+}
+
+#[test]
+fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
+    use fesknee::engine::LegModel;
+    use fesknee::formats::trial::Trial;
+    use fesknee::identify::calibrate::calibrate;
+    use fesknee::model::subject::Subject;
+    let model = fesknee::model::ModelFile {
+        fatigue: Some(FATIGUE),
+        ..crate::common::complete_model()
+    };
+    let subject = Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let programme = PulseTrain::default_training(1.0);
+    // The known state: a muscle at 60 % of its strength, a sensor reading 2.5° high.
+    let (fitness, offset) = (0.6, 2.5);
+    let (trial, truth) = noise_free_trial(&model, &programme, 580, (fitness, offset));
     let c = calibrate(&model, &trial, Some(programme), 12.0, &subject, leg).unwrap();
     assert!((c.fitness - fitness).abs() < 0.01, "fitness {}", c.fitness);
     assert!(
@@ -441,6 +452,80 @@ fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
     assert!(
         e.contains("the first 0.60 s") && e.contains("holds no pulse"),
         "{e}"
+    );
+}
+
+#[test]
+fn calibration_fits_the_fatigue_time_too_where_the_session_left_it_and_the_probe_shows_it() {
+    use fesknee::engine::LegModel;
+    use fesknee::identify::calibrate::calibrate;
+    use fesknee::model::subject::Subject;
+    use fesknee::model::{Estimate, SessionRecord};
+    // The truth tires with T_fat = 60 s; the model's session (bursts only) left it at 400 s,
+    // unpinned.
+    let truth_model = fesknee::model::ModelFile {
+        fatigue: Some(FATIGUE),
+        ..crate::common::complete_model()
+    };
+    let unpinned = SessionRecord {
+        file: "bursts.toml".into(),
+        trials: Vec::new(),
+        estimates: vec![Estimate {
+            name: "fatigue T_fat (s)".into(),
+            value: 400.0,
+            std_error: 3000.0,
+            white_std_error: 0.0,
+            at_bound: false,
+        }],
+        correlated: Vec::new(),
+    };
+    let model = fesknee::model::ModelFile {
+        fatigue: Some(Fatigue {
+            fatigue_time_s: 400.0,
+            ..FATIGUE
+        }),
+        session: Some(unpinned),
+        ..truth_model.clone()
+    };
+    let subject = Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    // 50 s of continuous stimulation after a second of rest, the muscle at 80 %, the sensor
+    // reading 1° high.
+    let programme = PulseTrain::from_fn(51.0, |t| if t < 1.0 { 0.0 } else { 300.0 });
+    let (fitness, offset) = (0.8, 1.0);
+    let (trial, _) = noise_free_trial(&truth_model, &programme, 1020, (fitness, offset));
+    let calibrated = |model: &fesknee::model::ModelFile| {
+        calibrate(
+            model,
+            &trial,
+            Some(programme.clone()),
+            20.0,
+            &subject,
+            leg.clone(),
+        )
+        .unwrap()
+    };
+    let c = calibrated(&model);
+    let t_fat = c.fatigue_time_s.expect("the probe shows the muscle tiring");
+    assert!((t_fat - 60.0).abs() < 3.0, "T_fat {t_fat}");
+    assert!((c.fitness - fitness).abs() < 0.02, "fitness {}", c.fitness);
+    assert!(
+        (c.offset_deg - offset).abs() < 0.1,
+        "offset {}",
+        c.offset_deg
+    );
+    assert!(c.rest.mse < 0.05, "rest MSE {}", c.rest.mse);
+    // Where the session pinned it (or said nothing), the fatigue time is the model's, and
+    // the rest is missed.
+    let held = calibrated(&fesknee::model::ModelFile {
+        session: None,
+        ..model
+    });
+    assert_eq!(held.fatigue_time_s, None);
+    assert!(
+        held.rest.mse > 20.0 * c.rest.mse.max(0.01),
+        "held {} deg²",
+        held.rest.mse
     );
 }
 

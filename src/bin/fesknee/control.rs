@@ -117,10 +117,11 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
                 control::calibrate(&mut plant, &model, (&subject, &leg), probe, &mut goniometer)
                     .context("calibrating before control")?;
             eprintln!(
-                "calibrated on a {} s probe: fitness {:.3}, sensor offset {:+.2}° (probe MSE {:.3} deg²); the task runs after it",
+                "calibrated on a {} s probe: fitness {:.3}, sensor offset {:+.2}°{} (probe MSE {:.3} deg²); the task runs after it",
                 c.probe.duration(),
                 c.state.fitness,
                 c.state.offset_deg,
+                crate::fatigue_time(c.state.fatigue_time_s),
                 c.state.probe_mse
             );
             Some(c)

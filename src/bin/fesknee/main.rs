@@ -399,12 +399,13 @@ fn cmd_calibrate(
         println!("{}", serde_json::to_string_pretty(&c)?);
     } else {
         println!(
-            "{} on {}, calibrated on the first {} s (fitness {:.3}, sensor offset {:+.2}°; probe MSE {:.4} deg²): the rest (t > {} s, {} samples) MSE {:.4} deg², max error {:.3}°",
+            "{} on {}, calibrated on the first {} s (fitness {:.3}, sensor offset {:+.2}°{}; probe MSE {:.4} deg²): the rest (t > {} s, {} samples) MSE {:.4} deg², max error {:.3}°",
             model.display(),
             data.display(),
             c.probe_s,
             c.fitness,
             c.offset_deg,
+            fatigue_time(c.fatigue_time_s),
             c.probe_mse,
             c.probe_s,
             c.rest_samples,
@@ -413,6 +414,14 @@ fn cmd_calibrate(
         );
     }
     Ok(())
+}
+
+/// What a calibration says of the fatigue time: nothing, unless the probe pinned one the
+/// model's session had not.
+pub(crate) fn fatigue_time(t: Option<f64>) -> String {
+    t.map_or(String::new(), |t| {
+        format!(", fatigue time T_fat {t:.1} s (the session did not pin it, the probe did)")
+    })
 }
 
 /// An output sample rate: (0, 10 kHz], as `export` takes it.
