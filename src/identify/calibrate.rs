@@ -7,8 +7,9 @@
 //! The fatigue time `T_fat` too (project extension), when the model's session did not pin it
 //! ([`SessionRecord::unpinned_fatigue`]: a session of short bursts, or a recruitment curve
 //! alone) and the probe shows it. Without it, the fitness such a model predicts under long
-//! stimulation is not identified. Fitted beside the state on the probe's first two thirds, it
-//! must predict the last third better than the state alone, beyond chance (the
+//! stimulation is not identified. Fitted beside the state on the probe's first two thirds (on
+//! the search step: this is a test), it must predict the last third better than the state
+//! alone, beyond chance (the
 //! Diebold–Mariano test at 5 %) and by a tenth of that MSE; then, fitted on the whole probe,
 //! it is kept if the probe pins it (inside its range, a standard error ([`Uncertainty`]) at
 //! most half its value: the session's rule for a pinned parameter). A probe of continuous
@@ -30,7 +31,7 @@ use crate::model::moments::fatigue;
 use crate::model::subject::Subject;
 use crate::model::{FATIGUE_ESTIMATES, ModelFile};
 use crate::optim::{
-    Gene, GenerationStats, LeastSquares, LmConfig, Uncertainty, long_run_variance,
+    Gene, GenerationStats, LeastSquares, LmConfig, Uncertainty, long_run_variance, polish,
     polish_approximate,
 };
 
@@ -232,18 +233,21 @@ pub fn fit_state(
         Some((f, head)) => {
             let [lo, hi] = fatigue::RANGES[1].1;
             let genes = [state[0], state[1], Gene::real(lo, hi)];
-            // Each fitted on the probe's first part, then asked to predict the rest of it.
-            let without = fit(&head, model, &state, &[1.0, 0.0])?;
+            // Each fitted on the probe's first part, then asked to predict the rest of it; a
+            // test, so on the search step (4 × cheaper).
+            let search = search_stepping(model)?;
+            let (head, coarse) = (head.with_stepping(search), problem.with_stepping(search));
+            let without = fit_on(&head, model, &state, &[1.0, 0.0])?;
             let t0 = f.fatigue_time_s.clamp(lo, hi);
-            let with = fit(&head, model, &genes, &[without[0], without[1], t0])?;
+            let with = fit_on(&head, model, &genes, &[without[0], without[1], t0])?;
             let errors = |x: &[f64]| -> Option<Vec<f64>> {
                 let p = predict(
-                    &problem,
+                    &coarse,
                     &with_fatigue_time(model, x.get(2).copied()),
                     x[0],
                     x[1],
                 )?;
-                let measured = &problem.evaluator.trial.angle_deg[n..];
+                let measured = &coarse.evaluator.trial.angle_deg[n..];
                 Some(p[n..].iter().zip(measured).map(|(p, m)| p - m).collect())
             };
             let better = match (errors(&without), errors(&with)) {
@@ -281,22 +285,54 @@ pub fn fit_state(
     })
 }
 
-/// Levenberg–Marquardt on `genes` of `model` on `problem`'s trial from `start`, its Jacobians
-/// on the search step (as the fit's).
+/// The search step of `model`'s fit.
+fn search_stepping(model: &ModelFile) -> Result<crate::engine::Stepping, CalibrateError> {
+    Ok(ActiveProblem::settings_of(model)
+        .map_err(|e| CalibrateError::Validate(e.into()))?
+        .search_stepping())
+}
+
+/// A probe's Levenberg–Marquardt.
+fn config() -> LmConfig {
+    LmConfig {
+        max_iterations: 30,
+        ..Default::default()
+    }
+}
+
+/// Levenberg–Marquardt on `genes` of `model` on `problem`'s trial from `start`, every
+/// residual and Jacobian there.
+fn fit_on(
+    problem: &ActiveProblem,
+    model: &ModelFile,
+    genes: &[Gene],
+    start: &[f64],
+) -> Result<Vec<f64>, CalibrateError> {
+    let probe = Probe {
+        problem,
+        model,
+        genes,
+    };
+    let out = polish(
+        &probe,
+        &config(),
+        start,
+        (0, 0),
+        None,
+        &mut |_: &GenerationStats| {},
+    )
+    .map_err(|_| ValidateError::Failed)?;
+    Ok(out.best_x)
+}
+
+/// [`fit_on`] with the Jacobians on the search step (as the fit's).
 fn fit(
     problem: &ActiveProblem,
     model: &ModelFile,
     genes: &[Gene],
     start: &[f64],
 ) -> Result<Vec<f64>, CalibrateError> {
-    let search = ActiveProblem::settings_of(model)
-        .map_err(|e| CalibrateError::Validate(e.into()))?
-        .search_stepping();
-    let searching = problem.with_stepping(search);
-    let config = LmConfig {
-        max_iterations: 30,
-        ..Default::default()
-    };
+    let searching = problem.with_stepping(search_stepping(model)?);
     let out = polish_approximate(
         (
             &Probe {
@@ -310,7 +346,7 @@ fn fit(
                 genes,
             },
         ),
-        &config,
+        &config(),
         start,
         (0, 0),
         None,
