@@ -60,11 +60,30 @@ pub fn free_swing(
         last[last.len() / 2]
     };
     let first = t.partition_point(|&s| s < quiet);
-    // The first sample after which the smoothed angle turns back: a turning point.
-    let turn = (first.max(1)..smooth.len().saturating_sub(1)).find(|&i| {
-        let (before, after) = (smooth[i] - smooth[i - 1], smooth[i + 1] - smooth[i]);
+    // The first sample after which the smoothed angle turns back: a turning point, judged
+    // against the smoothed angle a half-width before and after (the neighbouring samples at
+    // 20 Hz; at 200 Hz, one sample's step is within the smoothed noise), then moved to the
+    // smoothed angle's extremum between those two.
+    let (last, near) = (smooth.len().saturating_sub(1), 1e-9);
+    let window = |i: usize| {
+        let back = t.partition_point(|&s| s <= t[i] - SMOOTHING_S + near);
+        let ahead = t.partition_point(|&s| s < t[i] + SMOOTHING_S - near);
+        (back.saturating_sub(1).min(i - 1), ahead.clamp(i + 1, last))
+    };
+    let turn = (first.max(1)..last).find(|&i| {
+        let (b, f) = window(i);
+        let (before, after) = (smooth[i] - smooth[b], smooth[f] - smooth[i]);
         before * after <= 0.0 && before != after && (smooth[i] - settled).abs() >= MIN_AMPLITUDE_DEG
     })?;
+    let (b, f) = window(turn);
+    let sign = if smooth[turn] >= smooth[b] { 1.0 } else { -1.0 };
+    let turn = (b..=f).fold(turn, |best, j| {
+        if sign * smooth[j] > sign * smooth[best] {
+            j
+        } else {
+            best
+        }
+    });
     let start_s = t[turn];
     if end - start_s < MIN_SWING_S || t.len() - turn < MIN_SAMPLES {
         return None;

@@ -660,6 +660,28 @@ fn a_free_swing_after_the_last_pulse_starts_at_a_turning_point() {
         swing.start_s
     );
 
+    // An IMU at 200 Hz with σ = 1° of noise: one sample's step is within the smoothed
+    // noise, so the turning point is judged a smoothing half-width either side; found
+    // within 0.05 s of the noise-free one (sample to sample, it came 0.3 s early in a
+    // session's recruitment curve, mid-swing).
+    let noisy = Goniometer {
+        rate_hz: 200.0,
+        noise_deg: 1.0,
+        seed: 3,
+    };
+    let (_, imu) = Fes {
+        programme: programme.clone(),
+    }
+    .trial(&truth, &leg, &noisy)
+    .unwrap();
+    let found = free_swing(&TrialSeries::of(&imu), &programme, &truth).unwrap();
+    assert!(
+        (found.start_s - swing.start_s).abs() < 0.05,
+        "{} vs {}",
+        found.start_s,
+        swing.start_s
+    );
+
     // Stimulated to its end, or a leg that does not swing: no free swing.
     let to_the_end = PulseTrain::default_training(1.0);
     let (_, stimulated) = Fes {
