@@ -237,9 +237,9 @@ pub fn fit_state(
             // test, so on the search step (4 × cheaper).
             let search = search_stepping(model)?;
             let (head, coarse) = (head.with_stepping(search), problem.with_stepping(search));
-            let without = fit_on(&head, model, &state, &[1.0, 0.0])?;
+            let without = fit_on(&head, None, model, &state, &[1.0, 0.0])?;
             let t0 = f.fatigue_time_s.clamp(lo, hi);
-            let with = fit_on(&head, model, &genes, &[without[0], without[1], t0])?;
+            let with = fit_on(&head, None, model, &genes, &[without[0], without[1], t0])?;
             let errors = |x: &[f64]| -> Option<Vec<f64>> {
                 let p = predict(
                     &coarse,
@@ -300,27 +300,32 @@ fn config() -> LmConfig {
     }
 }
 
-/// Levenberg–Marquardt on `genes` of `model` on `problem`'s trial from `start`, every
-/// residual and Jacobian there.
+/// Levenberg–Marquardt on `genes` of `model` on `problem`'s trial from `start`, its
+/// Jacobians on `jacobians` (the same trial on a coarser step) if given, else on `problem`.
 fn fit_on(
     problem: &ActiveProblem,
+    jacobians: Option<&ActiveProblem>,
     model: &ModelFile,
     genes: &[Gene],
     start: &[f64],
 ) -> Result<Vec<f64>, CalibrateError> {
-    let probe = Probe {
+    let probe = |problem| Probe {
         problem,
         model,
         genes,
     };
-    let out = polish(
-        &probe,
-        &config(),
-        start,
-        (0, 0),
-        None,
-        &mut |_: &GenerationStats| {},
-    )
+    let observer = &mut |_: &GenerationStats| {};
+    let out = match jacobians {
+        Some(coarse) => polish_approximate(
+            (&probe(problem), &probe(coarse)),
+            &config(),
+            start,
+            (0, 0),
+            None,
+            observer,
+        ),
+        None => polish(&probe(problem), &config(), start, (0, 0), None, observer),
+    }
     .map_err(|_| ValidateError::Failed)?;
     Ok(out.best_x)
 }
@@ -333,27 +338,15 @@ fn fit(
     start: &[f64],
 ) -> Result<Vec<f64>, CalibrateError> {
     let searching = problem.with_stepping(search_stepping(model)?);
-    let out = polish_approximate(
-        (
-            &Probe {
-                problem,
-                model,
-                genes,
-            },
-            &Probe {
-                problem: &searching,
-                model,
-                genes,
-            },
-        ),
-        &config(),
-        start,
-        (0, 0),
-        None,
-        &mut |_: &GenerationStats| {},
-    )
-    .map_err(|_| ValidateError::Failed)?;
-    Ok(out.best_x)
+    fit_on(problem, Some(&searching), model, genes, start)
+}
+
+/// What a calibration says of the fatigue time, for a line of text: nothing, unless the probe
+/// pinned one the model's session had not.
+pub fn fatigue_time_note(fatigue_time_s: Option<f64>) -> String {
+    fatigue_time_s.map_or(String::new(), |t| {
+        format!(", fatigue time T_fat {t:.1} s (the session did not pin it, the probe did)")
+    })
 }
 
 /// Whether the errors `b` of one prediction are smaller than the errors `a` of another beyond

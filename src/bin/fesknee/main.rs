@@ -405,7 +405,7 @@ fn cmd_calibrate(
             c.probe_s,
             c.fitness,
             c.offset_deg,
-            fatigue_time(c.fatigue_time_s),
+            fesknee::identify::calibrate::fatigue_time_note(c.fatigue_time_s),
             c.probe_mse,
             c.probe_s,
             c.rest_samples,
@@ -414,14 +414,6 @@ fn cmd_calibrate(
         );
     }
     Ok(())
-}
-
-/// What a calibration says of the fatigue time: nothing, unless the probe pinned one the
-/// model's session had not.
-pub(crate) fn fatigue_time(t: Option<f64>) -> String {
-    t.map_or(String::new(), |t| {
-        format!(", fatigue time T_fat {t:.1} s (the session did not pin it, the probe did)")
-    })
 }
 
 /// An output sample rate: (0, 10 kHz], as `export` takes it.
