@@ -103,7 +103,7 @@ struct Probe<'a> {
 
 /// Whether a calibration of `model` may fit its fatigue time: the model tires, and its
 /// session left `T_fat` unpinned.
-pub fn may_fit_fatigue_time(model: &ModelFile) -> bool {
+fn may_fit_fatigue_time(model: &ModelFile) -> bool {
     model.fatigue.is_some()
         && model
             .session
