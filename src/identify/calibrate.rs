@@ -4,17 +4,18 @@
 //! offset are fitted, on the trial's first `S` seconds; the model then predicts the rest, and
 //! only the samples after `S` are scored.
 //!
-//! The fatigue time `T_fat` too (project extension), when the model's session did not pin it
-//! ([`SessionRecord::unpinned_fatigue`]: a session of short bursts, or a recruitment curve
-//! alone) and the probe shows it. Without it, the fitness such a model predicts under long
-//! stimulation is not identified. Fitted beside the state on the probe's first two thirds (on
-//! the search step: this is a test), it must predict the last third better than the state
-//! alone, beyond chance (the
-//! Diebold–Mariano test at 5 %) and by a tenth of that MSE; then, fitted on the whole probe,
-//! it is kept if the probe pins it (inside its range, a standard error ([`Uncertainty`]) at
-//! most half its value: the session's rule for a pinned parameter). A probe of continuous
-//! stimulation shows how fast the muscle tires; one of a few short bursts seldom does, and its
-//! state is fitted alone (from the first part's).
+//! The fatigue's `f_min` and `T_fat` too (project extension), those the model's session did
+//! not pin ([`SessionRecord::unpinned_fatigue`]: a session of short bursts, or a recruitment
+//! curve alone), when the probe shows them. Without them, the fitness such a model predicts
+//! under long stimulation is not identified. Fitted beside the state on the probe's first two
+//! thirds (on the search step: this is a test), they must predict the last third better than
+//! the state alone, beyond chance (the Diebold–Mariano test at 5 %) and by a tenth of that
+//! MSE; then they are fitted on the whole probe and kept. A probe of continuous stimulation
+//! shows how fast the muscle tires; one of a few short bursts seldom does, and its state is
+//! fitted alone (from the first part's). The two are not asked to be pinned one by one: a
+//! probe of seconds sees the start of the decline, whose rate `(f_min − f) a/T_fat` they
+//! trade, and it is that decline, tested on the held-out third, that the rest is predicted
+//! with.
 //!
 //! [`SessionRecord::unpinned_fatigue`]: crate::model::SessionRecord::unpinned_fatigue
 
@@ -31,8 +32,7 @@ use crate::model::moments::fatigue;
 use crate::model::subject::Subject;
 use crate::model::{FATIGUE_ESTIMATES, ModelFile};
 use crate::optim::{
-    Gene, GenerationStats, LeastSquares, LmConfig, Uncertainty, long_run_variance, polish,
-    polish_approximate,
+    Gene, GenerationStats, LeastSquares, LmConfig, long_run_variance, polish, polish_approximate,
 };
 
 /// The fitness (strength scale) a calibration searches.
@@ -41,11 +41,11 @@ pub const FITNESS_RANGE: [f64; 2] = [0.05, 1.5];
 pub const OFFSET_RANGE_DEG: [f64; 2] = [-15.0, 15.0];
 /// Samples the probe needs at least.
 const MIN_PROBE_SAMPLES: usize = 10;
-/// The fraction of the probe a fitted fatigue time is first fitted on; the rest tests it.
+/// The fraction of the probe fatigue parameters are first fitted on; the rest tests them.
 const HELD_OUT: f64 = 2.0 / 3.0;
 /// The one-sided 5 % point of the standard normal.
 const DM_CRITICAL: f64 = 1.645;
-/// How much better (a fraction of its MSE) a fitted fatigue time must predict the probe's
+/// How much better (a fraction of its MSE) fitted fatigue parameters must predict the probe's
 /// held-out third than the state alone: the rest of a trial lasts minutes, where the two
 /// part far more than over those seconds, so a gain the user would not notice there is not
 /// evidence enough.
@@ -60,8 +60,11 @@ pub struct Calibration {
     pub fitness: f64,
     /// The sensor's offset (deg): measured = true + offset.
     pub offset_deg: f64,
-    /// The fatigue time `T_fat` (s) the probe pinned, when the session did not (the module's
-    /// doc); the rest is predicted with it.
+    /// The fatigue's least fitness `f_min` fitted on the probe, where the session did not pin
+    /// it (the module's doc); the rest is predicted with it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_fitness: Option<f64>,
+    /// The fatigue time `T_fat` (s) fitted on the probe, where the session did not pin it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fatigue_time_s: Option<f64>,
     /// MSE (deg²) on the probe.
@@ -94,28 +97,41 @@ pub enum CalibrateError {
     Validate(#[from] ValidateError),
 }
 
-/// The probe's problem: genes fitness and offset, then `T_fat` when it is fitted.
+/// The probe's problem: genes fitness and offset, then the fatigue parameters it fits
+/// (`fatigue`, indices into [`fatigue::RANGES`]).
 struct Probe<'a> {
     problem: &'a ActiveProblem,
     model: &'a ModelFile,
     genes: &'a [Gene],
+    fatigue: &'a [usize],
 }
 
-/// Whether a calibration of `model` may fit its fatigue time: the model tires, and its
-/// session left `T_fat` unpinned.
-fn may_fit_fatigue_time(model: &ModelFile) -> bool {
-    model.fatigue.is_some()
-        && model
-            .session
-            .as_ref()
-            .is_some_and(|s| s.unpinned_fatigue().contains(&FATIGUE_ESTIMATES[1]))
+/// The fatigue parameters a calibration of `model` may fit (indices into
+/// [`fatigue::RANGES`]): of `f_min` and `T_fat`, those its session left unpinned, when the
+/// model tires. `T_rec` is not among them: a probe under stimulation shows the muscle tiring,
+/// hardly recovering.
+fn refittable(model: &ModelFile) -> Vec<usize> {
+    match (&model.fatigue, &model.session) {
+        (Some(_), Some(s)) => {
+            let unpinned = s.unpinned_fatigue();
+            (0..2)
+                .filter(|&i| unpinned.contains(&FATIGUE_ESTIMATES[i]))
+                .collect()
+        }
+        _ => Vec::new(),
+    }
 }
 
-/// `model` with the fatigue time `fatigue_time_s` (unchanged without one).
-fn with_fatigue_time(model: &ModelFile, fatigue_time_s: Option<f64>) -> ModelFile {
+/// `model` with its fatigue parameters `fatigue` (indices into [`fatigue::RANGES`]) set to
+/// `values`.
+fn with_fatigue(model: &ModelFile, fatigue: &[usize], values: &[f64]) -> ModelFile {
     let mut model = model.clone();
-    if let (Some(f), Some(t)) = (model.fatigue.as_mut(), fatigue_time_s) {
-        f.fatigue_time_s = t;
+    if let Some(f) = model.fatigue.as_mut() {
+        let mut p = f.to_array();
+        for (&i, &v) in fatigue.iter().zip(values) {
+            p[i] = v;
+        }
+        *f = fatigue::Fatigue::from_array(p);
     }
     model
 }
@@ -141,14 +157,11 @@ impl LeastSquares for Probe<'_> {
         let measured = &self.problem.evaluator.trial.angle_deg;
         xs.par_iter()
             .map(|x| {
-                let p = match x.get(2) {
-                    Some(&t) => predict(
-                        self.problem,
-                        &with_fatigue_time(self.model, Some(t)),
-                        x[0],
-                        x[1],
-                    ),
-                    None => predict(self.problem, self.model, x[0], x[1]),
+                let p = if self.fatigue.is_empty() {
+                    predict(self.problem, self.model, x[0], x[1])
+                } else {
+                    let model = with_fatigue(self.model, self.fatigue, &x[2..]);
+                    predict(self.problem, &model, x[0], x[1])
                 }?;
                 Some(p.iter().zip(measured).map(|(p, m)| p - m).collect())
             })
@@ -163,7 +176,12 @@ pub struct MuscleState {
     pub fitness: f64,
     /// The sensor's offset (deg): measured = true + offset.
     pub offset_deg: f64,
-    /// The fatigue time `T_fat` (s) the probe pinned, when the model's session did not.
+    /// The fatigue's least fitness `f_min` fitted on the probe, where the model's session did
+    /// not pin it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_fitness: Option<f64>,
+    /// The fatigue time `T_fat` (s) fitted on the probe, where the model's session did not pin
+    /// it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fatigue_time_s: Option<f64>,
     /// MSE (deg²) on the probe.
@@ -171,16 +189,21 @@ pub struct MuscleState {
 }
 
 impl MuscleState {
-    /// `model` as the probe found it: with the fatigue time it pinned, if any (the fitness is
+    /// `model` as the probe found it: with the fatigue parameters fitted on it, if any (the fitness is
     /// a state: it is where a prediction starts).
     pub fn model(&self, model: &ModelFile) -> ModelFile {
-        with_fatigue_time(model, self.fatigue_time_s)
+        let mut model = model.clone();
+        if let Some(f) = model.fatigue.as_mut() {
+            f.min_fitness = self.min_fitness.unwrap_or(f.min_fitness);
+            f.fatigue_time_s = self.fatigue_time_s.unwrap_or(f.fatigue_time_s);
+        }
+        model
     }
 }
 
 /// Fits the muscle's fitness and the sensor's offset of `model` to the whole of `probe`, a
 /// stimulated trial under `programme` (a probe of its own, or a trial's first seconds), and
-/// its fatigue time where the module's doc says.
+/// the fatigue parameters the module's doc says.
 pub fn fit_state(
     model: &ModelFile,
     probe: TrialSeries,
@@ -221,66 +244,54 @@ pub fn fit_state(
         Gene::real(FITNESS_RANGE[0], FITNESS_RANGE[1]),
         Gene::real(OFFSET_RANGE_DEG[0], OFFSET_RANGE_DEG[1]),
     ];
-    // The probe's first part, when a fatigue time may be tested on the rest (a part without a
+    // The probe's first part, when fatigue parameters may be tested on the rest (a part without a
     // pulse cannot say how the muscle tires).
     let tested = n >= MIN_PROBE_SAMPLES && all - n >= MIN_PROBE_SAMPLES;
-    let head = match model.fatigue {
-        Some(f) if tested && may_fit_fatigue_time(model) => on(head).ok().map(|h| (f, h)),
+    let fitted = refittable(model);
+    let head = match &model.fatigue {
+        Some(f) if tested && !fitted.is_empty() => on(head).ok().map(|h| (f.to_array(), h)),
         _ => None,
     };
-    let x = match head {
-        None => fit(&problem, model, &state, &[1.0, 0.0])?,
-        Some((f, head)) => {
-            let [lo, hi] = fatigue::RANGES[1].1;
-            let genes = [state[0], state[1], Gene::real(lo, hi)];
+    let (x, fitted) = match head {
+        None => (fit(&problem, model, &state, &[], &[1.0, 0.0])?, Vec::new()),
+        Some((current, head)) => {
+            let ranges: Vec<[f64; 2]> = fitted.iter().map(|&i| fatigue::RANGES[i].1).collect();
+            let genes: Vec<Gene> = (state.iter().copied())
+                .chain(ranges.iter().map(|&[lo, hi]| Gene::real(lo, hi)))
+                .collect();
             // Each fitted on the probe's first part, then asked to predict the rest of it; a
             // test, so on the search step (4 × cheaper).
             let search = search_stepping(model)?;
             let (head, coarse) = (head.with_stepping(search), problem.with_stepping(search));
-            let without = fit_on(&head, None, model, &state, &[1.0, 0.0])?;
-            let t0 = f.fatigue_time_s.clamp(lo, hi);
-            let with = fit_on(&head, None, model, &genes, &[without[0], without[1], t0])?;
-            let errors = |x: &[f64]| -> Option<Vec<f64>> {
-                let p = predict(
-                    &coarse,
-                    &with_fatigue_time(model, x.get(2).copied()),
-                    x[0],
-                    x[1],
-                )?;
+            let without = fit_on(&head, None, model, &state, &[], &[1.0, 0.0])?;
+            let start: Vec<f64> = (without.iter().copied())
+                .chain((fitted.iter().zip(&ranges)).map(|(&i, &[lo, hi])| current[i].clamp(lo, hi)))
+                .collect();
+            let with = fit_on(&head, None, model, &genes, &fitted, &start)?;
+            let errors = |x: &[f64], fatigue: &[usize]| -> Option<Vec<f64>> {
+                let p = predict(&coarse, &with_fatigue(model, fatigue, &x[2..]), x[0], x[1])?;
                 let measured = &coarse.evaluator.trial.angle_deg[n..];
                 Some(p[n..].iter().zip(measured).map(|(p, m)| p - m).collect())
             };
-            let better = match (errors(&without), errors(&with)) {
+            let better = match (errors(&without, &[]), errors(&with, &fitted)) {
                 (Some(a), Some(b)) => predicts_better(&a, &b),
                 _ => false,
             };
-            let kept = if better {
-                Some(fit(&problem, model, &genes, &with)?)
+            if better {
+                (fit(&problem, model, &genes, &fitted, &with)?, fitted)
             } else {
-                None
-            };
-            let whole = Probe {
-                problem: &problem,
-                model,
-                genes: &genes,
-            };
-            match kept.filter(|x| pins_fatigue_time(&whole, x)) {
-                Some(x) => x,
-                None => fit(&problem, model, &state, &without)?,
+                (fit(&problem, model, &state, &[], &without)?, Vec::new())
             }
         }
     };
-    let predicted = predict(
-        &problem,
-        &with_fatigue_time(model, x.get(2).copied()),
-        x[0],
-        x[1],
-    )
-    .ok_or(ValidateError::Failed)?;
+    let calibrated = with_fatigue(model, &fitted, &x[2..]);
+    let predicted = predict(&problem, &calibrated, x[0], x[1]).ok_or(ValidateError::Failed)?;
+    let refitted = |i| fitted.iter().position(|&f| f == i).map(|g| x[2 + g]);
     Ok(MuscleState {
         fitness: x[0],
         offset_deg: x[1],
-        fatigue_time_s: x.get(2).copied(),
+        min_fitness: refitted(0),
+        fatigue_time_s: refitted(1),
         probe_mse: mse(&problem.evaluator.trial.angle_deg, &predicted),
     })
 }
@@ -307,12 +318,14 @@ fn fit_on(
     jacobians: Option<&ActiveProblem>,
     model: &ModelFile,
     genes: &[Gene],
+    fatigue: &[usize],
     start: &[f64],
 ) -> Result<Vec<f64>, CalibrateError> {
     let probe = |problem| Probe {
         problem,
         model,
         genes,
+        fatigue,
     };
     let observer = &mut |_: &GenerationStats| {};
     let out = match jacobians {
@@ -335,18 +348,31 @@ fn fit(
     problem: &ActiveProblem,
     model: &ModelFile,
     genes: &[Gene],
+    fatigue: &[usize],
     start: &[f64],
 ) -> Result<Vec<f64>, CalibrateError> {
     let searching = problem.with_stepping(search_stepping(model)?);
-    fit_on(problem, Some(&searching), model, genes, start)
+    fit_on(problem, Some(&searching), model, genes, fatigue, start)
 }
 
-/// What a calibration says of the fatigue time, for a line of text: nothing, unless the probe
-/// pinned one the model's session had not.
-pub fn fatigue_time_note(fatigue_time_s: Option<f64>) -> String {
-    fatigue_time_s.map_or(String::new(), |t| {
-        format!(", fatigue time T_fat {t:.1} s (the session did not pin it, the probe did)")
-    })
+/// What a calibration says of the fatigue, for a line of text: nothing, unless parameters
+/// the model's session had not pinned were fitted on the probe.
+pub fn fatigue_note(min_fitness: Option<f64>, fatigue_time_s: Option<f64>) -> String {
+    let parts: Vec<String> = [
+        min_fitness.map(|f| format!("least fitness f_min {f:.3}")),
+        fatigue_time_s.map(|t| format!("fatigue time T_fat {t:.1} s")),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    if parts.is_empty() {
+        String::new()
+    } else {
+        format!(
+            ", {} (the session had not pinned them; fitted on the probe)",
+            parts.join(", ")
+        )
+    }
 }
 
 /// Whether the errors `b` of one prediction are smaller than the errors `a` of another beyond
@@ -360,22 +386,6 @@ fn predicts_better(a: &[f64], b: &[f64]) -> bool {
     let se = (long_run_variance(&d) / m).sqrt();
     let loss = a.iter().map(|a| a * a).sum::<f64>() / m;
     mean > DM_CRITICAL * se && mean >= MARGIN * loss
-}
-
-/// Whether the probe pins `T_fat` (gene 2) at `x`: inside its range, its standard error at
-/// most half its value ([`crate::model::Estimate::pinned`], the session's rule).
-fn pins_fatigue_time(probe: &Probe<'_>, x: &[f64]) -> bool {
-    const STEP: f64 = 1e-3;
-    Uncertainty::at(probe, x, STEP).is_some_and(|u| {
-        crate::model::Estimate {
-            name: FATIGUE_ESTIMATES[1].into(),
-            value: x[2],
-            std_error: u.std_error(2),
-            white_std_error: 0.0,
-            at_bound: super::session::at_bound(probe, x, 2),
-        }
-        .pinned()
-    })
 }
 
 /// Calibrates `model` on the first `probe_s` seconds of the FES `trial` under `programme`
@@ -427,6 +437,7 @@ pub fn calibrate(
         probe_s,
         fitness: state.fitness,
         offset_deg: state.offset_deg,
+        min_fitness: state.min_fitness,
         fatigue_time_s: state.fatigue_time_s,
         probe_mse: state.probe_mse,
         rest,

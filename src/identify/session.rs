@@ -448,7 +448,7 @@ fn nominal_model(subject: &Subject) -> ModelFile {
 }
 
 /// Whether gene `g` of `x` sits on a bound of its range.
-pub(super) fn at_bound(problem: &dyn crate::optim::LeastSquares, x: &[f64], g: usize) -> bool {
+fn at_bound(problem: &dyn crate::optim::LeastSquares, x: &[f64], g: usize) -> bool {
     let gene = problem.genes()[g];
     let slack = 1e-6 * (gene.hi() - gene.lo());
     x[g] <= gene.lo() + slack || x[g] >= gene.hi() - slack

@@ -104,8 +104,9 @@ impl Model {
 
     /// Predicts `trial` and scores it (`fesknee validate`): `{"protocol", "mse",
     /// "max_error_deg", "start_deg"}`; with `calibrate` seconds, the muscle's fitness and the
-    /// sensor offset (and `fatigue_time_s`, where the session did not pin it and the probe
-    /// does) are fitted on the trial's start and the rest is scored (`validate --calibrate`).
+    /// sensor offset (and `min_fitness`, `fatigue_time_s`, where the session did not pin them
+    /// and the probe shows them) are fitted on the trial's start and the rest is scored
+    /// (`validate --calibrate`).
     #[pyo3(signature = (trial, *, stimulation=None, calibrate=None, subject=None, urdf=None))]
     fn validate<'py>(
         &self,

@@ -456,7 +456,7 @@ fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
 }
 
 #[test]
-fn calibration_fits_the_fatigue_time_too_where_the_session_left_it_and_the_probe_shows_it() {
+fn calibration_fits_the_fatigue_too_where_the_session_left_it_unpinned_and_the_probe_shows_it() {
     use fesknee::engine::LegModel;
     use fesknee::identify::calibrate::calibrate;
     use fesknee::model::subject::Subject;
@@ -519,13 +519,63 @@ fn calibration_fits_the_fatigue_time_too_where_the_session_left_it_and_the_probe
     // the rest is missed.
     let held = calibrated(&fesknee::model::ModelFile {
         session: None,
-        ..model
+        ..model.clone()
     });
     assert_eq!(held.fatigue_time_s, None);
     assert!(
         held.rest.mse > 20.0 * c.rest.mse.max(0.01),
         "held {} deg²",
         held.rest.mse
+    );
+    // A session that left f_min unpinned too, at 0.9 (a recruitment curve alone): both are
+    // fitted, and the fitness they predict under the trial's constant activation, by the
+    // closed form of the ODE, is the truth's through the rest of it.
+    let both = fesknee::model::ModelFile {
+        fatigue: Some(Fatigue {
+            min_fitness: 0.9,
+            fatigue_time_s: 400.0,
+            ..FATIGUE
+        }),
+        session: model.session.clone().map(|mut s| {
+            s.estimates.push(Estimate {
+                name: "fatigue f_min".into(),
+                value: 0.9,
+                std_error: 2.0,
+                white_std_error: 0.0,
+                at_bound: false,
+            });
+            s
+        }),
+        ..model.clone()
+    };
+    let c = calibrated(&both);
+    let fitted = Fatigue {
+        min_fitness: c.min_fitness.expect("f_min unpinned"),
+        fatigue_time_s: c.fatigue_time_s.expect("T_fat unpinned"),
+        ..FATIGUE
+    };
+    assert!((fitted.min_fitness - 0.3).abs() < 0.02, "{fitted:?}");
+    assert!((fitted.fatigue_time_s - 60.0).abs() < 3.0, "{fitted:?}");
+    let a = both.activation.as_ref().unwrap().recruitment(300.0);
+    for t in [20.0, 35.0, 50.0] {
+        let (f, want) = (
+            closed_form(&fitted, c.fitness, a, t),
+            closed_form(&FATIGUE, fitness, a, t),
+        );
+        assert!((f - want).abs() < 0.01, "fitness at {t} s: {f} vs {want}");
+    }
+    assert!(c.rest.mse < 0.05, "rest MSE {}", c.rest.mse);
+    // With f_min held at 0.9 the muscle cannot tire as far: T_fat alone does not predict the
+    // probe's last third better, and the state is fitted alone.
+    let t_only = calibrated(&fesknee::model::ModelFile {
+        fatigue: both.fatigue,
+        ..model
+    });
+    assert_eq!((t_only.min_fitness, t_only.fatigue_time_s), (None, None));
+    assert!(
+        t_only.rest.mse > 20.0 * c.rest.mse.max(0.01),
+        "f_min held {} deg²",
+        t_only.rest.mse
     );
 }
 

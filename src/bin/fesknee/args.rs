@@ -97,7 +97,9 @@ pub enum Command {
         #[arg(long)]
         stimulation: Option<PathBuf>,
         /// Calibrate on the trial's first S seconds (FES trials): fit only the muscle's
-        /// fitness and the sensor's offset there, then predict and score the rest (t > S).
+        /// fitness and the sensor's offset there (and the fatigue's f_min and T_fat where the
+        /// model's session did not pin them and the probe shows them), then predict and score
+        /// the rest (t > S).
         #[arg(long, value_name = "S")]
         calibrate: Option<f64>,
         #[command(flatten)]

@@ -121,7 +121,10 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
                 c.probe.duration(),
                 c.state.fitness,
                 c.state.offset_deg,
-                fesknee::identify::calibrate::fatigue_time_note(c.state.fatigue_time_s),
+                fesknee::identify::calibrate::fatigue_note(
+                    c.state.min_fitness,
+                    c.state.fatigue_time_s
+                ),
                 c.state.probe_mse
             );
             Some(c)

@@ -405,7 +405,7 @@ fn cmd_calibrate(
             c.probe_s,
             c.fitness,
             c.offset_deg,
-            fesknee::identify::calibrate::fatigue_time_note(c.fatigue_time_s),
+            fesknee::identify::calibrate::fatigue_note(c.min_fitness, c.fatigue_time_s),
             c.probe_mse,
             c.probe_s,
             c.rest_samples,
