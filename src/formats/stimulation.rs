@@ -41,6 +41,13 @@ pub struct PulseTrain {
     pub pulsewidths_us: Vec<f64>,
 }
 
+/// A programme file's checked rows, and the line of the last.
+struct Rows {
+    times: Vec<f64>,
+    values: Vec<f64>,
+    last_line: usize,
+}
+
 /// What the stimulator can deliver for a requested pulsewidth: whole µs, below 20 → 0, ≤ 500.
 pub fn deliverable(pw_us: f64) -> f64 {
     let pw = pw_us.round().clamp(0.0, MAX_PULSEWIDTH_US);
@@ -128,8 +135,7 @@ impl PulseTrain {
     /// file it was logged with, whose first sample `t0` (s) is the trial's zero, so pulse `k`
     /// is the file's pulsewidth at `t0 + k / 25 Hz`.
     pub fn load_csv_from(path: &Path, t0: f64) -> Result<Self, StimulationError> {
-        let (times, values) = Self::read(path)?;
-        Ok(Self::hold_from(&times, &values, t0))
+        Self::held(path, Self::read(path)?, t0)
     }
 
     /// The programme file at `path`, when one is given, on `trial`'s clock.
@@ -144,12 +150,13 @@ impl PulseTrain {
     /// A stimulator log with no trial beside it (a session's history entry): its first row is
     /// its zero, whatever clock it was logged on.
     pub fn load_log(path: &Path) -> Result<Self, StimulationError> {
-        let (times, values) = Self::read(path)?;
-        Ok(Self::hold_from(&times, &values, times[0]))
+        let rows = Self::read(path)?;
+        let t0 = rows.times[0];
+        Self::held(path, rows, t0)
     }
 
     /// The checked rows of the programme CSV at `path`.
-    fn read(path: &Path) -> Result<(Vec<f64>, Vec<f64>), StimulationError> {
+    fn read(path: &Path) -> Result<Rows, StimulationError> {
         let text = std::fs::read_to_string(path).map_err(|source| StimulationError::Io {
             path: path.to_path_buf(),
             source,
@@ -158,12 +165,28 @@ impl PulseTrain {
     }
 
     pub fn parse_csv(text: &str, path: &Path) -> Result<Self, StimulationError> {
-        let (times, values) = Self::rows(text, path)?;
-        Ok(Self::hold(&times, &values))
+        Self::held(path, Self::rows(text, path)?, 0.0)
     }
 
-    /// The checked `(time_s, pulsewidth_us)` rows of a programme CSV.
-    fn rows(text: &str, path: &Path) -> Result<(Vec<f64>, Vec<f64>), StimulationError> {
+    /// [`PulseTrain::hold_from`] on a file's `rows`, its pulses from `t0` on its clock to its
+    /// last row, at most [`MAX_DURATION_S`] after `t0`.
+    fn held(path: &Path, rows: Rows, t0: f64) -> Result<Self, StimulationError> {
+        let last = rows.times[rows.times.len() - 1];
+        if last - t0 > MAX_DURATION_S {
+            return Err(StimulationError::Invalid {
+                path: path.to_path_buf(),
+                line: rows.last_line,
+                reason: format!(
+                    "time_s: {last} is more than {MAX_DURATION_S} s after {t0} s, where the pulses start (the trial's first sample on the same clock, or 0 for a programme of its own)"
+                ),
+            });
+        }
+        Ok(Self::hold_from(&rows.times, &rows.values, t0))
+    }
+
+    /// The checked `(time_s, pulsewidth_us)` rows of a programme CSV: times increasing and
+    /// within [`MAX_DURATION_S`] of the first, on any clock.
+    fn rows(text: &str, path: &Path) -> Result<Rows, StimulationError> {
         let invalid = |(line, reason): LineError| StimulationError::Invalid {
             path: path.to_path_buf(),
             line,
@@ -172,17 +195,22 @@ impl PulseTrain {
         let table = CsvTable::parse(text).map_err(invalid)?;
         let tc = table.required("time_s").map_err(invalid)?;
         let pc = table.required("pulsewidth_us").map_err(invalid)?;
-        let (mut times, mut values) = (Vec::new(), Vec::new());
+        let (mut times, mut values, mut last_line) = (Vec::new(), Vec::new(), 0);
         for row in &table.rows {
             let time = row.number(tc, "time_s").map_err(invalid)?;
             let pw = row.number(pc, "pulsewidth_us").map_err(invalid)?;
             if times.last().is_some_and(|&prev| time <= prev) {
                 return Err(invalid((row.line, "time_s does not increase".into())));
             }
-            if !(0.0..=MAX_DURATION_S).contains(&time) {
+            if let Some(&first) = times.first()
+                && time - first > MAX_DURATION_S
+            {
                 return Err(invalid((
                     row.line,
-                    format!("time_s: {} is outside 0–{MAX_DURATION_S} s", row.text(tc)),
+                    format!(
+                        "time_s: {} is more than {MAX_DURATION_S} s after the first row ({first})",
+                        row.text(tc)
+                    ),
                 )));
             }
             if !(0.0..=MAX_PULSEWIDTH_US).contains(&pw) {
@@ -193,11 +221,16 @@ impl PulseTrain {
             }
             times.push(time);
             values.push(pw);
+            last_line = row.line;
         }
         if times.is_empty() {
             return Err(invalid((table.last_line, "no data rows".into())));
         }
-        Ok((times, values))
+        Ok(Rows {
+            times,
+            values,
+            last_line,
+        })
     }
 
     /// The programme of samples `values` at increasing `times` (s), each held until the next

@@ -129,6 +129,10 @@ def test_a_passive_model_swings_from_its_release(trials, tmp_path):
         model.simulate()
     with pytest.raises(ValueError, match=r"programme pulsewidth\[1\]: 900 is outside 0–500 µs"):
         model.simulate(([0.0, 1.0], [0.0, 900.0]))
+    # Logged on the Unix clock with no trial beside it: 56 years of pulses from 0 s, refused
+    # (it once asked for them, and the allocation aborted the interpreter).
+    with pytest.raises(ValueError, match="programme time: .* is more than 3600 s after 0 s"):
+        model.simulate(([1.77e9, 1.77e9 + 1.0], [0.0, 300.0]))
     with pytest.raises(ValueError, match="programme: a programme CSV's path or a"):
         model.simulate(5)
     with pytest.raises(OSError, match="nofile.csv: cannot read"):

@@ -280,6 +280,33 @@ fn a_programme_file_is_read_on_its_trial_files_clock() {
             assert!(e.contains(w), "`{w}` not in: {e}");
         }
     }
+    // A goniometer and stimulator logging on the Unix clock (seconds since 1970): the same
+    // programme, relative to the trial's first sample.
+    let epoch = 1_766_000_000.0;
+    let mut unix = String::from("time_s,knee_angle_deg\n");
+    for i in 0..=40 {
+        unix.push_str(&format!("{},5\n", epoch + i as f64 / 20.0));
+    }
+    std::fs::write(dir.join("unix.csv"), unix).unwrap();
+    std::fs::write(
+        dir.join("unix-prog.csv"),
+        format!(
+            "time_s,pulsewidth_us\n{epoch},0\n{},300\n{},0\n",
+            epoch + 1.0,
+            epoch + 9.0
+        ),
+    )
+    .unwrap();
+    let s = load(&dir, &fes("unix.csv", "unix-prog.csv")).unwrap();
+    assert_eq!(s.trials[0].programme, same.trials[0].programme);
+    // Beside a trial from 0 s, that log would be 56 years of pulses: refused, naming the
+    // file, its line and the field.
+    let e = load(&dir, &fes("f.csv", "unix-prog.csv"))
+        .unwrap_err()
+        .to_string();
+    for w in ["unix-prog.csv:4", "time_s", "more than 3600 s after 0 s"] {
+        assert!(e.contains(w), "`{w}` not in: {e}");
+    }
 }
 
 #[test]

@@ -56,7 +56,7 @@ fn programme_from_csv_holds_each_value_until_the_next_row() {
         .unwrap_err();
     assert!(
         bad.to_string()
-            .starts_with("pw.csv:3: time_s: 1e308 is outside 0–3600 s"),
+            .starts_with("pw.csv:3: time_s: 1e308 is more than 3600 s after the first row (0)"),
         "{bad}"
     );
     let bad = PulseTrain::parse_csv("time_s,angle\n0,0\n", Path::new("pw.csv")).unwrap_err();
