@@ -56,19 +56,9 @@ const MARGIN: f64 = 0.1;
 pub struct Calibration {
     /// The probe's length (s): samples up to it were fitted, the later ones scored.
     pub probe_s: f64,
-    /// The muscle's fitness at the trial's start.
-    pub fitness: f64,
-    /// The sensor's offset (deg): measured = true + offset.
-    pub offset_deg: f64,
-    /// The fatigue's least fitness `f_min` fitted on the probe, where the session did not pin
-    /// it (the module's doc); the rest is predicted with it.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub min_fitness: Option<f64>,
-    /// The fatigue time `T_fat` (s) fitted on the probe, where the session did not pin it.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub fatigue_time_s: Option<f64>,
-    /// MSE (deg²) on the probe.
-    pub probe_mse: f64,
+    /// The muscle's state and the sensor's offset found on the probe.
+    #[serde(flatten)]
+    pub state: MuscleState,
     /// The rest of the trial (t > probe_s) only.
     pub rest: Validation,
     pub rest_samples: usize,
@@ -189,6 +179,38 @@ pub struct MuscleState {
 }
 
 impl MuscleState {
+    /// What ended on a bound of its range, as a warning: the probe did not show it (a probe
+    /// whose pulses barely pass the recruitment threshold does not show the fitness, say), and
+    /// the rest is predicted with the bound. `None` when nothing did.
+    pub fn bound_warning(&self) -> Option<String> {
+        let [f, t] = [0, 1].map(|i| fatigue::RANGES[i].1);
+        let fitted = [
+            ("fitness", Some(self.fitness), FITNESS_RANGE),
+            (
+                "sensor offset (deg)",
+                Some(self.offset_deg),
+                OFFSET_RANGE_DEG,
+            ),
+            ("fatigue f_min", self.min_fitness, f),
+            ("fatigue T_fat (s)", self.fatigue_time_s, t),
+        ];
+        let at: Vec<String> = fitted
+            .into_iter()
+            .filter_map(|(name, v, [lo, hi])| {
+                let v = v?;
+                let slack = 1e-6 * (hi - lo);
+                (v <= lo + slack || v >= hi - slack)
+                    .then(|| format!("{name} {v} (range {lo}–{hi})"))
+            })
+            .collect();
+        (!at.is_empty()).then(|| {
+            format!(
+                "the calibration ended on a bound: {}; the probe does not show it, and the rest is predicted with the bound",
+                at.join(", ")
+            )
+        })
+    }
+
     /// `model` as the probe found it: with the fatigue parameters fitted on it, if any (the fitness is
     /// a state: it is where a prediction starts).
     pub fn model(&self, model: &ModelFile) -> ModelFile {
@@ -357,10 +379,10 @@ fn fit(
 
 /// What a calibration says of the fatigue, for a line of text: nothing, unless parameters
 /// the model's session had not pinned were fitted on the probe.
-pub fn fatigue_note(min_fitness: Option<f64>, fatigue_time_s: Option<f64>) -> String {
+pub fn fatigue_note(state: &MuscleState) -> String {
     let parts: Vec<String> = [
-        min_fitness.map(|f| format!("least fitness f_min {f:.3}")),
-        fatigue_time_s.map(|t| format!("fatigue time T_fat {t:.1} s")),
+        (state.min_fitness).map(|f| format!("least fitness f_min {f:.3}")),
+        (state.fatigue_time_s).map(|t| format!("fatigue time T_fat {t:.1} s")),
     ]
     .into_iter()
     .flatten()
@@ -435,11 +457,7 @@ pub fn calibrate(
     );
     Ok(Calibration {
         probe_s,
-        fitness: state.fitness,
-        offset_deg: state.offset_deg,
-        min_fitness: state.min_fitness,
-        fatigue_time_s: state.fatigue_time_s,
-        probe_mse: state.probe_mse,
+        state,
         rest,
         rest_samples: measured.len() - n,
     })

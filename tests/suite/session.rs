@@ -443,16 +443,42 @@ fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
     // The known state: a muscle at 60 % of its strength, a sensor reading 2.5° high.
     let (fitness, offset) = (0.6, 2.5);
     let (trial, truth) = noise_free_trial(&model, &programme, 580, (fitness, offset));
-    let c = calibrate(&model, &trial, Some(programme), 12.0, &subject, leg).unwrap();
-    assert!((c.fitness - fitness).abs() < 0.01, "fitness {}", c.fitness);
+    let calibrated = |trial: &Trial| {
+        calibrate(
+            &model,
+            trial,
+            Some(programme.clone()),
+            12.0,
+            &subject,
+            leg.clone(),
+        )
+        .unwrap()
+    };
+    let c = calibrated(&trial);
     assert!(
-        (c.offset_deg - offset).abs() < 0.05,
+        (c.state.fitness - fitness).abs() < 0.01,
+        "fitness {}",
+        c.state.fitness
+    );
+    assert!(
+        (c.state.offset_deg - offset).abs() < 0.05,
         "offset {}",
-        c.offset_deg
+        c.state.offset_deg
     );
     assert!(c.rest.mse < 0.01, "rest MSE {}", c.rest.mse);
+    assert_eq!(c.state.bound_warning(), None);
     // Only the samples after the probe are scored.
     assert_eq!(c.rest_samples, 580 - 240);
+    // A muscle at 2 %, below the fitness a calibration searches (0.05–1.5): the fit ends on
+    // that bound, and says so.
+    let (weak, _) = noise_free_trial(&model, &programme, 580, (0.02, offset));
+    let c = calibrated(&weak);
+    assert_eq!(c.state.fitness, 0.05);
+    let w = c.state.bound_warning().expect("on a bound");
+    assert!(
+        w.contains("fitness 0.05 (range 0.05–1.5)") && !w.contains("offset"),
+        "{w}"
+    );
     // A probe longer than the trial is refused, naming the limits.
     let model_trial = Trial {
         knee_angle_deg: truth.clone(),
@@ -533,13 +559,20 @@ fn calibration_fits_the_fatigue_too_where_the_session_left_it_unpinned_and_the_p
         .unwrap()
     };
     let c = calibrated(&model);
-    let t_fat = c.fatigue_time_s.expect("the probe shows the muscle tiring");
+    let t_fat = c
+        .state
+        .fatigue_time_s
+        .expect("the probe shows the muscle tiring");
     assert!((t_fat - 60.0).abs() < 3.0, "T_fat {t_fat}");
-    assert!((c.fitness - fitness).abs() < 0.02, "fitness {}", c.fitness);
     assert!(
-        (c.offset_deg - offset).abs() < 0.1,
+        (c.state.fitness - fitness).abs() < 0.02,
+        "fitness {}",
+        c.state.fitness
+    );
+    assert!(
+        (c.state.offset_deg - offset).abs() < 0.1,
         "offset {}",
-        c.offset_deg
+        c.state.offset_deg
     );
     assert!(c.rest.mse < 0.05, "rest MSE {}", c.rest.mse);
     // Where the session pinned it (or said nothing), the fatigue time is the model's, and
@@ -548,7 +581,7 @@ fn calibration_fits_the_fatigue_too_where_the_session_left_it_unpinned_and_the_p
         session: None,
         ..model.clone()
     });
-    assert_eq!(held.fatigue_time_s, None);
+    assert_eq!(held.state.fatigue_time_s, None);
     assert!(
         held.rest.mse > 20.0 * c.rest.mse.max(0.01),
         "held {} deg²",
@@ -577,8 +610,8 @@ fn calibration_fits_the_fatigue_too_where_the_session_left_it_unpinned_and_the_p
     };
     let c = calibrated(&both);
     let fitted = Fatigue {
-        min_fitness: c.min_fitness.expect("f_min unpinned"),
-        fatigue_time_s: c.fatigue_time_s.expect("T_fat unpinned"),
+        min_fitness: c.state.min_fitness.expect("f_min unpinned"),
+        fatigue_time_s: c.state.fatigue_time_s.expect("T_fat unpinned"),
         ..FATIGUE
     };
     assert!((fitted.min_fitness - 0.3).abs() < 0.02, "{fitted:?}");
@@ -586,7 +619,7 @@ fn calibration_fits_the_fatigue_too_where_the_session_left_it_unpinned_and_the_p
     let a = both.activation.as_ref().unwrap().recruitment(300.0);
     for t in [20.0, 35.0, 50.0] {
         let (f, want) = (
-            closed_form(&fitted, c.fitness, a, t),
+            closed_form(&fitted, c.state.fitness, a, t),
             closed_form(&FATIGUE, fitness, a, t),
         );
         assert!((f - want).abs() < 0.01, "fitness at {t} s: {f} vs {want}");
@@ -598,7 +631,10 @@ fn calibration_fits_the_fatigue_too_where_the_session_left_it_unpinned_and_the_p
         fatigue: both.fatigue,
         ..model
     });
-    assert_eq!((t_only.min_fitness, t_only.fatigue_time_s), (None, None));
+    assert_eq!(
+        (t_only.state.min_fitness, t_only.state.fatigue_time_s),
+        (None, None)
+    );
     assert!(
         t_only.rest.mse > 20.0 * c.rest.mse.max(0.01),
         "f_min held {} deg²",

@@ -121,12 +121,12 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
                 c.probe.duration(),
                 c.state.fitness,
                 c.state.offset_deg,
-                fesknee::identify::calibrate::fatigue_note(
-                    c.state.min_fitness,
-                    c.state.fatigue_time_s
-                ),
+                fesknee::identify::calibrate::fatigue_note(&c.state),
                 c.state.probe_mse
             );
+            if let Some(w) = c.state.bound_warning() {
+                eprintln!("warning: {w}");
+            }
             Some(c)
         }
         None => None,

@@ -403,15 +403,18 @@ fn cmd_calibrate(
             model.display(),
             data.display(),
             c.probe_s,
-            c.fitness,
-            c.offset_deg,
-            fesknee::identify::calibrate::fatigue_note(c.min_fitness, c.fatigue_time_s),
-            c.probe_mse,
+            c.state.fitness,
+            c.state.offset_deg,
+            fesknee::identify::calibrate::fatigue_note(&c.state),
+            c.state.probe_mse,
             c.probe_s,
             c.rest_samples,
             c.rest.mse,
             c.rest.max_error_deg
         );
+    }
+    if let Some(w) = c.state.bound_warning() {
+        eprintln!("warning: {w}");
     }
     Ok(())
 }
