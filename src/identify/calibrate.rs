@@ -199,8 +199,8 @@ impl MuscleState {
             .filter_map(|(name, v, [lo, hi])| {
                 let v = v?;
                 let slack = 1e-6 * (hi - lo);
-                (v <= lo + slack || v >= hi - slack)
-                    .then(|| format!("{name} {v} (range {lo}–{hi})"))
+                let bound = [lo, hi].into_iter().find(|b| (v - b).abs() <= slack)?;
+                Some(format!("{name} at {bound} (range {lo}–{hi})"))
             })
             .collect();
         (!at.is_empty()).then(|| {
@@ -211,15 +211,15 @@ impl MuscleState {
         })
     }
 
-    /// `model` as the probe found it: with the fatigue parameters fitted on it, if any (the fitness is
-    /// a state: it is where a prediction starts).
+    /// `model` as the probe found it: with the fatigue parameters fitted on it, if any (the
+    /// fitness is a state: it is where a prediction starts).
     pub fn model(&self, model: &ModelFile) -> ModelFile {
-        let mut model = model.clone();
-        if let Some(f) = model.fatigue.as_mut() {
-            f.min_fitness = self.min_fitness.unwrap_or(f.min_fitness);
-            f.fatigue_time_s = self.fatigue_time_s.unwrap_or(f.fatigue_time_s);
-        }
-        model
+        let (fitted, values): (Vec<usize>, Vec<f64>) = [self.min_fitness, self.fatigue_time_s]
+            .into_iter()
+            .enumerate()
+            .filter_map(|(i, v)| Some((i, v?)))
+            .unzip();
+        with_fatigue(model, &fitted, &values)
     }
 }
 
@@ -266,8 +266,8 @@ pub fn fit_state(
         Gene::real(FITNESS_RANGE[0], FITNESS_RANGE[1]),
         Gene::real(OFFSET_RANGE_DEG[0], OFFSET_RANGE_DEG[1]),
     ];
-    // The probe's first part, when fatigue parameters may be tested on the rest (a part without a
-    // pulse cannot say how the muscle tires).
+    // The probe's first part, when fatigue parameters may be tested on the rest (a part
+    // without a pulse cannot say how the muscle tires).
     let tested = n >= MIN_PROBE_SAMPLES && all - n >= MIN_PROBE_SAMPLES;
     let fitted = refittable(model);
     let head = match &model.fatigue {

@@ -476,7 +476,7 @@ fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
     assert_eq!(c.state.fitness, 0.05);
     let w = c.state.bound_warning().expect("on a bound");
     assert!(
-        w.contains("fitness 0.05 (range 0.05–1.5)") && !w.contains("offset"),
+        w.contains("fitness at 0.05 (range 0.05–1.5)") && !w.contains("offset"),
         "{w}"
     );
     // A probe longer than the trial is refused, naming the limits.
