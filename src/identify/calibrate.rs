@@ -64,6 +64,22 @@ pub struct Calibration {
     pub rest_samples: usize,
 }
 
+impl Calibration {
+    /// What the calibration found and scored, as a line of text.
+    pub fn summary(&self) -> String {
+        format!(
+            "calibrated on the first {} s ({}; probe MSE {:.4} deg²): the rest (t > {} s, {} samples) MSE {:.4} deg², max error {:.3}°",
+            self.probe_s,
+            self.state.summary(),
+            self.state.probe_mse,
+            self.probe_s,
+            self.rest_samples,
+            self.rest.mse,
+            self.rest.max_error_deg
+        )
+    }
+}
+
 /// Why a calibration cannot run.
 #[derive(Debug, thiserror::Error)]
 pub enum CalibrateError {
@@ -179,6 +195,17 @@ pub struct MuscleState {
 }
 
 impl MuscleState {
+    /// The state as text: `fitness 0.964, sensor offset -0.62°`, and the fatigue parameters
+    /// fitted on the probe, if any.
+    pub fn summary(&self) -> String {
+        format!(
+            "fitness {:.3}, sensor offset {:+.2}°{}",
+            self.fitness,
+            self.offset_deg,
+            fatigue_note(self)
+        )
+    }
+
     /// What ended on a bound of its range, as a warning: the probe did not show it (a probe
     /// whose pulses barely pass the recruitment threshold does not show the fitness, say), and
     /// the rest is predicted with the bound. `None` when nothing did.
@@ -379,7 +406,7 @@ fn fit(
 
 /// What a calibration says of the fatigue, for a line of text: nothing, unless parameters
 /// the model's session had not pinned were fitted on the probe.
-pub fn fatigue_note(state: &MuscleState) -> String {
+fn fatigue_note(state: &MuscleState) -> String {
     let parts: Vec<String> = [
         (state.min_fitness).map(|f| format!("least fitness f_min {f:.3}")),
         (state.fatigue_time_s).map(|t| format!("fatigue time T_fat {t:.1} s")),

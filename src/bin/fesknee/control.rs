@@ -117,11 +117,9 @@ pub fn cmd_control(a: &ControlArgs) -> Result<()> {
                 control::calibrate(&mut plant, &model, (&subject, &leg), probe, &mut goniometer)
                     .context("calibrating before control")?;
             eprintln!(
-                "calibrated on a {} s probe: fitness {:.3}, sensor offset {:+.2}°{} (probe MSE {:.3} deg²); the task runs after it",
+                "calibrated on a {} s probe: {} (probe MSE {:.3} deg²); the task runs after it",
                 c.probe.duration(),
-                c.state.fitness,
-                c.state.offset_deg,
-                fesknee::identify::calibrate::fatigue_note(&c.state),
+                c.state.summary(),
                 c.state.probe_mse
             );
             if let Some(w) = c.state.bound_warning() {

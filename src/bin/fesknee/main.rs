@@ -398,20 +398,7 @@ fn cmd_calibrate(
     if json {
         println!("{}", serde_json::to_string_pretty(&c)?);
     } else {
-        println!(
-            "{} on {}, calibrated on the first {} s (fitness {:.3}, sensor offset {:+.2}°{}; probe MSE {:.4} deg²): the rest (t > {} s, {} samples) MSE {:.4} deg², max error {:.3}°",
-            model.display(),
-            data.display(),
-            c.probe_s,
-            c.state.fitness,
-            c.state.offset_deg,
-            fesknee::identify::calibrate::fatigue_note(&c.state),
-            c.state.probe_mse,
-            c.probe_s,
-            c.rest_samples,
-            c.rest.mse,
-            c.rest.max_error_deg
-        );
+        println!("{} on {}, {}", model.display(), data.display(), c.summary());
     }
     if let Some(w) = c.state.bound_warning() {
         eprintln!("warning: {w}");
