@@ -172,16 +172,24 @@ impl PulseTrain {
     /// last row, at most [`MAX_DURATION_S`] after `t0`.
     fn held(path: &Path, rows: Rows, t0: f64) -> Result<Self, StimulationError> {
         let last = rows.times[rows.times.len() - 1];
-        if last - t0 > MAX_DURATION_S {
-            return Err(StimulationError::Invalid {
-                path: path.to_path_buf(),
-                line: rows.last_line,
-                reason: format!(
-                    "time_s: {last} is more than {MAX_DURATION_S} s after {t0} s, where the pulses start (the trial's first sample on the same clock, or 0 for a programme of its own)"
-                ),
-            });
-        }
+        Self::check_span(last, t0).map_err(|reason| StimulationError::Invalid {
+            path: path.to_path_buf(),
+            line: rows.last_line,
+            reason: format!("time_s: {reason}"),
+        })?;
         Ok(Self::hold_from(&rows.times, &rows.values, t0))
+    }
+
+    /// That samples ending at `last_s`, held from `t0` (s) on their clock
+    /// ([`PulseTrain::hold_from`]), span at most [`MAX_DURATION_S`]; else why not, for an
+    /// error naming the field (a file's `time_s`, Python's `time` array).
+    pub fn check_span(last_s: f64, t0: f64) -> Result<(), String> {
+        if last_s - t0 > MAX_DURATION_S {
+            return Err(format!(
+                "{last_s} is more than {MAX_DURATION_S} s after {t0} s, where the pulses start (the trial's first sample on the same clock, or 0 for a programme of its own)"
+            ));
+        }
+        Ok(())
     }
 
     /// The checked `(time_s, pulsewidth_us)` rows of a programme CSV: times increasing and

@@ -131,13 +131,8 @@ fn programme_of(argument: &str, value: &Bound<'_, PyAny>, t0: f64) -> PyResult<P
     let zeros = vec![0.0; time.len()];
     let checked = crate::formats::trial::Trial::from_arrays(time, zeros, Some(pw))
         .map_err(|e| array_error(&format!("{argument} "), e))?;
-    let last = checked.time_s[checked.time_s.len() - 1];
-    let max = crate::formats::trial::MAX_DURATION_S;
-    if last - t0 > max {
-        return Err(PyValueError::new_err(format!(
-            "{argument} time: {last} is more than {max} s after {t0} s, where the pulses start (the trial's first sample on the same clock)"
-        )));
-    }
+    PulseTrain::check_span(checked.time_s[checked.time_s.len() - 1], t0)
+        .map_err(|reason| PyValueError::new_err(format!("{argument} time: {reason}")))?;
     let pw = checked.pulsewidth_us.unwrap_or_default();
     Ok(PulseTrain::hold_from(&checked.time_s, &pw, t0))
 }
