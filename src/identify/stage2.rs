@@ -46,9 +46,9 @@ impl Stage2Result {
 }
 
 /// Every file a fit given `checkpoint` may save, the latest part's first: the default `lm`
-/// fit's three polishes ([`super::muscle::checkpoint_files`]); `moga` and `ga` save only
+/// fit's polishes ([`super::muscle::checkpoint_files`]); `moga` and `ga` save only
 /// `checkpoint`, the last of them.
-pub fn checkpoint_files(checkpoint: &Path) -> [PathBuf; 3] {
+pub fn checkpoint_files(checkpoint: &Path) -> [PathBuf; super::muscle::EMPHASES + 3] {
     super::muscle::checkpoint_files(checkpoint)
 }
 

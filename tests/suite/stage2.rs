@@ -224,7 +224,14 @@ struct RefinedFit {
     at_true_release: f64,
 }
 
-fn refined_fit_on(truth: &Passive, stage1: &ModelFile) -> RefinedFit {
+/// The trials of a refined fit on noise-free plants: an 8 s burst of the known muscle-form
+/// model on the passive model `fes_plant`, and a 6 s pendulum test released at 40° swung by
+/// `pendulum_plant`, read with `disturbance(t)` (deg) added; the fit's fast settings.
+fn refined_trials(
+    (fes_plant, pendulum_plant): (&Passive, &Passive),
+    disturbance: fn(f64) -> f64,
+    stage1: &ModelFile,
+) -> (ActiveProblem, PendulumTrial, Stage2Settings) {
     let subject = subject();
     let s = Stage2Settings {
         prior_grid: [2, 2, 2, 2],
@@ -236,7 +243,7 @@ fn refined_fit_on(truth: &Passive, stage1: &ModelFile) -> RefinedFit {
     let programme = burst(300.0);
     let (placeholder, known) = known_model(&programme, &subject, &s);
     let fes_truth = placeholder
-        .refined(truth)
+        .refined(fes_plant)
         .unwrap()
         .predict(&known.active, known.activation.as_ref())
         .unwrap();
@@ -244,9 +251,12 @@ fn refined_fit_on(truth: &Passive, stage1: &ModelFile) -> RefinedFit {
         |trial| Evaluator::new(trial, &subject, leg(), Backend::Rapier, s.stepping()).unwrap();
     let release = 40.0;
     let mut pendulum = times(6.0);
-    pendulum.angle_deg = pendulum_evaluator(times(6.0))
-        .predict(pendulum_leg(&body(), truth, release).unwrap())
+    let swing = pendulum_evaluator(times(6.0))
+        .predict(pendulum_leg(&body(), pendulum_plant, release).unwrap())
         .unwrap();
+    pendulum.angle_deg = (swing.iter().zip(&pendulum.time_s))
+        .map(|(a, &t)| a + disturbance(t))
+        .collect();
     let pendulum = PendulumTrial {
         evaluator: pendulum_evaluator(pendulum),
         release_deg: release,
@@ -254,15 +264,23 @@ fn refined_fit_on(truth: &Passive, stage1: &ModelFile) -> RefinedFit {
     let mut trial = times(8.0);
     trial.angle_deg = fes_truth;
     let p = ActiveProblem::new(trial, programme, &subject, leg(), stage1, &s).unwrap();
+    (p, pendulum, s)
+}
+
+/// The pendulum's MSE (deg²) under `passive`, released at 40°.
+fn pendulum_mse(pendulum: &PendulumTrial, passive: &Passive) -> f64 {
+    let r = pendulum
+        .evaluator
+        .residuals_all(vec![pendulum_leg(&body(), passive, 40.0)]);
+    fesknee::optim::problem::mean_square(r[0].as_deref())
+}
+
+fn refined_fit_on(truth: &Passive, stage1: &ModelFile) -> RefinedFit {
+    let subject = subject();
+    let (p, pendulum, s) = refined_trials((truth, truth), |_| 0.0, stage1);
     // Stage 1's passive model alone misses the pendulum by the correction's swing.
     let uncorrected = stage1.passive_model().unwrap();
-    let pendulum_mse = |passive: &Passive| {
-        let r = pendulum
-            .evaluator
-            .residuals_all(vec![pendulum_leg(&body(), passive, release)]);
-        fesknee::optim::problem::mean_square(r[0].as_deref())
-    };
-    let pendulum_start = pendulum_mse(&uncorrected);
+    let pendulum_start = pendulum_mse(&pendulum, &uncorrected);
     let (refined_form, start) = MuscleProblem::new(&p, Some(&pendulum), &subject, &s);
     let c0 = refined_form.decode(&start);
     let fes_start = p.mse(&c0.active, c0.activation.as_ref());
@@ -276,7 +294,7 @@ fn refined_fit_on(truth: &Passive, stage1: &ModelFile) -> RefinedFit {
         &mut |_: &GenerationStats| {},
     )
     .unwrap();
-    let at_true_release = pendulum_mse(result.passive.as_ref().expect("refined"));
+    let at_true_release = pendulum_mse(&pendulum, result.passive.as_ref().expect("refined"));
     println!(
         "refined: FES {fes_start:.3} → {:.4}, pendulum {pendulum_start:.3} → {:.4} deg² \
          ({at_true_release:.4} from the true release), {} evaluations",
@@ -293,6 +311,65 @@ fn refined_fit_on(truth: &Passive, stage1: &ModelFile) -> RefinedFit {
         pendulum_start,
         at_true_release,
     }
+}
+
+#[test]
+fn a_refinement_costs_the_pendulum_at_most_a_tenth_of_its_stage_1_mse_whatever_the_fes_trial_asks()
+{
+    // Stage 1 knew the pendulum's passive moment exactly, which swings read with a 7.3 Hz
+    // ripple of 0.3° (MSE 0.045 deg², none of it the model's). The FES trial's plant has
+    // −0.3 Nm more: correcting for it would cost the pendulum far more than 10 %.
+    let stage1 = stage1();
+    let exact = stage1.passive_model().unwrap();
+    let fes_plant = Passive {
+        correction: Some(MomentTable {
+            angle_deg: vec![-90.0, 90.0],
+            velocity_deg_s: vec![-2000.0, 2000.0],
+            moment_nm: vec![-0.3; 4],
+        }),
+        ..exact.clone()
+    };
+    let ripple = |t: f64| 0.3 * (2.0 * std::f64::consts::PI * 7.3 * t).sin();
+    let (p, pendulum, s) = refined_trials((&fes_plant, &exact), ripple, &stage1);
+    let stage1_mse = pendulum_mse(&pendulum, &exact);
+    assert!((stage1_mse - 0.045).abs() < 0.005, "{stage1_mse}");
+    let asked = pendulum_mse(&pendulum, &fes_plant);
+    assert!(asked > 2.0 * stage1_mse, "{asked}");
+    let fit = |checkpoint: Option<&Path>, observer: &mut dyn fesknee::optim::Observer| {
+        stage2::fit(
+            &p,
+            Some((&pendulum, "pendulum")),
+            &subject(),
+            &s,
+            ("plant", "burst"),
+            checkpoint,
+            observer,
+        )
+    };
+    let result = fit(None, &mut |_: &GenerationStats| {}).unwrap();
+    let refined = result.fit.pendulum_mse.unwrap();
+    println!(
+        "pendulum {stage1_mse:.4} → {refined:.4} deg² (the FES plant's {asked:.3}); FES {:.4}",
+        result.fit.mse
+    );
+    assert!(
+        refined <= 1.1 * stage1_mse,
+        "{refined} against {stage1_mse}"
+    );
+    // Interrupted in the first polish again (its first iteration), the fit resumes to the
+    // same model.
+    let dir = std::env::temp_dir().join(format!("fesknee-ck-limited-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("fit.json");
+    let after = s.generations + s.render_iterations + 1;
+    let mut stop = crate::common::StopAfter { seen: 0, after };
+    assert!(fit(Some(&path), &mut stop).is_err());
+    let again = &stage2::checkpoint_files(&path)[..fesknee::identify::muscle::EMPHASES];
+    assert!(again.iter().any(|f| f.exists()), "in a polish again");
+    let resumed = fit(Some(&path), &mut |_: &GenerationStats| {}).unwrap();
+    let json = |r: &stage2::Stage2Result| serde_json::to_string(&r.model(&stage1)).unwrap();
+    assert!(json(&resumed) == json(&result));
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -660,4 +737,41 @@ fn a_stage_2_fit_killed_in_any_part_resumes_to_the_uninterrupted_model() {
         }
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_refinement_over_its_allowance_is_warned_of_with_the_trial_and_its_cost() {
+    use fesknee::identify::muscle::refinement_warning;
+    use fesknee::model::{Optimizer, Stage1Fit, Stage1Settings, Stage2Fit};
+    // Stage 1 fitted p.csv at 0.2 deg²; stage 2 refitted it at `after`.
+    let model = |pendulum: &str, after: f64| ModelFile {
+        stage1: Some(Stage1Fit {
+            settings: Stage1Settings::defaults(Optimizer::CmaesLm, 1),
+            data: "p.csv".into(),
+            mse: 0.2,
+            release_deg: 40.0,
+            evaluations: 1,
+            history: Vec::new(),
+        }),
+        stage2: Some(Stage2Fit {
+            settings: settings(ActiveOptimizer::Lm, ActivationMode::Dynamic),
+            data: "fes.csv".into(),
+            stimulation: "pw.csv".into(),
+            mse: 1.0,
+            pendulum: Some(pendulum.into()),
+            pendulum_mse: Some(after),
+            rest_deg: 5.0,
+            evaluations: 1,
+            history: Vec::new(),
+            front: Vec::new(),
+            pruning: None,
+        }),
+        ..stage1()
+    };
+    let w = refinement_warning(&model("p.csv", 0.23)).expect("15 % is over 10 %");
+    assert!(w.contains("p.csv 15.0 %"), "{w}");
+    assert!(w.contains("0.2000 → 0.2300"), "{w}");
+    assert_eq!(refinement_warning(&model("p.csv", 0.219)), None);
+    // Another pendulum trial than stage 1's: stage 1's MSE does not apply.
+    assert_eq!(refinement_warning(&model("q.csv", 0.5)), None);
 }

@@ -360,9 +360,11 @@ pub struct FitSessionArgs {
     /// resumed from if it exists: the resumed fit ends exactly as an uninterrupted one. The
     /// later parts keep their own beside it: stage 1's as in `fit passive` (`<stem>.lm.json`,
     /// `<stem>.friction-polish.json`, `<stem>.friction.json`, `<stem>.friction.lm.json`), and
-    /// stage 2's three polishes (`<stem>.stage2.json`, `<stem>.stage2.fine.json`,
-    /// `<stem>.stage2.render.json`). Default: `<out>.checkpoint.json`, removed with the others
-    /// when the fit ends. Ctrl-C saves and stops; run the same command again to resume.
+    /// stage 2's polishes (`<stem>.stage2.json`, `<stem>.stage2.fine.json`,
+    /// `<stem>.stage2.render.json`, and `<stem>.stage2.pendulum1.json` to `pendulum3` when the
+    /// refinement costs the pendulum more than 10 %). Default: `<out>.checkpoint.json`,
+    /// removed with the others when the fit ends. Ctrl-C saves and stops; run the same command
+    /// again to resume.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
 }
@@ -436,7 +438,8 @@ pub struct FitActiveArgs {
     pub json: bool,
     /// Checkpoint file (JSON), saved atomically every generation and resumed from if it
     /// exists: the resumed fit ends exactly as an uninterrupted one. lm keeps its later
-    /// polishes beside it (`<stem>.fine.json`, `<stem>.render.json`). Default:
+    /// polishes beside it (`<stem>.fine.json`, `<stem>.render.json`, and `<stem>.pendulum1.json`
+    /// to `pendulum3` when the refinement costs the pendulum more than 10 %). Default:
     /// `<out>.checkpoint.json`, removed with the others when the fit ends. Ctrl-C saves and
     /// stops; run the same command again to resume.
     #[arg(long)]

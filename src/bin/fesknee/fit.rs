@@ -267,6 +267,9 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
             );
         }
     }
+    if let Some(w) = fesknee::identify::muscle::refinement_warning(&model) {
+        eprintln!("warning: {w}");
+    }
     eprintln!("wrote {}", a.out.display());
     Ok(())
 }
@@ -376,6 +379,9 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
                 c.a, c.b, c.correlation
             );
         }
+    }
+    if let Some(w) = fesknee::identify::muscle::refinement_warning(&model) {
+        eprintln!("warning: {w}");
     }
     let unpinned = record.unpinned_fatigue();
     if !unpinned.is_empty() {

@@ -19,7 +19,9 @@
 //!   correction (`Stage2Settings::ridge`, `passive_ridge`: a 1 Nm move of one node costs ρ
 //!   deg² of the stacked trials' MSE); Levenberg–Marquardt, first on the smooth form with the
 //!   ridges towards the start (the equation-error map, correction 0), then on its fuzzy
-//!   rendering with them towards the smooth form's result.
+//!   rendering with them towards the smooth form's result; a rendering that costs the
+//!   pendulum more than [`PENDULUM_ALLOWANCE`] of stage 1's MSE is polished again with the
+//!   pendulum weighing more.
 //! - A refined fit corrects stage 1's fuzzy moment afresh: a correction already in the model
 //!   is replaced, not refined again ([`super::stage2::fit`] drops it first).
 
@@ -56,6 +58,50 @@ const FINE_ITERATIONS: usize = 3;
 /// Nodes of the passive correction per axis.
 const CORRECTION_NODES: usize = 5;
 
+/// The most of stage 1's MSE a refinement may cost the pendulum (issue 20): a fit that costs
+/// it more is polished again with the pendulum weighing [`EMPHASIS_STEP`] times as much, up to
+/// [`EMPHASES`] times, until it does not. Weighted as its own MSE, the pendulum traded at par
+/// with FES trials whose MSE is 10× its own: on the default session without its pendulum tests
+/// the refinement cost the free swing 39 %. A penalty on the excess instead (beyond 9 %, its
+/// width 10⁻³ of the limit) fitted a narrow valley: 10 iterations took a noise-free test's
+/// pendulum from 0.136 deg² only to 0.096 (limit 0.049); penalised from the start, the
+/// search stalled (that session's FES trials 5.5 / 3.6 / 3.1 deg² against 2.0 / 1.8 / 1.4).
+pub const PENDULUM_ALLOWANCE: f64 = 0.10;
+
+/// A warning when `model`'s refinement still costs the trial stage 1 fitted more than
+/// [`PENDULUM_ALLOWANCE`] of its stage-1 MSE (the pendulum weighing its most); `None` when it
+/// does not, or stage 2 did not refit that trial.
+pub fn refinement_warning(model: &crate::model::ModelFile) -> Option<String> {
+    let (s1, s2) = (model.stage1.as_ref()?, model.stage2.as_ref()?);
+    let after = s2
+        .pendulum_mse
+        .filter(|_| s2.pendulum.as_ref() == Some(&s1.data))?;
+    let cost = after / s1.mse.max(LEAST_START_MSE) - 1.0;
+    (cost > PENDULUM_ALLOWANCE).then(|| {
+        format!(
+            "the refinement costs {} {:.1} % of its stage-1 MSE ({:.4} → {after:.4} deg²), over the {:.0} % allowed with it weighing {}× its own MSE: the FES trials ask for a passive moment it does not show; compare `--passive held`",
+            s1.data,
+            100.0 * cost,
+            s1.mse,
+            100.0 * PENDULUM_ALLOWANCE,
+            EMPHASIS_STEP.powi(EMPHASES as i32)
+        )
+    })
+}
+
+/// The factor the pendulum's weight grows by at each polish again.
+const EMPHASIS_STEP: f64 = 4.0;
+
+/// Polishes again at most (the pendulum weighing 4, 16, 64 times its own MSE).
+pub const EMPHASES: usize = 3;
+
+/// Each polish again's iterations at most.
+const EMPHASIS_ITERATIONS: usize = 5;
+
+/// The least stage-1 MSE (deg², 0.01° RMS) the allowance is taken of: a noise-free
+/// pendulum's is all model error.
+const LEAST_START_MSE: f64 = 1e-4;
+
 /// How a candidate's active moment is simulated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Rendering {
@@ -86,6 +132,9 @@ pub struct MuscleProblem<'a> {
     pub pendulum: Option<&'a PendulumTrial>,
     /// The weight of the pendulum's residuals.
     pub pendulum_weight: f64,
+    /// How many times its own MSE the pendulum weighs (1 but when a fit costs it more than
+    /// [`PENDULUM_ALLOWANCE`]).
+    pendulum_emphasis: f64,
     /// The passive model is corrected (its table's genes follow the fatigue's); with the
     /// pendulum when there is one, else on the FES trials alone.
     pub refine: bool,
@@ -145,6 +194,28 @@ impl<'a> MuscleProblem<'a> {
                 .map(|(t, problem)| FesTrial { problem, ..*t })
                 .collect(),
             pendulum,
+            ..self.clone()
+        }
+    }
+
+    /// Whether gene vector `x` costs the pendulum more than [`PENDULUM_ALLOWANCE`] of stage 1's
+    /// passive model's MSE, each released where it fits best (as a validation scores it).
+    fn costs_pendulum(&self, x: &[f64]) -> bool {
+        let Some(p) = self.pendulum.filter(|_| self.refine) else {
+            return false;
+        };
+        let mse = |passive: &Passive| {
+            crate::identify::validate::predict_passive(&p.evaluator, &self.problem.body, passive)
+                .map_or(f64::INFINITY, |(v, _)| v.mse)
+        };
+        let start = mse(&self.problem.passive).max(LEAST_START_MSE);
+        mse(&self.passive(x).0) > (1.0 + PENDULUM_ALLOWANCE) * start
+    }
+
+    /// The same problem with the pendulum weighing `emphasis` times its own MSE.
+    fn emphasised(&self, emphasis: f64) -> Self {
+        Self {
+            pendulum_emphasis: emphasis,
             ..self.clone()
         }
     }
@@ -350,20 +421,26 @@ pub fn fit(
     run(&table, start, settings, checkpoint, observer)
 }
 
-/// The checkpoints of [`run`]'s three polishes given `checkpoint`, its last's first:
-/// `<stem>.render.json`, `<stem>.fine.json` and `checkpoint` itself (the search step's).
-pub fn checkpoint_files(checkpoint: &Path) -> [PathBuf; 3] {
-    [
-        part_path(checkpoint, "render"),
-        part_path(checkpoint, "fine"),
-        checkpoint.to_path_buf(),
-    ]
+/// The checkpoints of [`run`]'s polishes given `checkpoint`, its last's first: the
+/// pendulum's polishes again (`<stem>.pendulum3.json` to `<stem>.pendulum1.json`, when the
+/// rendering is over its allowance), `<stem>.render.json`, `<stem>.fine.json` and
+/// `checkpoint` itself (the search step's).
+pub fn checkpoint_files(checkpoint: &Path) -> [PathBuf; EMPHASES + 3] {
+    let mut files = std::array::from_fn(|_| checkpoint.to_path_buf());
+    for (i, f) in files.iter_mut().take(EMPHASES).enumerate() {
+        *f = part_path(checkpoint, &format!("pendulum{}", EMPHASES - i));
+    }
+    files[EMPHASES] = part_path(checkpoint, "render");
+    files[EMPHASES + 1] = part_path(checkpoint, "fine");
+    files
 }
 
 /// Levenberg–Marquardt from `start`: `settings.generations` iterations on the smooth form,
-/// `render_iterations` on its fuzzy rendering (activation stage and fatigue held). With
-/// `checkpoint`, each polish saves its state after every iteration ([`checkpoint_files`]) and
-/// resumes from it, bit-identical to a run not interrupted.
+/// `render_iterations` on its fuzzy rendering (activation stage and fatigue held), then, while
+/// the rendering costs the pendulum more than [`PENDULUM_ALLOWANCE`], up to
+/// [`EMPHASIS_ITERATIONS`] more on it at a time with the pendulum weighing more ([`EMPHASES`]
+/// times at most). With `checkpoint`, each polish saves its state after every iteration
+/// ([`checkpoint_files`]) and resumes from it, bit-identical to a run not interrupted.
 pub fn run(
     table: &MuscleProblem<'_>,
     start: Vec<f64>,
@@ -371,10 +448,10 @@ pub fn run(
     checkpoint: Option<&Path>,
     observer: &mut dyn Observer,
 ) -> Result<(MuscleCandidate, Outcome), Stage2Error> {
-    let [render_path, fine_path, coarse_path] = match checkpoint {
-        Some(p) => checkpoint_files(p).map(Some),
-        None => [None, None, None],
-    };
+    let files = checkpoint.map(checkpoint_files);
+    let path = |i: usize| files.as_ref().map(|f| f[i].clone());
+    let emphasis_paths: Vec<Option<PathBuf>> = (0..EMPHASES).map(path).collect();
+    let [render_path, fine_path, coarse_path] = [EMPHASES, EMPHASES + 1, EMPHASES + 2].map(path);
     let ridge = table.ridges(settings);
     let config = |iterations| LmConfig {
         max_iterations: iterations,
@@ -428,7 +505,12 @@ pub fn run(
     let out = polish_approximate(
         (
             &Anchored::new(&fuzzy, smooth.best_x.clone(), &free, ridge.clone()),
-            &Anchored::new(&fuzzy_searching, smooth.best_x.clone(), &free, ridge),
+            &Anchored::new(
+                &fuzzy_searching,
+                smooth.best_x.clone(),
+                &free,
+                ridge.clone(),
+            ),
         ),
         &config(settings.render_iterations),
         &smooth.best_x,
@@ -438,6 +520,37 @@ pub fn run(
     )?;
     let mut history = smooth.history;
     history.extend(out.history.iter().cloned());
+    // 3. A rendering that costs the pendulum more than [`PENDULUM_ALLOWANCE`], polished
+    //    again as it was with the pendulum weighing more, until it does not: on the fit's own
+    //    Jacobians (on the search step's, a real session's free swing did not move from
+    //    0.2198 deg² even weighing 4096×; on its own, 0.2029 at 4×).
+    let mut out = out;
+    let mut emphasis = 1.0;
+    for path in emphasis_paths.iter().rev() {
+        if !fuzzy.costs_pendulum(&out.best_x) {
+            break;
+        }
+        emphasis *= EMPHASIS_STEP;
+        let again = polish(
+            &Anchored::new(
+                &fuzzy.emphasised(emphasis),
+                smooth.best_x.clone(),
+                &free,
+                ridge.clone(),
+            ),
+            &config(EMPHASIS_ITERATIONS),
+            &out.best_x,
+            (out.generations, out.evaluations),
+            path.as_deref(),
+            observer,
+        )?;
+        history.extend(again.history.iter().cloned());
+        let interrupted = again.stop == StopReason::Interrupted;
+        out = again;
+        if interrupted {
+            break;
+        }
+    }
     let candidate = fuzzy.decode(&out.best_x);
     let out = Outcome { history, ..out };
     Ok((candidate, out))

@@ -127,6 +127,7 @@ impl<'a> MuscleProblem<'a> {
             rendering: Rendering::Table,
             pendulum,
             pendulum_weight,
+            pendulum_emphasis: 1.0,
             refine,
             fatigue,
             frame,
