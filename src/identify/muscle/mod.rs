@@ -198,18 +198,20 @@ impl<'a> MuscleProblem<'a> {
         }
     }
 
-    /// Whether gene vector `x` costs the pendulum more than [`PENDULUM_ALLOWANCE`] of stage 1's
-    /// passive model's MSE, each released where it fits best (as a validation scores it).
-    fn costs_pendulum(&self, x: &[f64]) -> bool {
-        let Some(p) = self.pendulum.filter(|_| self.refine) else {
-            return false;
-        };
-        let mse = |passive: &Passive| {
-            crate::identify::validate::predict_passive(&p.evaluator, &self.problem.body, passive)
-                .map_or(f64::INFINITY, |(v, _)| v.mse)
-        };
-        let start = mse(&self.problem.passive).max(LEAST_START_MSE);
-        mse(&self.passive(x).0) > (1.0 + PENDULUM_ALLOWANCE) * start
+    /// The most MSE (deg²) the refitted pendulum may have: [`PENDULUM_ALLOWANCE`] over stage
+    /// 1's passive model's.
+    fn pendulum_allowance(&self) -> Option<f64> {
+        let start = self.released_mse(&self.problem.passive)?;
+        Some((1.0 + PENDULUM_ALLOWANCE) * start.max(LEAST_START_MSE))
+    }
+
+    /// The refitted pendulum's MSE (deg²) under `passive`, released where it fits best (as a
+    /// validation scores it).
+    fn released_mse(&self, passive: &Passive) -> Option<f64> {
+        let p = self.pendulum.filter(|_| self.refine)?;
+        let v =
+            crate::identify::validate::predict_passive(&p.evaluator, &self.problem.body, passive);
+        Some(v.map_or(f64::INFINITY, |(v, _)| v.mse))
     }
 
     /// The same problem with the pendulum weighing `emphasis` times its own MSE.
@@ -524,10 +526,18 @@ pub fn run(
     //    again as it was with the pendulum weighing more, until it does not: on the fit's own
     //    Jacobians (on the search step's, a real session's free swing did not move from
     //    0.2198 deg² even weighing 4096×; on its own, 0.2029 at 4×).
+    let allowed = fuzzy.pendulum_allowance();
+    let over = |x: &[f64]| {
+        allowed.is_some_and(|a| {
+            fuzzy
+                .released_mse(&fuzzy.passive(x).0)
+                .is_some_and(|m| m > a)
+        })
+    };
     let mut out = out;
     let mut emphasis = 1.0;
     for path in emphasis_paths.iter().rev() {
-        if !fuzzy.costs_pendulum(&out.best_x) {
+        if !over(&out.best_x) {
             break;
         }
         emphasis *= EMPHASIS_STEP;
