@@ -63,8 +63,9 @@ const CORRECTION_NODES: usize = 5;
 /// [`EMPHASES`] times, until it does not. Weighted as its own MSE, the pendulum traded at par
 /// with FES trials whose MSE is 10× its own: on the default session without its pendulum tests
 /// the refinement cost the free swing 39 %. A penalty on the excess instead (beyond 9 %, its
-/// width 10⁻³ of the limit) fitted a narrow valley: 10 iterations took a noise-free test's
-/// pendulum from 0.136 deg² only to 0.096 (limit 0.049); penalised from the start, the
+/// width 10⁻³ of the limit) made a narrow valley: 10 iterations took the suite's test
+/// pendulum (a 0.3° ripple on a swing stage 1 knew) from 0.136 deg² only to 0.096 (limit
+/// 0.049); penalised from the start, the
 /// search stalled (that session's FES trials 5.5 / 3.6 / 3.1 deg² against 2.0 / 1.8 / 1.4).
 pub const PENDULUM_ALLOWANCE: f64 = 0.10;
 
