@@ -65,9 +65,22 @@ const CORRECTION_NODES: usize = 5;
 /// the refinement cost the free swing 39 %. A penalty on the excess instead (beyond 9 %, its
 /// width 10⁻³ of the limit) made a narrow valley: 10 iterations took the suite's test
 /// pendulum (a 0.3° ripple on a swing stage 1 knew) from 0.136 deg² only to 0.096 (limit
-/// 0.049); penalised from the start, the
-/// search stalled (that session's FES trials 5.5 / 3.6 / 3.1 deg² against 2.0 / 1.8 / 1.4).
+/// 0.049); penalised from the start, the search stalled (that session's FES trials 5.5 / 3.6
+/// / 3.1 deg² against 2.0 / 1.8 / 1.4).
 pub const PENDULUM_ALLOWANCE: f64 = 0.10;
+
+/// The factor the pendulum's weight grows by at each polish again.
+const EMPHASIS_STEP: f64 = 4.0;
+
+/// Polishes again at most (the pendulum weighing 4, 16, 64 times its own MSE).
+pub const EMPHASES: usize = 3;
+
+/// Each polish again's iterations at most.
+const EMPHASIS_ITERATIONS: usize = 5;
+
+/// The least stage-1 MSE (deg², 0.01° RMS) the allowance is taken of: a noise-free
+/// pendulum's is all model error.
+const LEAST_START_MSE: f64 = 1e-4;
 
 /// A warning when `model`'s refinement still costs the trial stage 1 fitted more than
 /// [`PENDULUM_ALLOWANCE`] of its stage-1 MSE (the pendulum weighing its most); `None` when it
@@ -89,19 +102,6 @@ pub fn refinement_warning(model: &crate::model::ModelFile) -> Option<String> {
         )
     })
 }
-
-/// The factor the pendulum's weight grows by at each polish again.
-const EMPHASIS_STEP: f64 = 4.0;
-
-/// Polishes again at most (the pendulum weighing 4, 16, 64 times its own MSE).
-pub const EMPHASES: usize = 3;
-
-/// Each polish again's iterations at most.
-const EMPHASIS_ITERATIONS: usize = 5;
-
-/// The least stage-1 MSE (deg², 0.01° RMS) the allowance is taken of: a noise-free
-/// pendulum's is all model error.
-const LEAST_START_MSE: f64 = 1e-4;
 
 /// How a candidate's active moment is simulated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -133,9 +133,6 @@ pub struct MuscleProblem<'a> {
     pub pendulum: Option<&'a PendulumTrial>,
     /// The weight of the pendulum's residuals.
     pub pendulum_weight: f64,
-    /// How many times its own MSE the pendulum weighs (1 but when a fit costs it more than
-    /// [`PENDULUM_ALLOWANCE`]).
-    pendulum_emphasis: f64,
     /// The passive model is corrected (its table's genes follow the fatigue's); with the
     /// pendulum when there is one, else on the FES trials alone.
     pub refine: bool,
@@ -218,7 +215,7 @@ impl<'a> MuscleProblem<'a> {
     /// The same problem with the pendulum weighing `emphasis` times its own MSE.
     fn emphasised(&self, emphasis: f64) -> Self {
         Self {
-            pendulum_emphasis: emphasis,
+            pendulum_weight: self.pendulum_weight * emphasis.sqrt(),
             ..self.clone()
         }
     }

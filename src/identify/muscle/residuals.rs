@@ -54,12 +54,6 @@ struct Known {
 type Decoded = (Vec<(Passive, Option<f64>)>, Vec<Vec<f64>>);
 
 impl MuscleProblem<'_> {
-    /// The pendulum's residuals `r` as the stack holds them: weighted as its own MSE, times
-    /// its emphasis.
-    fn pendulum_part(&self, r: Vec<f64>) -> Vec<f64> {
-        weighted(r, self.pendulum_weight * self.pendulum_emphasis.sqrt())
-    }
-
     fn decoded(&self, xs: &[Vec<f64>]) -> Decoded {
         (
             xs.iter().map(|x| self.passive(x)).collect(),
@@ -161,7 +155,7 @@ impl MuscleProblem<'_> {
             .zip(pendulum)
             .map(|(f, p)| {
                 let mut f = f?;
-                f.extend(self.pendulum_part(p?));
+                f.extend(weighted(p?, self.pendulum_weight));
                 Some(f)
             })
             .collect()

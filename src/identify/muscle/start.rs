@@ -127,7 +127,6 @@ impl<'a> MuscleProblem<'a> {
             rendering: Rendering::Table,
             pendulum,
             pendulum_weight,
-            pendulum_emphasis: 1.0,
             refine,
             fatigue,
             frame,
