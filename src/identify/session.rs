@@ -203,6 +203,36 @@ pub fn predict(
     scored.into_iter().collect()
 }
 
+/// What a user of `model`, fitted on `session`, must be told, one sentence each: stage 1
+/// had neither a fitting pendulum test nor a free swing (the body is then the nominal one),
+/// the refinement costs stage 1's trial more than it may
+/// ([`super::muscle::refinement_warning`]), the session does not pin the muscle's fatigue.
+pub fn warnings(model: &ModelFile, session: &Session) -> Vec<String> {
+    let has_pendulum = session
+        .with_role(Role::Fit)
+        .any(|(_, t)| t.kind == Kind::Pendulum);
+    let mut warnings = Vec::new();
+    if model.stage1.is_none() && !has_pendulum {
+        warnings.push(format!(
+            "the session has no fitting pendulum test and no fitting FES trial ends with a free swing of {} s: the body is the subject's nominal one (not identified) and the passive moment only what the FES trials show; check the scores",
+            super::free_swing::MIN_SWING_S
+        ));
+    }
+    warnings.extend(super::muscle::refinement_warning(model));
+    let unpinned = model
+        .session
+        .as_ref()
+        .map(|r| r.unpinned_fatigue())
+        .unwrap_or_default();
+    if !unpinned.is_empty() {
+        warnings.push(format!(
+            "the session does not pin the muscle's fatigue ({}): its fitting trials show too little of the muscle tiring and recovering, so the fitness the model predicts for later trials is not identified; fit a long continuous trial too, after a second rest of another length (README: what a session must hold), and score later trials with `validate --calibrate S`",
+            unpinned.join(", ")
+        ));
+    }
+    warnings
+}
+
 /// Every file a session fit given `checkpoint` may save, the latest part's first: stage 2's
 /// ([`super::muscle::checkpoint_files`] of `<stem>.stage2.json`), then stage 1's
 /// ([`stage1::checkpoint_files`] of `checkpoint`). A finished fit's are removed together.

@@ -280,7 +280,19 @@ pub(super) fn fit_active(
         },
     )?
     .map_err(to_py)?;
-    Ok(Model::of(result.model(stage1)))
+    let model = result.model(stage1);
+    warn(py, crate::identify::muscle::refinement_warning(&model))?;
+    Ok(Model::of(model))
+}
+
+/// Each of `warnings` as a Python `UserWarning` (what the command line prints as `warning:`).
+fn warn(py: Python<'_>, warnings: impl IntoIterator<Item = String>) -> PyResult<()> {
+    let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+    for w in warnings {
+        let message = std::ffi::CString::new(w.replace('\0', " ")).expect("no NUL left");
+        PyErr::warn(py, &category, &message, 1)?;
+    }
+    Ok(())
 }
 
 /// A session's fitting trials fitted jointly (`fesknee fit session`): stage 1, then the
@@ -324,5 +336,7 @@ pub(super) fn fit_session(
         )
     });
     interrupt.raise()?;
-    model.map_err(to_py).map(Model::of)
+    let model = model.map_err(to_py)?;
+    warn(py, crate::identify::session::warnings(&model, &session))?;
+    Ok(Model::of(model))
 }

@@ -141,6 +141,30 @@ impl Model {
         json_loads(py, &json.map_err(|(io, m)| from_send(io, m))?)
     }
 
+    /// Scores every fitting and validation trial of the session file `path` (`fesknee validate
+    /// --session`): a list of `{"name", "kind", "role", "start_s", "fitness_start",
+    /// "offset_deg", "mse", "max_error_deg", "samples"}`, the fitness at each start walked
+    /// through the session's stimulation and rests with the model's fatigue; with
+    /// `offsets=False` each FES trial starts at its measured rest, read as it is.
+    #[pyo3(signature = (path, *, offsets=true, subject=None, urdf=None))]
+    fn score_session<'py>(
+        &self,
+        py: Python<'py>,
+        path: PathBuf,
+        offsets: bool,
+        subject: Option<PathBuf>,
+        urdf: Option<PathBuf>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (subject, leg) = (subject_of(subject)?, leg_of(urdf)?);
+        let session = crate::formats::session::Session::load(&path).map_err(to_py)?;
+        let json = py.detach(|| {
+            json_of(crate::identify::session::score(
+                &self.file, &session, offsets, &subject, &leg,
+            ))
+        });
+        json_loads(py, &json.map_err(|(io, m)| from_send(io, m))?)
+    }
+
     /// One step of the model's knee moments in your own simulation loop: the moment (Nm,
     /// extension positive) at knee angle `angle` (deg), velocity `velocity` (deg/s) and
     /// pulsewidth `pulsewidth` (µs, 0–500), then the muscle's activation and fitness advanced

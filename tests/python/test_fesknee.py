@@ -166,6 +166,37 @@ def test_fit_active_is_the_cli_fit(complete):
     assert got == want
 
 
+def test_score_session_is_the_cli_validate_session(complete, trials, tmp_path):
+    # The complete model scored on a session of its own FES trial after a pendulum test.
+    want_model, model = complete
+    (tmp_path / "m.json").write_text(json.dumps(want_model))
+    session = tmp_path / "session.toml"
+    session.write_text(
+        f"""subject = "S1"
+[[trial]]
+kind = "pendulum"
+role = "validate"
+file = "{trials / 'pendulum.csv'}"
+start_s = 0
+[[trial]]
+name = "fes"
+kind = "fes"
+role = "validate"
+file = "{trials / 'fes.csv'}"
+programme = "{trials / 'fes-programme.csv'}"
+start_s = 60
+"""
+    )
+    want = json.loads(cli("validate", "--model", tmp_path / "m.json", "--session", session, "--json"))
+    got = fesknee.Model.load(tmp_path / "m.json").score_session(session)
+    assert got == want
+    assert [s["name"] for s in got] == ["pendulum", "fes"]
+    # A model without fatigue: its muscle is fresh at every start.
+    assert [s["fitness_start"] for s in got] == [1.0, 1.0]
+    with pytest.raises(OSError, match="nosession.toml"):
+        model.score_session(tmp_path / "nosession.toml")
+
+
 def test_step_at_rest_balances_gravity(complete):
     # At the model's rest angle the leg hangs still: the knee moment unstimulated is the one
     # that holds it against gravity, g ((m1 r1 + m2 q2) sin θ + m2 r2 cos θ) (SPEC §2.1).

@@ -857,6 +857,47 @@ fn a_session_record_names_only_its_fatigue_parameters_that_are_not_pinned() {
         correlated: Vec::new(),
     };
     assert_eq!(record.unpinned_fatigue(), ["fatigue T_fat (s)"]);
+    // What `fit session` (and Python's `fit_session`, as `UserWarning`s) warns of: a model
+    // with no stage 1 from a session without a fitting pendulum test, and the unpinned T_fat.
+    let dir = folder("warnings");
+    let fes_only = load(
+        &dir,
+        r#"
+subject = "S1"
+[[trial]]
+kind = "fes"
+role = "fit"
+file = "f.csv"
+programme = "prog.csv"
+start_s = 0
+"#,
+    )
+    .unwrap();
+    let model = fesknee::model::ModelFile {
+        session: Some(record.clone()),
+        ..Default::default()
+    };
+    let w = fesknee::identify::session::warnings(&model, &fes_only);
+    assert_eq!(w.len(), 2, "{w:?}");
+    assert!(
+        w[0].contains("no fitting pendulum test") && w[0].contains("nominal"),
+        "{}",
+        w[0]
+    );
+    assert!(
+        w[1].contains("does not pin the muscle's fatigue (fatigue T_fat (s))"),
+        "{}",
+        w[1]
+    );
+    // Every fatigue parameter pinned: nothing on fatigue.
+    let mut pinned = record;
+    pinned.estimates[2].std_error = 10.0;
+    let model = fesknee::model::ModelFile {
+        session: Some(pinned),
+        ..Default::default()
+    };
+    let w = fesknee::identify::session::warnings(&model, &fes_only);
+    assert_eq!(w.len(), 1, "{w:?}");
 }
 
 /// Counts the reports of every stage of a session fit in `seen` and interrupts it (as Ctrl-C
@@ -961,4 +1002,91 @@ start_s = 60
         }
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn validate_session_walks_the_fitness_through_the_session_and_scores_each_trial() {
+    // A model's own leg, read noise-free: a minute of constant 500 µs (history, not
+    // recorded), then 10 min of rest, then the training programme, scored.
+    let model = fesknee::model::ModelFile {
+        fatigue: Some(FATIGUE),
+        ..crate::common::complete_model()
+    };
+    let dir = std::env::temp_dir().join(format!("fesknee-validate-session-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    model.save(&dir.join("model.json")).unwrap();
+    PulseTrain::from_fn(60.0, |_| 500.0)
+        .save(&dir.join("held-programme.csv"))
+        .unwrap();
+    let programme = PulseTrain::default_training(1.0);
+    programme.save(&dir.join("b-programme.csv")).unwrap();
+    // The closed form at a = r(500 µs) = 1 − e^(−370/200) (the model's recruitment; its lag,
+    // τ 0.3 s and δ 0.05 s, costs about (τ + δ)(f − f_min) a/T_fat ≈ 0.004), then rest.
+    let a = 1.0 - (-370.0f64 / 200.0).exp();
+    let tired = closed_form(&FATIGUE, 1.0, a, 60.0);
+    let fitness = closed_form(&FATIGUE, tired, 0.0, 600.0);
+    let (trial, _) = noise_free_trial(&model, &programme, 580, (fitness, 0.0));
+    trial.save(&dir.join("b.csv")).unwrap();
+    std::fs::write(
+        dir.join("session.toml"),
+        r#"subject = "S1"
+[[trial]]
+name = "held"
+kind = "fes"
+role = "history"
+programme = "held-programme.csv"
+start_s = 0
+[[trial]]
+name = "b"
+kind = "fes"
+role = "validate"
+file = "b.csv"
+programme = "b-programme.csv"
+start_s = 660
+"#,
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_fesknee"))
+        .args(["validate", "--json", "--model"])
+        .arg(dir.join("model.json"))
+        .arg("--session")
+        .arg(dir.join("session.toml"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let scores: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let scores = scores.as_array().unwrap();
+    // Only the scored trial, started where the history and rest left the muscle.
+    assert_eq!(scores.len(), 1);
+    let b = &scores[0];
+    assert_eq!(b["name"], "b");
+    let f = b["fitness_start"].as_f64().unwrap();
+    assert!((f - fitness).abs() < 0.005, "{f} vs {fitness}");
+    assert!(fitness < 0.9, "the minute tired the muscle: {fitness}");
+    // By hand: k = 0.8428/60 + 0.1572/1200 = 0.014177/s, f∞ = 0.3065, after 60 s 0.6027;
+    // rested 10 min: 1 − 0.3973 e^(−600/1200) = 0.7590.
+    assert!((fitness - 0.7590).abs() < 1e-3, "{fitness}");
+    // The model's own noise-free leg from that state: the score is the fitness's small
+    // error only.
+    let mse = b["mse"].as_f64().unwrap();
+    assert!(mse < 0.05, "MSE {mse}");
+    // A session and a trial at once are refused by name.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_fesknee"))
+        .args([
+            "validate",
+            "--model",
+            "m.json",
+            "--data",
+            "b.csv",
+            "--session",
+            "s.toml",
+        ])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && e.contains("--session"), "{e}");
 }

@@ -84,13 +84,24 @@ pub enum Command {
     /// pulsewidth_us column, or --stimulation), which a complete model simulates from its own
     /// rest angle.
     Validate {
-        /// Model file from `fesknee fit passive` or `fesknee fit active`.
+        /// Model file from `fesknee fit passive`, `fit active` or `fit session`.
         #[arg(long)]
         model: PathBuf,
         /// Trial CSV, or a lab file read with the import options: OpenSim .mot/.sto,
         /// MATLAB .mat, C3D .c3d.
-        #[arg(long)]
-        data: PathBuf,
+        #[arg(long, required_unless_present = "session")]
+        data: Option<PathBuf>,
+        /// Score every fitting and validation trial of a session file instead (as `fit
+        /// session` does at its end): the muscle's fitness at each trial's start walked through
+        /// the session's stimulation and rests with the model's fatigue, each FES trial's
+        /// sensor zeroed on its own rest (unless --no-offsets). A model fitted on one session
+        /// scored on another day's, or on the same session with other roles.
+        #[arg(long, conflicts_with_all = ["data", "stimulation", "calibrate"])]
+        session: Option<PathBuf>,
+        /// With --session: start each FES trial at its measured rest, read as it is (as `fit
+        /// session --no-offsets`).
+        #[arg(long, requires = "session")]
+        no_offsets: bool,
         #[command(flatten)]
         import: ImportArgs,
         /// The delivered programme of an FES trial (time_s, pulsewidth_us).

@@ -309,42 +309,20 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
     let has_pendulum = session
         .with_role(fesknee::formats::session::Role::Fit)
         .any(|(_, t)| t.kind == fesknee::formats::session::Kind::Pendulum);
-    match &model.stage1 {
-        Some(fit) if !has_pendulum => eprintln!(
+    if let Some(fit) = model.stage1.as_ref().filter(|_| !has_pendulum) {
+        eprintln!(
             "the session has no fitting pendulum test: stage 1 ran on {} (MSE {:.4} deg²)",
             fit.data, fit.mse
-        ),
-        None => eprintln!(
-            "warning: the session has no fitting pendulum test and no fitting FES trial ends with a free swing of {} s: the body is the subject's nominal one (not identified) and the passive moment only what the FES trials show; check the scores",
-            fesknee::identify::free_swing::MIN_SWING_S
-        ),
-        Some(_) => {}
+        );
     }
     let record = model
         .session
         .as_ref()
         .context("a session fit records its scores")?;
-    let scores = &record.trials;
     if a.json {
         println!("{}", serde_json::to_string_pretty(record)?);
     } else {
-        println!(
-            "| trial | kind | role | start (s) | fitness at start | sensor offset (°) | MSE (deg²) | max error (°) |"
-        );
-        println!("|---|---|---|---|---|---|---|---|");
-        for s in scores {
-            println!(
-                "| {} | {:?} | {:?} | {:.0} | {:.3} | {} | {:.4} | {:.2} |",
-                s.name,
-                s.kind,
-                s.role,
-                s.start_s,
-                s.fitness_start,
-                s.offset_deg.map_or("–".into(), |o| format!("{o:+.2}")),
-                s.mse,
-                s.max_error_deg
-            );
-        }
+        print_scores(&record.trials);
         if let Some(f) = &model.fatigue {
             println!(
                 "fatigue: f_min {:.3}, T_fat {:.1} s, T_rec {:.1} s",
@@ -380,21 +358,59 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
             );
         }
     }
-    if let Some(w) = fesknee::identify::muscle::refinement_warning(&model) {
+    for w in session::warnings(&model, &session) {
         eprintln!("warning: {w}");
-    }
-    let unpinned = record.unpinned_fatigue();
-    if !unpinned.is_empty() {
-        eprintln!(
-            "warning: the session does not pin the muscle's fatigue ({}): its fitting trials show too little of the muscle tiring and recovering, so the fitness the model predicts for later trials is not identified; fit a long continuous trial too, after a second rest of another length (README: what a session must hold), and score later trials with `validate --calibrate S`",
-            unpinned.join(", ")
-        );
     }
     eprintln!(
         "wrote {} in {:.0} s",
         a.out.display(),
         started.elapsed().as_secs_f64()
     );
+    Ok(())
+}
+
+/// A session's trial scores as a Markdown table.
+fn print_scores(scores: &[fesknee::model::TrialScore]) {
+    println!(
+        "| trial | kind | role | start (s) | fitness at start | sensor offset (°) | MSE (deg²) | max error (°) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for s in scores {
+        println!(
+            "| {} | {:?} | {:?} | {:.0} | {:.3} | {} | {:.4} | {:.2} |",
+            s.name,
+            s.kind,
+            s.role,
+            s.start_s,
+            s.fitness_start,
+            s.offset_deg.map_or("–".into(), |o| format!("{o:+.2}")),
+            s.mse,
+            s.max_error_deg
+        );
+    }
+}
+
+/// `validate --session`: every scored trial of a session under a model, the fitness walked
+/// through the session with the model's fatigue.
+pub fn cmd_validate_session(
+    model: &Path,
+    session: &Path,
+    offsets: bool,
+    files: &LegFiles,
+    json: bool,
+) -> Result<()> {
+    let file = ModelFile::load(model)?;
+    let subject = Subject::load(&files.subject)?;
+    let leg = LegModel::load(&files.urdf)?;
+    let session_file = fesknee::formats::session::Session::load(session)?;
+    let scores =
+        fesknee::identify::session::score(&file, &session_file, offsets, &subject, &leg)
+            .with_context(|| format!("scoring {} on {}", model.display(), session.display()))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&scores)?);
+    } else {
+        print_scores(&scores);
+    }
     Ok(())
 }
 

@@ -104,12 +104,21 @@ fn run(command: Command) -> Result<()> {
         } => fit::cmd_fit_session(&args),
         Command::Validate {
             model,
-            data,
+            session: Some(session),
+            no_offsets,
+            leg,
+            json,
+            ..
+        } => fit::cmd_validate_session(&model, &session, !no_offsets, &leg, json),
+        Command::Validate {
+            model,
+            data: Some(data),
             import,
             stimulation,
             calibrate: Some(probe_s),
             leg,
             json,
+            ..
         } => cmd_calibrate(
             &model,
             (&data, &import.options()),
@@ -123,12 +132,15 @@ fn run(command: Command) -> Result<()> {
             data,
             import,
             stimulation,
-            calibrate: None,
             leg,
             json,
+            ..
         } => cmd_validate(
             &model,
-            (&data, &import.options()),
+            (
+                &data.context("validate needs --data or --session")?,
+                &import.options(),
+            ),
             stimulation.as_deref(),
             &leg,
             json,

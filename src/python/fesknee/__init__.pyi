@@ -128,5 +128,13 @@ class Model:
         subject: Optional[Path] = None,
         urdf: Optional[Path] = None,
     ) -> dict[str, Any]: ...
+    def score_session(
+        self,
+        path: Path,
+        *,
+        offsets: bool = True,
+        subject: Optional[Path] = None,
+        urdf: Optional[Path] = None,
+    ) -> list[dict[str, Any]]: ...
     def step(self, angle: float, velocity: float, pulsewidth: float, dt: float) -> float: ...
     def reset(self) -> None: ...
