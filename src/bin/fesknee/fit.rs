@@ -322,7 +322,7 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(record)?);
     } else {
-        print_scores(&record.trials);
+        crate::validate::print_scores(&record.trials);
         if let Some(f) = &model.fatigue {
             println!(
                 "fatigue: f_min {:.3}, T_fat {:.1} s, T_rec {:.1} s",
@@ -366,51 +366,6 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
         a.out.display(),
         started.elapsed().as_secs_f64()
     );
-    Ok(())
-}
-
-/// A session's trial scores as a Markdown table.
-fn print_scores(scores: &[fesknee::model::TrialScore]) {
-    println!(
-        "| trial | kind | role | start (s) | fitness at start | sensor offset (°) | MSE (deg²) | max error (°) |"
-    );
-    println!("|---|---|---|---|---|---|---|---|");
-    for s in scores {
-        println!(
-            "| {} | {:?} | {:?} | {:.0} | {:.3} | {} | {:.4} | {:.2} |",
-            s.name,
-            s.kind,
-            s.role,
-            s.start_s,
-            s.fitness_start,
-            s.offset_deg.map_or("–".into(), |o| format!("{o:+.2}")),
-            s.mse,
-            s.max_error_deg
-        );
-    }
-}
-
-/// `validate --session`: every scored trial of a session under a model, the fitness walked
-/// through the session with the model's fatigue.
-pub fn cmd_validate_session(
-    model: &Path,
-    session: &Path,
-    offsets: bool,
-    files: &LegFiles,
-    json: bool,
-) -> Result<()> {
-    let file = ModelFile::load(model)?;
-    let subject = Subject::load(&files.subject)?;
-    let leg = LegModel::load(&files.urdf)?;
-    let session_file = fesknee::formats::session::Session::load(session)?;
-    let scores =
-        fesknee::identify::session::score(&file, &session_file, offsets, &subject, &leg)
-            .with_context(|| format!("scoring {} on {}", model.display(), session.display()))?;
-    if json {
-        println!("{}", serde_json::to_string_pretty(&scores)?);
-    } else {
-        print_scores(&scores);
-    }
     Ok(())
 }
 

@@ -10,12 +10,14 @@ mod args;
 mod control;
 mod fit;
 mod scene;
+mod validate;
 
 use args::*;
 use control::cmd_control;
 use fit::{cmd_fit_active, cmd_fit_passive};
 use scene::{cmd_compare, cmd_simulate};
 use std::path::Path;
+use validate::{cmd_calibrate, cmd_validate};
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
@@ -109,7 +111,7 @@ fn run(command: Command) -> Result<()> {
             leg,
             json,
             ..
-        } => fit::cmd_validate_session(&model, &session, !no_offsets, &leg, json),
+        } => validate::cmd_validate_session(&model, &session, !no_offsets, &leg, json),
         Command::Validate {
             model,
             data: Some(data),
@@ -336,86 +338,6 @@ fn record_experiment(
 #[cfg(not(feature = "record"))]
 fn record_experiment(_: &Path, _: &Subject, _: &Trajectory, _: &Trial) -> Result<()> {
     bail!("this build has no recordings: rebuild with the `record` feature (on by default)")
-}
-
-fn cmd_validate(
-    model: &Path,
-    (data, options): (&Path, &fesknee::formats::import::ImportOptions),
-    stimulation: Option<&Path>,
-    files: &LegFiles,
-    json: bool,
-) -> Result<()> {
-    use fesknee::identify::validate::{Protocol, validate_model};
-    let (file, trial, programme, subject, leg) =
-        validation_inputs(model, (data, options), stimulation, files)?;
-    let v = validate_model(&file, &trial, programme, &subject, leg)
-        .with_context(|| format!("validating {} on {}", model.display(), data.display()))?;
-    if json {
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    } else {
-        let start = match v.protocol {
-            Protocol::Pendulum => "release",
-            Protocol::Fes => "from rest at",
-        };
-        println!(
-            "{} on {}: MSE {:.4} deg², max error {:.3}°, {start} {:.2}°",
-            model.display(),
-            data.display(),
-            v.mse,
-            v.max_error_deg,
-            v.start_deg
-        );
-    }
-    Ok(())
-}
-
-/// What `validate` reads: the model, the trial, its programme (if given), subject and leg.
-fn validation_inputs(
-    model: &Path,
-    (data, options): (&Path, &fesknee::formats::import::ImportOptions),
-    stimulation: Option<&Path>,
-    files: &LegFiles,
-) -> Result<(
-    ModelFile,
-    fesknee::formats::trial::Trial,
-    Option<PulseTrain>,
-    Subject,
-    LegModel,
-)> {
-    let file = ModelFile::load(model)?;
-    let trial = fesknee::formats::import::load_trial(data, options)?;
-    let programme = PulseTrain::load_for(stimulation, &trial)?;
-    Ok((
-        file,
-        trial,
-        programme,
-        Subject::load(&files.subject)?,
-        LegModel::load(&files.urdf)?,
-    ))
-}
-
-fn cmd_calibrate(
-    model: &Path,
-    (data, options): (&Path, &fesknee::formats::import::ImportOptions),
-    stimulation: Option<&Path>,
-    probe_s: f64,
-    files: &LegFiles,
-    json: bool,
-) -> Result<()> {
-    let (file, trial, programme, subject, leg) =
-        validation_inputs(model, (data, options), stimulation, files)?;
-    let c =
-        fesknee::identify::calibrate::calibrate(&file, &trial, programme, probe_s, &subject, leg)
-            .with_context(|| format!("calibrating {} on {}", model.display(), data.display()))?;
-    if json {
-        println!("{}", serde_json::to_string_pretty(&c)?);
-    } else {
-        println!("{} on {}, {}", model.display(), data.display(), c.summary());
-    }
-    if let Some(w) = c.state.bound_warning() {
-        eprintln!("warning: {w}");
-    }
-    Ok(())
 }
 
 /// An output sample rate: (0, 10 kHz], as `export` takes it.

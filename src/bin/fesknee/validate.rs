@@ -1,0 +1,135 @@
+//! `fesknee validate`: a model's score on one trial, calibrated on its start (`--calibrate`),
+//! or on every scored trial of a session (`--session`, as `fit session` scores them).
+
+use crate::args::LegFiles;
+use anyhow::{Context, Result};
+use fesknee::engine::LegModel;
+use fesknee::formats::stimulation::PulseTrain;
+use fesknee::model::ModelFile;
+use fesknee::model::subject::Subject;
+use std::path::Path;
+
+pub fn cmd_validate(
+    model: &Path,
+    (data, options): (&Path, &fesknee::formats::import::ImportOptions),
+    stimulation: Option<&Path>,
+    files: &LegFiles,
+    json: bool,
+) -> Result<()> {
+    use fesknee::identify::validate::{Protocol, validate_model};
+    let (file, trial, programme, subject, leg) =
+        validation_inputs(model, (data, options), stimulation, files)?;
+    let v = validate_model(&file, &trial, programme, &subject, leg)
+        .with_context(|| format!("validating {} on {}", model.display(), data.display()))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        let start = match v.protocol {
+            Protocol::Pendulum => "release",
+            Protocol::Fes => "from rest at",
+        };
+        println!(
+            "{} on {}: MSE {:.4} deg², max error {:.3}°, {start} {:.2}°",
+            model.display(),
+            data.display(),
+            v.mse,
+            v.max_error_deg,
+            v.start_deg
+        );
+    }
+    Ok(())
+}
+
+/// What `validate` reads: the model, the trial, its programme (if given), subject and leg.
+fn validation_inputs(
+    model: &Path,
+    (data, options): (&Path, &fesknee::formats::import::ImportOptions),
+    stimulation: Option<&Path>,
+    files: &LegFiles,
+) -> Result<(
+    ModelFile,
+    fesknee::formats::trial::Trial,
+    Option<PulseTrain>,
+    Subject,
+    LegModel,
+)> {
+    let file = ModelFile::load(model)?;
+    let trial = fesknee::formats::import::load_trial(data, options)?;
+    let programme = PulseTrain::load_for(stimulation, &trial)?;
+    Ok((
+        file,
+        trial,
+        programme,
+        Subject::load(&files.subject)?,
+        LegModel::load(&files.urdf)?,
+    ))
+}
+
+pub fn cmd_calibrate(
+    model: &Path,
+    (data, options): (&Path, &fesknee::formats::import::ImportOptions),
+    stimulation: Option<&Path>,
+    probe_s: f64,
+    files: &LegFiles,
+    json: bool,
+) -> Result<()> {
+    let (file, trial, programme, subject, leg) =
+        validation_inputs(model, (data, options), stimulation, files)?;
+    let c =
+        fesknee::identify::calibrate::calibrate(&file, &trial, programme, probe_s, &subject, leg)
+            .with_context(|| format!("calibrating {} on {}", model.display(), data.display()))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&c)?);
+    } else {
+        println!("{} on {}, {}", model.display(), data.display(), c.summary());
+    }
+    if let Some(w) = c.state.bound_warning() {
+        eprintln!("warning: {w}");
+    }
+    Ok(())
+}
+
+/// A session's trial scores as a Markdown table.
+pub fn print_scores(scores: &[fesknee::model::TrialScore]) {
+    println!(
+        "| trial | kind | role | start (s) | fitness at start | sensor offset (°) | MSE (deg²) | max error (°) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for s in scores {
+        println!(
+            "| {} | {:?} | {:?} | {:.0} | {:.3} | {} | {:.4} | {:.2} |",
+            s.name,
+            s.kind,
+            s.role,
+            s.start_s,
+            s.fitness_start,
+            s.offset_deg.map_or("–".into(), |o| format!("{o:+.2}")),
+            s.mse,
+            s.max_error_deg
+        );
+    }
+}
+
+/// `validate --session`: every scored trial of a session under a model, the fitness walked
+/// through the session with the model's fatigue.
+pub fn cmd_validate_session(
+    model: &Path,
+    session: &Path,
+    offsets: bool,
+    files: &LegFiles,
+    json: bool,
+) -> Result<()> {
+    let file = ModelFile::load(model)?;
+    let subject = Subject::load(&files.subject)?;
+    let leg = LegModel::load(&files.urdf)?;
+    let session_file = fesknee::formats::session::Session::load(session)?;
+    let scores =
+        fesknee::identify::session::score(&file, &session_file, offsets, &subject, &leg)
+            .with_context(|| format!("scoring {} on {}", model.display(), session.display()))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&scores)?);
+    } else {
+        print_scores(&scores);
+    }
+    Ok(())
+}
