@@ -27,7 +27,7 @@ use crate::model::{
     ActivationMode, ActiveOptimizer, ModelFile, PassiveFit, Stage1Settings, Stage2Fit,
     Stage2Settings,
 };
-pub use crate::model::{Correlation, Estimate, SessionRecord, TrialScore};
+pub use crate::model::{Correlation, CorrelationMatrix, Estimate, SessionRecord, TrialScore};
 use crate::optim::Observer;
 use crate::optim::checkpoint::{CheckpointError, part_path};
 use rayon::prelude::*;
@@ -430,7 +430,7 @@ pub fn fit(
         pruning: None,
     });
     let stage1_x = stage1.as_ref().map(|(p, r)| (p, p.encode(&r.candidate)));
-    let (estimates, correlated) = identified(
+    let (estimates, correlated, correlations) = identified(
         stage1_x.as_ref().map(|(p, x)| (*p, x.as_slice())),
         (&table, &start, &out.best_x, s2),
     );
@@ -439,6 +439,7 @@ pub fn fit(
         trials: scores,
         estimates,
         correlated,
+        correlations,
     });
     Ok(model)
 }
@@ -494,12 +495,28 @@ pub const INSEPARABLE: f64 = 0.9;
 fn identified(
     stage1: Option<(&PassiveProblem, &[f64])>,
     (table, start, x2, settings): (&MuscleProblem<'_>, &[f64], &[f64], &Stage2Settings),
-) -> (Vec<Estimate>, Vec<Correlation>) {
+) -> (Vec<Estimate>, Vec<Correlation>, Vec<CorrelationMatrix>) {
     use crate::optim::{Anchored, Uncertainty};
     const STEP: f64 = 1e-3;
     let mut estimates = Vec::new();
     let mut correlated = Vec::new();
+    let mut correlations = Vec::new();
     let mut pairs = |u: &Uncertainty, named: &[(&str, usize)]| {
+        correlations.push(CorrelationMatrix {
+            names: named.iter().map(|(n, _)| n.to_string()).collect(),
+            matrix: named
+                .iter()
+                .map(|&(_, ga)| {
+                    named
+                        .iter()
+                        .map(|&(_, gb)| match ga == gb {
+                            true => 1.0,
+                            false => u.correlation(ga, gb).clamp(-1.0, 1.0),
+                        })
+                        .collect()
+                })
+                .collect(),
+        });
         for (i, &(a, ga)) in named.iter().enumerate() {
             for &(b, gb) in &named[i + 1..] {
                 let r = u.correlation(ga, gb);
@@ -587,5 +604,5 @@ fn identified(
         }
         pairs(&u, &named);
     }
-    (estimates, correlated)
+    (estimates, correlated, correlations)
 }

@@ -211,6 +211,12 @@ impl ModelFile {
         if let Some(f) = &self.fatigue {
             validate_fatigue(f)?;
         }
+        if let Some(s) = &self.session {
+            for (i, c) in s.correlations.iter().enumerate() {
+                c.validate()
+                    .map_err(|e| (format!("session.correlations[{i}]"), e))?;
+            }
+        }
         Ok(())
     }
 

@@ -550,6 +550,50 @@ pub struct SessionRecord {
     /// Pairs of parameters the session cannot separate (strongly correlated estimates).
     #[serde(default)]
     pub correlated: Vec<Correlation>,
+    /// The correlations of the parameters each fit identified (stage 1's body, stage 2's
+    /// activation stage, fatigue and friction), robust as their standard errors.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub correlations: Vec<CorrelationMatrix>,
+}
+
+/// The correlations of the estimates one least-squares fit identified: `matrix[i][j]` is
+/// that of `names[i]` and `names[j]` (1 on the diagonal).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CorrelationMatrix {
+    pub names: Vec<String>,
+    pub matrix: Vec<Vec<f64>>,
+}
+
+impl CorrelationMatrix {
+    /// Square, as many rows as names, every entry finite within [−1, 1] and 1 on the
+    /// diagonal; else what is wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.names.len();
+        if self.matrix.len() != n || self.matrix.iter().any(|row| row.len() != n) {
+            return Err(format!("must be {n} × {n}, one row and column per name"));
+        }
+        for (i, row) in self.matrix.iter().enumerate() {
+            for (j, &r) in row.iter().enumerate() {
+                let ok = if i == j {
+                    r == 1.0
+                } else {
+                    r.is_finite() && r.abs() <= 1.0
+                };
+                if !ok {
+                    return Err(format!(
+                        "matrix[{i}][{j}] must be {}, got {r}",
+                        if i == j {
+                            "1"
+                        } else {
+                            "a correlation in [-1, 1]"
+                        }
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 /// The names of the fatigue parameters among a session record's estimates.
@@ -557,6 +601,39 @@ pub const FATIGUE_ESTIMATES: [&str; 3] =
     ["fatigue f_min", "fatigue T_fat (s)", "fatigue T_rec (s)"];
 
 impl SessionRecord {
+    /// The squared Mahalanobis distance `d² = (v − x̂)ᵀ C⁻¹ (v − x̂)` of `values` (estimate
+    /// name, value) from the session's estimates `x̂`, `C` their joint covariance (their
+    /// standard errors and the correlations of the fit that identified them all): how far,
+    /// in the fit's own errors, a set of values (a truth, another session's) lies. Under the
+    /// fit's errors it is χ² with as many degrees of freedom as values (95 %: 3.84, 5.99,
+    /// 7.81 for 1, 2, 3). `None` when a name is not among one fit's estimates or `C` is
+    /// singular.
+    pub fn distance2(&self, values: &[(&str, f64)]) -> Option<f64> {
+        let block = self.correlations.iter().find(|c| {
+            values
+                .iter()
+                .all(|(name, _)| c.names.iter().any(|n| n == name))
+        })?;
+        let k = values.len();
+        let index: Vec<usize> = values
+            .iter()
+            .map(|(name, _)| block.names.iter().position(|n| n == name))
+            .collect::<Option<_>>()?;
+        let estimate = |name: &str| self.estimates.iter().find(|e| e.name == name);
+        let (mut delta, mut se) = (nalgebra::DVector::zeros(k), vec![0.0; k]);
+        for (i, (name, v)) in values.iter().enumerate() {
+            let e = estimate(name)?;
+            delta[i] = v - e.value;
+            se[i] = e.std_error;
+        }
+        let c = nalgebra::DMatrix::from_fn(k, k, |i, j| {
+            let r = block.matrix.get(index[i]).and_then(|row| row.get(index[j]));
+            se[i] * se[j] * r.copied().unwrap_or(f64::NAN)
+        });
+        let d2 = (delta.transpose() * c.cholesky()?.inverse() * &delta)[(0, 0)];
+        d2.is_finite().then_some(d2)
+    }
+
     /// The fatigue parameters the session does not pin ([`Estimate::pinned`]): the fitness
     /// the model predicts for later trials is then not identified.
     pub fn unpinned_fatigue(&self) -> Vec<&str> {

@@ -531,6 +531,7 @@ fn calibration_fits_the_fatigue_too_where_the_session_left_it_unpinned_and_the_p
             at_bound: false,
         }],
         correlated: Vec::new(),
+        correlations: Vec::new(),
     };
     let model = fesknee::model::ModelFile {
         fatigue: Some(Fatigue {
@@ -855,6 +856,7 @@ fn a_session_record_names_only_its_fatigue_parameters_that_are_not_pinned() {
             estimate("fatigue T_rec (s)", 1232.0, 28.0),
         ],
         correlated: Vec::new(),
+        correlations: Vec::new(),
     };
     assert_eq!(record.unpinned_fatigue(), ["fatigue T_fat (s)"]);
     // What `fit session` (and Python's `fit_session`, as `UserWarning`s) warns of: a model
@@ -1089,4 +1091,61 @@ start_s = 660
         .unwrap();
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && e.contains("--session"), "{e}");
+}
+
+#[test]
+fn the_distance_of_values_from_a_sessions_estimates_is_their_joint_chi_square() {
+    use fesknee::model::{CorrelationMatrix, Estimate, SessionRecord};
+    let estimate = |name: &str, value: f64, std_error: f64| Estimate {
+        name: name.into(),
+        value,
+        std_error,
+        white_std_error: 0.0,
+        at_bound: false,
+    };
+    let block = |r: f64| CorrelationMatrix {
+        names: vec!["fatigue f_min".into(), "fatigue T_fat (s)".into()],
+        matrix: vec![vec![1.0, r], vec![r, 1.0]],
+    };
+    let record = |r: f64| SessionRecord {
+        file: "s.toml".into(),
+        trials: Vec::new(),
+        estimates: vec![
+            estimate("fatigue f_min", 0.27, 0.015),
+            estimate("fatigue T_fat (s)", 66.0, 3.0),
+        ],
+        correlated: Vec::new(),
+        correlations: vec![block(r)],
+    };
+    // One standard error off in each, (0.285, 69): by hand d² = (z₁² − 2ρ z₁z₂ + z₂²)/(1 − ρ²)
+    // with z = (1, 1): 2 uncorrelated; 2/1.5 = 1.333 at ρ = 0.5; 2·1.5/0.75 = 4 at ρ = −0.5.
+    let values = [("fatigue f_min", 0.285), ("fatigue T_fat (s)", 69.0)];
+    for (r, want) in [(0.0, 2.0), (0.5, 4.0 / 3.0), (-0.5, 4.0)] {
+        let d2 = record(r).distance2(&values).unwrap();
+        assert!((d2 - want).abs() < 1e-9, "ρ {r}: {d2} vs {want}");
+    }
+    // One value alone: z².
+    let d2 = record(0.9)
+        .distance2(&[("fatigue T_fat (s)", 60.0)])
+        .unwrap();
+    assert!((d2 - 4.0).abs() < 1e-9, "{d2}");
+    // A name no fit identified, or a singular covariance (ρ = 1): no distance.
+    assert_eq!(record(0.0).distance2(&[("fatigue T_rec (s)", 1.0)]), None);
+    assert_eq!(record(1.0).distance2(&values), None);
+    // A model file's matrix that is not a correlation matrix is refused naming the field.
+    let model = fesknee::model::ModelFile {
+        session: Some(SessionRecord {
+            correlations: vec![block(1.5)],
+            ..record(0.0)
+        }),
+        ..Default::default()
+    };
+    let json = serde_json::to_string(&model).unwrap();
+    let e = fesknee::model::ModelFile::parse(&json, Path::new("m.json"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("session.correlations[0]") && e.contains("matrix[0][1]") && e.contains("1.5"),
+        "{e}"
+    );
 }
