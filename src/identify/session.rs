@@ -203,27 +203,24 @@ pub fn predict(
     scored.into_iter().collect()
 }
 
-/// What a user of `model`, fitted on `session`, must be told, one sentence each: stage 1
-/// had neither a fitting pendulum test nor a free swing (the body is then the nominal one),
-/// the refinement costs stage 1's trial more than it may
-/// ([`super::muscle::refinement_warning`]), the session does not pin the muscle's fatigue.
-pub fn warnings(model: &ModelFile, session: &Session) -> Vec<String> {
-    let has_pendulum = session
-        .with_role(Role::Fit)
-        .any(|(_, t)| t.kind == Kind::Pendulum);
+/// What a user of `model`, a session fit's, must be told, one sentence each: the session had
+/// neither a fitting pendulum test nor a free swing (stage 1 did not run: the body is the
+/// nominal one), the refinement costs stage 1's trial more than it may
+/// ([`super::muscle::refinement_warning`]), the session does not pin the muscle's fatigue (so
+/// the fitness it predicts for later trials is not identified). Empty for other models.
+pub fn warnings(model: &ModelFile) -> Vec<String> {
+    let Some(record) = &model.session else {
+        return Vec::new();
+    };
     let mut warnings = Vec::new();
-    if model.stage1.is_none() && !has_pendulum {
+    if model.stage1.is_none() {
         warnings.push(format!(
             "the session has no fitting pendulum test and no fitting FES trial ends with a free swing of {} s: the body is the subject's nominal one (not identified) and the passive moment only what the FES trials show; check the scores",
             super::free_swing::MIN_SWING_S
         ));
     }
     warnings.extend(super::muscle::refinement_warning(model));
-    let unpinned = model
-        .session
-        .as_ref()
-        .map(|r| r.unpinned_fatigue())
-        .unwrap_or_default();
+    let unpinned = record.unpinned_fatigue();
     if !unpinned.is_empty() {
         warnings.push(format!(
             "the session does not pin the muscle's fatigue ({}): its fitting trials show too little of the muscle tiring and recovering, so the fitness the model predicts for later trials is not identified; fit a long continuous trial too, after a second rest of another length (README: what a session must hold), and score later trials with `validate --calibrate S`",
@@ -511,7 +508,10 @@ fn identified(
                         .iter()
                         .map(|&(_, gb)| match ga == gb {
                             true => 1.0,
-                            false => u.correlation(ga, gb).clamp(-1.0, 1.0),
+                            false => match u.correlation(ga, gb) {
+                                r if r.is_finite() => r.clamp(-1.0, 1.0),
+                                _ => 0.0,
+                            },
                         })
                         .collect()
                 })

@@ -566,28 +566,29 @@ pub struct CorrelationMatrix {
 }
 
 impl CorrelationMatrix {
-    /// Square, as many rows as names, every entry finite within [−1, 1] and 1 on the
-    /// diagonal; else what is wrong.
+    /// Distinct names, a square symmetric matrix of as many rows, every entry finite within
+    /// [−1, 1] and 1 on the diagonal; else what is wrong.
     pub fn validate(&self) -> Result<(), String> {
         let n = self.names.len();
+        if let Some(i) = (1..n).find(|&i| self.names[..i].contains(&self.names[i])) {
+            return Err(format!("names[{i}] `{}` is named twice", self.names[i]));
+        }
         if self.matrix.len() != n || self.matrix.iter().any(|row| row.len() != n) {
             return Err(format!("must be {n} × {n}, one row and column per name"));
         }
         for (i, row) in self.matrix.iter().enumerate() {
             for (j, &r) in row.iter().enumerate() {
-                let ok = if i == j {
-                    r == 1.0
-                } else {
-                    r.is_finite() && r.abs() <= 1.0
+                let (ok, must) = match i == j {
+                    true => (r == 1.0, "1"),
+                    false => (r.is_finite() && r.abs() <= 1.0, "a correlation in [-1, 1]"),
                 };
                 if !ok {
+                    return Err(format!("matrix[{i}][{j}] must be {must}, got {r}"));
+                }
+                if r != self.matrix[j][i] {
                     return Err(format!(
-                        "matrix[{i}][{j}] must be {}, got {r}",
-                        if i == j {
-                            "1"
-                        } else {
-                            "a correlation in [-1, 1]"
-                        }
+                        "matrix[{i}][{j}] is {r} but matrix[{j}][{i}] is {}: it must be symmetric",
+                        self.matrix[j][i]
                     ));
                 }
             }
@@ -606,9 +607,13 @@ impl SessionRecord {
     /// standard errors and the correlations of the fit that identified them all): how far,
     /// in the fit's own errors, a set of values (a truth, another session's) lies. Under the
     /// fit's errors it is χ² with as many degrees of freedom as values (95 %: 3.84, 5.99,
-    /// 7.81 for 1, 2, 3). `None` when a name is not among one fit's estimates or `C` is
-    /// singular.
+    /// 7.81 for 1, 2, 3). `None` when `values` is empty, a name is not among one fit's
+    /// estimates or sits on a bound of its range (it has no standard error), or `C` is not
+    /// positive definite.
     pub fn distance2(&self, values: &[(&str, f64)]) -> Option<f64> {
+        if values.is_empty() {
+            return None;
+        }
         let block = self.correlations.iter().find(|c| {
             values
                 .iter()
@@ -622,7 +627,7 @@ impl SessionRecord {
         let estimate = |name: &str| self.estimates.iter().find(|e| e.name == name);
         let (mut delta, mut se) = (nalgebra::DVector::zeros(k), vec![0.0; k]);
         for (i, (name, v)) in values.iter().enumerate() {
-            let e = estimate(name)?;
+            let e = estimate(name).filter(|e| !e.at_bound)?;
             delta[i] = v - e.value;
             se[i] = e.std_error;
         }
@@ -630,7 +635,7 @@ impl SessionRecord {
             let r = block.matrix.get(index[i]).and_then(|row| row.get(index[j]));
             se[i] * se[j] * r.copied().unwrap_or(f64::NAN)
         });
-        let d2 = (delta.transpose() * c.cholesky()?.inverse() * &delta)[(0, 0)];
+        let d2 = delta.dot(&c.cholesky()?.solve(&delta));
         d2.is_finite().then_some(d2)
     }
 

@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 
 use super::model::Model;
 use super::trial::Trial;
-use super::{leg_of, parse_name, programme_of, subject_of, to_py};
+use super::{leg_of, parse_name, programme_of, subject_of, to_py, warn};
 use crate::identify::TrialSeries;
 use crate::identify::stage1::{self, PassiveProblem, Stage1Settings};
 use crate::identify::stage2::{self, ActiveProblem, PendulumTrial, Stage2Settings};
@@ -165,6 +165,8 @@ pub(super) fn fit_passive(
 }
 
 /// Stage 2 (SPEC §3.6): the active moment fitted to a stimulated trial, on `model`'s stage 1.
+/// A refinement that costs stage 1's pendulum more than its allowance is raised as
+/// `UserWarning`.
 #[pyfunction]
 #[pyo3(signature = (trial, model, *, stimulation=None, pendulum=None, passive=None,
     activation="dynamic", optimizer="lm", seed=1, subject=None, urdf=None, generations=None,
@@ -285,18 +287,10 @@ pub(super) fn fit_active(
     Ok(Model::of(model))
 }
 
-/// Each of `warnings` as a Python `UserWarning` (what the command line prints as `warning:`).
-fn warn(py: Python<'_>, warnings: impl IntoIterator<Item = String>) -> PyResult<()> {
-    let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
-    for w in warnings {
-        let message = std::ffi::CString::new(w.replace('\0', " ")).expect("no NUL left");
-        PyErr::warn(py, &category, &message, 1)?;
-    }
-    Ok(())
-}
-
 /// A session's fitting trials fitted jointly (`fesknee fit session`): stage 1, then the
-/// muscle with its fatigue on every fitting FES trial and the pendulum together.
+/// muscle with its fatigue on every fitting FES trial and the pendulum together. What the
+/// session leaves unidentified (no stage 1, fatigue not pinned) and a refinement over its
+/// allowance are raised as `UserWarning`.
 #[pyfunction]
 #[pyo3(signature = (path, *, fatigue=true, offsets=true, friction=true, seed=1, subject=None,
     urdf=None, checkpoint=None, progress=true))]
@@ -337,6 +331,6 @@ pub(super) fn fit_session(
     });
     interrupt.raise()?;
     let model = model.map_err(to_py)?;
-    warn(py, crate::identify::session::warnings(&model, &session))?;
+    warn(py, crate::identify::session::warnings(&model))?;
     Ok(Model::of(model))
 }

@@ -160,6 +160,16 @@ fn json_of<T: serde::Serialize, E: std::error::Error + 'static>(
     serde_json::to_string(&result.map_err(to_py_send)?).map_err(to_py_send)
 }
 
+/// Each of `warnings` as a Python `UserWarning` (what the command line prints as `warning:`).
+fn warn(py: Python<'_>, warnings: impl IntoIterator<Item = String>) -> PyResult<()> {
+    let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+    for w in warnings {
+        let message = std::ffi::CString::new(w.replace('\0', " ")).expect("no NUL left");
+        PyErr::warn(py, &category, &message, 1)?;
+    }
+    Ok(())
+}
+
 fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
     py.import("json")?.call_method1("loads", (text,))
 }

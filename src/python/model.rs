@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::trial::Trial;
-use super::{from_send, json_loads, json_of, leg_of, programme_of, subject_of, to_py};
+use super::{from_send, json_loads, json_of, leg_of, programme_of, subject_of, to_py, warn};
 use crate::formats::stimulation::PulseTrain;
 use crate::model::ModelFile;
 use crate::model::moments::{KneeState, MomentSet};
@@ -121,31 +121,42 @@ impl Model {
         let programme = (stimulation
             .map(|s| programme_of("stimulation", s, trial.trial.start_s())))
         .transpose()?;
-        let json = py.detach(|| match calibrate {
-            None => json_of(crate::identify::validate::validate_model(
-                &self.file,
-                &trial.trial,
-                programme,
-                &subject,
-                leg,
-            )),
-            Some(s) => json_of(crate::identify::calibrate::calibrate(
-                &self.file,
-                &trial.trial,
-                programme,
-                s,
-                &subject,
-                leg,
-            )),
+        let (json, warning) = py.detach(|| match calibrate {
+            None => (
+                json_of(crate::identify::validate::validate_model(
+                    &self.file,
+                    &trial.trial,
+                    programme,
+                    &subject,
+                    leg,
+                )),
+                None,
+            ),
+            Some(s) => {
+                let c = crate::identify::calibrate::calibrate(
+                    &self.file,
+                    &trial.trial,
+                    programme,
+                    s,
+                    &subject,
+                    leg,
+                );
+                let warning = c.as_ref().ok().and_then(|c| c.state.bound_warning());
+                (json_of(c), warning)
+            }
         });
-        json_loads(py, &json.map_err(|(io, m)| from_send(io, m))?)
+        let out = json_loads(py, &json.map_err(|(io, m)| from_send(io, m))?)?;
+        warn(py, warning)?;
+        Ok(out)
     }
 
     /// Scores every fitting and validation trial of the session file `path` (`fesknee validate
     /// --session`): a list of `{"name", "kind", "role", "start_s", "fitness_start",
     /// "offset_deg", "mse", "max_error_deg", "samples"}`, the fitness at each start walked
     /// through the session's stimulation and rests with the model's fatigue; with
-    /// `offsets=False` each FES trial starts at its measured rest, read as it is.
+    /// `offsets=False` each FES trial starts at its measured rest, read as it is. What the
+    /// model's own session fit left unidentified (its fatigue not pinned, say) is raised as
+    /// `UserWarning`.
     #[pyo3(signature = (path, *, offsets=true, subject=None, urdf=None))]
     fn score_session<'py>(
         &self,
@@ -162,7 +173,9 @@ impl Model {
                 &self.file, &session, offsets, &subject, &leg,
             ))
         });
-        json_loads(py, &json.map_err(|(io, m)| from_send(io, m))?)
+        let out = json_loads(py, &json.map_err(|(io, m)| from_send(io, m))?)?;
+        warn(py, crate::identify::session::warnings(&self.file))?;
+        Ok(out)
     }
 
     /// One step of the model's knee moments in your own simulation loop: the moment (Nm,

@@ -195,6 +195,14 @@ start_s = 60
     assert [s["fitness_start"] for s in got] == [1.0, 1.0]
     with pytest.raises(OSError, match="nosession.toml"):
         model.score_session(tmp_path / "nosession.toml")
+    # A model whose session fit did not pin its fatigue says so, as the CLI's `warning:`.
+    unpinned = dict(want_model, session={
+        "file": "s.toml", "trials": [], "correlated": [],
+        "estimates": [{"name": "fatigue T_fat (s)", "value": 400.0, "std_error": 3000.0}],
+    })
+    (tmp_path / "u.json").write_text(json.dumps(unpinned))
+    with pytest.warns(UserWarning, match=r"does not pin the muscle's fatigue \(fatigue T_fat \(s\)\)"):
+        fesknee.Model.load(tmp_path / "u.json").score_session(session)
 
 
 def test_step_at_rest_balances_gravity(complete):

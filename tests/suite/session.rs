@@ -859,27 +859,14 @@ fn a_session_record_names_only_its_fatigue_parameters_that_are_not_pinned() {
         correlations: Vec::new(),
     };
     assert_eq!(record.unpinned_fatigue(), ["fatigue T_fat (s)"]);
-    // What `fit session` (and Python's `fit_session`, as `UserWarning`s) warns of: a model
-    // with no stage 1 from a session without a fitting pendulum test, and the unpinned T_fat.
-    let dir = folder("warnings");
-    let fes_only = load(
-        &dir,
-        r#"
-subject = "S1"
-[[trial]]
-kind = "fes"
-role = "fit"
-file = "f.csv"
-programme = "prog.csv"
-start_s = 0
-"#,
-    )
-    .unwrap();
+    // What `fit session` and `validate --session` (and Python's `fit_session` and
+    // `score_session`, as `UserWarning`s) warn of: a session fit without stage 1 (no pendulum
+    // test, no free swing), and the unpinned T_fat.
     let model = fesknee::model::ModelFile {
         session: Some(record.clone()),
         ..Default::default()
     };
-    let w = fesknee::identify::session::warnings(&model, &fes_only);
+    let w = fesknee::identify::session::warnings(&model);
     assert_eq!(w.len(), 2, "{w:?}");
     assert!(
         w[0].contains("no fitting pendulum test") && w[0].contains("nominal"),
@@ -898,7 +885,7 @@ start_s = 0
         session: Some(pinned),
         ..Default::default()
     };
-    let w = fesknee::identify::session::warnings(&model, &fes_only);
+    let w = fesknee::identify::session::warnings(&model);
     assert_eq!(w.len(), 1, "{w:?}");
 }
 
@@ -1023,7 +1010,8 @@ fn validate_session_walks_the_fitness_through_the_session_and_scores_each_trial(
     let programme = PulseTrain::default_training(1.0);
     programme.save(&dir.join("b-programme.csv")).unwrap();
     // The closed form at a = r(500 µs) = 1 − e^(−370/200) (the model's recruitment; its lag,
-    // τ 0.3 s and δ 0.05 s, costs about (τ + δ)(f − f_min) a/T_fat ≈ 0.004), then rest.
+    // τ 0.3 s and δ 0.05 s, spares (τ + δ)(f − f_min) a/T_fat ≈ 0.0034 of fitness at first,
+    // about 0.001 by the next trial's start after the fall and the rest), then rest.
     let a = 1.0 - (-370.0f64 / 200.0).exp();
     let tired = closed_form(&FATIGUE, 1.0, a, 60.0);
     let fitness = closed_form(&FATIGUE, tired, 0.0, 600.0);
@@ -1067,7 +1055,7 @@ start_s = 660
     let b = &scores[0];
     assert_eq!(b["name"], "b");
     let f = b["fitness_start"].as_f64().unwrap();
-    assert!((f - fitness).abs() < 0.005, "{f} vs {fitness}");
+    assert!((f - fitness).abs() < 0.002, "{f} vs {fitness}");
     assert!(fitness < 0.9, "the minute tired the muscle: {fitness}");
     // By hand: k = 0.8428/60 + 0.1572/1200 = 0.014177/s, f∞ = 0.3065, after 60 s 0.6027;
     // rested 10 min: 1 − 0.3973 e^(−600/1200) = 0.7590.
@@ -1091,6 +1079,24 @@ start_s = 660
         .unwrap();
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && e.contains("--session"), "{e}");
+    // So are a trial's import options (each session trial has its own), and --no-offsets
+    // without a session.
+    for args in [
+        &["--session", "s.toml", "--angle", "knee_angle_l"][..],
+        &["--session", "s.toml", "--radians"],
+        &["--data", "b.csv", "--no-offsets"],
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_fesknee"))
+            .args(["validate", "--model", "m.json"])
+            .args(args)
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && e.contains("cannot be used with") && e.contains(args[2]),
+            "{args:?}: {e}"
+        );
+    }
 }
 
 #[test]
@@ -1129,9 +1135,15 @@ fn the_distance_of_values_from_a_sessions_estimates_is_their_joint_chi_square() 
         .distance2(&[("fatigue T_fat (s)", 60.0)])
         .unwrap();
     assert!((d2 - 4.0).abs() < 1e-9, "{d2}");
-    // A name no fit identified, or a singular covariance (ρ = 1): no distance.
+    // A name no fit identified, a singular covariance (ρ = 1), no values, or an estimate on
+    // a bound of its range (it has no standard error): no distance.
     assert_eq!(record(0.0).distance2(&[("fatigue T_rec (s)", 1.0)]), None);
     assert_eq!(record(1.0).distance2(&values), None);
+    assert_eq!(record(0.0).distance2(&[]), None);
+    let mut bound = record(0.0);
+    bound.estimates[1].at_bound = true;
+    assert_eq!(bound.distance2(&values), None);
+    assert!(bound.distance2(&values[..1]).is_some());
     // A model file's matrix that is not a correlation matrix is refused naming the field.
     let model = fesknee::model::ModelFile {
         session: Some(SessionRecord {
@@ -1148,4 +1160,12 @@ fn the_distance_of_values_from_a_sessions_estimates_is_their_joint_chi_square() 
         e.contains("session.correlations[0]") && e.contains("matrix[0][1]") && e.contains("1.5"),
         "{e}"
     );
+    // Nor is an asymmetric one, or a name twice.
+    let mut asymmetric = block(0.5);
+    asymmetric.matrix[1][0] = 0.4;
+    assert!(asymmetric.validate().unwrap_err().contains("symmetric"));
+    let mut twice = block(0.5);
+    twice.names[1] = twice.names[0].clone();
+    assert!(twice.validate().unwrap_err().contains("names[1]"));
+    assert_eq!(block(-0.5).validate(), Ok(()));
 }

@@ -77,18 +77,21 @@ pub enum Command {
         #[command(subcommand)]
         command: FitCommand,
     },
-    /// A model's MSE and largest error on a trial it was not fitted on.
+    /// A model's MSE and largest error on a trial it was not fitted on, or on every trial of a
+    /// session (--session).
     ///
     /// The trial is a pendulum trial
     /// (released within ±3° of the first sample), or an FES trial (a trial with a
     /// pulsewidth_us column, or --stimulation), which a complete model simulates from its own
-    /// rest angle.
+    /// rest angle. With --session, each trial of the session file is read with its own import
+    /// options, and a muscle that tires starts each trial as the session's stimulation and
+    /// rests left it.
     Validate {
         /// Model file from `fesknee fit passive`, `fit active` or `fit session`.
         #[arg(long)]
         model: PathBuf,
         /// Trial CSV, or a lab file read with the import options: OpenSim .mot/.sto,
-        /// MATLAB .mat, C3D .c3d.
+        /// MATLAB .mat, C3D .c3d (or --session).
         #[arg(long, required_unless_present = "session")]
         data: Option<PathBuf>,
         /// Score every fitting and validation trial of a session file instead (as `fit
@@ -96,11 +99,14 @@ pub enum Command {
         /// the session's stimulation and rests with the model's fatigue, each FES trial's
         /// sensor zeroed on its own rest (unless --no-offsets). A model fitted on one session
         /// scored on another day's, or on the same session with other roles.
-        #[arg(long, conflicts_with_all = ["data", "stimulation", "calibrate"])]
+        #[arg(long, conflicts_with_all = [
+            "data", "stimulation", "calibrate", "angle", "analog", "time", "pulsewidth",
+            "angle_from", "flexion_positive", "radians",
+        ])]
         session: Option<PathBuf>,
         /// With --session: start each FES trial at its measured rest, read as it is (as `fit
         /// session --no-offsets`).
-        #[arg(long, requires = "session")]
+        #[arg(long, conflicts_with = "data")]
         no_offsets: bool,
         #[command(flatten)]
         import: ImportArgs,

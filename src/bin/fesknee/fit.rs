@@ -306,15 +306,6 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
         record_session_fit(path, &model, &session, (&settings, &subject, &leg))?;
         eprintln!("wrote {}", path.display());
     }
-    let has_pendulum = session
-        .with_role(fesknee::formats::session::Role::Fit)
-        .any(|(_, t)| t.kind == fesknee::formats::session::Kind::Pendulum);
-    if let Some(fit) = model.stage1.as_ref().filter(|_| !has_pendulum) {
-        eprintln!(
-            "the session has no fitting pendulum test: stage 1 ran on {} (MSE {:.4} deg²)",
-            fit.data, fit.mse
-        );
-    }
     let record = model
         .session
         .as_ref()
@@ -358,7 +349,16 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
             );
         }
     }
-    for w in session::warnings(&model, &session) {
+    let has_pendulum = session
+        .with_role(fesknee::formats::session::Role::Fit)
+        .any(|(_, t)| t.kind == fesknee::formats::session::Kind::Pendulum);
+    if let Some(fit) = model.stage1.as_ref().filter(|_| !has_pendulum) {
+        eprintln!(
+            "the session has no fitting pendulum test: stage 1 ran on {} (MSE {:.4} deg²)",
+            fit.data, fit.mse
+        );
+    }
+    for w in session::warnings(&model) {
         eprintln!("warning: {w}");
     }
     eprintln!(

@@ -17,7 +17,7 @@ use control::cmd_control;
 use fit::{cmd_fit_active, cmd_fit_passive};
 use scene::{cmd_compare, cmd_simulate};
 use std::path::Path;
-use validate::{cmd_calibrate, cmd_validate};
+use validate::{cmd_calibrate, cmd_validate, cmd_validate_session};
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
@@ -111,7 +111,7 @@ fn run(command: Command) -> Result<()> {
             leg,
             json,
             ..
-        } => validate::cmd_validate_session(&model, &session, !no_offsets, &leg, json),
+        } => cmd_validate_session(&model, &session, !no_offsets, &leg, json),
         Command::Validate {
             model,
             data: Some(data),

@@ -131,5 +131,8 @@ pub fn cmd_validate_session(
     } else {
         print_scores(&scores);
     }
+    for w in fesknee::identify::session::warnings(&file) {
+        eprintln!("warning: {w}");
+    }
     Ok(())
 }
