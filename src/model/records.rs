@@ -602,6 +602,14 @@ pub const FATIGUE_ESTIMATES: [&str; 3] =
     ["fatigue f_min", "fatigue T_fat (s)", "fatigue T_rec (s)"];
 
 impl SessionRecord {
+    /// The correlation of estimates `a` and `b`, from the fit that identified both.
+    pub fn correlation(&self, a: &str, b: &str) -> Option<f64> {
+        self.correlations.iter().find_map(|c| {
+            let at = |n: &str| c.names.iter().position(|m| m == n);
+            c.matrix.get(at(a)?)?.get(at(b)?).copied()
+        })
+    }
+
     /// The squared Mahalanobis distance `d² = (v − x̂)ᵀ C⁻¹ (v − x̂)` of `values` (estimate
     /// name, value) from the session's estimates `x̂`, `C` their joint covariance (their
     /// standard errors and the correlations of the fit that identified them all): how far,

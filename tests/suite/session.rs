@@ -1130,6 +1130,15 @@ fn the_distance_of_values_from_a_sessions_estimates_is_their_joint_chi_square() 
         let d2 = record(r).distance2(&values).unwrap();
         assert!((d2 - want).abs() < 1e-9, "ρ {r}: {d2} vs {want}");
     }
+    // The pair's correlation, either way round; none with a name no fit identified.
+    assert_eq!(
+        record(0.5).correlation("fatigue T_fat (s)", "fatigue f_min"),
+        Some(0.5)
+    );
+    assert_eq!(
+        record(0.5).correlation("fatigue f_min", "fatigue T_rec (s)"),
+        None
+    );
     // One value alone: z².
     let d2 = record(0.9)
         .distance2(&[("fatigue T_fat (s)", 60.0)])

@@ -348,6 +348,7 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
                 c.a, c.b, c.correlation
             );
         }
+        print_fatigue_correlations(record);
     }
     let has_pendulum = session
         .with_role(fesknee::formats::session::Role::Fit)
@@ -367,6 +368,21 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
         started.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// The correlations of the fatigue parameters among themselves (how they trade).
+fn print_fatigue_correlations(record: &fesknee::model::SessionRecord) {
+    let names = fesknee::model::FATIGUE_ESTIMATES;
+    let pairs: Vec<String> = [(0, 1), (0, 2), (1, 2)]
+        .into_iter()
+        .filter_map(|(a, b)| {
+            let r = record.correlation(names[a], names[b])?;
+            Some(format!("{} and {} {r:+.3}", names[a], names[b]))
+        })
+        .collect();
+    if !pairs.is_empty() {
+        println!("  the fatigue's correlations: {}", pairs.join(", "));
+    }
 }
 
 /// The pendulum trial a refined passive model keeps fitting: `--pendulum`, else the stage-1
