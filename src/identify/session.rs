@@ -499,36 +499,36 @@ fn identified(
     let mut correlated = Vec::new();
     let mut correlations = Vec::new();
     let mut pairs = |u: &Uncertainty, named: &[(&str, usize)]| {
-        correlations.push(CorrelationMatrix {
-            names: named.iter().map(|(n, _)| n.to_string()).collect(),
-            matrix: named
-                .iter()
-                .map(|&(_, ga)| {
-                    named
-                        .iter()
-                        .map(|&(_, gb)| match ga == gb {
-                            true => 1.0,
-                            false => match u.correlation(ga, gb) {
-                                r if r.is_finite() => r.clamp(-1.0, 1.0),
-                                _ => 0.0,
-                            },
-                        })
-                        .collect()
-                })
-                .collect(),
-        });
-        for (i, &(a, ga)) in named.iter().enumerate() {
-            for &(b, gb) in &named[i + 1..] {
-                let r = u.correlation(ga, gb);
-                if r.abs() >= INSEPARABLE {
+        let matrix: Vec<Vec<f64>> = named
+            .iter()
+            .map(|&(_, ga)| {
+                named
+                    .iter()
+                    .map(|&(_, gb)| match ga == gb {
+                        true => 1.0,
+                        false => match u.correlation(ga, gb) {
+                            r if r.is_finite() => r.clamp(-1.0, 1.0),
+                            _ => 0.0,
+                        },
+                    })
+                    .collect()
+            })
+            .collect();
+        for (i, &(a, _)) in named.iter().enumerate() {
+            for (j, &(b, _)) in named.iter().enumerate().skip(i + 1) {
+                if matrix[i][j].abs() >= INSEPARABLE {
                     correlated.push(Correlation {
                         a: a.into(),
                         b: b.into(),
-                        correlation: r,
+                        correlation: matrix[i][j],
                     });
                 }
             }
         }
+        correlations.push(CorrelationMatrix {
+            names: named.iter().map(|(n, _)| n.to_string()).collect(),
+            matrix,
+        });
     };
     if let Some((stage1, x1, u)) =
         stage1.and_then(|(p, x)| Some((p, x, Uncertainty::at(p, x, STEP)?)))

@@ -622,16 +622,14 @@ impl SessionRecord {
         if values.is_empty() {
             return None;
         }
-        let block = self.correlations.iter().find(|c| {
-            values
+        let (block, index) = self.correlations.iter().find_map(|c| {
+            let index: Option<Vec<usize>> = values
                 .iter()
-                .all(|(name, _)| c.names.iter().any(|n| n == name))
+                .map(|(name, _)| c.names.iter().position(|n| n == name))
+                .collect();
+            Some((c, index?))
         })?;
         let k = values.len();
-        let index: Vec<usize> = values
-            .iter()
-            .map(|(name, _)| block.names.iter().position(|n| n == name))
-            .collect::<Option<_>>()?;
         let estimate = |name: &str| self.estimates.iter().find(|e| e.name == name);
         let (mut delta, mut se) = (nalgebra::DVector::zeros(k), vec![0.0; k]);
         for (i, (name, v)) in values.iter().enumerate() {

@@ -836,16 +836,20 @@ fn an_estimate_is_pinned_inside_its_range_with_a_standard_error_at_most_half_its
     );
 }
 
-#[test]
-fn a_session_record_names_only_its_fatigue_parameters_that_are_not_pinned() {
-    use fesknee::model::{Estimate, SessionRecord};
-    let estimate = |name: &str, value: f64, std_error: f64| Estimate {
+/// An estimate inside its range, with a standard error (none taking errors as independent).
+fn estimate(name: &str, value: f64, std_error: f64) -> fesknee::model::Estimate {
+    fesknee::model::Estimate {
         name: name.into(),
         value,
         std_error,
         white_std_error: 0.0,
         at_bound: false,
-    };
+    }
+}
+
+#[test]
+fn a_session_record_names_only_its_fatigue_parameters_that_are_not_pinned() {
+    use fesknee::model::SessionRecord;
     let record = SessionRecord {
         file: "s.toml".into(),
         trials: Vec::new(),
@@ -1101,14 +1105,7 @@ start_s = 660
 
 #[test]
 fn the_distance_of_values_from_a_sessions_estimates_is_their_joint_chi_square() {
-    use fesknee::model::{CorrelationMatrix, Estimate, SessionRecord};
-    let estimate = |name: &str, value: f64, std_error: f64| Estimate {
-        name: name.into(),
-        value,
-        std_error,
-        white_std_error: 0.0,
-        at_bound: false,
-    };
+    use fesknee::model::{CorrelationMatrix, SessionRecord};
     let block = |r: f64| CorrelationMatrix {
         names: vec!["fatigue f_min".into(), "fatigue T_fat (s)".into()],
         matrix: vec![vec![1.0, r], vec![r, 1.0]],
