@@ -4,6 +4,7 @@
 
 pub mod active_problem;
 pub mod calibrate;
+mod estimates;
 pub mod evaluate;
 pub mod free_swing;
 pub mod genes;

@@ -5,9 +5,11 @@
 pub mod anthropometry;
 pub mod moments;
 mod records;
+mod session_record;
 pub mod subject;
 
 pub use records::*;
+pub use session_record::*;
 
 use std::path::{Path, PathBuf};
 

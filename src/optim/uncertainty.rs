@@ -192,7 +192,7 @@ fn bandwidth(r: &[f64]) -> usize {
 }
 
 /// The long-run variance of a series `d` (Newey & West 1987): `γ_0 + 2 Σ_{l=1}^{L} (1 − l/(L+1)) γ_l`,
-/// `γ_l = Σ_t (d_t − d̄)(d_{t+l} − d̄) / m`, at [`bandwidth`]'s `L`, so that `√(σ²_LR / m)` is
+/// `γ_l = Σ_t (d_t − d̄)(d_{t+l} − d̄) / m`, at the bandwidth's `L`, so that `√(σ²_LR / m)` is
 /// the standard error of the mean `d̄` of correlated samples (0 for fewer than two).
 pub fn long_run_variance(d: &[f64]) -> f64 {
     let m = d.len();

@@ -59,7 +59,7 @@ const FINE_ITERATIONS: usize = 3;
 const CORRECTION_NODES: usize = 5;
 
 /// The most of stage 1's MSE a refinement may cost the pendulum (issue 20): a fit that costs
-/// it more is polished again with the pendulum weighing [`EMPHASIS_STEP`] times as much, up to
+/// it more is polished again with the pendulum weighing `EMPHASIS_STEP` (4) times as much, up to
 /// [`EMPHASES`] times, until it does not. Weighted as its own MSE, the pendulum traded at par
 /// with FES trials whose MSE is 10× its own: on the default session without its pendulum tests
 /// the refinement cost the free swing 39 %. A penalty on the excess instead (beyond 9 %, its
@@ -438,7 +438,7 @@ pub fn checkpoint_files(checkpoint: &Path) -> [PathBuf; EMPHASES + 3] {
 /// Levenberg–Marquardt from `start`: `settings.generations` iterations on the smooth form,
 /// `render_iterations` on its fuzzy rendering (activation stage and fatigue held), then, while
 /// the rendering costs the pendulum more than [`PENDULUM_ALLOWANCE`], up to
-/// [`EMPHASIS_ITERATIONS`] more on it at a time with the pendulum weighing more ([`EMPHASES`]
+/// `EMPHASIS_ITERATIONS` (5) more on it at a time with the pendulum weighing more ([`EMPHASES`]
 /// times at most). With `checkpoint`, each polish saves its state after every iteration
 /// ([`checkpoint_files`]) and resumes from it, bit-identical to a run not interrupted.
 pub fn run(

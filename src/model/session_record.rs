@@ -1,0 +1,179 @@
+//! The record of a session fit in a model file (SPEC §4.5): every scored trial, what the
+//! session pins down (estimates, their correlations) and the checks and questions on them.
+
+use serde::{Deserialize, Serialize};
+
+/// One trial's score.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrialScore {
+    pub name: String,
+    pub kind: crate::formats::trial::Kind,
+    pub role: crate::formats::trial::Role,
+    /// Seconds from the session's start.
+    pub start_s: f64,
+    /// The model's fitness at the trial's start (1 without fatigue).
+    pub fitness_start: f64,
+    /// The sensor offset (deg) of an FES trial zeroed on its own rest (scored with it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset_deg: Option<f64>,
+    /// deg²
+    pub mse: f64,
+    /// deg
+    pub max_error_deg: f64,
+    pub samples: usize,
+}
+
+/// The record of a session fit, in the model file: the session and every trial's score.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SessionRecord {
+    pub file: String,
+    pub trials: Vec<TrialScore>,
+    /// What the session pins down: identified values and their standard errors.
+    #[serde(default)]
+    pub estimates: Vec<Estimate>,
+    /// Pairs of parameters the session cannot separate (strongly correlated estimates).
+    #[serde(default)]
+    pub correlated: Vec<Correlation>,
+    /// The correlations of the parameters each fit identified (stage 1's body, stage 2's
+    /// activation stage, fatigue and friction), robust as their standard errors.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub correlations: Vec<CorrelationMatrix>,
+}
+
+/// The correlations of the estimates one least-squares fit identified: `matrix[i][j]` is
+/// that of `names[i]` and `names[j]` (1 on the diagonal).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CorrelationMatrix {
+    pub names: Vec<String>,
+    pub matrix: Vec<Vec<f64>>,
+}
+
+impl CorrelationMatrix {
+    /// Distinct names, a square symmetric matrix of as many rows, every entry finite within
+    /// [−1, 1] and 1 on the diagonal; else what is wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.names.len();
+        if let Some(i) = (1..n).find(|&i| self.names[..i].contains(&self.names[i])) {
+            return Err(format!("names[{i}] `{}` is named twice", self.names[i]));
+        }
+        if self.matrix.len() != n || self.matrix.iter().any(|row| row.len() != n) {
+            return Err(format!("must be {n} × {n}, one row and column per name"));
+        }
+        for (i, row) in self.matrix.iter().enumerate() {
+            for (j, &r) in row.iter().enumerate() {
+                let (ok, must) = match i == j {
+                    true => (r == 1.0, "1"),
+                    false => (r.is_finite() && r.abs() <= 1.0, "a correlation in [-1, 1]"),
+                };
+                if !ok {
+                    return Err(format!("matrix[{i}][{j}] must be {must}, got {r}"));
+                }
+                if r != self.matrix[j][i] {
+                    return Err(format!(
+                        "matrix[{i}][{j}] is {r} but matrix[{j}][{i}] is {}: it must be symmetric",
+                        self.matrix[j][i]
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The names of the fatigue parameters among a session record's estimates.
+pub const FATIGUE_ESTIMATES: [&str; 3] =
+    ["fatigue f_min", "fatigue T_fat (s)", "fatigue T_rec (s)"];
+
+impl SessionRecord {
+    /// The correlation of estimates `a` and `b`, from the fit that identified both.
+    pub fn correlation(&self, a: &str, b: &str) -> Option<f64> {
+        self.correlations.iter().find_map(|c| {
+            let at = |n: &str| c.names.iter().position(|m| m == n);
+            c.matrix.get(at(a)?)?.get(at(b)?).copied()
+        })
+    }
+
+    /// The squared Mahalanobis distance `d² = (v − x̂)ᵀ C⁻¹ (v − x̂)` of `values` (estimate
+    /// name, value) from the session's estimates `x̂`, `C` their joint covariance (their
+    /// standard errors and the correlations of the fit that identified them all): how far,
+    /// in the fit's own errors, a set of values (a truth, another session's) lies. Under the
+    /// fit's errors it is χ² with as many degrees of freedom as values (95 %: 3.84, 5.99,
+    /// 7.81 for 1, 2, 3). `None` when `values` is empty, a name is not among one fit's
+    /// estimates or sits on a bound of its range (it has no standard error), or `C` is not
+    /// positive definite.
+    pub fn distance2(&self, values: &[(&str, f64)]) -> Option<f64> {
+        if values.is_empty() {
+            return None;
+        }
+        let (block, index) = self.correlations.iter().find_map(|c| {
+            let index: Option<Vec<usize>> = values
+                .iter()
+                .map(|(name, _)| c.names.iter().position(|n| n == name))
+                .collect();
+            Some((c, index?))
+        })?;
+        let k = values.len();
+        let estimate = |name: &str| self.estimates.iter().find(|e| e.name == name);
+        let (mut delta, mut se) = (nalgebra::DVector::zeros(k), vec![0.0; k]);
+        for (i, (name, v)) in values.iter().enumerate() {
+            let e = estimate(name).filter(|e| !e.at_bound)?;
+            delta[i] = v - e.value;
+            se[i] = e.std_error;
+        }
+        let c = nalgebra::DMatrix::from_fn(k, k, |i, j| {
+            let r = block.matrix.get(index[i]).and_then(|row| row.get(index[j]));
+            se[i] * se[j] * r.copied().unwrap_or(f64::NAN)
+        });
+        let d2 = delta.dot(&c.cholesky()?.solve(&delta));
+        d2.is_finite().then_some(d2)
+    }
+
+    /// The fatigue parameters the session does not pin ([`Estimate::pinned`]): the fitness
+    /// the model predicts for later trials is then not identified.
+    pub fn unpinned_fatigue(&self) -> Vec<&str> {
+        self.estimates
+            .iter()
+            .filter(|e| FATIGUE_ESTIMATES.contains(&e.name.as_str()) && !e.pinned())
+            .map(|e| e.name.as_str())
+            .collect()
+    }
+}
+
+/// An identified value and its standard error (from the fit's Jacobian).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Estimate {
+    pub name: String,
+    pub value: f64,
+    /// From the Jacobian as if the parameter were free, robust to errors correlated from
+    /// sample to sample (`optim::Uncertainty`): meaningless at a bound.
+    pub std_error: f64,
+    /// The same taking every sample's error as independent: smaller by about the square root
+    /// of the errors' correlation length (0 in files written before it was kept).
+    #[serde(default)]
+    pub white_std_error: f64,
+    /// The parameter ended at a bound of its search range: the data pushed it out of the
+    /// range (or do not pin it), and its standard error says nothing.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub at_bound: bool,
+}
+
+impl Estimate {
+    /// Whether the session pins the parameter: it ended inside its range, and its standard
+    /// error is at most half its value.
+    pub fn pinned(&self) -> bool {
+        !self.at_bound && self.std_error <= 0.5 * self.value.abs()
+    }
+}
+
+/// Two estimates the data cannot tell apart, and their correlation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Correlation {
+    pub a: String,
+    pub b: String,
+    pub correlation: f64,
+}
