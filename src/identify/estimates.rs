@@ -13,6 +13,26 @@ fn at_bound(problem: &dyn crate::optim::LeastSquares, x: &[f64], g: usize) -> bo
     x[g] <= gene.lo() + slack || x[g] >= gene.hi() - slack
 }
 
+/// The estimates of genes `named` (name, gene) of `problem` at its fit `x`.
+fn gene_estimates(
+    u: &crate::optim::Uncertainty,
+    problem: &dyn crate::optim::LeastSquares,
+    x: &[f64],
+    named: &[(&str, usize)],
+) -> Vec<Estimate> {
+    let white = u.white();
+    named
+        .iter()
+        .map(|&(name, g)| Estimate {
+            name: name.into(),
+            value: x[g],
+            std_error: u.std_error(g),
+            white_std_error: white.std_error(g),
+            at_bound: at_bound(problem, x, g),
+        })
+        .collect()
+}
+
 /// Correlations at least this strong say the data cannot separate two parameters.
 pub const INSEPARABLE: f64 = 0.9;
 
@@ -89,15 +109,7 @@ pub(super) fn identified(
             ("r1 (m)", 3),
             ("r2 (m)", 4),
         ];
-        for &(name, g) in &named {
-            estimates.push(Estimate {
-                name: name.into(),
-                value: x1[g],
-                std_error: u.std_error(g),
-                white_std_error: u.white().std_error(g),
-                at_bound: at_bound(stage1, x1, g),
-            });
-        }
+        estimates.extend(gene_estimates(&u, stage1, x1, &named));
         pairs(&u, &named);
     }
     // The Jacobian on the search step: its derivatives differ little from the fit's own, at
@@ -124,15 +136,7 @@ pub(super) fn identified(
                 .friction_gene()
                 .map(|g| ("passive friction c (Nm)", g)),
         );
-        for &(name, g) in &named {
-            estimates.push(Estimate {
-                name: name.into(),
-                value: x2[g],
-                std_error: u.std_error(g),
-                white_std_error: u.white().std_error(g),
-                at_bound: at_bound(table, x2, g),
-            });
-        }
+        estimates.extend(gene_estimates(&u, table, x2, &named));
         pairs(&u, &named);
     }
     (estimates, correlated, correlations)
