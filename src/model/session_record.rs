@@ -42,6 +42,10 @@ pub struct SessionRecord {
     pub correlations: Vec<CorrelationMatrix>,
 }
 
+/// How far `matrix[i][j]` and `matrix[j][i]` may differ: rounding (files written before the
+/// covariance was made exactly symmetric differ by ~1e-9), not an edit of one triangle.
+const SYMMETRY_TOLERANCE: f64 = 1e-6;
+
 /// The correlations of the estimates one least-squares fit identified: `matrix[i][j]` is
 /// that of `names[i]` and `names[j]` (1 on the diagonal).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,8 +56,9 @@ pub struct CorrelationMatrix {
 }
 
 impl CorrelationMatrix {
-    /// Distinct names, a square symmetric matrix of as many rows, every entry finite within
-    /// [−1, 1] and 1 on the diagonal; else what is wrong.
+    /// Distinct names, a square matrix of as many rows, symmetric within
+    /// [`SYMMETRY_TOLERANCE`], every entry finite within [−1, 1] and 1 on the diagonal; else
+    /// what is wrong.
     pub fn validate(&self) -> Result<(), String> {
         let n = self.names.len();
         if let Some(i) = (1..n).find(|&i| self.names[..i].contains(&self.names[i])) {
@@ -71,9 +76,9 @@ impl CorrelationMatrix {
                 if !ok {
                     return Err(format!("matrix[{i}][{j}] must be {must}, got {r}"));
                 }
-                if r != self.matrix[j][i] {
+                if (r - self.matrix[j][i]).abs() > SYMMETRY_TOLERANCE {
                     return Err(format!(
-                        "matrix[{i}][{j}] is {r} but matrix[{j}][{i}] is {}: it must be symmetric",
+                        "matrix[{i}][{j}] is {r} but matrix[{j}][{i}] is {}: it must be symmetric (within {SYMMETRY_TOLERANCE:e})",
                         self.matrix[j][i]
                     ));
                 }

@@ -106,8 +106,8 @@ impl Uncertainty {
         Some(Self {
             genes,
             x: x.to_vec(),
-            covariance: &unscale * sandwich * &unscale,
-            white_covariance: &unscale * inverse * &unscale * s2,
+            covariance: symmetric(&unscale * sandwich * &unscale),
+            white_covariance: symmetric(&unscale * inverse * &unscale * s2),
             residual_variance: s2,
             bandwidths,
         })
@@ -167,6 +167,13 @@ impl Uncertainty {
             .max(0.0)
             .sqrt()
     }
+}
+
+/// `(C + Cᵀ)/2`: a covariance is symmetric, and the products that make one are so only to
+/// rounding (a correlation read either way round must be the same number). The diagonal is
+/// unchanged bit for bit.
+fn symmetric(c: DMatrix<f64>) -> DMatrix<f64> {
+    (&c + c.transpose()) * 0.5
 }
 
 /// The longest lag searched for the residuals' autocorrelation to reach zero: 10 s at 200 Hz

@@ -956,7 +956,26 @@ start_s = 60
         (model, labels, seen.get())
     };
     let (straight, labels, reports) = fit(None, usize::MAX);
-    let straight = serde_json::to_string(&straight.unwrap()).unwrap();
+    let straight = straight.unwrap();
+    // Its file loads back as it was written: stage 2's correlation matrix is the same read
+    // either way round (a load refuses one that is not symmetric).
+    let record = straight.session.as_ref().unwrap();
+    assert!(!record.correlations.is_empty());
+    for c in &record.correlations {
+        let n = c.names.len();
+        assert!(n >= 5 && c.matrix.len() == n);
+        for i in 0..n {
+            assert_eq!(c.matrix[i][i], 1.0);
+            for j in 0..n {
+                assert_eq!(c.matrix[i][j], c.matrix[j][i], "{:?} [{i}][{j}]", c.names);
+            }
+        }
+    }
+    let file = dir.join("written.json");
+    straight.save(&file).unwrap();
+    let straight = serde_json::to_string(&straight).unwrap();
+    let loaded = fesknee::model::ModelFile::load(&file).unwrap();
+    assert_eq!(serde_json::to_string(&loaded).unwrap(), straight);
     let stage2_from = labels[1].1;
     assert_eq!(labels[1].0, "stage 2 fit (session)");
     assert!(
@@ -1170,6 +1189,11 @@ fn the_distance_of_values_from_a_sessions_estimates_is_their_joint_chi_square() 
     let mut asymmetric = block(0.5);
     asymmetric.matrix[1][0] = 0.4;
     assert!(asymmetric.validate().unwrap_err().contains("symmetric"));
+    // Rounding is not an edit: files written before the covariance was made symmetric
+    // differ by ~1e-9 between the triangles.
+    let mut rounded = block(0.5);
+    rounded.matrix[1][0] = 0.5 + 3e-9;
+    assert_eq!(rounded.validate(), Ok(()));
     let mut twice = block(0.5);
     twice.names[1] = twice.names[0].clone();
     assert!(twice.validate().unwrap_err().contains("names[1]"));
