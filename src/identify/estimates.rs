@@ -50,28 +50,20 @@ pub(super) fn identified(
     let mut correlated = Vec::new();
     let mut correlations = Vec::new();
     let mut pairs = |u: &Uncertainty, named: &[(&str, usize)]| {
-        let matrix: Vec<Vec<f64>> = named
-            .iter()
-            .map(|&(_, ga)| {
-                named
-                    .iter()
-                    .map(|&(_, gb)| match ga == gb {
-                        true => 1.0,
-                        false => match u.correlation(ga, gb) {
-                            r if r.is_finite() => r.clamp(-1.0, 1.0),
-                            _ => 0.0,
-                        },
-                    })
-                    .collect()
-            })
-            .collect();
-        for (i, &(a, _)) in named.iter().enumerate() {
-            for (j, &(b, _)) in named.iter().enumerate().skip(i + 1) {
-                if matrix[i][j].abs() >= INSEPARABLE {
+        // One correlation per pair, written to both triangles.
+        let mut matrix = vec![vec![1.0; named.len()]; named.len()];
+        for (i, &(a, ga)) in named.iter().enumerate() {
+            for (j, &(b, gb)) in named.iter().enumerate().skip(i + 1) {
+                let r = match u.correlation(ga, gb) {
+                    r if r.is_finite() => r.clamp(-1.0, 1.0),
+                    _ => 0.0,
+                };
+                (matrix[i][j], matrix[j][i]) = (r, r);
+                if r.abs() >= INSEPARABLE {
                     correlated.push(Correlation {
                         a: a.into(),
                         b: b.into(),
-                        correlation: matrix[i][j],
+                        correlation: r,
                     });
                 }
             }
