@@ -10,6 +10,9 @@
 //! - **Each trial weighs as its own mean squared error**: trial `i`'s residuals are scaled by
 //!   `√(N / (T nᵢ))` (`nᵢ` samples, `N` in all, `T` trials), so the stacked mean square is the
 //!   mean of the trials' MSEs and a 200 Hz trial does not outweigh a 20 Hz one.
+//! - With [`SessionSettings::restarts`], several whole fits from their own seeds, the one of
+//!   the lowest mean fitting-trial MSE kept (the fit can stop in a worse optimum, which its
+//!   fitting trials show; stage 1's pendulum MSE does not).
 
 use super::active_problem::Start;
 pub use super::estimates::INSEPARABLE;
@@ -67,7 +70,14 @@ pub struct SessionSettings {
     /// the median of its samples before the first pulse minus the model's rest angle. Without,
     /// the leg starts at that measured rest, read as it is ([`start_of`]).
     pub offsets: bool,
+    /// Whole fits (both stages), the `k`-th with both seeds `+ k`; the model kept is the one
+    /// whose fitting trials score best ([`SessionRecord::fitting_mse`]), 1 to
+    /// [`MAX_RESTARTS`].
+    pub restarts: u64,
 }
+
+/// [`SessionSettings::restarts`] at most.
+pub const MAX_RESTARTS: u64 = 20;
 
 /// Stage 2's Levenberg–Marquardt iterations at most in a session (`fit active`'s 15 stop a
 /// session's fatigue short: on the default session its search-step phase stalls after 28,
@@ -88,7 +98,32 @@ impl SessionSettings {
             },
             fatigue: true,
             offsets: true,
+            restarts: 1,
         }
+    }
+
+    /// Stage 1's, stage 2's and the restarts' ranges.
+    pub fn check(&self) -> Result<(), crate::model::SettingError> {
+        self.stage1.check()?;
+        self.stage2.check()?;
+        if (1..=MAX_RESTARTS).contains(&self.restarts) {
+            Ok(())
+        } else {
+            Err(crate::model::SettingError {
+                setting: "restarts",
+                allowed: "1 to 20",
+                got: self.restarts.to_string(),
+            })
+        }
+    }
+
+    /// The `k`-th restart's: both stages' seeds `+ k`, one fit.
+    fn restart(&self, k: u64) -> Self {
+        let mut s = self.clone();
+        s.stage1.seed += k;
+        s.stage2.seed += k;
+        s.restarts = 1;
+        s
     }
 }
 
@@ -240,9 +275,22 @@ pub fn checkpoint_files(checkpoint: &Path) -> Vec<PathBuf> {
     files
 }
 
-/// Fits `session`'s complete model. `progress(label, length)` gives each stage its observer.
-/// With `checkpoint`, both stages save their state as they go ([`checkpoint_files`]) and a
-/// fit whose checkpoint exists resumes from it, bit-identical to one not interrupted.
+/// Every file a fit of `settings` given `checkpoint` may save: with several restarts each
+/// keeps its [`checkpoint_files`] at `<stem>.seed-<seed>.json` ([`stage1::run_path`]), the
+/// last restart's first, so a resumed fit takes the finished ones from their last state.
+pub fn restart_checkpoint_files(checkpoint: &Path, settings: &SessionSettings) -> Vec<PathBuf> {
+    let (n, seed) = (settings.restarts, settings.stage1.seed);
+    (seed..seed + n.max(1))
+        .rev()
+        .flat_map(|s| checkpoint_files(&stage1::run_path(checkpoint, n, s)))
+        .collect()
+}
+
+/// Fits `session`'s complete model [`SessionSettings::restarts`] times (each a whole fit,
+/// with its own seeds and, given `checkpoint`, its own checkpoint
+/// ([`restart_checkpoint_files`])) and keeps the one whose fitting trials score best; with
+/// several, its record lists each restart's score. `progress` labels each part with its
+/// restart when there are several.
 pub fn fit(
     session: &Session,
     subject: &Subject,
@@ -251,8 +299,50 @@ pub fn fit(
     checkpoint: Option<&Path>,
     progress: &mut dyn FnMut(&str, usize) -> Box<dyn Observer>,
 ) -> Result<ModelFile, SessionFitError> {
-    settings.stage1.check()?;
-    settings.stage2.check()?;
+    settings.check()?;
+    let n = settings.restarts;
+    let mut restarts = Vec::new();
+    let mut best: Option<ModelFile> = None;
+    for k in 0..n {
+        let one = settings.restart(k);
+        let seed = one.stage1.seed;
+        let path = checkpoint.map(|p| stage1::run_path(p, n, seed));
+        let mut labelled = |label: &str, length: usize| match n {
+            1 => progress(label, length),
+            _ => progress(&format!("{label}, restart {} of {n}", k + 1), length),
+        };
+        let model = fit_one(session, subject, leg, &one, path.as_deref(), &mut labelled)?;
+        let record = model
+            .session
+            .as_ref()
+            .expect("a session fit records its scores");
+        let fitting_mse = record.fitting_mse();
+        restarts.push(crate::model::Restart { seed, fitting_mse });
+        let better =
+            |b: &ModelFile| fitting_mse < b.session.as_ref().expect("recorded").fitting_mse();
+        if best.as_ref().is_none_or(better) {
+            best = Some(model);
+        }
+    }
+    let mut model = best.expect("at least one restart");
+    if n > 1 {
+        model.session.as_mut().expect("recorded").restarts = restarts;
+    }
+    Ok(model)
+}
+
+/// One fit of `session`'s complete model. `progress(label, length)` gives each stage its
+/// observer. With `checkpoint`, both stages save their state as they go
+/// ([`checkpoint_files`]) and a fit whose checkpoint exists resumes from it, bit-identical to
+/// one not interrupted.
+fn fit_one(
+    session: &Session,
+    subject: &Subject,
+    leg: &LegModel,
+    settings: &SessionSettings,
+    checkpoint: Option<&Path>,
+    progress: &mut dyn FnMut(&str, usize) -> Box<dyn Observer>,
+) -> Result<ModelFile, SessionFitError> {
     let file = session.path.display().to_string();
     let pendulum = session
         .with_role(Role::Fit)
@@ -438,6 +528,7 @@ pub fn fit(
         estimates,
         correlated,
         correlations,
+        restarts: Vec::new(),
     });
     Ok(model)
 }

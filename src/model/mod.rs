@@ -218,6 +218,10 @@ impl ModelFile {
                 c.validate()
                     .map_err(|e| (format!("session.correlations[{i}]"), e))?;
             }
+            for (i, r) in s.restarts.iter().enumerate() {
+                r.validate()
+                    .map_err(|e| (format!("session.restarts[{i}]"), e))?;
+            }
         }
         Ok(())
     }

@@ -40,6 +40,33 @@ pub struct SessionRecord {
     /// activation stage, fatigue and friction), robust as their standard errors.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub correlations: Vec<CorrelationMatrix>,
+    /// With `fit session --restarts N` (N > 1): each whole fit, in seed order; the model is
+    /// the one of the lowest [`Restart::fitting_mse`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub restarts: Vec<Restart>,
+}
+
+/// One of several whole fits of a session, from its own seed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Restart {
+    pub seed: u64,
+    /// The mean of its fitting trials' MSEs (deg²), pendulum and FES, each trial as its own.
+    pub fitting_mse: f64,
+}
+
+impl Restart {
+    /// A finite, non-negative MSE; else what is wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.fitting_mse.is_finite() && self.fitting_mse >= 0.0 {
+            Ok(())
+        } else {
+            Err(format!(
+                "fitting_mse must be a finite MSE ≥ 0 (deg²), got {}",
+                self.fitting_mse
+            ))
+        }
+    }
 }
 
 /// How far `matrix[i][j]` and `matrix[j][i]` may differ: rounding (files written before the
@@ -93,6 +120,18 @@ pub const FATIGUE_ESTIMATES: [&str; 3] =
     ["fatigue f_min", "fatigue T_fat (s)", "fatigue T_rec (s)"];
 
 impl SessionRecord {
+    /// The mean of the fitting trials' MSEs (deg²), each trial as its own: what the session
+    /// fit minimises, and how [`Restart`]s are compared.
+    pub fn fitting_mse(&self) -> f64 {
+        let fit: Vec<f64> = self
+            .trials
+            .iter()
+            .filter(|t| t.role == crate::formats::trial::Role::Fit)
+            .map(|t| t.mse)
+            .collect();
+        fit.iter().sum::<f64>() / fit.len() as f64
+    }
+
     /// The correlation of estimates `a` and `b`, from the fit that identified both.
     pub fn correlation(&self, a: &str, b: &str) -> Option<f64> {
         self.correlations.iter().find_map(|c| {

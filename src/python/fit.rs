@@ -290,10 +290,11 @@ pub(super) fn fit_active(
 /// A session's fitting trials fitted jointly (`fesknee fit session`): stage 1, then the
 /// muscle with its fatigue on every fitting FES trial and the pendulum together. What the
 /// session leaves unidentified (no stage 1, fatigue not pinned) and a refinement over its
-/// allowance are raised as `UserWarning`.
+/// allowance are raised as `UserWarning`. `restarts` N fits it N times from seeds
+/// `seed`…`seed + N − 1` and keeps the fit whose fitting trials score best.
 #[pyfunction]
-#[pyo3(signature = (path, *, fatigue=true, offsets=true, friction=true, seed=1, subject=None,
-    urdf=None, checkpoint=None, progress=true))]
+#[pyo3(signature = (path, *, fatigue=true, offsets=true, friction=true, seed=1, restarts=1,
+    subject=None, urdf=None, checkpoint=None, progress=true))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn fit_session(
     py: Python<'_>,
@@ -302,6 +303,7 @@ pub(super) fn fit_session(
     offsets: bool,
     friction: bool,
     seed: u64,
+    restarts: u64,
     subject: Option<PathBuf>,
     urdf: Option<PathBuf>,
     checkpoint: Option<PathBuf>,
@@ -313,6 +315,7 @@ pub(super) fn fit_session(
     let mut settings = SessionSettings {
         fatigue,
         offsets,
+        restarts,
         ..SessionSettings::defaults(seed)
     };
     settings.stage1.friction = friction;

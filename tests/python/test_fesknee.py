@@ -94,7 +94,7 @@ def test_fit_passive_is_the_cli_fit(trials, tmp_path):
     assert fesknee.Model.load(tmp_path / "py.json").to_dict() == want
 
 
-def test_bad_settings_are_named_by_their_keyword(trials):
+def test_bad_settings_are_named_by_their_keyword(trials, tmp_path):
     trial = fesknee.read_trial(trials / "pendulum.csv")
     with pytest.raises(ValueError, match="population must be 4 to 10000"):
         fesknee.fit_passive(trial, population=1, progress=False)
@@ -102,6 +102,24 @@ def test_bad_settings_are_named_by_their_keyword(trials):
         fesknee.fit_passive(trial, dt=1.0, progress=False)
     with pytest.raises(ValueError, match="optimizer: unknown variant `newton`"):
         fesknee.fit_passive(trial, optimizer="newton", progress=False)
+    session = tmp_path / "session.toml"
+    session.write_text(
+        f"""subject = "S1"
+[[trial]]
+kind = "pendulum"
+role = "fit"
+file = "{trials / 'pendulum.csv'}"
+start_s = 0
+[[trial]]
+kind = "fes"
+role = "fit"
+file = "{trials / 'fes.csv'}"
+programme = "{trials / 'fes-programme.csv'}"
+start_s = 60
+"""
+    )
+    with pytest.raises(ValueError, match="restarts must be 1 to 20, got 0"):
+        fesknee.fit_session(session, restarts=0, progress=False)
 
 
 def test_validate_is_the_cli_validate(trials, tmp_path):

@@ -812,6 +812,22 @@ fn fit_session_and_calibrate_refuse_bad_input_in_one_line() {
     );
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(!tmp("never.json").exists());
+    // No restart: refused by the option's range, before the session is read.
+    let out = fesknee(&[
+        "fit",
+        "session",
+        session.to_str().unwrap(),
+        "--restarts",
+        "0",
+        "--out",
+        tmp("never.json").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("'--restarts <RESTARTS>'") && err.contains("0 is not in 1..=20"),
+        "{err}"
+    );
     // A model file whose folder does not exist: refused before the fit, not after it (where
     // the first checkpoint would fail to save), by every fit.
     let nowhere = dir.join("no-such-folder").join("m.json");

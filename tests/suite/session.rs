@@ -532,6 +532,7 @@ fn calibration_fits_the_fatigue_too_where_the_session_left_it_unpinned_and_the_p
         }],
         correlated: Vec::new(),
         correlations: Vec::new(),
+        restarts: Vec::new(),
     };
     let model = fesknee::model::ModelFile {
         fatigue: Some(Fatigue {
@@ -861,6 +862,7 @@ fn a_session_record_names_only_its_fatigue_parameters_that_are_not_pinned() {
         ],
         correlated: Vec::new(),
         correlations: Vec::new(),
+        restarts: Vec::new(),
     };
     assert_eq!(record.unpinned_fatigue(), ["fatigue T_fat (s)"]);
     // What `fit session` and `validate --session` (and Python's `fit_session` and
@@ -906,12 +908,18 @@ impl fesknee::optim::Observer for Counting {
     }
 }
 
-#[test]
-fn a_session_fit_killed_in_either_stage_resumes_to_the_uninterrupted_model() {
-    use fesknee::engine::LegModel;
-    use fesknee::identify::session::{self, SessionSettings, checkpoint_files};
-    use fesknee::model::subject::Subject;
-    let dir = folder("resume");
+/// A pendulum test and an FES trial, both fitting (in `folder(name)`), and a session fit on a
+/// small budget from `seed` that runs every part of each stage (stage 1 with its friction:
+/// five parts; stage 2: the smooth form at the search step and its own, then the rendering).
+fn small_fit(
+    name: &str,
+    seed: u64,
+) -> (
+    PathBuf,
+    Session,
+    fesknee::identify::session::SessionSettings,
+) {
+    let dir = folder(name);
     let s = load(
         &dir,
         r#"
@@ -929,32 +937,54 @@ start_s = 60
 "#,
     )
     .unwrap();
-    let subject = Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap();
-    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
-    // Both stages on a small budget, every part of each (stage 1 with its friction: five
-    // parts; stage 2: the smooth form at the search step and its own, then the rendering).
-    let mut settings = SessionSettings::defaults(3);
+    let mut settings = fesknee::identify::session::SessionSettings::defaults(seed);
     settings.stage1.population = 6;
     settings.stage1.generations = 3;
     settings.stage1.lm_iterations = 2;
     settings.stage2.generations = 5;
     settings.stage2.render_iterations = 2;
-    let fit = |checkpoint: Option<&Path>, after: usize| {
-        let seen = Rc::new(Cell::new(0));
-        let mut labels = Vec::new();
-        let model = session::fit(
-            &s,
-            &subject,
-            &leg,
-            &settings,
-            checkpoint,
-            &mut |label, _| {
-                labels.push((label.to_string(), seen.get()));
-                Box::new(Counting(seen.clone(), after)) as Box<dyn fesknee::optim::Observer>
-            },
-        );
-        (model, labels, seen.get())
-    };
+    (dir, s, settings)
+}
+
+/// `session::fit` of `settings` with `checkpoint`, interrupted (as Ctrl-C does) after `after`
+/// reports of its stages: the model, each part's label with the reports before it, and the
+/// reports in all.
+fn counted_fit(
+    s: &Session,
+    settings: &fesknee::identify::session::SessionSettings,
+    checkpoint: Option<&Path>,
+    after: usize,
+) -> (
+    Result<fesknee::model::ModelFile, fesknee::identify::session::SessionFitError>,
+    Vec<(String, usize)>,
+    usize,
+) {
+    use fesknee::engine::LegModel;
+    use fesknee::model::subject::Subject;
+    let subject = Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    let seen = Rc::new(Cell::new(0));
+    let mut labels = Vec::new();
+    let model = fesknee::identify::session::fit(
+        s,
+        &subject,
+        &leg,
+        settings,
+        checkpoint,
+        &mut |label, _| {
+            labels.push((label.to_string(), seen.get()));
+            Box::new(Counting(seen.clone(), after)) as Box<dyn fesknee::optim::Observer>
+        },
+    );
+    (model, labels, seen.get())
+}
+
+#[test]
+fn a_session_fit_killed_in_either_stage_resumes_to_the_uninterrupted_model() {
+    use fesknee::identify::session::checkpoint_files;
+    let (dir, s, settings) = small_fit("resume", 3);
+    let fit =
+        |checkpoint: Option<&Path>, after: usize| counted_fit(&s, &settings, checkpoint, after);
     let (straight, labels, reports) = fit(None, usize::MAX);
     let straight = straight.unwrap();
     // Its file loads back as it was written: stage 2's correlation matrix is the same read
@@ -1012,6 +1042,106 @@ start_s = 60
         for f in checkpoint_files(&path) {
             std::fs::remove_file(&f).ok();
         }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The mean of a session model's fitting trials' MSEs, from its scores.
+fn fitting_mean(model: &fesknee::model::ModelFile) -> f64 {
+    let trials = &model.session.as_ref().unwrap().trials;
+    let fit: Vec<f64> = (trials.iter().filter(|t| t.role == Role::Fit))
+        .map(|t| t.mse)
+        .collect();
+    assert_eq!(fit.len(), 2);
+    (fit[0] + fit[1]) / 2.0
+}
+
+#[test]
+fn a_session_fit_with_restarts_keeps_the_one_whose_fitting_trials_score_best() {
+    use fesknee::identify::session::restart_checkpoint_files;
+    let (dir, s, settings) = small_fit("restarts", 3);
+    let one = |seed: u64| {
+        let mut one = settings.clone();
+        (one.stage1.seed, one.stage2.seed) = (seed, seed);
+        counted_fit(&s, &one, None, usize::MAX).0.unwrap()
+    };
+    let (three, four) = (one(3), one(4));
+    let (mse3, mse4) = (fitting_mean(&three), fitting_mean(&four));
+    assert!(mse3 != mse4, "the two seeds fit alike: {mse3}");
+    let restarts = fesknee::identify::session::SessionSettings {
+        restarts: 2,
+        ..settings.clone()
+    };
+    let (kept, labels, reports) = counted_fit(&s, &restarts, None, usize::MAX);
+    let kept = kept.unwrap();
+    // Each restart's parts say which they are.
+    let names: Vec<&str> = labels.iter().map(|(l, _)| l.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "stage 1 fit, restart 1 of 2",
+            "stage 2 fit (session), restart 1 of 2",
+            "stage 1 fit, restart 2 of 2",
+            "stage 2 fit (session), restart 2 of 2"
+        ]
+    );
+    // The record lists both, and the model is the better one's, restarts aside.
+    let record = kept.session.as_ref().unwrap();
+    let listed: Vec<(u64, f64)> = record
+        .restarts
+        .iter()
+        .map(|r| (r.seed, r.fitting_mse))
+        .collect();
+    assert_eq!(listed, [(3, mse3), (4, mse4)]);
+    let mut plain = kept.clone();
+    plain.session.as_mut().unwrap().restarts.clear();
+    let better = if mse3 <= mse4 { &three } else { &four };
+    assert_eq!(
+        serde_json::to_string(&plain).unwrap(),
+        serde_json::to_string(better).unwrap()
+    );
+    // Its file loads back; one whose restart has a negative MSE is refused, naming it.
+    let file = dir.join("kept.json");
+    kept.save(&file).unwrap();
+    assert_eq!(fesknee::model::ModelFile::load(&file).unwrap(), kept);
+    let mut bad = kept.clone();
+    bad.session.as_mut().unwrap().restarts[1].fitting_mse = -1.0;
+    let text = serde_json::to_string(&bad).unwrap();
+    let e = fesknee::model::ModelFile::parse(&text, &file)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("session.restarts[1]") && e.contains("fitting_mse"),
+        "{e}"
+    );
+    // Interrupted in the second restart's stage 2, it resumes to the same model; the first
+    // restart's files are taken as they were left.
+    let path = dir.join("m.json.checkpoint.json");
+    let (e, _, _) = counted_fit(&s, &restarts, Some(&path), reports - 2);
+    let e = e.unwrap_err().to_string();
+    assert!(e.contains("seed-4.stage2"), "{e}");
+    let (resumed, _, _) = counted_fit(&s, &restarts, Some(&path), usize::MAX);
+    assert_eq!(resumed.unwrap(), kept);
+    let files = restart_checkpoint_files(&path, &restarts);
+    assert!(
+        files
+            .iter()
+            .any(|f| f.to_string_lossy().ends_with("seed-3.json"))
+    );
+    for f in files {
+        std::fs::remove_file(&f).ok();
+    }
+    // No restart, or more than 20, is refused, naming the setting.
+    for n in [0, 21] {
+        let asked = fesknee::identify::session::SessionSettings {
+            restarts: n,
+            ..settings.clone()
+        };
+        let e = counted_fit(&s, &asked, None, usize::MAX)
+            .0
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, format!("restarts must be 1 to 20, got {n}"));
     }
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -1138,6 +1268,7 @@ fn the_distance_of_values_from_a_sessions_estimates_is_their_joint_chi_square() 
         ],
         correlated: Vec::new(),
         correlations: vec![block(r)],
+        restarts: Vec::new(),
     };
     // One standard error off in each, (0.285, 69): by hand d² = (z₁² − 2ρ z₁z₂ + z₂²)/(1 − ρ²)
     // with z = (1, 1): 2 uncorrelated; 2/1.5 = 1.333 at ρ = 0.5; 2·1.5/0.75 = 4 at ρ = −0.5.

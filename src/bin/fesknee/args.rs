@@ -366,6 +366,12 @@ pub struct FitSessionArgs {
     pub friction: bool,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Fit the session this many times, the k-th from seed + k − 1 (both stages), and keep
+    /// the fit whose fitting trials score best (the mean of their MSEs, each trial as its
+    /// own): on some sessions a fit stops in a worse optimum, which its fitting trials show
+    /// (README: over noise seeds). Each restart costs a whole fit.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=20))]
+    pub restarts: u64,
     /// Print the trials' scores as JSON.
     #[arg(long)]
     pub json: bool,
@@ -379,9 +385,10 @@ pub struct FitSessionArgs {
     /// `<stem>.friction-polish.json`, `<stem>.friction.json`, `<stem>.friction.lm.json`), and
     /// stage 2's polishes (`<stem>.stage2.json`, `<stem>.stage2.fine.json`,
     /// `<stem>.stage2.render.json`, and `<stem>.stage2.pendulum1.json` to `pendulum3` when the
-    /// refinement costs the pendulum more than 10 %). Default: `<out>.checkpoint.json`,
-    /// removed with the others when the fit ends. Ctrl-C saves and stops; run the same command
-    /// again to resume.
+    /// refinement costs the pendulum more than 10 %). With --restarts N each restart keeps
+    /// its own (`<stem>.seed-<seed>.json`, its parts beside it), so a resumed fit repeats none
+    /// that finished. Default: `<out>.checkpoint.json`, removed with the others when the fit
+    /// ends. Ctrl-C saves and stops; run the same command again to resume.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
 }

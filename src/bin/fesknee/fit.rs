@@ -283,11 +283,14 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
     let mut settings = SessionSettings {
         fatigue: !a.no_fatigue,
         offsets: !a.no_offsets,
+        restarts: a.restarts,
         ..SessionSettings::defaults(a.seed)
     };
     settings.stage1.friction = a.friction;
     let started = std::time::Instant::now();
-    let checkpoint = Resumable::of(a.checkpoint.as_deref(), &a.out, session::checkpoint_files);
+    let checkpoint = Resumable::of(a.checkpoint.as_deref(), &a.out, |p| {
+        session::restart_checkpoint_files(p, &settings)
+    });
     let flag = on_ctrl_c()?;
     let model = session::fit(
         &session,
@@ -349,6 +352,7 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
             );
         }
         print_fatigue_correlations(record);
+        print_restarts(record);
     }
     let has_pendulum = session
         .with_role(fesknee::formats::session::Role::Fit)
@@ -368,6 +372,18 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
         started.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// Each restart's score, the kept one (the lowest) marked.
+fn print_restarts(record: &fesknee::model::SessionRecord) {
+    let kept = record.fitting_mse();
+    if !record.restarts.is_empty() {
+        println!("\nrestarts (the mean of the fitting trials' MSEs):");
+    }
+    for r in &record.restarts {
+        let mark = if r.fitting_mse == kept { ": kept" } else { "" };
+        println!("  seed {}: {:.4} deg²{mark}", r.seed, r.fitting_mse);
+    }
 }
 
 /// The correlations of the fatigue parameters among themselves (how they trade).

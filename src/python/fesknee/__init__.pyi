@@ -92,6 +92,7 @@ def fit_session(
     offsets: bool = True,
     friction: bool = True,
     seed: int = 1,
+    restarts: int = 1,
     subject: Optional[Path] = None,
     urdf: Optional[Path] = None,
     checkpoint: Optional[Path] = None,
