@@ -31,6 +31,27 @@ def cli(*args):
     return out.stdout
 
 
+def session_file(path, trials, role):
+    """A session of the pendulum test, then the FES trial a minute later, both of `role`."""
+    path.write_text(
+        f"""subject = "S1"
+[[trial]]
+kind = "pendulum"
+role = "{role}"
+file = "{trials / 'pendulum.csv'}"
+start_s = 0
+[[trial]]
+name = "fes"
+kind = "fes"
+role = "{role}"
+file = "{trials / 'fes.csv'}"
+programme = "{trials / 'fes-programme.csv'}"
+start_s = 60
+"""
+    )
+    return path
+
+
 @pytest.fixture(scope="module")
 def trials(tmp_path_factory):
     """A 4 s pendulum test and a 10 s FES trial of the truth subject, from the CLI."""
@@ -102,22 +123,7 @@ def test_bad_settings_are_named_by_their_keyword(trials, tmp_path):
         fesknee.fit_passive(trial, dt=1.0, progress=False)
     with pytest.raises(ValueError, match="optimizer: unknown variant `newton`"):
         fesknee.fit_passive(trial, optimizer="newton", progress=False)
-    session = tmp_path / "session.toml"
-    session.write_text(
-        f"""subject = "S1"
-[[trial]]
-kind = "pendulum"
-role = "fit"
-file = "{trials / 'pendulum.csv'}"
-start_s = 0
-[[trial]]
-kind = "fes"
-role = "fit"
-file = "{trials / 'fes.csv'}"
-programme = "{trials / 'fes-programme.csv'}"
-start_s = 60
-"""
-    )
+    session = session_file(tmp_path / "session.toml", trials, "fit")
     with pytest.raises(ValueError, match="restarts must be 1 to 20, got 0"):
         fesknee.fit_session(session, restarts=0, progress=False)
 
@@ -188,23 +194,7 @@ def test_score_session_is_the_cli_validate_session(complete, trials, tmp_path):
     # The complete model scored on a session of its own FES trial after a pendulum test.
     want_model, model = complete
     (tmp_path / "m.json").write_text(json.dumps(want_model))
-    session = tmp_path / "session.toml"
-    session.write_text(
-        f"""subject = "S1"
-[[trial]]
-kind = "pendulum"
-role = "validate"
-file = "{trials / 'pendulum.csv'}"
-start_s = 0
-[[trial]]
-name = "fes"
-kind = "fes"
-role = "validate"
-file = "{trials / 'fes.csv'}"
-programme = "{trials / 'fes-programme.csv'}"
-start_s = 60
-"""
-    )
+    session = session_file(tmp_path / "session.toml", trials, "validate")
     want = json.loads(cli("validate", "--model", tmp_path / "m.json", "--session", session, "--json"))
     got = fesknee.Model.load(tmp_path / "m.json").score_session(session)
     assert got == want
