@@ -302,7 +302,7 @@ pub fn fit(
     settings.check()?;
     let n = settings.restarts;
     let mut restarts = Vec::new();
-    let mut best: Option<ModelFile> = None;
+    let mut best: Option<(ModelFile, f64)> = None;
     for k in 0..n {
         let one = settings.restart(k);
         let seed = one.stage1.seed;
@@ -312,19 +312,15 @@ pub fn fit(
             _ => progress(&format!("{label}, restart {} of {n}", k + 1), length),
         };
         let model = fit_one(session, subject, leg, &one, path.as_deref(), &mut labelled)?;
-        let record = model
-            .session
-            .as_ref()
-            .expect("a session fit records its scores");
-        let fitting_mse = record.fitting_mse();
+        let fitting_mse = (model.session.as_ref())
+            .expect("a session fit records its scores")
+            .fitting_mse();
         restarts.push(crate::model::Restart { seed, fitting_mse });
-        let better =
-            |b: &ModelFile| fitting_mse < b.session.as_ref().expect("recorded").fitting_mse();
-        if best.as_ref().is_none_or(better) {
-            best = Some(model);
+        if best.as_ref().is_none_or(|(_, b)| fitting_mse < *b) {
+            best = Some((model, fitting_mse));
         }
     }
-    let mut model = best.expect("at least one restart");
+    let (mut model, _) = best.expect("at least one restart");
     if n > 1 {
         model.session.as_mut().expect("recorded").restarts = restarts;
     }

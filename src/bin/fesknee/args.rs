@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 use fesknee::control::ControllerKind;
 use fesknee::formats::import::AngleFrom;
+use fesknee::identify::session::MAX_RESTARTS;
 use fesknee::model::moments::fuzzy::{MfShape, RuleBase};
 use fesknee::model::{ActivationMode, ActiveOptimizer, Optimizer, PassiveFit};
 use fesknee::sim::Backend;
@@ -370,7 +371,7 @@ pub struct FitSessionArgs {
     /// the fit whose fitting trials score best (the mean of their MSEs, each trial as its
     /// own): on some sessions a fit stops in a worse optimum, which its fitting trials show
     /// (README: over noise seeds). Each restart costs a whole fit.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=20))]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=MAX_RESTARTS))]
     pub restarts: u64,
     /// Print the trials' scores as JSON.
     #[arg(long)]
