@@ -313,6 +313,18 @@ fn refined_fit_on(truth: &Passive, stage1: &ModelFile) -> RefinedFit {
     }
 }
 
+/// `passive` with −0.3 Nm more (flexing) at every angle and velocity.
+fn flexing_0_3(passive: &Passive) -> Passive {
+    Passive {
+        correction: Some(MomentTable {
+            angle_deg: vec![-90.0, 90.0],
+            velocity_deg_s: vec![-2000.0, 2000.0],
+            moment_nm: vec![-0.3; 4],
+        }),
+        ..passive.clone()
+    }
+}
+
 #[test]
 fn a_refinement_costs_the_pendulum_at_most_a_tenth_of_its_stage_1_mse_whatever_the_fes_trial_asks()
 {
@@ -321,14 +333,7 @@ fn a_refinement_costs_the_pendulum_at_most_a_tenth_of_its_stage_1_mse_whatever_t
     // −0.3 Nm more: correcting for it would cost the pendulum far more than 10 %.
     let stage1 = stage1();
     let exact = stage1.passive_model().unwrap();
-    let fes_plant = Passive {
-        correction: Some(MomentTable {
-            angle_deg: vec![-90.0, 90.0],
-            velocity_deg_s: vec![-2000.0, 2000.0],
-            moment_nm: vec![-0.3; 4],
-        }),
-        ..exact.clone()
-    };
+    let fes_plant = flexing_0_3(&exact);
     let ripple = |t: f64| 0.3 * (2.0 * std::f64::consts::PI * 7.3 * t).sin();
     let (p, pendulum, s) = refined_trials((&fes_plant, &exact), ripple, &stage1);
     let stage1_mse = pendulum_mse(&pendulum, &exact);
@@ -373,17 +378,76 @@ fn a_refinement_costs_the_pendulum_at_most_a_tenth_of_its_stage_1_mse_whatever_t
 }
 
 #[test]
+fn a_refinement_that_cannot_keep_the_pendulum_within_its_allowance_keeps_the_polish_whose_trials_score_best()
+ {
+    use fesknee::identify::muscle::kept_polish;
+    // The rule, on hand cases: the lowest mean, the earlier of equals.
+    assert_eq!(kept_polish(&[5.04, 4.92, 7.1, 9.34]), 1);
+    assert_eq!(kept_polish(&[2.0, 3.0, 2.0]), 0);
+    assert_eq!(kept_polish(&[f64::INFINITY, 3.0]), 1);
+    // Stage 1 knew the pendulum's passive moment exactly, and the pendulum reads it without
+    // noise: its allowance is 10 % of the least MSE taken (1e-4 deg²). The FES trial's plant
+    // has −0.3 Nm more, which no correction can give it without costing the pendulum more.
+    let stage1 = stage1();
+    let exact = stage1.passive_model().unwrap();
+    let fes_plant = flexing_0_3(&exact);
+    let (p, pendulum, s) = refined_trials((&fes_plant, &exact), |_| 0.0, &stage1);
+    let fit = |s: &Stage2Settings| {
+        stage2::fit(
+            &p,
+            Some((&pendulum, "pendulum")),
+            &subject(),
+            s,
+            ("plant", "burst"),
+            None,
+            &mut |_: &GenerationStats| {},
+        )
+        .unwrap()
+    };
+    let refined = fit(&s);
+    let held = fit(&Stage2Settings {
+        passive: PassiveFit::Held,
+        ..s.clone()
+    });
+    let refined_pendulum = refined.fit.pendulum_mse.unwrap();
+    let refined_mean = (refined.fit.mse + refined_pendulum) / 2.0;
+    let held_mean = (held.fit.mse + pendulum_mse(&pendulum, &exact)) / 2.0;
+    println!(
+        "refined: FES {:.4}, pendulum {refined_pendulum:.5} deg²; held: FES {:.4}",
+        refined.fit.mse, held.fit.mse
+    );
+    // Over its allowance even at 64×, and warned of.
+    assert!(refined_pendulum > 1.1e-4, "{refined_pendulum}");
+    let model = refined.model(&stage1);
+    let warning = fesknee::identify::muscle::refinement_warning(&ModelFile {
+        stage1: Some(fesknee::model::Stage1Fit {
+            settings: fesknee::model::Stage1Settings::defaults(
+                fesknee::model::Optimizer::CmaesLm,
+                1,
+            ),
+            data: "pendulum".into(),
+            mse: 0.0,
+            release_deg: 40.0,
+            evaluations: 1,
+            history: Vec::new(),
+        }),
+        ..model
+    });
+    assert!(warning.is_some_and(|w| w.contains("keeps the polish")));
+    // The trade it keeps scores its two trials better than not refining at all, and the FES
+    // trial keeps most of what the correction explains (the pendulum weighing 64×, the
+    // trials' mean was 0.30 deg², nearly the held model's 0.39).
+    assert!(
+        refined_mean < 0.5 * held_mean,
+        "{refined_mean} against {held_mean}"
+    );
+    assert!(refined.fit.mse < 0.1 * held.fit.mse, "{}", refined.fit.mse);
+}
+
+#[test]
 fn a_refined_fit_recovers_a_known_active_model_and_passive_correction_from_both_trials() {
     // A flexing −0.3 Nm everywhere the stage-1 fit did not know of.
-    let truth = Passive {
-        fuzzy: stage1().passive.unwrap(),
-        correction: Some(MomentTable {
-            angle_deg: vec![-90.0, 90.0],
-            velocity_deg_s: vec![-2000.0, 2000.0],
-            moment_nm: vec![-0.3; 4],
-        }),
-        friction: None,
-    };
+    let truth = flexing_0_3(&stage1().passive_model().unwrap());
     let fit = refined_fit_on(&truth, &stage1());
     // The refined passive model released where the plant was (not at its fitted release).
     assert!(

@@ -21,7 +21,8 @@
 //!   ridges towards the start (the equation-error map, correction 0), then on its fuzzy
 //!   rendering with them towards the smooth form's result; a rendering that costs the
 //!   pendulum more than [`PENDULUM_ALLOWANCE`] of stage 1's MSE is polished again with the
-//!   pendulum weighing more.
+//!   pendulum weighing more (and when none is within it, the polish whose trials score best
+//!   is kept).
 //! - A refined fit corrects stage 1's fuzzy moment afresh: a correction already in the model
 //!   is replaced, not refined again ([`super::stage2::fit`] drops it first).
 
@@ -37,8 +38,9 @@ use crate::model::moments::table::{ActivatedTable, MomentTable};
 use crate::model::subject::Subject;
 use crate::model::{ActivationMode, PassiveFit, Stage2Settings};
 use crate::optim::checkpoint::part_path;
+use crate::optim::problem::MeanSquare;
 use crate::optim::{
-    Anchored, Gene, LmConfig, Observer, Outcome, StopReason, polish, polish_approximate,
+    Anchored, Gene, LmConfig, Observer, Outcome, Problem, StopReason, polish, polish_approximate,
 };
 use std::path::{Path, PathBuf};
 
@@ -93,7 +95,7 @@ pub fn refinement_warning(model: &crate::model::ModelFile) -> Option<String> {
     let cost = after / s1.mse.max(LEAST_START_MSE) - 1.0;
     (cost > PENDULUM_ALLOWANCE).then(|| {
         format!(
-            "the refinement costs {} {:.1} % of its stage-1 MSE ({:.4} → {after:.4} deg²), over the {:.0} % allowed with it weighing {}× its own MSE: the FES trials ask for a passive moment it does not show; compare `--passive held`",
+            "the refinement costs {} {:.1} % of its stage-1 MSE ({:.4} → {after:.4} deg²), over the {:.0} % allowed even with it weighing up to {}× its own MSE (the fit keeps the polish whose trials score best): the FES trials ask for a passive moment it does not show; compare `--passive held`",
             s1.data,
             100.0 * cost,
             s1.mse,
@@ -101,6 +103,18 @@ pub fn refinement_warning(model: &crate::model::ModelFile) -> Option<String> {
             EMPHASIS_STEP.powi(EMPHASES as i32)
         )
     })
+}
+
+/// Which of a fit's polishes it keeps when every one left the pendulum over its allowance
+/// (the rendering first, then each polish again), given their trials' mean MSE (each trial as
+/// its own, the pendulum weighing as in the fit): the lowest, the earlier of equals. Weighing
+/// the pendulum more must not cost the fit more than it gains: on a real recruitment curve
+/// whose free swing stage 1 had fitted at 0.0895 deg², 64× took the free swing only from
+/// 0.857 to 0.193 deg² (the allowance 0.098) and cost the curve 9.22 → 18.48 deg².
+pub fn kept_polish(trials_mse: &[f64]) -> usize {
+    (0..trials_mse.len())
+        .min_by(|&a, &b| trials_mse[a].total_cmp(&trials_mse[b]))
+        .unwrap_or(0)
 }
 
 /// How a candidate's active moment is simulated.
@@ -439,7 +453,8 @@ pub fn checkpoint_files(checkpoint: &Path) -> [PathBuf; EMPHASES + 3] {
 /// `render_iterations` on its fuzzy rendering (activation stage and fatigue held), then, while
 /// the rendering costs the pendulum more than [`PENDULUM_ALLOWANCE`], up to
 /// `EMPHASIS_ITERATIONS` (5) more on it at a time with the pendulum weighing more ([`EMPHASES`]
-/// times at most). With `checkpoint`, each polish saves its state after every iteration
+/// times at most; when the last still costs it more, the polish whose trials score best,
+/// [`kept_polish`]). With `checkpoint`, each polish saves its state after every iteration
 /// ([`checkpoint_files`]) and resumes from it, bit-identical to a run not interrupted.
 pub fn run(
     table: &MuscleProblem<'_>,
@@ -534,6 +549,8 @@ pub fn run(
     };
     let mut out = out;
     let mut emphasis = 1.0;
+    // Each polish that left the pendulum over its allowance.
+    let mut over_allowance: Vec<Outcome> = Vec::new();
     for path in emphasis_paths.iter().rev() {
         if !over(&out.best_x) {
             break;
@@ -554,9 +571,23 @@ pub fn run(
         )?;
         history.extend(again.history.iter().cloned());
         let interrupted = again.stop == StopReason::Interrupted;
-        out = again;
+        over_allowance.push(std::mem::replace(&mut out, again));
         if interrupted {
-            break;
+            return Ok((fuzzy.decode(&out.best_x), Outcome { history, ..out }));
+        }
+    }
+    // Still over after the last: the polish whose trials score best.
+    if !over_allowance.is_empty() && over(&out.best_x) {
+        let tried: Vec<Vec<f64>> = (over_allowance.iter().chain([&out]))
+            .map(|o| o.best_x.clone())
+            .collect();
+        let k = kept_polish(&MeanSquare(&fuzzy).objectives(&tried));
+        if let Some(kept) = over_allowance.into_iter().nth(k) {
+            out = Outcome {
+                best_x: kept.best_x,
+                best_f: kept.best_f,
+                ..out
+            };
         }
     }
     let candidate = fuzzy.decode(&out.best_x);
