@@ -291,10 +291,11 @@ pub(super) fn fit_active(
 /// muscle with its fatigue on every fitting FES trial and the pendulum together. What the
 /// session leaves unidentified (no stage 1, fatigue not pinned) and a refinement over its
 /// allowance are raised as `UserWarning`. `restarts` N fits it N times from seeds
-/// `seed`…`seed + N − 1` and keeps the fit whose fitting trials score best.
+/// `seed`…`seed + N − 1` and keeps the fit whose fitting trials score best. `passive`:
+/// "refined" or "held" (stage 1's as it is), as `fit session --passive`.
 #[pyfunction]
-#[pyo3(signature = (path, *, fatigue=true, offsets=true, friction=true, seed=1, restarts=1,
-    subject=None, urdf=None, checkpoint=None, progress=true))]
+#[pyo3(signature = (path, *, fatigue=true, offsets=true, friction=true, passive="refined",
+    seed=1, restarts=1, subject=None, urdf=None, checkpoint=None, progress=true))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn fit_session(
     py: Python<'_>,
@@ -302,6 +303,7 @@ pub(super) fn fit_session(
     fatigue: bool,
     offsets: bool,
     friction: bool,
+    passive: &str,
     seed: u64,
     restarts: u64,
     subject: Option<PathBuf>,
@@ -319,6 +321,7 @@ pub(super) fn fit_session(
         ..SessionSettings::defaults(seed)
     };
     settings.stage1.friction = friction;
+    settings.stage2.passive = parse_name("passive", passive)?;
     let interrupt = Interrupt::default();
     let model = py.detach(|| {
         session::fit(

@@ -126,6 +126,8 @@ def test_bad_settings_are_named_by_their_keyword(trials, tmp_path):
     session = session_file(tmp_path / "session.toml", trials, "fit")
     with pytest.raises(ValueError, match="restarts must be 1 to 20, got 0"):
         fesknee.fit_session(session, restarts=0, progress=False)
+    with pytest.raises(ValueError, match="passive: unknown variant `kept`"):
+        fesknee.fit_session(session, passive="kept", progress=False)
 
 
 def test_validate_is_the_cli_validate(trials, tmp_path):

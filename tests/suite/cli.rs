@@ -828,6 +828,22 @@ fn fit_session_and_calibrate_refuse_bad_input_in_one_line() {
         err.contains("'--restarts <RESTARTS>'") && err.contains("0 is not in 1..=20"),
         "{err}"
     );
+    // A passive fit it does not know: refused naming the option and what it takes.
+    let out = fesknee(&[
+        "fit",
+        "session",
+        session.to_str().unwrap(),
+        "--passive",
+        "kept",
+        "--out",
+        tmp("never.json").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("'--passive <PASSIVE>'") && err.contains("[possible values: held, refined]"),
+        "{err}"
+    );
     // A model file whose folder does not exist: refused before the fit, not after it (where
     // the first checkpoint would fail to save), by every fit.
     let nowhere = dir.join("no-such-folder").join("m.json");

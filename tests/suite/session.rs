@@ -1147,6 +1147,27 @@ fn a_session_fit_with_restarts_keeps_the_one_whose_fitting_trials_score_best() {
 }
 
 #[test]
+fn a_session_fit_with_its_passive_model_held_keeps_stage_1s_fuzzy_moment_uncorrected() {
+    use fesknee::model::PassiveFit;
+    let (dir, s, settings) = small_fit("held", 3);
+    let refined = counted_fit(&s, &settings, None, usize::MAX).0.unwrap();
+    let mut asked = settings.clone();
+    asked.stage2.passive = PassiveFit::Held;
+    let held = counted_fit(&s, &asked, None, usize::MAX).0.unwrap();
+    // The same stage 1 (the same seed) and its fuzzy passive model, which the refined fit
+    // corrects and the held one keeps as it is, fitting no pendulum in stage 2.
+    assert_eq!(held.stage1, refined.stage1);
+    assert_eq!(held.passive, refined.passive);
+    assert!(refined.passive_correction.is_some());
+    assert!(held.passive_correction.is_none());
+    let fit = held.stage2.as_ref().unwrap();
+    assert_eq!(fit.settings.passive, PassiveFit::Held);
+    assert_eq!((fit.pendulum.as_ref(), fit.pendulum_mse), (None, None));
+    assert!(refined.stage2.as_ref().unwrap().pendulum_mse.is_some());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn validate_session_walks_the_fitness_through_the_session_and_scores_each_trial() {
     // A model's own leg, read noise-free: a minute of constant 500 µs (history, not
     // recorded), then 10 min of rest, then the training programme, scored.

@@ -365,6 +365,12 @@ pub struct FitSessionArgs {
     /// trades with the muscle's moment).
     #[arg(long, value_name = "true|false", default_value_t = true, action = clap::ArgAction::Set)]
     pub friction: bool,
+    /// refined (default: a correction of stage 1's passive moment fitted with the muscle on
+    /// the fitting FES trials and the pendulum test, or free swing, together; polished again
+    /// while it costs that more than 10 % of its stage-1 MSE) or held (stage 1's as it is,
+    /// to compare when the fit warns that the refinement costs more).
+    #[arg(long, value_enum, default_value = "refined")]
+    pub passive: PassiveFit,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Fit the session this many times, the k-th from seed + k − 1 (both stages), and keep

@@ -287,6 +287,7 @@ pub fn cmd_fit_session(a: &FitSessionArgs) -> Result<()> {
         ..SessionSettings::defaults(a.seed)
     };
     settings.stage1.friction = a.friction;
+    settings.stage2.passive = a.passive;
     let started = std::time::Instant::now();
     let checkpoint = Resumable::of(a.checkpoint.as_deref(), &a.out, |p| {
         session::restart_checkpoint_files(p, &settings)

@@ -91,6 +91,7 @@ def fit_session(
     fatigue: bool = True,
     offsets: bool = True,
     friction: bool = True,
+    passive: str = "refined",
     seed: int = 1,
     restarts: int = 1,
     subject: Optional[Path] = None,
