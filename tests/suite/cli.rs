@@ -812,38 +812,33 @@ fn fit_session_and_calibrate_refuse_bad_input_in_one_line() {
     );
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(!tmp("never.json").exists());
-    // No restart: refused by the option's range, before the session is read.
-    let out = fesknee(&[
-        "fit",
-        "session",
-        session.to_str().unwrap(),
-        "--restarts",
-        "0",
-        "--out",
-        tmp("never.json").to_str().unwrap(),
-    ]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("'--restarts <RESTARTS>'") && err.contains("0 is not in 1..=20"),
-        "{err}"
-    );
-    // A passive fit it does not know: refused naming the option and what it takes.
-    let out = fesknee(&[
-        "fit",
-        "session",
-        session.to_str().unwrap(),
-        "--passive",
-        "kept",
-        "--out",
-        tmp("never.json").to_str().unwrap(),
-    ]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("'--passive <PASSIVE>'") && err.contains("[possible values: held, refined]"),
-        "{err}"
-    );
+    // An option out of its range or its names: refused naming it and what it takes, before
+    // the session is read.
+    for ([option, value], named, allowed) in [
+        (
+            ["--restarts", "0"],
+            "'--restarts <RESTARTS>'",
+            "0 is not in 1..=20",
+        ),
+        (
+            ["--passive", "kept"],
+            "'--passive <PASSIVE>'",
+            "[possible values: held, refined]",
+        ),
+    ] {
+        let out = fesknee(&[
+            "fit",
+            "session",
+            session.to_str().unwrap(),
+            option,
+            value,
+            "--out",
+            tmp("never.json").to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(named) && err.contains(allowed), "{err}");
+    }
     // A model file whose folder does not exist: refused before the fit, not after it (where
     // the first checkpoint would fail to save), by every fit.
     let nowhere = dir.join("no-such-folder").join("m.json");
