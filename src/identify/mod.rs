@@ -9,6 +9,7 @@ pub mod evaluate;
 pub mod free_swing;
 pub mod genes;
 pub mod muscle;
+pub mod noise_floor;
 pub mod prior;
 pub mod record;
 pub mod schedule;

@@ -19,6 +19,7 @@ pub use super::estimates::INSEPARABLE;
 use super::free_swing::free_swing;
 pub use super::muscle::trial_weights;
 use super::muscle::{FesTrial, MuscleProblem, PendulumTrial};
+use super::noise_floor::noise_floor;
 use super::schedule::Schedule;
 use super::stage1::{self, PassiveProblem};
 use super::stage2::{ActiveProblem, Stage2Error};
@@ -232,6 +233,10 @@ pub fn predict(
                 mse: v.mse,
                 max_error_deg: v.max_error_deg,
                 samples: predicted.len(),
+                noise_floor: t
+                    .trial
+                    .as_ref()
+                    .and_then(|m| noise_floor(&m.time_s, &m.knee_angle_deg)),
             };
             Ok((score, predicted))
         })
@@ -239,10 +244,19 @@ pub fn predict(
     scored.into_iter().collect()
 }
 
+/// How far above their noise floor ([`SessionRecord::fitting_noise_floor`]) the fitting
+/// trials may score on average before a fit is told it may have stopped in a worse optimum.
+/// Over the six noise seeds of the default synthetic session (σ = 1°) the default fits score
+/// 12 % and 15 % above theirs on seeds 3 and 2 and predict the held-out 24-min trial at 1.30
+/// and 1.28 deg²; 23–60 % above on seeds 4, 1, 6 and 5, at 1.98, 1.40, 3.31 and 4.31, where
+/// `--restarts 3` takes seeds 4, 5 and 6 to 1.05, 1.41 and 2.35 (README: over noise seeds).
+pub const NOISE_EXCESS: f64 = 0.20;
+
 /// What a user of `model`, a session fit's, must be told, one sentence each: the session had
 /// neither a fitting pendulum test nor a free swing (stage 1 did not run: the body is the
 /// nominal one), the refinement costs stage 1's trial more than it may
-/// ([`super::muscle::refinement_warning`]), the session does not pin the muscle's fatigue (so
+/// ([`super::muscle::refinement_warning`]), the fitting trials score more than
+/// [`NOISE_EXCESS`] above their noise floor, the session does not pin the muscle's fatigue (so
 /// the fitness it predicts for later trials is not identified). Empty for other models.
 pub fn warnings(model: &ModelFile) -> Vec<String> {
     let Some(record) = &model.session else {
@@ -256,6 +270,14 @@ pub fn warnings(model: &ModelFile) -> Vec<String> {
         ));
     }
     warnings.extend(super::muscle::refinement_warning(model));
+    let (mse, floor) = (record.fitting_mse(), record.fitting_noise_floor());
+    if let Some(floor) = floor.filter(|&f| mse > (1.0 + NOISE_EXCESS) * f) {
+        warnings.push(format!(
+            "the fitting trials score {mse:.3} deg² on average against a noise floor of {} deg² (their sensor's white noise, estimated from their own samples): more than {:.0} % above it is the model's error, or the sensor's correlated error (an IMU's filtered angle has almost no white noise). A fit can stop in a worse optimum, which `--restarts 3` may leave (README: over noise seeds); if it does not, the model lacks something these trials show",
+            if floor >= 1e-3 { format!("{floor:.3}") } else { format!("{floor:.1e}") },
+            100.0 * NOISE_EXCESS
+        ));
+    }
     let unpinned = record.unpinned_fatigue();
     if !unpinned.is_empty() {
         warnings.push(format!(

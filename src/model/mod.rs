@@ -214,6 +214,10 @@ impl ModelFile {
             validate_fatigue(f)?;
         }
         if let Some(s) = &self.session {
+            for (i, t) in s.trials.iter().enumerate() {
+                t.validate()
+                    .map_err(|e| (format!("session.trials[{i}]"), e))?;
+            }
             for (i, c) in s.correlations.iter().enumerate() {
                 c.validate()
                     .map_err(|e| (format!("session.correlations[{i}]"), e))?;

@@ -22,6 +22,31 @@ pub struct TrialScore {
     /// deg
     pub max_error_deg: f64,
     pub samples: usize,
+    /// deg²: the MSE a model that followed the knee exactly would score, estimated from the
+    /// trial's own samples (`identify::noise_floor`); none when too few are evenly spaced.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_floor: Option<f64>,
+}
+
+impl TrialScore {
+    /// Its MSE, largest error and noise floor finite and ≥ 0; else which field and why.
+    pub fn validate(&self) -> Result<(), String> {
+        let fields = [
+            ("mse", Some(self.mse)),
+            ("max_error_deg", Some(self.max_error_deg)),
+            ("noise_floor", self.noise_floor),
+        ];
+        match fields
+            .iter()
+            .find(|(_, v)| v.is_some_and(|v| !(v.is_finite() && v >= 0.0)))
+        {
+            Some((field, v)) => Err(format!(
+                "{field} must be finite and ≥ 0, got {}",
+                v.expect("found")
+            )),
+            None => Ok(()),
+        }
+    }
 }
 
 /// The record of a session fit, in the model file: the session and every trial's score.
@@ -130,6 +155,19 @@ impl SessionRecord {
             .map(|t| t.mse)
             .collect();
         fit.iter().sum::<f64>() / fit.len() as f64
+    }
+
+    /// The mean of the fitting trials' noise floors (deg²), to read [`Self::fitting_mse`]
+    /// against; `None` when one of them has none.
+    pub fn fitting_noise_floor(&self) -> Option<f64> {
+        let fit: Option<Vec<f64>> = self
+            .trials
+            .iter()
+            .filter(|t| t.role == crate::formats::trial::Role::Fit)
+            .map(|t| t.noise_floor)
+            .collect();
+        let fit = fit.filter(|f| !f.is_empty())?;
+        Some(fit.iter().sum::<f64>() / fit.len() as f64)
     }
 
     /// The correlation of estimates `a` and `b`, from the fit that identified both.

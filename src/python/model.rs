@@ -152,7 +152,9 @@ impl Model {
 
     /// Scores every fitting and validation trial of the session file `path` (`fesknee validate
     /// --session`): a list of `{"name", "kind", "role", "start_s", "fitness_start",
-    /// "offset_deg", "mse", "max_error_deg", "samples"}`, the fitness at each start walked
+    /// "offset_deg", "mse", "max_error_deg", "samples", "noise_floor"}` (the noise floor, the
+    /// MSE a model that followed the knee exactly would score, estimated from the trial's own
+    /// samples: absent when too few are evenly spaced), the fitness at each start walked
     /// through the session's stimulation and rests with the model's fatigue; with
     /// `offsets=False` each FES trial starts at its measured rest, read as it is. What the
     /// model's own session fit left unidentified (its fatigue not pinned, say) is raised as

@@ -1238,6 +1238,9 @@ start_s = 660
     // error only.
     let mse = b["mse"].as_f64().unwrap();
     assert!(mse < 0.05, "MSE {mse}");
+    // Its noise floor: a noise-free trial's (angles to 0.01°: 0.01²/12 ≈ 1e-5 deg²).
+    let floor = b["noise_floor"].as_f64().unwrap();
+    assert!(floor < 1e-3, "noise floor {floor}");
     // A session and a trial at once are refused by name.
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_fesknee"))
         .args([
@@ -1350,4 +1353,144 @@ fn the_distance_of_values_from_a_sessions_estimates_is_their_joint_chi_square() 
     twice.names[1] = twice.names[0].clone();
     assert!(twice.validate().unwrap_err().contains("names[1]"));
     assert_eq!(block(-0.5).validate(), Ok(()));
+}
+
+/// A pendulum-like swing and a slow stimulated lift (deg) at `t` (s): smooth at any rate.
+fn knee(t: f64) -> f64 {
+    let swing = 50.0 * (-0.3 * t).exp() * (std::f64::consts::TAU * t / 1.3).cos();
+    let lift = 30.0 * (1.0 - (std::f64::consts::TAU * t / 20.0).cos());
+    swing + lift
+}
+
+/// `n` draws of a seeded Gaussian of standard deviation `sigma` (Box–Muller).
+fn gaussian(n: usize, sigma: f64, seed: u64) -> Vec<f64> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let (u, v): (f64, f64) = (1.0 - rng.random::<f64>(), rng.random());
+            sigma * (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        })
+        .collect()
+}
+
+#[test]
+fn a_trials_noise_floor_is_the_variance_of_its_sensors_white_noise() {
+    use fesknee::identify::noise_floor::noise_floor;
+    let variance = |e: &[f64]| e.iter().map(|e| e * e).sum::<f64>() / e.len() as f64;
+    // A goniometer at 20 Hz for a minute, σ = 1°: the floor is the noise drawn.
+    let t: Vec<f64> = (0..1200).map(|i| i as f64 / 20.0).collect();
+    let noise = gaussian(t.len(), 1.0, 7);
+    let measured: Vec<f64> = t.iter().zip(&noise).map(|(&t, e)| knee(t) + e).collect();
+    let floor = noise_floor(&t, &measured).unwrap();
+    let drawn = variance(&noise);
+    assert!((floor / drawn - 1.0).abs() < 0.1, "{floor} vs {drawn}");
+    // The same swing noise-free: the knee's own motion over 7 samples is not noise.
+    let clean: Vec<f64> = t.iter().map(|&t| knee(t)).collect();
+    let floor = noise_floor(&t, &clean).unwrap();
+    assert!(floor < 0.005, "noise-free floor {floor}");
+    // A spike of 30° (a dropped IMU packet read as an angle) hardly counts.
+    let mut spiked = measured.clone();
+    spiked[600] += 30.0;
+    let with_spike = noise_floor(&t, &spiked).unwrap();
+    assert!(
+        (with_spike / drawn - 1.0).abs() < 0.1,
+        "{with_spike} vs {drawn}"
+    );
+    // An IMU at ~200 Hz, its times jittered by up to ±20 % of a sample, 15 % of the samples
+    // dropped and a 0.4 s gap, σ = 0.5°.
+    let jitter = gaussian(20_000, 0.1, 8);
+    let keep = gaussian(20_000, 1.0, 9);
+    let t: Vec<f64> = (0..20_000)
+        .filter(|&i| keep[i] > -1.04 && !(8000..8080).contains(&i))
+        .map(|i| (i as f64 + jitter[i].clamp(-0.2, 0.2)) / 200.0)
+        .collect();
+    let noise = gaussian(t.len(), 0.5, 10);
+    let measured: Vec<f64> = t.iter().zip(&noise).map(|(&t, e)| knee(t) + e).collect();
+    let floor = noise_floor(&t, &measured).unwrap();
+    let drawn = variance(&noise);
+    assert!((floor / drawn - 1.0).abs() < 0.1, "{floor} vs {drawn}");
+    // Too few samples to tell: none.
+    assert_eq!(noise_floor(&t[..20], &measured[..20]), None);
+}
+
+#[test]
+fn a_session_fit_far_above_its_trials_noise_floor_is_told_it_may_have_stopped_short() {
+    use fesknee::model::{SessionRecord, TrialScore};
+    let score = |name: &str, role, mse, noise_floor| TrialScore {
+        name: name.into(),
+        kind: Kind::Fes,
+        role,
+        start_s: 0.0,
+        fitness_start: 1.0,
+        offset_deg: None,
+        mse,
+        max_error_deg: 3.0,
+        samples: 100,
+        noise_floor,
+    };
+    let model = |trials: Vec<TrialScore>| fesknee::model::ModelFile {
+        session: Some(SessionRecord {
+            file: "s.toml".into(),
+            trials,
+            estimates: Vec::new(),
+            correlated: Vec::new(),
+            correlations: Vec::new(),
+            restarts: Vec::new(),
+        }),
+        ..Default::default()
+    };
+    let warned = |trials| {
+        let w = fesknee::identify::session::warnings(&model(trials));
+        w.into_iter()
+            .filter(|w| w.contains("noise floor"))
+            .collect::<Vec<_>>()
+    };
+    // By hand: fitting trials 1.6 and 1.5 deg² on floors 1.1 and 0.9: a mean of 1.55 against
+    // 1.0, 55 % above (the validation trial does not count).
+    let w = warned(vec![
+        score("a", Role::Fit, 1.6, Some(1.1)),
+        score("b", Role::Fit, 1.5, Some(0.9)),
+        score("c", Role::Validate, 9.0, Some(1.0)),
+    ]);
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(
+        w[0].contains("score 1.550 deg² on average against a noise floor of 1.000 deg²")
+            && w[0].contains("--restarts 3"),
+        "{}",
+        w[0]
+    );
+    // A filtered IMU's angle has almost no white noise (a real recruitment curve's, 200 Hz:
+    // 7.9e-7 deg²): its floor is written so.
+    let w = warned(vec![score("a", Role::Fit, 11.0, Some(7.9e-7))]);
+    assert!(
+        w[0].contains("against a noise floor of 7.9e-7 deg²"),
+        "{w:?}"
+    );
+    // 1.15 and 1.25 on the same floors: 20 % above, not more; a trial without a floor: no
+    // floor to tell.
+    assert!(
+        warned(vec![
+            score("a", Role::Fit, 1.15, Some(1.1)),
+            score("b", Role::Fit, 1.25, Some(0.9)),
+        ])
+        .is_empty()
+    );
+    assert!(
+        warned(vec![
+            score("a", Role::Fit, 1.6, Some(1.1)),
+            score("b", Role::Fit, 1.5, None),
+        ])
+        .is_empty()
+    );
+    // A model file whose trial's floor is negative is refused, naming it.
+    let bad = model(vec![score("a", Role::Fit, 1.6, Some(-1.0))]);
+    let text = serde_json::to_string(&bad).unwrap();
+    let e = fesknee::model::ModelFile::parse(&text, Path::new("m.json"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("session.trials[0]") && e.contains("noise_floor"),
+        "{e}"
+    );
 }

@@ -92,12 +92,12 @@ pub fn cmd_calibrate(
 /// A session's trial scores as a Markdown table.
 pub fn print_scores(scores: &[fesknee::model::TrialScore]) {
     println!(
-        "| trial | kind | role | start (s) | fitness at start | sensor offset (°) | MSE (deg²) | max error (°) |"
+        "| trial | kind | role | start (s) | fitness at start | sensor offset (°) | MSE (deg²) | noise floor (deg²) | max error (°) |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for s in scores {
         println!(
-            "| {} | {:?} | {:?} | {:.0} | {:.3} | {} | {:.4} | {:.2} |",
+            "| {} | {:?} | {:?} | {:.0} | {:.3} | {} | {:.4} | {} | {:.2} |",
             s.name,
             s.kind,
             s.role,
@@ -105,6 +105,7 @@ pub fn print_scores(scores: &[fesknee::model::TrialScore]) {
             s.fitness_start,
             s.offset_deg.map_or("–".into(), |o| format!("{o:+.2}")),
             s.mse,
+            s.noise_floor.map_or("–".into(), |f| format!("{f:.4}")),
             s.max_error_deg
         );
     }
