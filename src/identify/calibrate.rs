@@ -68,13 +68,13 @@ impl Calibration {
     /// What the calibration found and scored, as a line of text.
     pub fn summary(&self) -> String {
         format!(
-            "calibrated on the first {} s ({}; probe MSE {:.4} deg²): the rest (t > {} s, {} samples) MSE {:.4} deg², max error {:.3}°",
+            "calibrated on the first {} s ({}; probe MSE {:.4} deg²): the rest (t > {} s, {} samples) {}, max error {:.3}°",
             self.probe_s,
             self.state.summary(),
             self.state.probe_mse,
             self.probe_s,
             self.rest_samples,
-            self.rest.mse,
+            self.rest.mse_text(),
             self.rest.max_error_deg
         )
     }
@@ -481,7 +481,8 @@ pub fn calibrate(
         &measured[n..],
         &predicted[n..],
         full.rest.to_degrees(),
-    );
+    )
+    .with_noise_floor(&full.evaluator.trial.time_s[n..], &measured[n..]);
     Ok(Calibration {
         probe_s,
         state,

@@ -27,6 +27,28 @@ pub struct Validation {
     /// The initial angle (deg): the release angle of a pendulum trial, the model's rest angle
     /// of an FES trial.
     pub start_deg: f64,
+    /// deg²: the MSE the trial's sensor noise alone would give, over the samples scored
+    /// ([`super::noise_floor`]), when a whole trial is validated.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise_floor: Option<f64>,
+}
+
+impl Validation {
+    /// The same with the noise floor of the scored samples (`time_s`, `measured`).
+    pub fn with_noise_floor(self, time_s: &[f64], measured: &[f64]) -> Self {
+        Self {
+            noise_floor: super::noise_floor::noise_floor(time_s, measured),
+            ..self
+        }
+    }
+
+    /// `MSE … deg²`, with the noise floor when there is one.
+    pub fn mse_text(&self) -> String {
+        match self.noise_floor {
+            Some(f) => format!("MSE {:.4} deg² (noise floor {f:.4})", self.mse),
+            None => format!("MSE {:.4} deg²", self.mse),
+        }
+    }
 }
 
 /// Predicts the pendulum trial with the fitted body and passive model. The release angle is
@@ -88,6 +110,7 @@ pub fn measure(
             .map(|(m, p)| (m - p).abs())
             .fold(0.0, f64::max),
         start_deg,
+        noise_floor: None,
     }
 }
 
@@ -178,6 +201,21 @@ pub fn validate_model(
 
 /// [`validate_model`] with the predicted angles (deg) at the trial's samples.
 pub fn predict_model(
+    file: &crate::model::ModelFile,
+    trial: &crate::formats::trial::Trial,
+    programme: Option<crate::formats::stimulation::PulseTrain>,
+    subject: &crate::model::subject::Subject,
+    leg: crate::engine::LegModel,
+) -> Result<(Validation, Vec<f64>), ValidateError> {
+    let (v, predicted) = predict_trial(file, trial, programme, subject, leg)?;
+    Ok((
+        v.with_noise_floor(&trial.time_s, &trial.knee_angle_deg),
+        predicted,
+    ))
+}
+
+/// [`predict_model`] without the noise floor.
+fn predict_trial(
     file: &crate::model::ModelFile,
     trial: &crate::formats::trial::Trial,
     programme: Option<crate::formats::stimulation::PulseTrain>,

@@ -103,7 +103,8 @@ impl Model {
     }
 
     /// Predicts `trial` and scores it (`fesknee validate`): `{"protocol", "mse",
-    /// "max_error_deg", "start_deg"}`; with `calibrate` seconds, the muscle's fitness and the
+    /// "max_error_deg", "start_deg", "noise_floor"}` (the trial's noise floor, absent when too
+    /// few samples are evenly spaced); with `calibrate` seconds, the muscle's fitness and the
     /// sensor offset (and `min_fitness`, `fatigue_time_s`, where the session did not pin them
     /// and the probe shows them) are fitted on the trial's start and the rest is scored
     /// (`validate --calibrate`).

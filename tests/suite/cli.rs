@@ -733,6 +733,11 @@ fn a_mat_pendulum_measured_from_the_horizontal_fits_and_validates_directly() {
         validate(&from_mat),
         validate(&["--data", csv.to_str().unwrap()]),
     );
+    // Both with the trial's noise floor: the experiment's goniometer noise, σ = 1° (61
+    // samples: within half of σ²).
+    let floor = |v: &serde_json::Value| v["noise_floor"].as_f64().unwrap();
+    assert!((floor(&m) - floor(&c)).abs() < 1e-6, "{m} vs {c}");
+    assert!((floor(&c) - 1.0).abs() < 0.5, "noise floor {}", floor(&c));
     let (m, c) = (m["mse"].as_f64().unwrap(), c["mse"].as_f64().unwrap());
     assert!(
         m.is_finite() && (m - c).abs() <= 1e-9 * c.max(1.0),

@@ -466,6 +466,12 @@ fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
         c.state.offset_deg
     );
     assert!(c.rest.mse < 0.01, "rest MSE {}", c.rest.mse);
+    // The rest's noise floor: a noise-free trial's, the 0.01° rounding (≈ 1e-5 deg²).
+    assert!(
+        c.rest.noise_floor.unwrap() < 1e-3,
+        "{:?}",
+        c.rest.noise_floor
+    );
     assert_eq!(c.state.bound_warning(), None);
     // Only the samples after the probe are scored.
     assert_eq!(c.rest_samples, 580 - 240);

@@ -29,10 +29,10 @@ pub fn cmd_validate(
             Protocol::Fes => "from rest at",
         };
         println!(
-            "{} on {}: MSE {:.4} deg², max error {:.3}°, {start} {:.2}°",
+            "{} on {}: {}, max error {:.3}°, {start} {:.2}°",
             model.display(),
             data.display(),
-            v.mse,
+            v.mse_text(),
             v.max_error_deg,
             v.start_deg
         );
