@@ -71,6 +71,16 @@ pub fn noise_floor(time_s: &[f64], angle_deg: &[f64]) -> Option<f64> {
     Some(kept.iter().sum::<f64>() / kept.len() as f64 / KEPT_MEAN)
 }
 
+/// A floor (deg²) as the tables and warnings write it: 3 decimals, or 2 significant digits
+/// below 10⁻³ (a filtered IMU's, 8e-7 on a real recruitment curve, is not 0.000).
+pub fn text(floor: f64) -> String {
+    if floor >= 1e-3 {
+        format!("{floor:.3}")
+    } else {
+        format!("{floor:.1e}")
+    }
+}
+
 /// `r² / (1 − h₀₀)` of the window `(t, y)`'s middle sample, times taken from it and scaled by
 /// `scale`; `None` when the window's times do not determine a cubic.
 fn middle_residual(t: &[f64], y: &[f64], scale: f64) -> Option<f64> {

@@ -274,7 +274,7 @@ pub fn warnings(model: &ModelFile) -> Vec<String> {
     if let Some(floor) = floor.filter(|&f| mse > (1.0 + NOISE_EXCESS) * f) {
         warnings.push(format!(
             "the fitting trials score {mse:.3} deg² on average against a noise floor of {} deg² (their sensor's white noise, estimated from their own samples): more than {:.0} % above it is the model's error, or the sensor's correlated error (an IMU's filtered angle has almost no white noise). A fit can stop in a worse optimum, which `--restarts 3` may leave (README: over noise seeds); if it does not, the model lacks something these trials show",
-            if floor >= 1e-3 { format!("{floor:.3}") } else { format!("{floor:.1e}") },
+            super::noise_floor::text(floor),
             100.0 * NOISE_EXCESS
         ));
     }

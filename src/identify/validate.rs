@@ -45,7 +45,11 @@ impl Validation {
     /// `MSE … deg²`, with the noise floor when there is one.
     pub fn mse_text(&self) -> String {
         match self.noise_floor {
-            Some(f) => format!("MSE {:.4} deg² (noise floor {f:.4})", self.mse),
+            Some(f) => format!(
+                "MSE {:.4} deg² (noise floor {})",
+                self.mse,
+                super::noise_floor::text(f)
+            ),
             None => format!("MSE {:.4} deg²", self.mse),
         }
     }

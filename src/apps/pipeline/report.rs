@@ -20,15 +20,17 @@ use crate::model::subject::Subject;
 /// The report's session section: `model.json` on each scored trial of `session.toml`.
 pub(super) fn session_report(scores: &[crate::identify::session::TrialScore]) -> String {
     let mut s = String::from(
-        "\n## The session\n\n`model.json` on each trial of `session.toml`, read back from its file as `fesknee fit session` reads a lab's session, as `fit session --no-offsets` scores it (the sensor read as it is, as `model.json` was fitted; each FES trial from its own measured rest, the median of its samples before the first pulse, not the model's rest; the default subject's muscle does not tire). `fesknee fit session session.toml` fits them jointly, each trial weighted as its own MSE.\n\n| trial | role | sensor offset (°) | MSE (deg²) | max error (°) |\n|---|---|---|---|---|\n",
+        "\n## The session\n\n`model.json` on each trial of `session.toml`, read back from its file as `fesknee fit session` reads a lab's session, as `fit session --no-offsets` scores it (the sensor read as it is, as `model.json` was fitted; each FES trial from its own measured rest, the median of its samples before the first pulse, not the model's rest; the default subject's muscle does not tire). `fesknee fit session session.toml` fits them jointly, each trial weighted as its own MSE.\n\n| trial | role | sensor offset (°) | MSE (deg²) | noise floor (deg²) | max error (°) |\n|---|---|---|---|---|---|\n",
     );
     for t in scores {
         s.push_str(&format!(
-            "| {} | {:?} | {} | {:.4} | {:.2} |\n",
+            "| {} | {:?} | {} | {:.4} | {} | {:.2} |\n",
             t.name,
             t.role,
             t.offset_deg.map_or("–".into(), |o| format!("{o:+.2}")),
             t.mse,
+            t.noise_floor
+                .map_or("–".into(), crate::identify::noise_floor::text),
             t.max_error_deg
         ));
     }

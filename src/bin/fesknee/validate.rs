@@ -105,7 +105,8 @@ pub fn print_scores(scores: &[fesknee::model::TrialScore]) {
             s.fitness_start,
             s.offset_deg.map_or("–".into(), |o| format!("{o:+.2}")),
             s.mse,
-            s.noise_floor.map_or("–".into(), |f| format!("{f:.4}")),
+            s.noise_floor
+                .map_or("–".into(), fesknee::identify::noise_floor::text),
             s.max_error_deg
         );
     }
