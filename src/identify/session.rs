@@ -18,7 +18,7 @@ use super::active_problem::Start;
 pub use super::estimates::INSEPARABLE;
 use super::free_swing::free_swing;
 pub use super::muscle::trial_weights;
-use super::muscle::{FesTrial, MuscleProblem, PendulumTrial};
+use super::muscle::{FatiguePrior, FesTrial, MuscleProblem, PendulumTrial};
 use super::noise_floor::noise_floor;
 use super::schedule::Schedule;
 use super::stage1::{self, PassiveProblem};
@@ -27,12 +27,14 @@ use super::validate::{Validation, predict_complete, predict_passive};
 use super::{Evaluator, FitError, TrialSeries};
 use crate::engine::{LegModel, UrdfError};
 use crate::formats::session::{Kind, Role, Session, SessionTrial};
+use crate::model::FATIGUE_ESTIMATES;
 use crate::model::subject::Subject;
 use crate::model::{
     ActivationMode, ActiveOptimizer, ModelFile, PassiveFit, Stage1Settings, Stage2Fit,
     Stage2Settings,
 };
 pub use crate::model::{Correlation, CorrelationMatrix, Estimate, SessionRecord, TrialScore};
+use crate::optim::LeastSquares;
 use crate::optim::Observer;
 use crate::optim::checkpoint::{CheckpointError, part_path};
 use rayon::prelude::*;
@@ -280,8 +282,20 @@ pub fn warnings(model: &ModelFile) -> Vec<String> {
     }
     let unpinned = record.unpinned_fatigue();
     if !unpinned.is_empty() {
+        let prior = if record.fatigue_prior.is_empty() {
+            String::new()
+        } else {
+            let c = super::muscle::fatigue_prior::CENTRE;
+            format!(
+                " (the fit drew {} towards a physiological prior: f_min {}, T_fat {} s, T_rec {} s, each within a factor e)",
+                record.fatigue_prior.join(", "),
+                c.min_fitness,
+                c.fatigue_time_s,
+                c.recovery_time_s
+            )
+        };
         warnings.push(format!(
-            "the session does not pin the muscle's fatigue ({}): its fitting trials show too little of the muscle tiring and recovering, so the fitness the model predicts for later trials is not identified; fit a long continuous trial too, after a second rest of another length (README: what a session must hold), and score later trials with `validate --calibrate S`",
+            "the session does not pin the muscle's fatigue ({}): its fitting trials show too little of the muscle tiring and recovering, so the fitness the model predicts for later trials is not identified{prior}; fit a long continuous trial too, after a second rest of another length (README: what a session must hold), and score later trials with `validate --calibrate S`",
             unpinned.join(", ")
         ));
     }
@@ -292,7 +306,11 @@ pub fn warnings(model: &ModelFile) -> Vec<String> {
 /// ([`super::muscle::checkpoint_files`] of `<stem>.stage2.json`), then stage 1's
 /// ([`stage1::checkpoint_files`] of `checkpoint`). A finished fit's are removed together.
 pub fn checkpoint_files(checkpoint: &Path) -> Vec<PathBuf> {
-    let mut files = super::muscle::checkpoint_files(&part_path(checkpoint, "stage2")).to_vec();
+    let mut files =
+        super::muscle::checkpoint_files(&part_path(checkpoint, "stage2-prior")).to_vec();
+    files.extend(super::muscle::checkpoint_files(&part_path(
+        checkpoint, "stage2",
+    )));
     files.extend(stage1::checkpoint_files(checkpoint));
     files
 }
@@ -491,10 +509,24 @@ fn fit_one(
         observer.as_mut(),
     )?;
     if out.stop == crate::optim::StopReason::Interrupted || observer.interrupted() {
-        let path = checkpoint.and_then(|p| checkpoint_files(p).into_iter().find(|f| f.exists()));
-        return Err(CheckpointError::Interrupted { path }.into());
+        return Err(interrupted(checkpoint).into());
     }
     drop(observer);
+    let stage1_x = stage1.as_ref().map(|(p, r)| (p, p.encode(&r.candidate)));
+    let stage1_x = || stage1_x.as_ref().map(|(p, x)| (*p, x.as_slice()));
+    let mut identified =
+        super::estimates::identified(stage1_x(), (&table, &start, &out.best_x, s2));
+    // The fatigue parameters the data left unpinned, drawn towards the physiological prior.
+    let drawn = FATIGUE_ESTIMATES
+        .map(|name| settings.fatigue && identified.0.iter().any(|e| e.name == name && !e.pinned()));
+    let (candidate, out) = if drawn.contains(&true) {
+        let (candidate, out) =
+            with_fatigue_prior((&table, &start), out, drawn, s2, checkpoint, progress)?;
+        identified = super::estimates::identified(stage1_x(), (&table, &start, &out.best_x, s2));
+        (candidate, out)
+    } else {
+        (candidate, out)
+    };
     let mut model = ModelFile {
         passive: Some(candidate.passive.fuzzy.clone()),
         passive_correction: candidate.passive.correction.clone(),
@@ -535,11 +567,7 @@ fn fit_one(
         front: Vec::new(),
         pruning: None,
     });
-    let stage1_x = stage1.as_ref().map(|(p, r)| (p, p.encode(&r.candidate)));
-    let (estimates, correlated, correlations) = super::estimates::identified(
-        stage1_x.as_ref().map(|(p, x)| (*p, x.as_slice())),
-        (&table, &start, &out.best_x, s2),
-    );
+    let (estimates, correlated, correlations) = identified;
     model.session = Some(SessionRecord {
         file,
         trials: scores,
@@ -547,8 +575,56 @@ fn fit_one(
         correlated,
         correlations,
         restarts: Vec::new(),
+        fatigue_prior: (FATIGUE_ESTIMATES.iter().zip(drawn))
+            .filter(|&(_, d)| d)
+            .map(|(n, _)| n.to_string())
+            .collect(),
     });
     Ok(model)
+}
+
+/// A fit interrupted (Ctrl-C), naming the latest checkpoint file it saved.
+fn interrupted(checkpoint: Option<&Path>) -> CheckpointError {
+    let path = checkpoint.and_then(|p| checkpoint_files(p).into_iter().find(|f| f.exists()));
+    CheckpointError::Interrupted { path }
+}
+
+/// Stage 2 again from the first fit `first` of `table` (its ridges towards `start`), the
+/// fatigue parameters `drawn` set to the prior's centre and drawn towards it
+/// ([`FatiguePrior`]): the candidate, and one outcome of both runs.
+fn with_fatigue_prior(
+    (table, start): (&MuscleProblem<'_>, &[f64]),
+    first: crate::optim::Outcome,
+    drawn: [bool; 3],
+    s2: &Stage2Settings,
+    checkpoint: Option<&Path>,
+    progress: &mut dyn FnMut(&str, usize) -> Box<dyn Observer>,
+) -> Result<(super::muscle::MuscleCandidate, crate::optim::Outcome), SessionFitError> {
+    let sum_of_squares: f64 = table.residuals(std::slice::from_ref(&first.best_x))[0]
+        .as_ref()
+        .map_or(0.0, |r| r.iter().map(|v| v * v).sum());
+    let prior = FatiguePrior::new(drawn, sum_of_squares);
+    let from = table.at_centre(&first.best_x, &prior);
+    let mut observer = progress("stage 2 fit (session, fatigue prior)", s2.progress_length());
+    let (candidate, again) = super::muscle::run_from(
+        &table.with_fatigue_prior(prior),
+        (start.to_vec(), &from),
+        s2,
+        checkpoint.map(|p| part_path(p, "stage2-prior")).as_deref(),
+        observer.as_mut(),
+    )?;
+    if again.stop == crate::optim::StopReason::Interrupted || observer.interrupted() {
+        return Err(interrupted(checkpoint).into());
+    }
+    let mut history = first.history;
+    history.extend(again.history.iter().cloned());
+    let evaluations = first.evaluations + again.evaluations;
+    let out = crate::optim::Outcome {
+        history,
+        evaluations,
+        ..again
+    };
+    Ok((candidate, out))
 }
 
 /// Where a session's FES trial starts: from the model's rest with its sensor zeroed on the

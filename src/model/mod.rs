@@ -226,6 +226,14 @@ impl ModelFile {
                 r.validate()
                     .map_err(|e| (format!("session.restarts[{i}]"), e))?;
             }
+            for (i, name) in s.fatigue_prior.iter().enumerate() {
+                if !FATIGUE_ESTIMATES.contains(&name.as_str()) {
+                    return Err((
+                        format!("session.fatigue_prior[{i}]"),
+                        format!("must be one of {FATIGUE_ESTIMATES:?}, got `{name}`"),
+                    ));
+                }
+            }
         }
         Ok(())
     }

@@ -69,6 +69,10 @@ pub struct SessionRecord {
     /// the one of the lowest [`Restart::fitting_mse`].
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub restarts: Vec<Restart>,
+    /// The fatigue parameters (of [`FATIGUE_ESTIMATES`]) a first fit left unpinned, which the
+    /// fit then drew towards the physiological prior (`identify::muscle::fatigue_prior`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub fatigue_prior: Vec<String>,
 }
 
 /// One of several whole fits of a session, from its own seed.
@@ -245,9 +249,10 @@ pub struct Estimate {
 
 impl Estimate {
     /// Whether the session pins the parameter: it ended inside its range, and its standard
-    /// error is at most half its value.
+    /// error is positive and at most half its value (a zero one is a Jacobian column the data
+    /// left at zero: the trials do not move with the parameter at all).
     pub fn pinned(&self) -> bool {
-        !self.at_bound && self.std_error <= 0.5 * self.value.abs()
+        !self.at_bound && self.std_error > 0.0 && self.std_error <= 0.5 * self.value.abs()
     }
 }
 

@@ -539,6 +539,7 @@ fn calibration_fits_the_fatigue_too_where_the_session_left_it_unpinned_and_the_p
         correlated: Vec::new(),
         correlations: Vec::new(),
         restarts: Vec::new(),
+        fatigue_prior: Vec::new(),
     };
     let model = fesknee::model::ModelFile {
         fatigue: Some(Fatigue {
@@ -841,6 +842,10 @@ fn an_estimate_is_pinned_inside_its_range_with_a_standard_error_at_most_half_its
         !estimate(3600.0, 0.0, true).pinned(),
         "at a bound says nothing"
     );
+    assert!(
+        !estimate(2400.0, 0.0, false).pinned(),
+        "no standard error: the trials do not move with it"
+    );
 }
 
 /// An estimate inside its range, with a standard error (none taking errors as independent).
@@ -869,6 +874,7 @@ fn a_session_record_names_only_its_fatigue_parameters_that_are_not_pinned() {
         correlated: Vec::new(),
         correlations: Vec::new(),
         restarts: Vec::new(),
+        fatigue_prior: Vec::new(),
     };
     assert_eq!(record.unpinned_fatigue(), ["fatigue T_fat (s)"]);
     // What `fit session` and `validate --session` (and Python's `fit_session` and
@@ -1052,6 +1058,67 @@ fn a_session_fit_killed_in_either_stage_resumes_to_the_uninterrupted_model() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+#[test]
+fn the_fatigue_prior_is_its_spreads_from_its_centre_in_log_and_logit_units() {
+    use fesknee::identify::muscle::FatiguePrior;
+    use fesknee::model::moments::fatigue::Fatigue;
+    // By hand: logit 0.5 − logit 0.3 = ln(7/3) = 0.84730; ln(120/60) = ln 2; ln(900/1800).
+    use std::f64::consts::LN_2;
+    let z = FatiguePrior::departures(&Fatigue::from_array([0.5, 120.0, 900.0]));
+    for (z, want) in z.into_iter().zip([0.847298, LN_2, -LN_2]) {
+        assert!((z - want).abs() < 1e-6, "{z} against {want}");
+    }
+    assert_eq!(
+        FatiguePrior::departures(&Fatigue::from_array([0.3, 60.0, 1800.0])),
+        [0.0; 3]
+    );
+    // Each drawn parameter weighs √(κ S): κ = 1 % of a fit's sum of squares 400 is 2.
+    let prior = FatiguePrior::new([true, false, true], 400.0);
+    let r = prior.residuals(&Fatigue::from_array([0.5, 120.0, 900.0]));
+    assert_eq!(r.len(), 2);
+    assert!((r[0] - 2.0 * 0.847298).abs() < 1e-5 && (r[1] + 2.0 * LN_2).abs() < 1e-5);
+}
+
+#[test]
+fn a_session_that_cannot_pin_its_fatigue_draws_it_to_within_a_spread_of_the_prior() {
+    use fesknee::identify::muscle::FatiguePrior;
+    // A pendulum test and one short FES trial a minute later: the trial does not show the
+    // muscle tiring for long, so neither f_min nor T_fat is pinned, and the fit is repeated
+    // with the prior on both.
+    let (dir, s, settings) = small_fit("prior", 3);
+    let (model, labels, _) = counted_fit(&s, &settings, None, usize::MAX);
+    let model = model.unwrap();
+    let names: Vec<&str> = labels.iter().map(|(l, _)| l.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "stage 1 fit",
+            "stage 2 fit (session)",
+            "stage 2 fit (session, fatigue prior)"
+        ]
+    );
+    let record = model.session.as_ref().unwrap();
+    assert_eq!(record.fatigue_prior, ["fatigue f_min", "fatigue T_fat (s)"]);
+    // Where the data are flat, the posterior's mode is the prior's: within one spread.
+    let z = FatiguePrior::departures(model.fatigue.as_ref().unwrap());
+    for (name, z) in fesknee::model::FATIGUE_ESTIMATES.iter().zip(z) {
+        if record.fatigue_prior.iter().any(|n| n == name) {
+            assert!(z.abs() < 1.0, "{name}: {z} spreads from the prior");
+        }
+    }
+    // A model file naming anything else as drawn is refused, naming the field.
+    let mut bad = model.clone();
+    bad.session.as_mut().unwrap().fatigue_prior = vec!["fatigue tau".into()];
+    let e = fesknee::model::ModelFile::parse(
+        &serde_json::to_string(&bad).unwrap(),
+        Path::new("m.json"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("session.fatigue_prior[0]"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// The mean of a session model's fitting trials' MSEs, from its scores.
 fn fitting_mean(model: &fesknee::model::ModelFile) -> f64 {
     let trials = &model.session.as_ref().unwrap().trials;
@@ -1087,8 +1154,10 @@ fn a_session_fit_with_restarts_keeps_the_one_whose_fitting_trials_score_best() {
         [
             "stage 1 fit, restart 1 of 2",
             "stage 2 fit (session), restart 1 of 2",
+            "stage 2 fit (session, fatigue prior), restart 1 of 2",
             "stage 1 fit, restart 2 of 2",
-            "stage 2 fit (session), restart 2 of 2"
+            "stage 2 fit (session), restart 2 of 2",
+            "stage 2 fit (session, fatigue prior), restart 2 of 2"
         ]
     );
     // The record lists both, and the model is the better one's, restarts aside.
@@ -1299,6 +1368,7 @@ fn the_distance_of_values_from_a_sessions_estimates_is_their_joint_chi_square() 
         correlated: Vec::new(),
         correlations: vec![block(r)],
         restarts: Vec::new(),
+        fatigue_prior: Vec::new(),
     };
     // One standard error off in each, (0.285, 69): by hand d² = (z₁² − 2ρ z₁z₂ + z₂²)/(1 − ρ²)
     // with z = (1, 1): 2 uncorrelated; 2/1.5 = 1.333 at ρ = 0.5; 2·1.5/0.75 = 4 at ρ = −0.5.
@@ -1443,6 +1513,7 @@ fn a_session_fit_far_above_its_trials_noise_floor_is_told_it_may_have_stopped_sh
             correlated: Vec::new(),
             correlations: Vec::new(),
             restarts: Vec::new(),
+            fatigue_prior: Vec::new(),
         }),
         ..Default::default()
     };

@@ -44,10 +44,12 @@ use crate::optim::{
 };
 use std::path::{Path, PathBuf};
 
+pub mod fatigue_prior;
 mod pendulum_trial;
 mod residuals;
 mod start;
 
+pub use fatigue_prior::FatiguePrior;
 pub use pendulum_trial::PendulumTrial;
 pub use residuals::trial_weights;
 
@@ -153,6 +155,8 @@ pub struct MuscleProblem<'a> {
     /// In a session fit with fatigue: the stimulation the muscle received, which carries the
     /// fitness from trial to trial (its genes follow the activation stage's).
     pub fatigue: Option<&'a Schedule>,
+    /// The physiological prior on the fatigue parameters a first fit left unpinned.
+    pub fatigue_prior: Option<FatiguePrior>,
     frame: PriorFrame,
     correction_nodes: [Vec<f64>; 2],
     genes: Vec<Gene>,
@@ -463,6 +467,18 @@ pub fn run(
     checkpoint: Option<&Path>,
     observer: &mut dyn Observer,
 ) -> Result<(MuscleCandidate, Outcome), Stage2Error> {
+    let from = start.clone();
+    run_from(table, (start, &from), settings, checkpoint, observer)
+}
+
+/// [`run`] with its ridges towards `start` as [`run`]'s, its search starting at `from`.
+pub fn run_from(
+    table: &MuscleProblem<'_>,
+    (start, from): (Vec<f64>, &[f64]),
+    settings: &Stage2Settings,
+    checkpoint: Option<&Path>,
+    observer: &mut dyn Observer,
+) -> Result<(MuscleCandidate, Outcome), Stage2Error> {
     let files = checkpoint.map(checkpoint_files);
     let path = |i: usize| files.as_ref().map(|f| f[i].clone());
     let emphasis_paths: Vec<Option<PathBuf>> = (0..EMPHASES).map(path).collect();
@@ -481,7 +497,7 @@ pub fn run(
     let coarse = polish(
         &Anchored::new(&searching, start.clone(), &free, ridge.clone()),
         &config(coarse_iterations),
-        &start,
+        from,
         (0, 0),
         coarse_path.as_deref(),
         observer,

@@ -229,6 +229,24 @@ impl MuscleProblem<'_> {
     }
 }
 
+impl MuscleProblem<'_> {
+    /// The stacked residuals of `xs` followed by the fatigue prior's, in a fit that has one.
+    fn with_prior(&self, stacked: Vec<Option<Vec<f64>>>, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        let Some(prior) = self.fatigue_prior else {
+            return stacked;
+        };
+        stacked
+            .into_iter()
+            .zip(xs)
+            .map(|(r, x)| {
+                let mut r = r?;
+                r.extend(prior.residuals(&self.fatigue_of(x)?));
+                Some(r)
+            })
+            .collect()
+    }
+}
+
 impl LeastSquares for MuscleProblem<'_> {
     fn genes(&self) -> &[Gene] {
         &self.genes
@@ -237,7 +255,7 @@ impl LeastSquares for MuscleProblem<'_> {
     /// Each candidate's residuals: every FES trial's (times its weight) in order, then the
     /// pendulum's.
     fn residuals(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
-        self.stacked(xs, &self.decoded(xs), None)
+        self.with_prior(self.stacked(xs, &self.decoded(xs), None), xs)
     }
 
     /// A Jacobian's moves: in each FES trial, a move whose moments answer the base's run there
@@ -246,10 +264,11 @@ impl LeastSquares for MuscleProblem<'_> {
     fn moved(&self, base: (&[f64], &[f64]), xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
         let decoded = self.decoded(xs);
         let known = self.known(base, xs, &decoded);
-        self.stacked(xs, &decoded, known.as_ref())
+        self.with_prior(self.stacked(xs, &decoded, known.as_ref()), xs)
     }
 
-    /// Every FES trial's samples, then the pendulum's when it is refitted.
+    /// Every FES trial's samples, then the pendulum's when it is refitted, then each prior
+    /// residual a series of its own.
     fn series(&self, _: usize) -> Vec<usize> {
         let fes = self
             .trials
@@ -257,6 +276,7 @@ impl LeastSquares for MuscleProblem<'_> {
             .map(|t| t.problem.evaluator.trial.angle_deg.len());
         let pendulum =
             (self.pendulum.filter(|_| self.refine)).map(|p| p.evaluator.trial.angle_deg.len());
-        fes.chain(pendulum).collect()
+        let prior = std::iter::repeat_n(1, self.fatigue_prior.map_or(0, |p| p.count()));
+        fes.chain(pendulum).chain(prior).collect()
     }
 }

@@ -129,6 +129,7 @@ impl<'a> MuscleProblem<'a> {
             pendulum_weight,
             refine,
             fatigue,
+            fatigue_prior: None,
             frame,
             correction_nodes,
             genes,
