@@ -521,7 +521,7 @@ fn fit_one(
         .map(|name| settings.fatigue && identified.0.iter().any(|e| e.name == name && !e.pinned()));
     let (candidate, out) = if drawn.contains(&true) {
         let (candidate, out) =
-            with_fatigue_prior((&table, &start), out, drawn, s2, checkpoint, progress)?;
+            refit_with_fatigue_prior((&table, &start), out, drawn, s2, checkpoint, progress)?;
         identified = super::estimates::identified(stage1_x(), (&table, &start, &out.best_x, s2));
         (candidate, out)
     } else {
@@ -592,7 +592,7 @@ fn interrupted(checkpoint: Option<&Path>) -> CheckpointError {
 /// Stage 2 again from the first fit `first` of `table` (its ridges towards `start`), the
 /// fatigue parameters `drawn` set to the prior's centre and drawn towards it
 /// ([`FatiguePrior`]): the candidate, and one outcome of both runs.
-fn with_fatigue_prior(
+fn refit_with_fatigue_prior(
     (table, start): (&MuscleProblem<'_>, &[f64]),
     first: crate::optim::Outcome,
     drawn: [bool; 3],
