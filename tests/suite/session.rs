@@ -1072,8 +1072,8 @@ fn the_fatigue_prior_is_its_spreads_from_its_centre_in_log_and_logit_units() {
         FatiguePrior::departures(&Fatigue::from_array([0.3, 60.0, 1800.0])),
         [0.0; 3]
     );
-    // Each drawn parameter weighs √(κ S): κ = 1 % of a fit's sum of squares 400 is 2.
-    let prior = FatiguePrior::new([true, false, true], 400.0);
+    // Each drawn parameter weighs √(κ S): κ = 0.1 % of a fit's sum of squares 4000 is 2.
+    let prior = FatiguePrior::new([true, false, true], 4000.0);
     let r = prior.residuals(&Fatigue::from_array([0.5, 120.0, 900.0]));
     assert_eq!(r.len(), 2);
     assert!((r[0] - 2.0 * 0.847298).abs() < 1e-5 && (r[1] + 2.0 * LN_2).abs() < 1e-5);

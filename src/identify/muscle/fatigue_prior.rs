@@ -6,8 +6,8 @@
 //! Each such parameter adds the residual `√(κ S) z`, with `z` its departure from the centre in
 //! spreads (`ln(T / T₀)/σ` for the times, `(logit f_min − logit f₀)/σ` for the least fitness),
 //! `S` the first fit's stacked sum of squares and `κ` = [`PRIOR_COST`]: a departure of one
-//! spread costs as much as `κ` of the fit's error, so the data still move a parameter they
-//! see, and a parameter they do not see stays near the centre.
+//! spread costs as much as `κ` (0.1 %) of the fit's error, so the data still move a
+//! parameter they see even a little, and a parameter they do not see stays near the centre.
 //!
 //! The centre (least fitness 0.3, `T_fat` 60 s, `T_rec` 1800 s): electrically stimulated
 //! quadriceps held on for 110 s keep 21 % (paraplegic) to 58 % (able-bodied) of their torque,
@@ -30,7 +30,12 @@ pub const CENTRE: Fatigue = Fatigue {
 pub const SPREAD: f64 = 1.0;
 
 /// The share of the first fit's stacked sum of squares a departure of one spread costs.
-pub const PRIOR_COST: f64 = 0.01;
+/// Chosen on two real sessions (README: the fatigue prior): at 1 % the second subject's
+/// later trials scored 12.8 / 7.76 / 7.92 / 16.5 deg² against 8.85 / 4.13 / 3.56 / 17.4
+/// without the prior; at 0.1 %, 9.39 / 4.93 / 4.51 / 16.9, while the first subject's kept
+/// most of its gain (125 / 5.84 / 5.51 against 112 / 4.86 / 4.68 at 1 %, 3627 / 18.1 / 17.8
+/// without).
+pub const PRIOR_COST: f64 = 0.001;
 
 /// The prior on some of the fatigue's parameters (in [`Fatigue::to_array`] order), each
 /// residual weighing `weight`.
