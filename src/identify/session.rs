@@ -7,6 +7,8 @@
 //!   refined under the pendulum): the fitness `f` ([`crate::model::moments::fatigue`]) scales the
 //!   active moment, starts each trial where the session's stimulation and rests left it
 //!   ([`Schedule`]), and its parameters `f_min`, `T_fat`, `T_rec` are genes of the fit.
+//!   Those the fit leaves unpinned are fitted again, drawn towards a physiological prior
+//!   ([`super::muscle::fatigue_prior`]); a session that pins them is fitted once.
 //! - **Each trial weighs as its own mean squared error**: trial `i`'s residuals are scaled by
 //!   `√(N / (T nᵢ))` (`nᵢ` samples, `N` in all, `T` trials), so the stacked mean square is the
 //!   mean of the trials' MSEs and a 200 Hz trial does not outweigh a 20 Hz one.
@@ -302,7 +304,8 @@ pub fn warnings(model: &ModelFile) -> Vec<String> {
     warnings
 }
 
-/// Every file a session fit given `checkpoint` may save, the latest part's first: stage 2's
+/// Every file a session fit given `checkpoint` may save, the latest part's first: the
+/// fatigue prior's stage 2 (`<stem>.stage2-prior.json`), stage 2's
 /// ([`super::muscle::checkpoint_files`] of `<stem>.stage2.json`), then stage 1's
 /// ([`stage1::checkpoint_files`] of `checkpoint`). A finished fit's are removed together.
 pub fn checkpoint_files(checkpoint: &Path) -> Vec<PathBuf> {
