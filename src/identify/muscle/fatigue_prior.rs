@@ -93,6 +93,26 @@ impl<'a> MuscleProblem<'a> {
         }
     }
 
+    /// The stacked residuals of `xs` followed by the fatigue prior's, in a fit that has one.
+    pub(super) fn with_prior(
+        &self,
+        stacked: Vec<Option<Vec<f64>>>,
+        xs: &[Vec<f64>],
+    ) -> Vec<Option<Vec<f64>>> {
+        let Some(prior) = self.fatigue_prior else {
+            return stacked;
+        };
+        stacked
+            .into_iter()
+            .zip(xs)
+            .map(|(r, x)| {
+                let mut r = r?;
+                r.extend(prior.residuals(&self.fatigue_of(x)?));
+                Some(r)
+            })
+            .collect()
+    }
+
     /// `x` with each fatigue parameter `prior` draws at the prior's [`CENTRE`] (within its
     /// gene's range): where a fit with the prior starts.
     pub fn at_centre(&self, x: &[f64], prior: &FatiguePrior) -> Vec<f64> {

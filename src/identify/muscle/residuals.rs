@@ -229,24 +229,6 @@ impl MuscleProblem<'_> {
     }
 }
 
-impl MuscleProblem<'_> {
-    /// The stacked residuals of `xs` followed by the fatigue prior's, in a fit that has one.
-    fn with_prior(&self, stacked: Vec<Option<Vec<f64>>>, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
-        let Some(prior) = self.fatigue_prior else {
-            return stacked;
-        };
-        stacked
-            .into_iter()
-            .zip(xs)
-            .map(|(r, x)| {
-                let mut r = r?;
-                r.extend(prior.residuals(&self.fatigue_of(x)?));
-                Some(r)
-            })
-            .collect()
-    }
-}
-
 impl LeastSquares for MuscleProblem<'_> {
     fn genes(&self) -> &[Gene] {
         &self.genes
