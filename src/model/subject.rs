@@ -168,9 +168,9 @@ impl BodyParams {
 }
 
 impl Subject {
-    /// Reads and validates a subject file.
+    /// Reads and validates a subject file (a shipped one from any folder: [`crate::formats::shipped`]).
     pub fn load(path: &Path) -> Result<Self, SubjectError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SubjectError::Io {
+        let text = crate::formats::shipped::read(path).map_err(|source| SubjectError::Io {
             path: path.to_path_buf(),
             source,
         })?;

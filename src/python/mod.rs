@@ -23,11 +23,6 @@ mod fit;
 mod model;
 mod trial;
 
-/// The subject file the command line reads by default (`scenes/subjects/s1.toml`).
-const DEFAULT_SUBJECT: &str = include_str!("../../scenes/subjects/s1.toml");
-/// The leg the command line reads by default (`urdf/leg.urdf`).
-const DEFAULT_URDF: &str = include_str!("../../urdf/leg.urdf");
-
 /// A library error as a Python exception with the library's message and its causes: `OSError`
 /// when a file could not be read or written, else `ValueError`.
 fn to_py(e: impl std::error::Error + 'static) -> PyErr {
@@ -99,16 +94,14 @@ fn array(argument: &str, value: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
 fn subject_of(path: Option<PathBuf>) -> PyResult<Subject> {
     match path {
         Some(p) => Subject::load(&p).map_err(to_py),
-        None => {
-            Subject::from_toml(DEFAULT_SUBJECT, Path::new("scenes/subjects/s1.toml")).map_err(to_py)
-        }
+        None => Subject::load(Path::new(crate::formats::shipped::SUBJECT)).map_err(to_py),
     }
 }
 
 fn leg_of(path: Option<PathBuf>) -> PyResult<LegModel> {
     match path {
         Some(p) => LegModel::load(&p).map_err(to_py),
-        None => LegModel::from_str(DEFAULT_URDF, Path::new("urdf/leg.urdf")).map_err(to_py),
+        None => LegModel::load(Path::new(crate::formats::shipped::URDF)).map_err(to_py),
     }
 }
 

@@ -189,8 +189,10 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// Reads a scene file (the shipped one from any folder: [`crate::formats::shipped`]), its subject and
+    /// URDF relative to it.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+        let text = crate::formats::shipped::read(path).map_err(|source| SceneError::Io {
             path: path.to_path_buf(),
             source,
         })?;

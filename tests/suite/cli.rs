@@ -15,6 +15,23 @@ fn fesknee(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// `fesknee args` run in `dir`.
+fn fesknee_in(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_fesknee"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// A new empty folder: no `scenes/` or `urdf/` under it.
+fn empty_folder(name: &str) -> PathBuf {
+    let dir = tmp(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
 /// A two-generation stage-1 fit on the rigid body of the trial in `data` (its `--data` and
 /// import options), written to `model`; the run must succeed.
 fn quick_passive_fit(model: &std::path::Path, data: &[&str]) {
@@ -310,10 +327,15 @@ fn a_pipeline_whose_truth_file_is_missing_stops_with_a_typed_error_naming_it() {
     assert!(err.to_string().contains(missing.to_str().unwrap()), "{err}");
 }
 
+/// Run in a folder without the repository's files, as after `cargo install`: its default
+/// subject, truth and URDF are the copies built in.
 #[test]
 fn pipeline_writes_everything_to_one_folder() {
     let dir = tmp("pipeline");
-    let out = fesknee(&["pipeline", "--out", dir.to_str().unwrap(), "--quick"]);
+    let out = fesknee_in(
+        &empty_folder("pipeline-cwd"),
+        &["pipeline", "--out", dir.to_str().unwrap(), "--quick"],
+    );
     assert!(
         out.status.success(),
         "{}",
@@ -1210,4 +1232,51 @@ fn a_finished_default_stage_2_fit_leaves_no_checkpoint() {
     assert_eq!(files_from(&dir, "m.json"), ["m.json"]);
     assert!(ModelFile::load(&model).unwrap().stage2.is_some());
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The default files read outside the repository are the repository's own: a pendulum test
+/// written there is the one written here, byte for byte, and the engine check's scene finds
+/// its subject and URDF relative to it. A missing file that is not one of them is still
+/// named.
+#[test]
+fn outside_the_repository_the_default_files_are_the_repositorys_own() {
+    let outside = empty_folder("outside");
+    let repository = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let written = |dir: &std::path::Path, name: &str| {
+        let trial = tmp(name);
+        let out = fesknee_in(
+            dir,
+            &["experiment", "pendulum", "--out", trial.to_str().unwrap()],
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        std::fs::read(trial).unwrap()
+    };
+    assert_eq!(
+        written(&outside, "outside.csv"),
+        written(repository, "inside.csv")
+    );
+    let out = fesknee_in(&outside, &["compare", "scenes/pendulum.toml"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = fesknee_in(
+        &outside,
+        &[
+            "experiment",
+            "pendulum",
+            "--urdf",
+            "leg.urdf",
+            "--out",
+            "x.csv",
+        ],
+    );
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("leg.urdf: cannot read URDF"), "{stderr}");
 }

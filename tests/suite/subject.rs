@@ -148,3 +148,23 @@ fn a_model_refuses_a_subject_of_other_segment_lengths() {
     };
     assert!(old.check_subject(&other).is_ok());
 }
+
+/// A shipped file's path read where there is no such file (a folder that does not exist,
+/// then `..`) gives its compiled-in copy, the repository's file; one `..` too many, or any
+/// other missing file, the error.
+#[test]
+fn a_shipped_path_reads_its_compiled_in_copy_however_it_is_written() {
+    use fesknee::formats::shipped;
+    let urdf = std::fs::read_to_string(shipped::URDF).unwrap();
+    let read = |p: &str| shipped::read(Path::new(p));
+    assert_eq!(read("no-such-folder/../urdf/leg.urdf").unwrap(), urdf);
+    assert_eq!(read("./no-such-folder/.././urdf/leg.urdf").unwrap(), urdf);
+    for missing in [
+        "no-such-folder/../../urdf/leg.urdf",
+        "no-such-folder/leg.urdf",
+        "urdf/no-such-leg.urdf",
+    ] {
+        let err = read(missing).unwrap_err();
+        assert_eq!(err.kind(), std::io::ErrorKind::NotFound, "{missing}");
+    }
+}

@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 use fesknee::control::ControllerKind;
 use fesknee::formats::import::AngleFrom;
+use fesknee::formats::shipped;
 use fesknee::identify::session::MAX_RESTARTS;
 use fesknee::model::moments::fuzzy::{MfShape, RuleBase};
 use fesknee::model::{ActivationMode, ActiveOptimizer, Optimizer, PassiveFit};
@@ -18,7 +19,10 @@ use std::path::PathBuf;
 stimulation: a URDF leg in a rapier multibody with a knee joint-torque plugin, the papers' Kane \
 equation beside the exact rigid body, fuzzy knee moments and their genetic identification.\n\n\
 Conventions: knee angle from the hanging vertical, extension positive (deg in files); \
-moments positive when they extend the knee (Nm)."
+moments positive when they extend the knee (Nm).\n\n\
+The default files (scenes/subjects/*.toml, urdf/leg.urdf, scenes/pendulum.toml) are read from \
+the working directory when they are there, else from the copies built into fesknee: every \
+command runs on its defaults from any folder."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -147,7 +151,7 @@ pub enum Command {
         /// Output sample rate (Hz).
         #[arg(long, default_value_t = 100.0)]
         rate: f64,
-        #[arg(long, default_value = "urdf/leg.urdf")]
+        #[arg(long, default_value = shipped::URDF)]
         urdf: PathBuf,
         #[arg(long)]
         out: PathBuf,
@@ -201,10 +205,10 @@ pub enum Command {
     /// evaluations/s, ns per fuzzy evaluation, and the default stage-1 fit's wall time.
     Bench {
         /// Scene to time the backends on.
-        #[arg(long, default_value = "scenes/pendulum.toml")]
+        #[arg(long, default_value = shipped::SCENE)]
         scene: PathBuf,
         /// Truth subject of the default trial (evaluations/s, fit time).
-        #[arg(long, default_value = "scenes/subjects/s1-truth.toml")]
+        #[arg(long, default_value = shipped::TRUTH)]
         truth: PathBuf,
         #[command(flatten)]
         leg: LegFiles,
@@ -215,7 +219,7 @@ pub enum Command {
         /// trial, and a session fit with three calibrated validations (and the time its stage 1,
         /// stage 2 and calibrations take), on a session of this truth subject (its muscle
         /// tiring) written to a temporary folder.
-        #[arg(long, value_name = "TRUTH", num_args = 0..=1, default_missing_value = "scenes/subjects/s1-session-truth.toml")]
+        #[arg(long, value_name = "TRUTH", num_args = 0..=1, default_missing_value = shipped::SESSION_TRUTH)]
         sessions: Option<PathBuf>,
         /// Print the figures as JSON.
         #[arg(long)]
@@ -229,12 +233,12 @@ pub struct PipelineArgs {
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
     /// Truth subject the trials are generated from.
-    #[arg(long, default_value = "scenes/subjects/s1-truth.toml")]
+    #[arg(long, default_value = shipped::TRUTH)]
     pub truth: PathBuf,
     /// Subject the fit reads (nominal values, ranges).
-    #[arg(long, default_value = "scenes/subjects/s1.toml")]
+    #[arg(long, default_value = shipped::SUBJECT)]
     pub subject: PathBuf,
-    #[arg(long, default_value = "urdf/leg.urdf")]
+    #[arg(long, default_value = shipped::URDF)]
     pub urdf: PathBuf,
     /// Stage 1: CMA-ES generations (λ = 20 each) before the Levenberg–Marquardt polish.
     #[arg(long, default_value_t = fesknee::identify::stage1::Optimizer::CmaesLm.default_generations())]
@@ -255,10 +259,10 @@ pub struct PipelineArgs {
 #[derive(clap::Args)]
 pub struct ExperimentArgs {
     /// Truth subject with the reference plant tables (SPEC §4).
-    #[arg(long, default_value = "scenes/subjects/s1-truth.toml")]
+    #[arg(long, default_value = shipped::TRUTH)]
     pub subject: PathBuf,
     /// Leg URDF.
-    #[arg(long, default_value = "urdf/leg.urdf")]
+    #[arg(long, default_value = shipped::URDF)]
     pub urdf: PathBuf,
     /// Goniometer noise σ (deg).
     #[arg(long, default_value_t = 1.0)]
@@ -284,10 +288,10 @@ pub enum ExperimentCommand {
     /// trials; writes each trial, its programme and `session.toml` to --out (a folder).
     Session {
         /// Truth subject with the reference plant and its [active_reference.fatigue] table.
-        #[arg(long, default_value = "scenes/subjects/s1-session-truth.toml")]
+        #[arg(long, default_value = shipped::SESSION_TRUTH)]
         subject: PathBuf,
         /// Leg URDF.
-        #[arg(long, default_value = "urdf/leg.urdf")]
+        #[arg(long, default_value = shipped::URDF)]
         urdf: PathBuf,
         /// Goniometer noise σ (deg).
         #[arg(long, default_value_t = 1.0)]
@@ -532,10 +536,10 @@ impl ImportArgs {
 #[derive(clap::Args)]
 pub struct LegFiles {
     /// Subject file: nominal values and search ranges (validate: the one the model was fitted with).
-    #[arg(long, default_value = "scenes/subjects/s1.toml")]
+    #[arg(long, default_value = shipped::SUBJECT)]
     pub subject: PathBuf,
     /// Leg URDF.
-    #[arg(long, default_value = "urdf/leg.urdf")]
+    #[arg(long, default_value = shipped::URDF)]
     pub urdf: PathBuf,
 }
 
