@@ -100,7 +100,7 @@ impl Restart {
 
 /// How far `matrix[i][j]` and `matrix[j][i]` may differ: rounding (files written before the
 /// covariance was made exactly symmetric differ by ~1e-9), not an edit of one triangle.
-const SYMMETRY_TOLERANCE: f64 = 1e-6;
+pub const SYMMETRY_TOLERANCE: f64 = 1e-6;
 
 /// The correlations of the estimates one least-squares fit identified: `matrix[i][j]` is
 /// that of `names[i]` and `names[j]` (1 on the diagonal).
