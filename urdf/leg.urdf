@@ -22,7 +22,10 @@
     <child link="shank"/>
     <origin xyz="0.4239 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-3.1" upper="3.1" effort="1000" velocity="100"/>
+    <!-- The knee's range (rad): 10 deg of hyperextension past full extension (100 deg), and
+         flexion until the shank lies horizontal under the seat (-90 deg). A leg driven harder
+         stops here, as a knee does, instead of swinging over the top. -->
+    <limit lower="-1.5708" upper="1.7453" effort="1000" velocity="100"/>
   </joint>
 
   <link name="shank">

@@ -125,6 +125,15 @@ impl Pendulum {
                 self.release_deg
             )));
         }
+        if let Some([lo, hi]) = leg.knee_range().map(|r| r.map(f64::to_degrees))
+            && !(lo..=hi).contains(&self.release_deg)
+        {
+            return Err(ExperimentError::Invalid(format!(
+                "release_deg must lie within the knee's range in {} ({lo:.1}° to {hi:.1}°), got {}",
+                leg.path.display(),
+                self.release_deg
+            )));
+        }
         if !(self.duration_s > 0.0 && self.duration_s <= MAX_DURATION_S) {
             return Err(ExperimentError::Invalid(format!(
                 "duration_s must be in (0, {MAX_DURATION_S}] s, got {}",

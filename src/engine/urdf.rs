@@ -54,6 +54,8 @@ pub struct LegModel {
     knee: usize,
     /// Ankle position in the shank frame (m), from the URDF.
     ankle_in_shank: [f64; 3],
+    /// The knee's end stops (rad, `<limit lower upper>`); none for a continuous joint.
+    knee_range: Option<[f64; 2]>,
 }
 
 pub(crate) fn loader_options() -> UrdfLoaderOptions {
@@ -128,6 +130,8 @@ impl LegModel {
             .position(|j| j.name == KNEE_JOINT)
             .ok_or(UrdfError::NoKnee { path: err_path() })?;
         let knee_joint = &robot.joints[knee_urdf];
+        let knee_range = matches!(knee_joint.joint_type, urdf_rs::JointType::Revolute)
+            .then_some([knee_joint.limit.lower, knee_joint.limit.upper]);
         if !matches!(
             knee_joint.joint_type,
             urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous
@@ -205,7 +209,15 @@ impl LegModel {
             shank: after_foot(shank),
             knee,
             ankle_in_shank,
+            knee_range,
         })
+    }
+
+    /// The knee's range (rad): the revolute joint's `<limit lower upper>`, where rapier stops
+    /// it (the shipped leg: −90° to 100°, 10° past full extension); `None` for a continuous
+    /// knee. The rigid-body and Kane references have no end stops.
+    pub fn knee_range(&self) -> Option<[f64; 2]> {
+        self.knee_range
     }
 
     /// Ankle position in the shank frame (m) of a shank of length `q2`: the URDF gives the

@@ -236,6 +236,20 @@ impl Scene {
             .transpose()?;
         let theta0 = initial_angle(&file.initial_angle_deg, &subject)
             .map_err(|m| invalid("initial_angle_deg", m))?;
+        if let Some([lo, hi]) = leg.knee_range()
+            && !(lo..=hi).contains(&theta0)
+        {
+            return Err(invalid(
+                "initial_angle_deg",
+                format!(
+                    "must lie within the knee's range in {} ({:.1}° to {:.1}°), got {:.1}°",
+                    leg.path.display(),
+                    lo.to_degrees(),
+                    hi.to_degrees(),
+                    theta0.to_degrees()
+                ),
+            ));
+        }
         let scene = Self {
             path: path.to_path_buf(),
             file,

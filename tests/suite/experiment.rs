@@ -266,6 +266,12 @@ fn absurd_experiment_settings_are_refused_before_simulating() {
         ok,
         "release_deg must lie within ±120°",
     );
+    // Past the leg's end stop (urdf/leg.urdf: 100°, 10° past full extension).
+    refused(
+        swing(110.0, 12.0),
+        ok,
+        "release_deg must lie within the knee's range in urdf/leg.urdf (-90.0° to 100.0°), got 110",
+    );
     refused(swing(70.0, 0.0), ok, "duration_s must be in (0, 3600] s");
     refused(swing(70.0, 1e9), ok, "duration_s");
     for scale in [0.0, -1.0, 1.7, f64::NAN] {
