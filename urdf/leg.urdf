@@ -22,10 +22,11 @@
     <child link="shank"/>
     <origin xyz="0.4239 0 0"/>
     <axis xyz="0 -1 0"/>
-    <!-- The knee's range (rad): 10 deg of hyperextension past full extension (100 deg), and
-         flexion until the shank lies horizontal under the seat (-90 deg). A leg driven harder
-         stops here, as a knee does, instead of swinging over the top. -->
-    <limit lower="-1.5708" upper="1.7453" effort="1000" velocity="100"/>
+    <!-- The knee's end stop (rad): 10 deg of hyperextension past full extension (100 deg). A
+         leg driven harder stops here, as a knee does, instead of swinging over the top.
+         Flexion is left free (-178 deg): the seat stops a real shank, and a stop there changed
+         stage 1's search where a candidate swung that far. -->
+    <limit lower="-3.1" upper="1.7453" effort="1000" velocity="100"/>
   </joint>
 
   <link name="shank">

@@ -214,8 +214,8 @@ impl LegModel {
     }
 
     /// The knee's range (rad): the revolute joint's `<limit lower upper>`, where rapier stops
-    /// it (the shipped leg: −90° to 100°, 10° past full extension); `None` for a continuous
-    /// knee. The rigid-body and Kane references have no end stops.
+    /// it (the shipped leg: 100°, 10° past full extension; flexion free to −178°); `None` for
+    /// a continuous knee. The rigid-body and Kane references have no end stops.
     pub fn knee_range(&self) -> Option<[f64; 2]> {
         self.knee_range
     }

@@ -270,7 +270,7 @@ fn absurd_experiment_settings_are_refused_before_simulating() {
     refused(
         swing(110.0, 12.0),
         ok,
-        "release_deg must lie within the knee's range in urdf/leg.urdf (-90.0° to 100.0°), got 110",
+        "release_deg must lie within the knee's range in urdf/leg.urdf (-177.6° to 100.0°), got 110",
     );
     refused(swing(70.0, 0.0), ok, "duration_s must be in (0, 3600] s");
     refused(swing(70.0, 1e9), ok, "duration_s");
