@@ -99,7 +99,8 @@ pub(crate) fn settle_multibodies(
     }
 }
 
-/// The text of the URDF file at `path` (the shipped leg from any folder: [`crate::formats::shipped`]).
+/// The text of the URDF file at `path` (the shipped leg from any folder:
+/// [`crate::formats::shipped`]).
 pub(crate) fn read_urdf(path: &Path) -> Result<String, UrdfError> {
     crate::formats::shipped::read(path).map_err(|source| UrdfError::Io {
         path: path.to_path_buf(),

@@ -168,7 +168,8 @@ impl BodyParams {
 }
 
 impl Subject {
-    /// Reads and validates a subject file (a shipped one from any folder: [`crate::formats::shipped`]).
+    /// Reads and validates a subject file (a shipped one from any folder:
+    /// [`crate::formats::shipped`]).
     pub fn load(path: &Path) -> Result<Self, SubjectError> {
         let text = crate::formats::shipped::read(path).map_err(|source| SubjectError::Io {
             path: path.to_path_buf(),

@@ -189,8 +189,8 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// Reads a scene file (the shipped one from any folder: [`crate::formats::shipped`]), its subject and
-    /// URDF relative to it.
+    /// Reads a scene file (the shipped one from any folder: [`crate::formats::shipped`]), its
+    /// subject and URDF relative to it.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
         let text = crate::formats::shipped::read(path).map_err(|source| SceneError::Io {
             path: path.to_path_buf(),

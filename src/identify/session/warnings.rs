@@ -8,7 +8,7 @@ use crate::model::ModelFile;
 /// average before a fit is told it may have stopped in a worse optimum.
 /// Over the six noise seeds of the default synthetic session (σ = 1°) the default fits score
 /// 12 % and 15 % above theirs on seeds 3 and 2 and predict the held-out 24-min trial at 1.30
-/// and 1.28 deg²; 23–60 % above on seeds 4, 1, 6 and 5, at 1.98, 1.40, 3.31 and 4.31, where
+/// and 1.27 deg²; 23–60 % above on seeds 4, 1, 6 and 5, at 1.98, 1.40, 3.31 and 4.31, where
 /// `--restarts 3` takes seeds 4, 5 and 6 to 1.05, 1.41 and 2.35 (README: over noise seeds).
 pub const NOISE_EXCESS: f64 = 0.20;
 
