@@ -125,12 +125,9 @@ impl Pendulum {
                 self.release_deg
             )));
         }
-        if let Some([lo, hi]) = leg.knee_range().map(|r| r.map(f64::to_degrees))
-            && !(lo..=hi).contains(&self.release_deg)
-        {
+        if let Some(range) = leg.outside_range(self.release_deg.to_radians()) {
             return Err(ExperimentError::Invalid(format!(
-                "release_deg must lie within the knee's range in {} ({lo:.1}° to {hi:.1}°), got {}",
-                leg.path.display(),
+                "release_deg {range}, got {}",
                 self.release_deg
             )));
         }

@@ -221,6 +221,20 @@ impl LegModel {
         self.knee_range
     }
 
+    /// Why a knee cannot start at `theta` (rad): outside its [`Self::knee_range`], which the
+    /// text names with the URDF; `None` inside it or on a continuous knee.
+    pub fn outside_range(&self, theta: f64) -> Option<String> {
+        let [lo, hi] = self.knee_range?;
+        (!(lo..=hi).contains(&theta)).then(|| {
+            format!(
+                "must lie within the knee's range in {} ({:.1}° to {:.1}°)",
+                self.path.display(),
+                lo.to_degrees(),
+                hi.to_degrees()
+            )
+        })
+    }
+
     /// Ankle position in the shank frame (m) of a shank of length `q2`: the URDF gives the
     /// direction from the knee to the ankle, the subject the length, so one URDF serves every
     /// subject.

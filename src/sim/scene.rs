@@ -236,18 +236,10 @@ impl Scene {
             .transpose()?;
         let theta0 = initial_angle(&file.initial_angle_deg, &subject)
             .map_err(|m| invalid("initial_angle_deg", m))?;
-        if let Some([lo, hi]) = leg.knee_range()
-            && !(lo..=hi).contains(&theta0)
-        {
+        if let Some(range) = leg.outside_range(theta0) {
             return Err(invalid(
                 "initial_angle_deg",
-                format!(
-                    "must lie within the knee's range in {} ({:.1}° to {:.1}°), got {:.1}°",
-                    leg.path.display(),
-                    lo.to_degrees(),
-                    hi.to_degrees(),
-                    theta0.to_degrees()
-                ),
+                format!("{range}, got {:.1}°", theta0.to_degrees()),
             ));
         }
         let scene = Self {

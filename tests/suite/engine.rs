@@ -339,6 +339,7 @@ fn a_scene_starting_past_the_end_stop_is_refused_naming_the_field() {
     let err = fesknee::sim::scene::Scene::load(&path)
         .map(|_| ())
         .unwrap_err();
+    std::fs::remove_file(&path).unwrap();
     let e = err.to_string();
     assert!(
         e.contains("field `initial_angle_deg`: must lie within the knee's range in")
