@@ -39,6 +39,12 @@ use crate::optim::{
 pub const FITNESS_RANGE: [f64; 2] = [0.05, 1.5];
 /// The sensor offset a calibration searches (deg).
 pub const OFFSET_RANGE_DEG: [f64; 2] = [-15.0, 15.0];
+/// Where a calibration's search starts when nothing is known of the trial: a fresh muscle,
+/// the sensor read as it is.
+pub const FRESH: Expected = Expected {
+    fitness: 1.0,
+    offset_deg: 0.0,
+};
 /// Samples the probe needs at least.
 const MIN_PROBE_SAMPLES: usize = 10;
 /// The fraction of the probe fatigue parameters are first fitted on; the rest tests them.
@@ -50,6 +56,28 @@ const DM_CRITICAL: f64 = 1.645;
 /// part far more than over those seconds, so a gain the user would not notice there is not
 /// evidence enough.
 const MARGIN: f64 = 0.1;
+
+/// The muscle's fitness and the sensor's offset (deg) a model expects of a trial before its
+/// probe: where a calibration's search starts ([`FRESH`] for a trial on its own; for a
+/// session's trial, where the session's stimulation and rests left the muscle and the
+/// sensor zeroed on the trial's rest, [`crate::identify::session::calibrate`]). Each is
+/// taken to the range a calibration searches.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Expected {
+    pub fitness: f64,
+    pub offset_deg: f64,
+}
+
+impl Expected {
+    /// The state as the probe's genes start it, each inside its range.
+    fn genes(&self) -> [f64; 2] {
+        [
+            self.fitness.clamp(FITNESS_RANGE[0], FITNESS_RANGE[1]),
+            self.offset_deg
+                .clamp(OFFSET_RANGE_DEG[0], OFFSET_RANGE_DEG[1]),
+        ]
+    }
+}
 
 /// What a calibration found and how the model then predicts the rest of the trial.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -252,13 +280,58 @@ impl MuscleState {
 
 /// Fits the muscle's fitness and the sensor's offset of `model` to the whole of `probe`, a
 /// stimulated trial under `programme` (a probe of its own, or a trial's first seconds), and
-/// the fatigue parameters the module's doc says.
+/// the fatigue parameters the module's doc says; from a fresh muscle ([`FRESH`]).
 pub fn fit_state(
     model: &ModelFile,
     probe: TrialSeries,
     programme: PulseTrain,
     subject: &Subject,
     leg: LegModel,
+) -> Result<MuscleState, CalibrateError> {
+    fit_state_at(model, probe, programme, (subject, leg), FRESH)
+}
+
+/// [`fit_state`] from the state `expected`, and from a fresh muscle ([`FRESH`]) when that
+/// differs: the fit whose probe MSE is lower is kept (the expected one's on a tie). The probe
+/// is fitted locally, and either start can end in the worse optimum: on the real 2019-07-02
+/// session (README) the fresh start fitted one probe better (0.633 against 0.657 deg²) and
+/// the expected start three (33.1, 0.98 and 0.57 against 2662, 1.33 and 1.46), and each
+/// time the better probe fit predicted the trial's rest better too.
+pub fn fit_state_from(
+    model: &ModelFile,
+    probe: TrialSeries,
+    programme: PulseTrain,
+    (subject, leg): (&Subject, LegModel),
+    expected: Expected,
+) -> Result<MuscleState, CalibrateError> {
+    let from = |start| {
+        fit_state_at(
+            model,
+            probe.clone(),
+            programme.clone(),
+            (subject, leg.clone()),
+            start,
+        )
+    };
+    let state = from(expected)?;
+    if expected.genes() == FRESH.genes() {
+        return Ok(state);
+    }
+    let fresh = from(FRESH)?;
+    Ok(if fresh.probe_mse < state.probe_mse {
+        fresh
+    } else {
+        state
+    })
+}
+
+/// [`fit_state`] from the state `expected` alone.
+fn fit_state_at(
+    model: &ModelFile,
+    probe: TrialSeries,
+    programme: PulseTrain,
+    (subject, leg): (&Subject, LegModel),
+    expected: Expected,
 ) -> Result<MuscleState, CalibrateError> {
     if probe.time_s.len() < MIN_PROBE_SAMPLES {
         return Err(CalibrateError::TooShort {
@@ -302,7 +375,10 @@ pub fn fit_state(
         _ => None,
     };
     let (x, fitted) = match head {
-        None => (fit(&problem, model, &state, &[], &[1.0, 0.0])?, Vec::new()),
+        None => (
+            fit(&problem, model, &state, &[], &expected.genes())?,
+            Vec::new(),
+        ),
         Some((current, head)) => {
             let ranges: Vec<[f64; 2]> = fitted.iter().map(|&i| fatigue::RANGES[i].1).collect();
             let genes: Vec<Gene> = (state.iter().copied())
@@ -312,7 +388,7 @@ pub fn fit_state(
             // test, so on the search step (4 × cheaper).
             let search = search_stepping(model)?;
             let (head, coarse) = (head.with_stepping(search), problem.with_stepping(search));
-            let without = fit_on(&head, None, model, &state, &[], &[1.0, 0.0])?;
+            let without = fit_on(&head, None, model, &state, &[], &expected.genes())?;
             let start: Vec<f64> = (without.iter().copied())
                 .chain((fitted.iter().zip(&ranges)).map(|(&i, &[lo, hi])| current[i].clamp(lo, hi)))
                 .collect();
@@ -438,7 +514,8 @@ fn predicts_better(a: &[f64], b: &[f64]) -> bool {
 }
 
 /// Calibrates `model` on the first `probe_s` seconds of the FES `trial` under `programme`
-/// (default: the trial's pulsewidth column), then scores its prediction of the rest.
+/// (default: the trial's pulsewidth column), then scores its prediction of the rest; from a
+/// fresh muscle ([`FRESH`]).
 pub fn calibrate(
     model: &ModelFile,
     trial: &Trial,
@@ -446,6 +523,17 @@ pub fn calibrate(
     probe_s: f64,
     subject: &Subject,
     leg: LegModel,
+) -> Result<Calibration, CalibrateError> {
+    calibrate_from(model, (trial, programme), probe_s, (subject, leg), FRESH)
+}
+
+/// [`calibrate`] from the state `expected`.
+pub fn calibrate_from(
+    model: &ModelFile,
+    (trial, programme): (&Trial, Option<PulseTrain>),
+    probe_s: f64,
+    (subject, leg): (&Subject, LegModel),
+    expected: Expected,
 ) -> Result<Calibration, CalibrateError> {
     let series = TrialSeries::of(trial);
     let programme = programme
@@ -470,7 +558,13 @@ pub fn calibrate(
         time_s: series.time_s[..n].to_vec(),
         angle_deg: series.angle_deg[..n].to_vec(),
     };
-    let state = fit_state(model, probe_series, programme.clone(), subject, leg.clone())?;
+    let state = fit_state_from(
+        model,
+        probe_series,
+        programme.clone(),
+        (subject, leg.clone()),
+        expected,
+    )?;
     let full = ActiveProblem::for_model(series, programme, subject, leg, model)
         .map_err(|e| CalibrateError::Validate(e.into()))?;
     let predicted = predict(&full, &state.model(model), state.fitness, state.offset_deg)

@@ -159,25 +159,49 @@ impl Model {
     /// through the session's stimulation and rests with the model's fatigue; with
     /// `offsets=False` each FES trial starts at its measured rest, read as it is. What the
     /// model's own session fit left unidentified (its fatigue not pinned, say) is raised as
-    /// `UserWarning`.
-    #[pyo3(signature = (path, *, offsets=true, subject=None, urdf=None))]
+    /// `UserWarning`. With `calibrate=S` (`validate --session --calibrate S`), each validation
+    /// FES trial calibrated on its first S s instead, from where the session left the muscle:
+    /// a list of `{"name", "start_s", "expected": {"fitness", "offset_deg"},
+    /// "uncalibrated_rest", "calibration"}`, both scores over the samples after S.
+    #[pyo3(signature = (path, *, offsets=true, calibrate=None, subject=None, urdf=None))]
     fn score_session<'py>(
         &self,
         py: Python<'py>,
         path: PathBuf,
         offsets: bool,
+        calibrate: Option<f64>,
         subject: Option<PathBuf>,
         urdf: Option<PathBuf>,
     ) -> PyResult<Bound<'py, PyAny>> {
+        use crate::identify::session;
         let (subject, leg) = (subject_of(subject)?, leg_of(urdf)?);
-        let session = crate::formats::session::Session::load(&path).map_err(to_py)?;
-        let json = py.detach(|| {
-            json_of(crate::identify::session::score(
-                &self.file, &session, offsets, &subject, &leg,
-            ))
+        let session_file = crate::formats::session::Session::load(&path).map_err(to_py)?;
+        let (json, bounds) = py.detach(|| match calibrate {
+            None => (
+                json_of(session::score(
+                    &self.file,
+                    &session_file,
+                    offsets,
+                    &subject,
+                    &leg,
+                )),
+                Vec::new(),
+            ),
+            Some(s) => {
+                let c = session::calibrate(&self.file, &session_file, s, offsets, (&subject, &leg));
+                let bounds = c.as_ref().map_or(Vec::new(), |c| {
+                    c.iter()
+                        .filter_map(|t| {
+                            let w = t.calibration.state.bound_warning()?;
+                            Some(format!("trial `{}`: {w}", t.name))
+                        })
+                        .collect()
+                });
+                (json_of(c), bounds)
+            }
         });
         let out = json_loads(py, &json.map_err(|(io, m)| from_send(io, m))?)?;
-        warn(py, crate::identify::session::warnings(&self.file))?;
+        warn(py, bounds.into_iter().chain(session::warnings(&self.file)))?;
         Ok(out)
     }
 

@@ -205,6 +205,14 @@ def test_score_session_is_the_cli_validate_session(complete, trials, tmp_path):
     assert [s["fitness_start"] for s in got] == [1.0, 1.0]
     with pytest.raises(OSError, match="nosession.toml"):
         model.score_session(tmp_path / "nosession.toml")
+    # Calibrated on each validation FES trial's first 12 s, as the CLI's.
+    want = json.loads(cli("validate", "--model", tmp_path / "m.json", "--session", session,
+                          "--calibrate", "12", "--json"))
+    got = fesknee.Model.load(tmp_path / "m.json").score_session(session, calibrate=12.0)
+    assert got == want
+    assert [t["name"] for t in got] == ["fes"]
+    # A model without fatigue expects a fresh muscle.
+    assert got[0]["expected"]["fitness"] == 1.0
     # A model whose session fit did not pin its fatigue says so, as the CLI's `warning:`.
     unpinned = dict(want_model, session={
         "file": "s.toml", "trials": [], "correlated": [],

@@ -1242,15 +1242,16 @@ fn a_session_fit_with_its_passive_model_held_keeps_stage_1s_fuzzy_moment_uncorre
     std::fs::remove_dir_all(&dir).ok();
 }
 
-#[test]
-fn validate_session_walks_the_fitness_through_the_session_and_scores_each_trial() {
-    // A model's own leg, read noise-free: a minute of constant 500 µs (history, not
-    // recorded), then 10 min of rest, then the training programme, scored.
+/// A folder holding the tiring model `model.json` and `session.toml`: a minute of constant
+/// 500 µs (history, not recorded), 10 min of rest, then trial `b` under the training
+/// programme, validated; `b.csv` is the model's leg from `(fitness, offset)` (deg), read
+/// noise-free.
+fn history_session(name: &str, (fitness, offset): (f64, f64)) -> PathBuf {
     let model = fesknee::model::ModelFile {
         fatigue: Some(FATIGUE),
         ..crate::common::complete_model()
     };
-    let dir = std::env::temp_dir().join(format!("fesknee-validate-session-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("fesknee-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     model.save(&dir.join("model.json")).unwrap();
     PulseTrain::from_fn(60.0, |_| 500.0)
@@ -1258,13 +1259,7 @@ fn validate_session_walks_the_fitness_through_the_session_and_scores_each_trial(
         .unwrap();
     let programme = PulseTrain::default_training(1.0);
     programme.save(&dir.join("b-programme.csv")).unwrap();
-    // The closed form at a = r(500 µs) = 1 − e^(−370/200) (the model's recruitment; its lag,
-    // τ 0.3 s and δ 0.05 s, spares (τ + δ)(f − f_min) a/T_fat ≈ 0.0034 of fitness at first,
-    // about 0.001 by the next trial's start after the fall and the rest), then rest.
-    let a = 1.0 - (-370.0f64 / 200.0).exp();
-    let tired = closed_form(&FATIGUE, 1.0, a, 60.0);
-    let fitness = closed_form(&FATIGUE, tired, 0.0, 600.0);
-    let (trial, _) = noise_free_trial(&model, &programme, 580, (fitness, 0.0));
+    let (trial, _) = noise_free_trial(&model, &programme, 580, (fitness, offset));
     trial.save(&dir.join("b.csv")).unwrap();
     std::fs::write(
         dir.join("session.toml"),
@@ -1285,6 +1280,20 @@ start_s = 660
 "#,
     )
     .unwrap();
+    dir
+}
+
+#[test]
+fn validate_session_walks_the_fitness_through_the_session_and_scores_each_trial() {
+    // A model's own leg, read noise-free: a minute of constant 500 µs (history, not
+    // recorded), then 10 min of rest, then the training programme, scored.
+    // The closed form at a = r(500 µs) = 1 − e^(−370/200) (the model's recruitment; its lag,
+    // τ 0.3 s and δ 0.05 s, spares (τ + δ)(f − f_min) a/T_fat ≈ 0.0034 of fitness at first,
+    // about 0.001 by the next trial's start after the fall and the rest), then rest.
+    let a = 1.0 - (-370.0f64 / 200.0).exp();
+    let tired = closed_form(&FATIGUE, 1.0, a, 60.0);
+    let fitness = closed_form(&FATIGUE, tired, 0.0, 600.0);
+    let dir = history_session("validate-session", (fitness, 0.0));
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_fesknee"))
         .args(["validate", "--json", "--model"])
         .arg(dir.join("model.json"))
@@ -1349,6 +1358,59 @@ start_s = 660
             "{args:?}: {e}"
         );
     }
+}
+
+#[test]
+fn validate_session_calibrates_each_validation_trial_from_where_the_session_left_the_muscle() {
+    // As above: a minute of constant 500 µs (history), 10 min of rest, then the training
+    // programme; but the trial's muscle is at 50 % (the walk expects 0.7590) and its sensor
+    // reads 2° high.
+    let (fitness, offset) = (0.5, 2.0);
+    let dir = history_session("validate-session-calibrate", (fitness, offset));
+    let validate = |probe_s: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_fesknee"))
+            .args(["validate", "--json", "--calibrate", probe_s, "--model"])
+            .arg(dir.join("model.json"))
+            .arg("--session")
+            .arg(dir.join("session.toml"))
+            .output()
+            .unwrap()
+    };
+    let out = validate("12");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let calibrated: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let calibrated = calibrated.as_array().unwrap();
+    assert_eq!(calibrated.len(), 1);
+    let b = &calibrated[0];
+    assert_eq!(b["name"], "b");
+    // What the session expects: the walk's fitness (by hand above, 0.7590) and the sensor
+    // zeroed on the trial's rest, which it reads 2° high.
+    let expected = |k: &str| b["expected"][k].as_f64().unwrap();
+    assert!((expected("fitness") - 0.7590).abs() < 1e-3, "{b}");
+    assert!((expected("offset_deg") - offset).abs() < 0.02, "{b}");
+    // The probe finds the trial's own state, and the rest is then the model's own leg.
+    let state = |k: &str| b["calibration"][k].as_f64().unwrap();
+    assert!((state("fitness") - fitness).abs() < 0.01, "{b}");
+    assert!((state("offset_deg") - offset).abs() < 0.05, "{b}");
+    let calibrated_mse = b["calibration"]["rest"]["mse"].as_f64().unwrap();
+    assert!(calibrated_mse < 0.01, "{b}");
+    // Uncalibrated, over the same samples (t > 12 s), the muscle the walk expects is half as
+    // strong again as the trial's: far off.
+    let uncalibrated = b["uncalibrated_rest"]["mse"].as_f64().unwrap();
+    assert!(uncalibrated > 100.0 * calibrated_mse.max(0.01), "{b}");
+    assert_eq!(b["calibration"]["rest_samples"], 580 - 240);
+    // A probe the trial cannot hold is refused, naming the trial.
+    let out = validate("40");
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && e.contains("trial `b`") && e.contains("29.00 s"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

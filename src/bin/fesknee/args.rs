@@ -105,7 +105,7 @@ pub enum Command {
         /// sensor zeroed on its own rest (unless --no-offsets). A model fitted on one session
         /// scored on another day's, or on the same session with other roles.
         #[arg(long, conflicts_with_all = [
-            "data", "stimulation", "calibrate", "angle", "analog", "time", "pulsewidth",
+            "data", "stimulation", "angle", "analog", "time", "pulsewidth",
             "angle_from", "flexion_positive", "radians",
         ])]
         session: Option<PathBuf>,
@@ -121,7 +121,9 @@ pub enum Command {
         /// Calibrate on the trial's first S seconds (FES trials): fit only the muscle's
         /// fitness and the sensor's offset there (and the fatigue's f_min and T_fat where the
         /// model's session did not pin them and the probe shows them), then predict and score
-        /// the rest (t > S).
+        /// the rest (t > S). With --session: each validation FES trial, from the fitness the
+        /// session's stimulation and rests left the muscle at and the sensor zeroed on its
+        /// rest, its rest scored uncalibrated too (over the same samples).
         #[arg(long, value_name = "S")]
         calibrate: Option<f64>,
         #[command(flatten)]

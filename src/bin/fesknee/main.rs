@@ -107,10 +107,11 @@ fn run(command: Command) -> Result<()> {
             model,
             session: Some(session),
             no_offsets,
+            calibrate,
             leg,
             json,
             ..
-        } => cmd_validate_session(&model, &session, !no_offsets, &leg, json),
+        } => cmd_validate_session(&model, &session, (!no_offsets, calibrate), &leg, json),
         Command::Validate {
             model,
             data: Some(data),

@@ -113,11 +113,12 @@ pub fn print_scores(scores: &[fesknee::model::TrialScore]) {
 }
 
 /// `validate --session`: every scored trial of a session under a model, the fitness walked
-/// through the session with the model's fatigue.
+/// through the session with the model's fatigue; with `calibrate`, its validation FES
+/// trials calibrated on their first seconds instead.
 pub fn cmd_validate_session(
     model: &Path,
     session: &Path,
-    offsets: bool,
+    (offsets, calibrate): (bool, Option<f64>),
     files: &LegFiles,
     json: bool,
 ) -> Result<()> {
@@ -125,16 +126,81 @@ pub fn cmd_validate_session(
     let subject = Subject::load(&files.subject)?;
     let leg = LegModel::load(&files.urdf)?;
     let session_file = fesknee::formats::session::Session::load(session)?;
-    let scores =
-        fesknee::identify::session::score(&file, &session_file, offsets, &subject, &leg)
-            .with_context(|| format!("scoring {} on {}", model.display(), session.display()))?;
-    if json {
-        println!("{}", serde_json::to_string_pretty(&scores)?);
-    } else {
-        print_scores(&scores);
+    let context = || format!("scoring {} on {}", model.display(), session.display());
+    match calibrate {
+        None => {
+            let scores =
+                fesknee::identify::session::score(&file, &session_file, offsets, &subject, &leg)
+                    .with_context(context)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&scores)?);
+            } else {
+                print_scores(&scores);
+            }
+        }
+        Some(probe_s) => {
+            let calibrated = fesknee::identify::session::calibrate(
+                &file,
+                &session_file,
+                probe_s,
+                offsets,
+                (&subject, &leg),
+            )
+            .with_context(context)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&calibrated)?);
+            } else {
+                print_calibrations(&calibrated, probe_s);
+            }
+            for (t, w) in calibrated
+                .iter()
+                .filter_map(|t| Some((&t.name, t.calibration.state.bound_warning()?)))
+            {
+                eprintln!("warning: trial `{t}`: {w}");
+            }
+        }
     }
     for w in fesknee::identify::session::warnings(&file) {
         eprintln!("warning: {w}");
     }
     Ok(())
+}
+
+/// A session's calibrated validation trials as a Markdown table.
+fn print_calibrations(calibrated: &[fesknee::identify::session::TrialCalibration], probe_s: f64) {
+    println!(
+        "| trial | start (s) | fitness: expected → calibrated | sensor offset (°): expected → calibrated | fatigue fitted on the probe | probe MSE (deg²) | rest (t > {probe_s} s) MSE uncalibrated (deg²) | calibrated (deg²) | noise floor (deg²) | max error uncalibrated / calibrated (°) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for t in calibrated {
+        let (state, rest) = (&t.calibration.state, &t.calibration.rest);
+        let fatigue: Vec<String> = [
+            state.min_fitness.map(|f| format!("f_min {f:.3}")),
+            state.fatigue_time_s.map(|s| format!("T_fat {s:.1} s")),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        println!(
+            "| {} | {:.0} | {:.3} → {:.3} | {:+.2} → {:+.2} | {} | {:.4} | {:.4} | {:.4} | {} | {:.2} / {:.2} |",
+            t.name,
+            t.start_s,
+            t.expected.fitness,
+            state.fitness,
+            t.expected.offset_deg,
+            state.offset_deg,
+            if fatigue.is_empty() {
+                "–".to_string()
+            } else {
+                fatigue.join(", ")
+            },
+            state.probe_mse,
+            t.uncalibrated_rest.mse,
+            rest.mse,
+            rest.noise_floor
+                .map_or("–".into(), fesknee::identify::noise_floor::text),
+            t.uncalibrated_rest.max_error_deg,
+            rest.max_error_deg
+        );
+    }
 }

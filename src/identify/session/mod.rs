@@ -42,7 +42,9 @@ use crate::optim::checkpoint::{CheckpointError, part_path};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
+mod calibration;
 mod warnings;
+pub use calibration::{TrialCalibration, calibrate};
 pub use warnings::{NOISE_EXCESS, warnings};
 
 /// What keeps a session from being fitted or scored.
@@ -64,6 +66,8 @@ pub enum SessionFitError {
     Setting(#[from] crate::model::SettingError),
     #[error("{0}: the model has no {1}: fit it first")]
     Incomplete(String, &'static str),
+    #[error("calibrating trial `{0}`: {1}")]
+    Calibrate(String, super::calibrate::CalibrateError),
 }
 
 /// How a session is fitted.

@@ -135,6 +135,7 @@ class Model:
         path: Path,
         *,
         offsets: bool = True,
+        calibrate: Optional[float] = None,
         subject: Optional[Path] = None,
         urdf: Optional[Path] = None,
     ) -> list[dict[str, Any]]: ...
