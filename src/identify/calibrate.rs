@@ -17,6 +17,10 @@
 //! trade, and it is that decline, tested on the held-out third, that the rest is predicted
 //! with.
 //!
+//! The fit is local, so where it starts matters: at the sensor offset the trial's rest shows
+//! and, of the fitness the model expects ([`Expected`]) and a grid ([`FITNESS_GRID`]), the one
+//! whose prediction fits the probe best.
+//!
 //! [`SessionRecord::unpinned_fatigue`]: crate::model::SessionRecord::unpinned_fatigue
 
 use rayon::prelude::*;
@@ -39,8 +43,8 @@ use crate::optim::{
 pub const FITNESS_RANGE: [f64; 2] = [0.05, 1.5];
 /// The sensor offset a calibration searches (deg).
 pub const OFFSET_RANGE_DEG: [f64; 2] = [-15.0, 15.0];
-/// Where a calibration's search starts when nothing is known of the trial: a fresh muscle,
-/// the sensor read as it is.
+/// A fresh muscle, the sensor read as it is: where [`fit_state`] (a controller's probe,
+/// `control --calibrate`) starts.
 pub const FRESH: Expected = Expected {
     fitness: 1.0,
     offset_deg: 0.0,
@@ -58,10 +62,11 @@ const DM_CRITICAL: f64 = 1.645;
 const MARGIN: f64 = 0.1;
 
 /// The muscle's fitness and the sensor's offset (deg) a model expects of a trial before its
-/// probe: where a calibration's search starts ([`FRESH`] for a trial on its own; for a
-/// session's trial, where the session's stimulation and rests left the muscle and the
-/// sensor zeroed on the trial's rest, [`crate::identify::session::calibrate`]). Each is
-/// taken to the range a calibration searches.
+/// probe, where a calibration's search starts (beside [`FITNESS_GRID`]): for a trial on its own
+/// ([`calibrate`]), a fresh muscle and the sensor zeroed on the trial's rest; for a
+/// session's trial, where the session's stimulation and rests left the muscle, and the same
+/// offset ([`crate::identify::session::calibrate`]). Each is taken to the range a
+/// calibration searches.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Expected {
     pub fitness: f64,
@@ -291,12 +296,8 @@ pub fn fit_state(
     fit_state_at(model, probe, programme, (subject, leg), FRESH)
 }
 
-/// [`fit_state`] from the state `expected`, and from a fresh muscle ([`FRESH`]) when that
-/// differs: the fit whose probe MSE is lower is kept (the expected one's on a tie). The probe
-/// is fitted locally, and either start can end in the worse optimum: on the real 2019-07-02
-/// session (README) the fresh start fitted one probe better (0.633 against 0.657 deg²) and
-/// the expected start three (33.1, 0.98 and 0.57 against 2662, 1.33 and 1.46), and each
-/// time the better probe fit predicted the trial's rest better too.
+/// [`fit_state`] from the state `expected`: its sensor offset, and of [`FITNESS_GRID`] and
+/// its fitness the one whose prediction fits the probe best.
 pub fn fit_state_from(
     model: &ModelFile,
     probe: TrialSeries,
@@ -304,28 +305,59 @@ pub fn fit_state_from(
     (subject, leg): (&Subject, LegModel),
     expected: Expected,
 ) -> Result<MuscleState, CalibrateError> {
-    let from = |start| {
-        fit_state_at(
-            model,
-            probe.clone(),
-            programme.clone(),
-            (subject, leg.clone()),
-            start,
-        )
+    let start = match ActiveProblem::for_model(
+        probe.clone(),
+        programme.clone(),
+        subject,
+        leg.clone(),
+        model,
+    ) {
+        Ok(problem) => best_start(&problem, model, expected)?,
+        // The probe's fit says why.
+        Err(_) => expected,
     };
-    let state = from(expected)?;
-    if expected.genes() == FRESH.genes() {
-        return Ok(state);
-    }
-    let fresh = from(FRESH)?;
-    Ok(if fresh.probe_mse < state.probe_mse {
-        fresh
-    } else {
-        state
+    fit_state_at(model, probe, programme, (subject, leg), start)
+}
+
+/// Fitnesses a probe's fit may start at, beside the expected one: the probe is fitted
+/// locally, and from one start alone it can end in a worse optimum. On the real 2019-07-02
+/// session (README, *Calibration*) a fresh start fitted the 20-, 23- and 26-min probes at
+/// 2662 (its offset on the −15° bound), 1.33 and 1.46 deg² and from the grid's best at 32.5,
+/// 0.53 and 0.58; the rests scored 3041, 11.4 and 7.06 against 25.6, 3.72 and 4.10.
+pub const FITNESS_GRID: [f64; 8] = [0.1, 0.2, 0.3, 0.45, 0.6, 0.8, 1.0, 1.25];
+
+/// `expected`'s sensor offset, and of `expected`'s fitness and [`FITNESS_GRID`] the one whose
+/// prediction at that offset fits `problem`'s probe best, on the search step (`expected`'s on
+/// a tie).
+fn best_start(
+    problem: &ActiveProblem,
+    model: &ModelFile,
+    expected: Expected,
+) -> Result<Expected, CalibrateError> {
+    let [fitness, offset_deg] = expected.genes();
+    let coarse = problem.with_stepping(search_stepping(model)?);
+    let measured = &coarse.evaluator.trial.angle_deg;
+    let tried: Vec<(f64, f64)> = std::iter::once(fitness)
+        .chain(FITNESS_GRID)
+        .collect::<Vec<f64>>()
+        .into_par_iter()
+        .map(|f| {
+            let m =
+                predict(&coarse, model, f, offset_deg).map_or(f64::INFINITY, |p| mse(measured, &p));
+            (f, m)
+        })
+        .collect();
+    let fitness = tried
+        .into_iter()
+        .reduce(|best, t| if t.1 < best.1 { t } else { best })
+        .map_or(fitness, |(f, _)| f);
+    Ok(Expected {
+        fitness,
+        offset_deg,
     })
 }
 
-/// [`fit_state`] from the state `expected` alone.
+/// [`fit_state`] from the state `expected` alone (no grid).
 fn fit_state_at(
     model: &ModelFile,
     probe: TrialSeries,
@@ -515,7 +547,11 @@ fn predicts_better(a: &[f64], b: &[f64]) -> bool {
 
 /// Calibrates `model` on the first `probe_s` seconds of the FES `trial` under `programme`
 /// (default: the trial's pulsewidth column), then scores its prediction of the rest; from a
-/// fresh muscle ([`FRESH`]).
+/// fresh muscle, the sensor zeroed on the trial's rest (its median before the first pulse,
+/// less the model's rest angle; read as it is without [`MIN_REST_SAMPLES`] there), and
+/// [`FITNESS_GRID`] ([`fit_state_from`]).
+///
+/// [`MIN_REST_SAMPLES`]: super::active_problem::MIN_REST_SAMPLES
 pub fn calibrate(
     model: &ModelFile,
     trial: &Trial,
@@ -524,10 +560,32 @@ pub fn calibrate(
     subject: &Subject,
     leg: LegModel,
 ) -> Result<Calibration, CalibrateError> {
-    calibrate_from(model, (trial, programme), probe_s, (subject, leg), FRESH)
+    let programme = programme
+        .or_else(|| PulseTrain::of_trial(trial))
+        .ok_or(CalibrateError::Unstimulated)?;
+    let rest = ActiveProblem::for_model(
+        TrialSeries::of(trial),
+        programme.clone(),
+        subject,
+        leg.clone(),
+        model,
+    )
+    .ok()
+    .and_then(|p| Some(p.measured_rest_deg()? - p.rest.to_degrees()));
+    let expected = Expected {
+        offset_deg: rest.unwrap_or(0.0),
+        ..FRESH
+    };
+    calibrate_from(
+        model,
+        (trial, Some(programme)),
+        probe_s,
+        (subject, leg),
+        expected,
+    )
 }
 
-/// [`calibrate`] from the state `expected`.
+/// [`calibrate`] from the state `expected` ([`fit_state_from`]).
 pub fn calibrate_from(
     model: &ModelFile,
     (trial, programme): (&Trial, Option<PulseTrain>),

@@ -515,6 +515,35 @@ fn calibration_on_a_noise_free_trial_recovers_the_known_state() {
 }
 
 #[test]
+fn calibration_recovers_a_weak_muscle_and_a_shifted_sensor_under_500_us() {
+    use fesknee::engine::LegModel;
+    use fesknee::model::subject::Subject;
+    let model = crate::common::complete_model();
+    let subject = Subject::load(Path::new("scenes/subjects/s1.toml")).unwrap();
+    let leg = LegModel::load(Path::new("urdf/leg.urdf")).unwrap();
+    // 500 µs after a second of rest, which takes the model's fresh muscle (at 1.5) to the
+    // knee's end stop; the trial's muscle is at 20 % and its sensor reads 3° high.
+    let programme = PulseTrain::from_fn(31.0, |t| if t < 1.0 { 0.0 } else { 500.0 });
+    let (_, strong) = noise_free_trial(&model, &programme, 600, (1.5, 0.0));
+    assert!(strong.iter().any(|&a| a > 99.0), "the end stop is 100°");
+    let (fitness, offset) = (0.2, 3.0);
+    let (trial, _) = noise_free_trial(&model, &programme, 600, (fitness, offset));
+    let c = fesknee::identify::calibrate::calibrate(
+        &model,
+        &trial,
+        Some(programme),
+        15.0,
+        &subject,
+        leg,
+    )
+    .unwrap();
+    assert!((c.state.fitness - fitness).abs() < 0.01, "{:?}", c.state);
+    assert!((c.state.offset_deg - offset).abs() < 0.05, "{:?}", c.state);
+    assert!(c.rest.mse < 0.01, "rest MSE {}", c.rest.mse);
+    assert_eq!(c.state.bound_warning(), None);
+}
+
+#[test]
 fn calibration_fits_the_fatigue_too_where_the_session_left_it_unpinned_and_the_probe_shows_it() {
     use fesknee::engine::LegModel;
     use fesknee::identify::calibrate::calibrate;
