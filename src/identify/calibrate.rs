@@ -43,12 +43,6 @@ use crate::optim::{
 pub const FITNESS_RANGE: [f64; 2] = [0.05, 1.5];
 /// The sensor offset a calibration searches (deg).
 pub const OFFSET_RANGE_DEG: [f64; 2] = [-15.0, 15.0];
-/// A fresh muscle, the sensor read as it is: where [`fit_state`] (a controller's probe,
-/// `control --calibrate`) starts.
-pub const FRESH: Expected = Expected {
-    fitness: 1.0,
-    offset_deg: 0.0,
-};
 /// Samples the probe needs at least.
 const MIN_PROBE_SAMPLES: usize = 10;
 /// The fraction of the probe fatigue parameters are first fitted on; the rest tests them.
@@ -285,7 +279,8 @@ impl MuscleState {
 
 /// Fits the muscle's fitness and the sensor's offset of `model` to the whole of `probe`, a
 /// stimulated trial under `programme` (a probe of its own, or a trial's first seconds), and
-/// the fatigue parameters the module's doc says; from a fresh muscle ([`FRESH`]).
+/// the fatigue parameters the module's doc says; from a fresh muscle, the sensor zeroed on
+/// the probe's rest ([`fresh_at_rest`]).
 pub fn fit_state(
     model: &ModelFile,
     probe: TrialSeries,
@@ -293,7 +288,34 @@ pub fn fit_state(
     subject: &Subject,
     leg: LegModel,
 ) -> Result<MuscleState, CalibrateError> {
-    fit_state_at(model, probe, programme, (subject, leg), FRESH)
+    let expected = fresh_at_rest(model, &probe, &programme, (subject, &leg));
+    fit_state_from(model, probe, programme, (subject, leg), expected)
+}
+
+/// What a trial on its own lets a calibration expect: a fresh muscle (fitness 1), the sensor
+/// zeroed on the trial's rest (its median before the first pulse, less the model's rest
+/// angle), or read as it is without [`MIN_REST_SAMPLES`] there.
+///
+/// [`MIN_REST_SAMPLES`]: super::active_problem::MIN_REST_SAMPLES
+pub fn fresh_at_rest(
+    model: &ModelFile,
+    trial: &TrialSeries,
+    programme: &PulseTrain,
+    (subject, leg): (&Subject, &LegModel),
+) -> Expected {
+    let rest = ActiveProblem::for_model(
+        trial.clone(),
+        programme.clone(),
+        subject,
+        leg.clone(),
+        model,
+    )
+    .ok()
+    .and_then(|p| Some(p.measured_rest_deg()? - p.rest.to_degrees()));
+    Expected {
+        fitness: 1.0,
+        offset_deg: rest.unwrap_or(0.0),
+    }
 }
 
 /// [`fit_state`] from the state `expected`: its sensor offset, and of [`FITNESS_GRID`] and
@@ -546,12 +568,8 @@ fn predicts_better(a: &[f64], b: &[f64]) -> bool {
 }
 
 /// Calibrates `model` on the first `probe_s` seconds of the FES `trial` under `programme`
-/// (default: the trial's pulsewidth column), then scores its prediction of the rest; from a
-/// fresh muscle, the sensor zeroed on the trial's rest (its median before the first pulse,
-/// less the model's rest angle; read as it is without [`MIN_REST_SAMPLES`] there), and
-/// [`FITNESS_GRID`] ([`fit_state_from`]).
-///
-/// [`MIN_REST_SAMPLES`]: super::active_problem::MIN_REST_SAMPLES
+/// (default: the trial's pulsewidth column), then scores its prediction of the rest; from
+/// [`fresh_at_rest`] and [`FITNESS_GRID`] ([`fit_state_from`]).
 pub fn calibrate(
     model: &ModelFile,
     trial: &Trial,
@@ -563,19 +581,7 @@ pub fn calibrate(
     let programme = programme
         .or_else(|| PulseTrain::of_trial(trial))
         .ok_or(CalibrateError::Unstimulated)?;
-    let rest = ActiveProblem::for_model(
-        TrialSeries::of(trial),
-        programme.clone(),
-        subject,
-        leg.clone(),
-        model,
-    )
-    .ok()
-    .and_then(|p| Some(p.measured_rest_deg()? - p.rest.to_degrees()));
-    let expected = Expected {
-        offset_deg: rest.unwrap_or(0.0),
-        ..FRESH
-    };
+    let expected = fresh_at_rest(model, &TrialSeries::of(trial), &programme, (subject, &leg));
     calibrate_from(
         model,
         (trial, Some(programme)),
