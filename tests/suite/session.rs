@@ -1439,6 +1439,19 @@ fn validate_session_calibrates_each_validation_trial_from_where_the_session_left
         !out.status.success() && e.contains("trial `b`") && e.contains("29.00 s"),
         "{e}"
     );
+    // A session with no validation FES trial has nothing to calibrate, and says so.
+    let toml = std::fs::read_to_string(dir.join("session.toml")).unwrap();
+    std::fs::write(
+        dir.join("session.toml"),
+        toml.replace("role = \"validate\"", "role = \"fit\""),
+    )
+    .unwrap();
+    let out = validate("12");
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && e.contains("session.toml: no validation FES trial to calibrate"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

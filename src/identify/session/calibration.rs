@@ -46,6 +46,11 @@ pub fn calibrate(
         .zip(predicted)
         .filter(|(t, _)| t.role == Role::Validate && t.kind == Kind::Fes)
         .collect();
+    if trials.is_empty() {
+        return Err(SessionFitError::NothingToCalibrate(
+            session.path.display().to_string(),
+        ));
+    }
     let calibrated: Vec<Result<TrialCalibration, SessionFitError>> = trials
         .into_par_iter()
         .map(|(t, (score, predicted))| {

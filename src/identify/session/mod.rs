@@ -66,6 +66,10 @@ pub enum SessionFitError {
     Setting(#[from] crate::model::SettingError),
     #[error("{0}: the model has no {1}: fit it first")]
     Incomplete(String, &'static str),
+    #[error(
+        "{0}: no validation FES trial to calibrate (a trial with role = \"validate\" and kind = \"fes\")"
+    )]
+    NothingToCalibrate(String),
     #[error("calibrating trial `{0}`: {1}")]
     Calibrate(String, super::calibrate::CalibrateError),
 }
