@@ -121,9 +121,11 @@ pub enum Command {
         /// Calibrate on the trial's first S seconds (FES trials): fit only the muscle's
         /// fitness and the sensor's offset there (and the fatigue's f_min and T_fat where the
         /// model's session did not pin them and the probe shows them), then predict and score
-        /// the rest (t > S). With --session: each validation FES trial, from the fitness the
-        /// session's stimulation and rests left the muscle at and the sensor zeroed on its
-        /// rest, its rest scored uncalibrated too (over the same samples).
+        /// the rest (t > S). The fit starts at the sensor offset the trial's rest shows and,
+        /// of a fresh muscle and a grid of fitnesses (0.1–1.25), the one that fits the probe
+        /// best. With --session: each validation FES trial, the fitness the session's
+        /// stimulation and rests left the muscle at among those starts, its rest scored
+        /// uncalibrated too (over the same samples).
         #[arg(long, value_name = "S")]
         calibrate: Option<f64>,
         #[command(flatten)]
