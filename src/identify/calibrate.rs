@@ -126,6 +126,10 @@ pub enum CalibrateError {
         "the calibration probe (the first {probe_s:.2} s) holds no pulse, the first is at {first_pulse_s:.2} s: the probe must reach into the stimulation"
     )]
     ProbeUnstimulated { probe_s: f64, first_pulse_s: f64 },
+    #[error(
+        "the state a calibration starts from must be finite: fitness {fitness}, sensor offset {offset_deg}°"
+    )]
+    NotFinite { fitness: f64, offset_deg: f64 },
     #[error(transparent)]
     Validate(#[from] ValidateError),
 }
@@ -327,6 +331,12 @@ pub fn fit_state_from(
     (subject, leg): (&Subject, LegModel),
     expected: Expected,
 ) -> Result<MuscleState, CalibrateError> {
+    if !(expected.fitness.is_finite() && expected.offset_deg.is_finite()) {
+        return Err(CalibrateError::NotFinite {
+            fitness: expected.fitness,
+            offset_deg: expected.offset_deg,
+        });
+    }
     let start = match ActiveProblem::for_model(
         probe.clone(),
         programme.clone(),

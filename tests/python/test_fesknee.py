@@ -205,10 +205,10 @@ def test_score_session_is_the_cli_validate_session(complete, trials, tmp_path):
     assert [s["fitness_start"] for s in got] == [1.0, 1.0]
     with pytest.raises(OSError, match="nosession.toml"):
         model.score_session(tmp_path / "nosession.toml")
-    # Calibrated on each validation FES trial's first 12 s, as the CLI's.
+    # Calibrated on each validation FES trial's first 5 s (of 10), as the CLI's.
     want = json.loads(cli("validate", "--model", tmp_path / "m.json", "--session", session,
-                          "--calibrate", "12", "--json"))
-    got = fesknee.Model.load(tmp_path / "m.json").score_session(session, calibrate=12.0)
+                          "--calibrate", "5", "--json"))
+    got = fesknee.Model.load(tmp_path / "m.json").score_session(session, calibrate=5.0)
     assert got == want
     assert [t["name"] for t in got] == ["fes"]
     # A model without fatigue expects a fresh muscle.

@@ -531,16 +531,30 @@ fn calibration_recovers_a_weak_muscle_and_a_shifted_sensor_under_500_us() {
     let c = fesknee::identify::calibrate::calibrate(
         &model,
         &trial,
-        Some(programme),
+        Some(programme.clone()),
         15.0,
         &subject,
-        leg,
+        leg.clone(),
     )
     .unwrap();
     assert!((c.state.fitness - fitness).abs() < 0.01, "{:?}", c.state);
     assert!((c.state.offset_deg - offset).abs() < 0.05, "{:?}", c.state);
     assert!(c.rest.mse < 0.01, "rest MSE {}", c.rest.mse);
     assert_eq!(c.state.bound_warning(), None);
+    // A start that is not a state is refused, naming it.
+    let e = fesknee::identify::calibrate::calibrate_from(
+        &model,
+        (&trial, Some(programme)),
+        15.0,
+        (&subject, leg),
+        fesknee::identify::calibrate::Expected {
+            fitness: f64::NAN,
+            offset_deg: 0.0,
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("must be finite: fitness NaN"), "{e}");
 }
 
 #[test]
