@@ -322,35 +322,6 @@ pub fn fresh_at_rest(
     }
 }
 
-/// [`fit_state`] from the state `expected`: its sensor offset, and of [`FITNESS_GRID`] and
-/// its fitness the one whose prediction fits the probe best.
-pub fn fit_state_from(
-    model: &ModelFile,
-    probe: TrialSeries,
-    programme: PulseTrain,
-    (subject, leg): (&Subject, LegModel),
-    expected: Expected,
-) -> Result<MuscleState, CalibrateError> {
-    if !(expected.fitness.is_finite() && expected.offset_deg.is_finite()) {
-        return Err(CalibrateError::NotFinite {
-            fitness: expected.fitness,
-            offset_deg: expected.offset_deg,
-        });
-    }
-    let start = match ActiveProblem::for_model(
-        probe.clone(),
-        programme.clone(),
-        subject,
-        leg.clone(),
-        model,
-    ) {
-        Ok(problem) => best_start(&problem, model, expected)?,
-        // The probe's fit says why.
-        Err(_) => expected,
-    };
-    fit_state_at(model, probe, programme, (subject, leg), start)
-}
-
 /// Fitnesses a probe's fit may start at, beside the expected one: the probe is fitted
 /// locally, and from one start alone it can end in a worse optimum. On the real 2019-07-02
 /// session (README, *Calibration*) a fresh start fitted the 20-, 23- and 26-min probes at
@@ -389,14 +360,21 @@ fn best_start(
     })
 }
 
-/// [`fit_state`] from the state `expected` alone (no grid).
-fn fit_state_at(
+/// [`fit_state`] from the state `expected`: its sensor offset, and of [`FITNESS_GRID`] and
+/// its fitness the one whose prediction fits the probe best.
+pub fn fit_state_from(
     model: &ModelFile,
     probe: TrialSeries,
     programme: PulseTrain,
     (subject, leg): (&Subject, LegModel),
     expected: Expected,
 ) -> Result<MuscleState, CalibrateError> {
+    if !(expected.fitness.is_finite() && expected.offset_deg.is_finite()) {
+        return Err(CalibrateError::NotFinite {
+            fitness: expected.fitness,
+            offset_deg: expected.offset_deg,
+        });
+    }
     if probe.time_s.len() < MIN_PROBE_SAMPLES {
         return Err(CalibrateError::TooShort {
             samples: probe.time_s.len(),
@@ -426,6 +404,7 @@ fn fit_state_at(
         )
     };
     let problem = on(probe)?;
+    let from = best_start(&problem, model, expected)?.genes();
     let state = [
         Gene::real(FITNESS_RANGE[0], FITNESS_RANGE[1]),
         Gene::real(OFFSET_RANGE_DEG[0], OFFSET_RANGE_DEG[1]),
@@ -439,10 +418,7 @@ fn fit_state_at(
         _ => None,
     };
     let (x, fitted) = match head {
-        None => (
-            fit(&problem, model, &state, &[], &expected.genes())?,
-            Vec::new(),
-        ),
+        None => (fit(&problem, model, &state, &[], &from)?, Vec::new()),
         Some((current, head)) => {
             let ranges: Vec<[f64; 2]> = fitted.iter().map(|&i| fatigue::RANGES[i].1).collect();
             let genes: Vec<Gene> = (state.iter().copied())
@@ -452,7 +428,7 @@ fn fit_state_at(
             // test, so on the search step (4 × cheaper).
             let search = search_stepping(model)?;
             let (head, coarse) = (head.with_stepping(search), problem.with_stepping(search));
-            let without = fit_on(&head, None, model, &state, &[], &expected.genes())?;
+            let without = fit_on(&head, None, model, &state, &[], &from)?;
             let start: Vec<f64> = (without.iter().copied())
                 .chain((fitted.iter().zip(&ranges)).map(|(&i, &[lo, hi])| current[i].clamp(lo, hi)))
                 .collect();

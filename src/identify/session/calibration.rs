@@ -4,7 +4,7 @@
 //! ([`crate::identify::calibrate::Expected`]) — and its rest scored calibrated and
 //! uncalibrated over the same samples (t > S), so the two compare.
 
-use super::{SessionFitError, predict};
+use super::{SessionFitError, predict_trial, walked_fitness};
 use crate::engine::LegModel;
 use crate::formats::session::{Kind, Role, Session};
 use crate::identify::calibrate::{Calibration, Expected, calibrate_from};
@@ -38,12 +38,10 @@ pub fn calibrate(
     offsets: bool,
     (subject, leg): (&Subject, &LegModel),
 ) -> Result<Vec<TrialCalibration>, SessionFitError> {
-    let predicted = predict(model, session, offsets, subject, leg)?;
     let trials: Vec<_> = session
         .trials
         .iter()
-        .filter(|t| t.role != Role::History)
-        .zip(predicted)
+        .zip(walked_fitness(model, session))
         .filter(|(t, _)| t.role == Role::Validate && t.kind == Kind::Fes)
         .collect();
     if trials.is_empty() {
@@ -53,11 +51,12 @@ pub fn calibrate(
     }
     let calibrated: Vec<Result<TrialCalibration, SessionFitError>> = trials
         .into_par_iter()
-        .map(|(t, (score, predicted))| {
+        .map(|(t, fitness)| {
             let measured = t.trial.as_ref().expect("a scored trial is read on load");
+            let (_, predicted, offset) = predict_trial(model, t, (fitness, offsets), subject, leg)?;
             let expected = Expected {
-                fitness: score.fitness_start,
-                offset_deg: score.offset_deg.unwrap_or(0.0),
+                fitness,
+                offset_deg: offset.unwrap_or(0.0),
             };
             let calibration = calibrate_from(
                 model,

@@ -222,11 +222,7 @@ pub fn predict(
     subject: &Subject,
     leg: &LegModel,
 ) -> Result<Vec<(TrialScore, Vec<f64>)>, SessionFitError> {
-    let dt = model.stage2.as_ref().map_or(0.001, |f| f.settings.dt_s);
-    let fitness = match (&model.fatigue, &model.activation) {
-        (Some(f), Some(stage)) => Schedule::of(session).fitness_at_starts(stage, f, dt),
-        _ => vec![1.0; session.trials.len()],
-    };
+    let fitness = walked_fitness(model, session);
     // The trials in parallel; the first failing one in session order is the error.
     let scored: Vec<(&SessionTrial, f64)> = session
         .trials
@@ -257,6 +253,16 @@ pub fn predict(
         })
         .collect();
     scored.into_iter().collect()
+}
+
+/// The fitness of `model`'s muscle at each trial's start, walked through `session`'s
+/// stimulation and rests with its fatigue (1 without).
+fn walked_fitness(model: &ModelFile, session: &Session) -> Vec<f64> {
+    let dt = model.stage2.as_ref().map_or(0.001, |f| f.settings.dt_s);
+    match (&model.fatigue, &model.activation) {
+        (Some(f), Some(stage)) => Schedule::of(session).fitness_at_starts(stage, f, dt),
+        _ => vec![1.0; session.trials.len()],
+    }
 }
 
 /// Every file a session fit given `checkpoint` may save, the latest part's first: the
