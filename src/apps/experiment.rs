@@ -466,6 +466,7 @@ impl SessionPlan {
                 role: planned.role,
                 file: (planned.role != Role::History).then(|| csv.into()),
                 programme: programme_file,
+                programme_import: None,
                 start_s: Some(planned.start_s),
                 start_clock: None,
                 import: Default::default(),

@@ -18,6 +18,9 @@
 //!                                           # entry's from its first row)
 //! start_s = 60.0
 //! import = { angle = "imu:2", time = "imu:1", pulsewidth = "pw", angle_from = "horizontal" }
+//! # or the stimulator's log in the trial's own .mat file (a pulse counts where the current
+//! # is above 0): programme = "recruitment.mat" and
+//! # programme_import = { time = "stim:5", pulsewidth = "stim:3", current = "stim:1" }
 //! # a C3D trial: import = { angle = "LKneeAngles:X", angle_from = "horizontal", flexion_positive = true }
 //! ```
 //!
@@ -32,8 +35,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::formats::import::{AngleFrom, ImportError, ImportOptions, load_trial};
-use crate::formats::stimulation::{PulseTrain, StimulationError};
+use crate::formats::import::{
+    AngleFrom, FileKind, ImportError, ImportOptions, LogColumns, load_log, load_trial,
+};
+use crate::formats::stimulation::{LogColumn, PulseTrain, StimulationError};
 use crate::formats::trial::Trial;
 pub use crate::formats::trial::{Kind, Role};
 
@@ -106,6 +111,9 @@ pub struct TrialEntry {
     pub file: Option<PathBuf>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub programme: Option<PathBuf>,
+    /// The columns of a `.mat` programme.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub programme_import: Option<LogColumns>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub start_s: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -360,20 +368,49 @@ impl Session {
                             format!("{} does not exist", p.display()),
                         )));
                     }
-                    let programme = match &trial {
-                        Some(t) => PulseTrain::load_csv_from(&p, t.start_s()),
-                        None => PulseTrain::load_log(&p),
-                    }
-                    .map_err(|source| SessionError::Programme {
-                        path: path.to_path_buf(),
-                        field: field("programme"),
-                        source,
-                    })?;
+                    let t0 = trial.as_ref().map(Trial::start_s);
+                    let programme = match (&entry.programme_import, FileKind::of(&p)) {
+                        (Some(columns), FileKind::Matlab) => {
+                            read_mat_programme((path, &p), columns, t0, &field)?
+                        }
+                        (None, FileKind::Matlab) => {
+                            return Err(invalid((
+                                field("programme_import"),
+                                "missing: a .mat programme names its stimulator log's columns, \
+                                 programme_import = { time = \"VAR:K\", pulsewidth = \"VAR:K\", \
+                                 current = \"VAR:K\" } (current optional)"
+                                    .into(),
+                            )));
+                        }
+                        (Some(_), _) => {
+                            return Err(invalid((
+                                field("programme_import"),
+                                "only for a .mat programme: a CSV programme's columns are \
+                                 time_s and pulsewidth_us"
+                                    .into(),
+                            )));
+                        }
+                        (None, _) => match t0 {
+                            Some(t0) => PulseTrain::load_csv_from(&p, t0),
+                            None => PulseTrain::load_log(&p),
+                        }
+                        .map_err(|source| SessionError::Programme {
+                            path: path.to_path_buf(),
+                            field: field("programme"),
+                            source,
+                        })?,
+                    };
                     if let Some(t) = &trial {
                         check_overlap(&programme, t)
                             .map_err(|m| invalid((field("programme"), m)))?;
                     }
                     Some(programme)
+                }
+                (None, _) if entry.programme_import.is_some() => {
+                    return Err(invalid((
+                        field("programme_import"),
+                        "there is no programme: give the .mat file it reads, programme = \"….mat\"".into(),
+                    )));
                 }
                 (None, Some(t)) if entry.kind == Kind::Fes => {
                     Some(PulseTrain::of_trial(t).ok_or_else(|| {
@@ -459,6 +496,37 @@ impl SessionFile {
             source,
         })
     }
+}
+
+/// The programme of the stimulator log that `columns` name in the `.mat` file `programme`,
+/// from `t0` on its clock (`None`: its first sample). A file that cannot be read as asked is
+/// refused naming `trial[i].programme`, a log that is not a programme naming
+/// `trial[i].programme_import.<column>` (`field`); `session` is the session file.
+fn read_mat_programme(
+    (session, programme): (&Path, &Path),
+    columns: &LogColumns,
+    t0: Option<f64>,
+    field: &impl Fn(&str) -> String,
+) -> Result<PulseTrain, SessionError> {
+    let options = [LogColumn::Time, LogColumn::Pulsewidth, LogColumn::Current]
+        .map(|c| format!("programme_import.{}", c.name()));
+    let file =
+        load_log(programme, columns, options.each_ref().map(String::as_str)).map_err(|source| {
+            SessionError::Trial {
+                path: session.to_path_buf(),
+                field: field("programme"),
+                source,
+            }
+        })?;
+    PulseTrain::from_log(&file.log(), t0).map_err(|(column, reason)| SessionError::Field {
+        path: session.to_path_buf(),
+        field: field(&format!("programme_import.{}", column.name())),
+        reason: format!(
+            "`{}` of {}: {reason}",
+            file.source(column),
+            programme.display()
+        ),
+    })
 }
 
 /// A programme file and its trial's samples are on one clock: it must deliver a pulse while

@@ -41,6 +41,124 @@ pub struct PulseTrain {
     pub pulsewidths_us: Vec<f64>,
 }
 
+/// A stimulator's log of one channel, as a lab file holds it ([`PulseTrain::from_log`]):
+/// the pulsewidth (µs) at each time (s), and the current (mA) where it is logged.
+#[derive(Debug, Clone, Copy)]
+pub struct Log<'a> {
+    pub times: &'a [f64],
+    pub pulsewidths_us: &'a [f64],
+    pub currents: Option<&'a [f64]>,
+}
+
+/// The column of a [`Log`] an error is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LogColumn {
+    Time,
+    Pulsewidth,
+    Current,
+}
+
+impl LogColumn {
+    /// Its name, as a session's `programme_import` names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            LogColumn::Time => "time",
+            LogColumn::Pulsewidth => "pulsewidth",
+            LogColumn::Current => "current",
+        }
+    }
+}
+
+impl Log<'_> {
+    /// The pulsewidths the log delivered, at increasing times on its clock: each held until
+    /// the next sample, and zero where the logged current is not above 0 (a channel switched
+    /// off with its pulsewidth still set). A log's times may repeat (the later sample holds,
+    /// so the earlier is dropped), not go back. Errors name the column and the sample (from 1).
+    pub fn delivered(&self) -> Result<(Vec<f64>, Vec<f64>), (LogColumn, String)> {
+        let n = self.times.len();
+        if n == 0 {
+            return Err((LogColumn::Time, "no samples".into()));
+        }
+        for (column, len) in [
+            (LogColumn::Pulsewidth, Some(self.pulsewidths_us.len())),
+            (LogColumn::Current, self.currents.map(<[f64]>::len)),
+        ] {
+            if let Some(len) = len.filter(|&len| len != n) {
+                return Err((column, format!("{len} samples, the time has {n}")));
+            }
+        }
+        let sample = |i: usize| format!("sample {} (time {} s)", i + 1, self.times[i]);
+        for (i, &t) in self.times.iter().enumerate() {
+            if !t.is_finite() {
+                return Err((
+                    LogColumn::Time,
+                    format!("sample {}: {t} is not finite", i + 1),
+                ));
+            }
+            if i > 0 && t < self.times[i - 1] {
+                return Err((
+                    LogColumn::Time,
+                    format!(
+                        "{} is before sample {i} ({} s): a log's times may repeat, not go back",
+                        sample(i),
+                        self.times[i - 1]
+                    ),
+                ));
+            }
+        }
+        if let Some(i) =
+            (self.pulsewidths_us.iter()).position(|pw| !(0.0..=MAX_PULSEWIDTH_US).contains(pw))
+        {
+            return Err((
+                LogColumn::Pulsewidth,
+                format!(
+                    "{}: {} µs is outside 0–500 µs",
+                    sample(i),
+                    self.pulsewidths_us[i]
+                ),
+            ));
+        }
+        if let Some(currents) = self.currents
+            && let Some(i) = currents.iter().position(|c| !(c.is_finite() && *c >= 0.0))
+        {
+            return Err((
+                LogColumn::Current,
+                format!(
+                    "{}: {} is not a current (finite, 0 or more; a pulse counts where it is above 0)",
+                    sample(i),
+                    currents[i]
+                ),
+            ));
+        }
+        let (mut times, mut values) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for i in 0..n {
+            let on = self.currents.is_none_or(|c| c[i] > 0.0);
+            let pw = if on { self.pulsewidths_us[i] } else { 0.0 };
+            if times.last() == Some(&self.times[i]) {
+                *values.last_mut().expect("a value beside each time") = pw;
+            } else {
+                times.push(self.times[i]);
+                values.push(pw);
+            }
+        }
+        Ok((times, values))
+    }
+
+    /// [`Log::delivered`] as a programme CSV on the log's own clock (`time_s,pulsewidth_us`,
+    /// every value exact), which [`PulseTrain::load_csv_from`] reads back to the same pulses
+    /// as [`PulseTrain::from_log`] on any trial's clock.
+    pub fn to_csv(&self, source: &str) -> Result<String, (LogColumn, String)> {
+        let (times, values) = self.delivered()?;
+        let mut s = format!(
+            "# fesknee pulsewidth programme from a stimulator log: {source}\ntime_s,pulsewidth_us\n"
+        );
+        for (t, pw) in times.iter().zip(&values) {
+            s.push_str(&format!("{t},{pw}\n"));
+        }
+        Ok(s)
+    }
+}
+
 /// A programme file's checked rows, and the line of the last.
 struct Rows {
     times: Vec<f64>,
@@ -239,6 +357,15 @@ impl PulseTrain {
             values,
             last_line,
         })
+    }
+
+    /// The programme a stimulator's `log` delivered ([`Log::delivered`]), its pulses from
+    /// `t0` on the log's clock (`None`: its first sample) to its last sample.
+    pub fn from_log(log: &Log<'_>, t0: Option<f64>) -> Result<Self, (LogColumn, String)> {
+        let (times, values) = log.delivered()?;
+        let t0 = t0.unwrap_or(times[0]);
+        Self::check_span(times[times.len() - 1], t0).map_err(|reason| (LogColumn::Time, reason))?;
+        Ok(Self::hold_from(&times, &values, t0))
     }
 
     /// The programme of samples `values` at increasing `times` (s), each held until the next

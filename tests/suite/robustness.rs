@@ -441,6 +441,35 @@ fn the_mat_reader_never_panics() {
 }
 
 #[test]
+fn the_stimulator_log_reader_never_panics() {
+    use crate::import::mat5;
+    use fesknee::formats::import::mat::read_columns;
+    // time, current, pulsewidth: a log's repeated first time, a channel switched off.
+    let log: Vec<f64> = [0.0, 0.0, 1.0, 2.0, 3.0, 4.0]
+        .into_iter()
+        .chain([0.0, 30.0, 30.0, 0.0, 30.0, 30.0])
+        .chain([300.0, 0.0, 200.0, 250.0, 150.0, 0.0])
+        .collect();
+    let requests = [
+        ("time", "stim:1"),
+        ("pulsewidth", "stim:3"),
+        ("current", "stim:2"),
+    ];
+    let read = |b: &[u8]| {
+        read_columns(b, Path::new("log.mat"), &requests).is_ok_and(|c| {
+            let log = fesknee::formats::stimulation::Log {
+                times: &c[0].1,
+                pulsewidths_us: &c[1].1,
+                currents: Some(&c[2].1),
+            };
+            PulseTrain::from_log(&log, None).is_ok() && log.to_csv("log.mat").is_ok()
+        })
+    };
+    let valid = mat5::file(&[mat5::double("stim", 6, 3, &log)]);
+    bytes_never_panic("stimulator log", &valid, 15, read);
+}
+
+#[test]
 fn session_reader_never_panics() {
     let dir = std::env::temp_dir().join(format!("fesknee-fuzz-session-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

@@ -1689,3 +1689,210 @@ fn a_session_fit_far_above_its_trials_noise_floor_is_told_it_may_have_stopped_sh
         "{e}"
     );
 }
+
+/// A lab's `.mat` file as the stimulator and goniometer logged it, both on one clock from
+/// 100 s: the knee angle `t`, `q` at 20 Hz for 10 s, and the stimulator's log `stim` with
+/// columns time, current (mA), pulsewidth (µs): its first time logged twice (the later row,
+/// 0 µs, holds), 200 µs from 101 s, the current off from 103 s with 250 µs still set, 150 µs
+/// from 105 s, off at 106 s. `rows` replaces the log.
+fn lab_mat(dir: &Path, name: &str, rows: &[[f64; 3]]) -> PathBuf {
+    use crate::import::mat5;
+    let t: Vec<f64> = (0..=200).map(|i| 100.0 + i as f64 / 20.0).collect();
+    let q = vec![5.0; t.len()];
+    let column_major: Vec<f64> = (0..3)
+        .flat_map(|c| rows.iter().map(move |r| r[c]))
+        .collect();
+    let bytes = mat5::file(&[
+        mat5::double("t", t.len(), 1, &t),
+        mat5::double("q", q.len(), 1, &q),
+        mat5::double("stim", rows.len(), 3, &column_major),
+    ]);
+    let path = dir.join(name);
+    std::fs::write(&path, bytes).unwrap();
+    path
+}
+
+const STIM_LOG: [[f64; 3]; 7] = [
+    [100.0, 0.0, 300.0],
+    [100.0, 30.0, 0.0],
+    [101.0, 30.0, 200.0],
+    [103.0, 0.0, 250.0],
+    [105.0, 30.0, 150.0],
+    [106.0, 30.0, 0.0],
+    [110.0, 30.0, 0.0],
+];
+
+/// The 250 pulses (25 Hz, 10 s from the trial's first sample) that [`STIM_LOG`] delivers,
+/// by hand: 200 µs for pulses 25–74 (101–103 s), nothing while the current is off, 150 µs
+/// for pulses 125–149 (105–106 s); `current_off`: the 250 µs of pulses 75–124, read without
+/// the current column.
+fn stim_log_pulses(current_off: f64) -> Vec<f64> {
+    (0..250)
+        .map(|k| match k {
+            25..75 => 200.0,
+            75..125 => current_off,
+            125..150 => 150.0,
+            _ => 0.0,
+        })
+        .collect()
+}
+
+#[test]
+fn a_session_reads_an_fes_trials_programme_from_its_mat_stimulator_log() {
+    let dir = folder("matlog");
+    lab_mat(&dir, "lab.mat", &STIM_LOG);
+    let session = |programme: &str, columns: &str| {
+        format!(
+            "[[trial]]\nkind = \"fes\"\nrole = \"fit\"\nfile = \"lab.mat\"\nimport = {{ time = \"t\", angle = \"q\" }}\nprogramme = \"{programme}\"\n{columns}start_s = 0\n"
+        )
+    };
+    let columns = |current: &str| {
+        format!("programme_import = {{ time = \"stim:1\", pulsewidth = \"stim:3\"{current} }}\n")
+    };
+    let s = load(
+        &dir,
+        &session("lab.mat", &columns(", current = \"stim:2\"")),
+    )
+    .unwrap();
+    assert_eq!(
+        s.trials[0].programme.as_ref().unwrap().pulsewidths_us,
+        stim_log_pulses(0.0)
+    );
+    // Without the current column the 250 µs set while it was off is delivered.
+    let s = load(&dir, &session("lab.mat", &columns(""))).unwrap();
+    assert_eq!(
+        s.trials[0].programme.as_ref().unwrap().pulsewidths_us,
+        stim_log_pulses(250.0)
+    );
+    // `import --programme-*` writes the same log as a programme CSV on the log's clock:
+    // `--stimulation` and a session's `programme` read it to the same pulses.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_fesknee"))
+        .current_dir(&dir)
+        .args([
+            "import",
+            "lab.mat",
+            "--programme-time",
+            "stim:1",
+            "--programme-pulsewidth",
+            "stim:3",
+            "--programme-current",
+            "stim:2",
+            "--out",
+            "lab-programme.csv",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = PulseTrain::load_csv_from(&dir.join("lab-programme.csv"), 100.0).unwrap();
+    assert_eq!(csv.pulsewidths_us, stim_log_pulses(0.0));
+    let s = load(&dir, &session("lab-programme.csv", "")).unwrap();
+    assert_eq!(s.trials[0].programme.as_ref(), Some(&csv));
+    // A history entry's log counts from its own first sample, here the trial's 100 s.
+    let history = format!(
+        "[[trial]]\nkind = \"fes\"\nrole = \"history\"\nprogramme = \"lab.mat\"\n{}start_s = 0\n",
+        columns(", current = \"stim:2\"")
+    );
+    let s = load(&dir, &history).unwrap();
+    assert_eq!(
+        s.trials[0].programme.as_ref().unwrap().pulsewidths_us,
+        stim_log_pulses(0.0)
+    );
+}
+
+#[test]
+fn a_bad_stimulator_log_is_refused_naming_the_column_and_the_sample() {
+    let dir = folder("badlog");
+    lab_mat(&dir, "lab.mat", &STIM_LOG);
+    let with_row = |k: usize, row: [f64; 3]| {
+        let mut rows = STIM_LOG;
+        rows[k] = row;
+        rows
+    };
+    lab_mat(&dir, "back.mat", &with_row(3, [100.5, 0.0, 250.0]));
+    lab_mat(&dir, "wide.mat", &with_row(4, [105.0, 30.0, 600.0]));
+    lab_mat(&dir, "minus.mat", &with_row(2, [101.0, -30.0, 200.0]));
+    let session = |programme: &str, columns: &str| {
+        format!(
+            "[[trial]]\nkind = \"fes\"\nrole = \"fit\"\nfile = \"lab.mat\"\nimport = {{ time = \"t\", angle = \"q\" }}\nprogramme = \"{programme}\"\n{columns}start_s = 0\n"
+        )
+    };
+    let all =
+        "programme_import = { time = \"stim:1\", pulsewidth = \"stim:3\", current = \"stim:2\" }\n";
+    for (programme, columns, want) in [
+        (
+            "back.mat",
+            all,
+            &[
+                "trial[0].programme_import.time",
+                "`stim:1` of",
+                "sample 4 (time 100.5 s) is before sample 3 (101 s)",
+            ][..],
+        ),
+        (
+            "wide.mat",
+            all,
+            &[
+                "trial[0].programme_import.pulsewidth",
+                "sample 5 (time 105 s): 600 µs is outside 0–500 µs",
+            ],
+        ),
+        (
+            "minus.mat",
+            all,
+            &[
+                "trial[0].programme_import.current",
+                "sample 3 (time 101 s): -30",
+            ],
+        ),
+        (
+            "lab.mat",
+            "programme_import = { time = \"stim:1\", pulsewidth = \"stim:3\", current = \"amps\" }\n",
+            &[
+                "trial[0].programme",
+                "programme_import.current: no numeric variable `amps`",
+            ],
+        ),
+        (
+            "lab.mat",
+            "programme_import = { time = \"stim:1\", pulsewidth = \"stim:4\" }\n",
+            &["programme_import.pulsewidth: variable `stim` (7×3) has 3 columns, not 4"],
+        ),
+        (
+            "lab.mat",
+            "",
+            &[
+                "trial[0].programme_import",
+                "missing: a .mat programme names",
+            ],
+        ),
+        (
+            "prog.csv",
+            all,
+            &["trial[0].programme_import", "only for a .mat programme"],
+        ),
+        (
+            "lab.mat",
+            "programme_import = { time = \"stim:1\", pulsewidth = \"stim:3\", amps = \"stim:2\" }\n",
+            &["unknown field `amps`"],
+        ),
+    ] {
+        let e = load(&dir, &session(programme, columns)).unwrap_err();
+        for w in want {
+            assert!(e.contains(w), "`{w}` not in: {e}");
+        }
+    }
+    // A programme_import without a programme has nothing to read.
+    let e = load(
+        &dir,
+        &format!("[[trial]]\nkind = \"fes\"\nrole = \"fit\"\nfile = \"f.csv\"\n{all}start_s = 0\n"),
+    )
+    .unwrap_err();
+    assert!(
+        e.contains("trial[0].programme_import: there is no programme"),
+        "{e}"
+    );
+}

@@ -487,6 +487,7 @@ fn session_file() -> crate::formats::session::SessionFile {
         role,
         file: Some(format!("{name}.csv").into()),
         programme: (kind == Kind::Fes).then(|| format!("{name}-programme.csv").into()),
+        programme_import: None,
         start_s: Some(start_s),
         start_clock: None,
         import: Default::default(),

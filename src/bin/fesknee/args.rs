@@ -194,13 +194,17 @@ pub enum Command {
     /// DEC or MIPS, integer or float), the angle from a point (--angle LKneeAngles: X, the
     /// flexion, with --flexion-positive --angle-from horizontal) or an analog channel
     /// (--analog Angle), with the file's rates. Samples are kept as they are, to the file's
-    /// precision: a trial need not be uniform in time.
+    /// precision: a trial need not be uniform in time. With --programme-time and
+    /// --programme-pulsewidth, a stimulator's log in a .mat file becomes a programme CSV
+    /// instead (for --stimulation; a session reads the .mat itself with `programme_import`).
     Import {
         /// The lab file (.mot, .sto, .mat or .c3d).
         file: PathBuf,
         #[command(flatten)]
         import: ImportArgs,
-        /// Trial CSV to write.
+        #[command(flatten)]
+        programme: ProgrammeArgs,
+        /// Trial CSV to write (a programme CSV with --programme-time).
         #[arg(long)]
         out: PathBuf,
     },
@@ -533,6 +537,40 @@ impl ImportArgs {
             flexion_positive: self.flexion_positive,
             radians: self.radians,
         }
+    }
+}
+
+/// A stimulator's log in a .mat file, written as a programme CSV by `import`.
+#[derive(clap::Args, Clone, Default)]
+pub struct ProgrammeArgs {
+    /// The log's time (s), on the trial file's clock: a .mat variable, VAR:K or K, named as
+    /// --angle. With it, `import` writes the log as a programme CSV (time_s, pulsewidth_us,
+    /// on the log's clock), which --stimulation reads beside the trial file; a time that
+    /// repeats keeps its later sample, one that goes back is refused.
+    #[arg(
+        long,
+        requires = "programme_pulsewidth",
+        conflicts_with_all = ["angle", "analog", "time", "pulsewidth"],
+        help_heading = "Stimulator logs"
+    )]
+    pub programme_time: Option<String>,
+    /// The log's pulsewidth (µs, 0–500), named as --angle.
+    #[arg(long, requires = "programme_time", help_heading = "Stimulator logs")]
+    pub programme_pulsewidth: Option<String>,
+    /// The log's current (mA), named as --angle: a pulse counts where it is above 0 (a
+    /// channel switched off with its pulsewidth still set delivers nothing).
+    #[arg(long, requires = "programme_time", help_heading = "Stimulator logs")]
+    pub programme_current: Option<String>,
+}
+
+impl ProgrammeArgs {
+    /// The log's columns, when it is asked for.
+    pub fn columns(&self) -> Option<fesknee::formats::import::LogColumns> {
+        Some(fesknee::formats::import::LogColumns {
+            time: self.programme_time.clone()?,
+            pulsewidth: self.programme_pulsewidth.clone()?,
+            current: self.programme_current.clone(),
+        })
     }
 }
 

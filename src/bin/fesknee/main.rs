@@ -178,7 +178,15 @@ fn run(command: Command) -> Result<()> {
             &out,
         ),
         Command::Control(args) => cmd_control(&args),
-        Command::Import { file, import, out } => cmd_import(&file, &import.options(), &out),
+        Command::Import {
+            file,
+            import,
+            programme,
+            out,
+        } => match programme.columns() {
+            Some(columns) => cmd_import_log(&file, &columns, &out),
+            None => cmd_import(&file, &import.options(), &out),
+        },
         Command::Bench {
             scene,
             truth,
@@ -227,6 +235,45 @@ fn cmd_import(
     let trial = fesknee::formats::import::load_trial(file, options)?;
     trial.save(out)?;
     eprintln!("wrote {} samples to {}", trial.len(), out.display());
+    Ok(())
+}
+
+/// A stimulator's log in a lab file as a programme CSV on the log's clock.
+fn cmd_import_log(
+    file: &Path,
+    columns: &fesknee::formats::import::LogColumns,
+    out: &Path,
+) -> Result<()> {
+    let options = [
+        "--programme-time",
+        "--programme-pulsewidth",
+        "--programme-current",
+    ];
+    let read = fesknee::formats::import::load_log(file, columns, options)?;
+    let source = format!(
+        "{} (time={}, pulsewidth={}{})",
+        file.display(),
+        columns.time,
+        columns.pulsewidth,
+        columns
+            .current
+            .as_ref()
+            .map_or(String::new(), |c| format!(", current={c}"))
+    );
+    let csv = read.log().to_csv(&source).map_err(|(column, reason)| {
+        anyhow::anyhow!(
+            "{}: {} `{}`: {reason}",
+            file.display(),
+            options[column as usize],
+            read.source(column)
+        )
+    })?;
+    std::fs::write(out, &csv).with_context(|| format!("cannot write {}", out.display()))?;
+    eprintln!(
+        "wrote the programme ({} rows) to {}",
+        csv.lines().count() - 2,
+        out.display()
+    );
     Ok(())
 }
 

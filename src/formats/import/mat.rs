@@ -191,68 +191,95 @@ fn variables(bytes: &[u8]) -> Result<(Vec<Variable>, Unreadable), String> {
     Ok((readable, unreadable))
 }
 
-/// Reads a `.mat` file's `bytes` into a trial (see the module docs); `path` names it in errors.
-pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Trial, ImportError> {
-    let content = |reason: String| ImportError::Content {
-        path: path.to_path_buf(),
-        reason,
-    };
-    if bytes.len() < 128 || !bytes.starts_with(b"MATLAB 5.0 MAT-file") {
-        return Err(content(
-            "not a MATLAB level-5 .mat file (it must start with `MATLAB 5.0 MAT-file`; \
-             MATLAB's -v7.3 HDF5 files are not read: save with -v7)"
-                .into(),
-        ));
+/// A file's numeric variables, and those it holds that cannot be read (with why).
+struct Contents {
+    variables: Vec<Variable>,
+    unreadable: Unreadable,
+}
+
+impl Contents {
+    /// The variables of a level-5 `.mat` file's `bytes`.
+    fn of(bytes: &[u8]) -> Result<Self, String> {
+        if bytes.len() < 128 || !bytes.starts_with(b"MATLAB 5.0 MAT-file") {
+            return Err(
+                "not a MATLAB level-5 .mat file (it must start with `MATLAB 5.0 \
+                 MAT-file`; MATLAB's -v7.3 HDF5 files are not read: save with -v7)"
+                    .into(),
+            );
+        }
+        let (variables, unreadable) = variables(bytes)?;
+        Ok(Self {
+            variables,
+            unreadable,
+        })
     }
-    let (variables, unreadable) = variables(bytes).map_err(content)?;
-    let listing = || {
-        let mut s = if variables.is_empty() {
+
+    /// What the file holds, for messages.
+    fn listing(&self) -> String {
+        let mut s = if self.variables.is_empty() {
             "it holds no numeric variable".to_string()
         } else {
-            let names: Vec<String> = variables
+            let names: Vec<String> = self
+                .variables
                 .iter()
                 .map(|v| format!("{} ({})", v.name, v.shape))
                 .collect();
             format!("its numeric variables: {}", names.join(", "))
         };
-        if !unreadable.is_empty() {
-            let why: Vec<&str> = unreadable.iter().map(|(_, r)| r.as_str()).collect();
+        if !self.unreadable.is_empty() {
+            let why: Vec<&str> = self.unreadable.iter().map(|(_, r)| r.as_str()).collect();
             s += &format!("; not read: {}", why.join("; "));
         }
         s
-    };
-    let only_matrix = || -> Result<&Variable, String> {
-        let matrices: Vec<&Variable> = variables.iter().filter(|v| v.channels.len() >= 2).collect();
+    }
+
+    fn only_matrix(&self) -> Result<&Variable, String> {
+        let matrices: Vec<&Variable> = self
+            .variables
+            .iter()
+            .filter(|v| v.channels.len() >= 2)
+            .collect();
         match matrices.as_slice() {
             [m] => Ok(m),
             [] => Err(format!(
                 "no matrix of two or more columns to read by column number; name the \
                  variables with option `time` and option `angle` ({})",
-                listing()
+                self.listing()
             )),
             _ => Err(format!(
                 "several matrices; name one, e.g. option `angle` {}:2 ({})",
                 matrices[0].name,
-                listing()
+                self.listing()
             )),
         }
-    };
-    let read = |option: &str, text: &str| -> Result<(String, Vec<f64>), String> {
-        let find = |name: &str| {
-            variables.iter().find(|v| v.name == name).ok_or_else(|| {
-                match unreadable.iter().find(|(n, _)| n.as_deref() == Some(name)) {
+    }
+
+    fn find(&self, option: &str, name: &str) -> Result<&Variable, String> {
+        self.variables
+            .iter()
+            .find(|v| v.name == name)
+            .ok_or_else(|| {
+                match self
+                    .unreadable
+                    .iter()
+                    .find(|(n, _)| n.as_deref() == Some(name))
+                {
                     Some((_, why)) => format!("{option}: {why}"),
                     None => format!(
                         "{option}: no numeric variable `{name}` ({}; text, cell and struct \
-                         variables are not read)",
-                        listing()
+                     variables are not read)",
+                        self.listing()
                     ),
                 }
             })
-        };
+    }
+
+    /// The column `text` names (see [`Source`]) and where it came from; `option` names it in
+    /// errors.
+    fn column(&self, option: &str, text: &str) -> Result<(String, Vec<f64>), String> {
         match parse_source(option, text)? {
             Source::Variable(name) => {
-                let v = find(name)?;
+                let v = self.find(option, name)?;
                 match v.channels.as_slice() {
                     [c] => Ok((name.to_string(), c.clone())),
                     _ => Err(format!(
@@ -265,8 +292,8 @@ pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
             }
             Source::Column(name, k) => {
                 let v = match name {
-                    Some(name) => find(name)?,
-                    None => only_matrix().map_err(|e| format!("{option}: {e}"))?,
+                    Some(name) => self.find(option, name)?,
+                    None => self.only_matrix().map_err(|e| format!("{option}: {e}"))?,
                 };
                 v.channels
                     .get(k - 1)
@@ -281,7 +308,36 @@ pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Tr
                     })
             }
         }
+    }
+}
+
+/// The columns of a `.mat` file's `bytes` that `requests` name, each `(option, source)` (a
+/// vector `VAR`, a column `VAR:K`, or column `K` of the file's only matrix; `option` names
+/// it in errors), with where each came from: e.g. a stimulator's log beside the trial.
+pub fn read_columns(
+    bytes: &[u8],
+    path: &Path,
+    requests: &[(&str, &str)],
+) -> Result<Vec<(String, Vec<f64>)>, ImportError> {
+    let content = |reason: String| ImportError::Content {
+        path: path.to_path_buf(),
+        reason,
     };
+    let contents = Contents::of(bytes).map_err(content)?;
+    requests
+        .iter()
+        .map(|(option, text)| contents.column(option, text).map_err(content))
+        .collect()
+}
+
+/// Reads a `.mat` file's `bytes` into a trial (see the module docs); `path` names it in errors.
+pub fn read_mat(bytes: &[u8], path: &Path, options: &ImportOptions) -> Result<Trial, ImportError> {
+    let content = |reason: String| ImportError::Content {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let contents = Contents::of(bytes).map_err(content)?;
+    let read = |option: &str, text: &str| contents.column(option, text);
     let (time_name, time_s) = read(
         if options.time.is_some() {
             "option `time`"

@@ -5,7 +5,8 @@
 //! of SPEC §6: the knee angle from the hanging vertical with extension positive (SPEC §1),
 //! and the trial reader's checks (time increasing, angles within ±180°, an hour at most).
 //! Samples are kept as the file has them, to the file's precision: a trial need not be
-//! uniform, so nothing is resampled, and nothing is rounded.
+//! uniform, so nothing is resampled, and nothing is rounded. A stimulator's log in a `.mat`
+//! file ([`load_log`]) becomes a programme (`formats::stimulation::Log`).
 
 pub mod c3d;
 pub mod mat;
@@ -16,6 +17,9 @@ use std::path::{Path, PathBuf};
 
 pub use mot::{KNEE_COORDINATES, load_mot, read_mot, to_mot};
 
+use serde::{Deserialize, Serialize};
+
+use crate::formats::stimulation::{Log, LogColumn};
 use crate::formats::trial::Trial;
 
 #[derive(Debug, thiserror::Error)]
@@ -306,4 +310,69 @@ impl Columns {
             other => ImportError::Csv(other),
         })
     }
+}
+
+/// Where a stimulator's log is in a `.mat` file: the columns of its times (s), pulsewidths
+/// (µs) and, optionally, its current (mA; a pulse counts where it is above 0), each named as
+/// [`ImportOptions`] names a `.mat` column (a vector `VAR`, column `VAR:K` of a matrix, or
+/// column `K` of the file's only matrix). A session's `programme_import`, `import
+/// --programme-time … --programme-pulsewidth … [--programme-current …]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogColumns {
+    pub time: String,
+    pub pulsewidth: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub current: Option<String>,
+}
+
+/// A stimulator's log read from a lab file: each column's values and where they came from
+/// (`VAR:K`), in [`LogColumn`] order.
+#[derive(Debug, Clone)]
+pub struct LogFile {
+    columns: Vec<(String, Vec<f64>)>,
+}
+
+impl LogFile {
+    /// The log, for [`crate::formats::stimulation::PulseTrain::from_log`].
+    pub fn log(&self) -> Log<'_> {
+        Log {
+            times: &self.columns[0].1,
+            pulsewidths_us: &self.columns[1].1,
+            currents: self.columns.get(2).map(|(_, c)| c.as_slice()),
+        }
+    }
+
+    /// Where `column` came from in the file (`VAR:K`).
+    pub fn source(&self, column: LogColumn) -> &str {
+        self.columns
+            .get(column as usize)
+            .map_or("", |(name, _)| name)
+    }
+}
+
+/// The stimulator log that `columns` name in the `.mat` file at `path`; `options` name the
+/// three columns (time, pulsewidth, current) in errors, as the caller calls them.
+pub fn load_log(
+    path: &Path,
+    columns: &LogColumns,
+    options: [&str; 3],
+) -> Result<LogFile, ImportError> {
+    if FileKind::of(path) != FileKind::Matlab {
+        return Err(ImportError::Content {
+            path: path.to_path_buf(),
+            reason: "a stimulator log is read from a MATLAB .mat file (a programme CSV is \
+                     read as it is: time_s, pulsewidth_us)"
+                .into(),
+        });
+    }
+    let mut requests = vec![
+        (options[0], columns.time.as_str()),
+        (options[1], columns.pulsewidth.as_str()),
+    ];
+    if let Some(current) = &columns.current {
+        requests.push((options[2], current.as_str()));
+    }
+    let columns = mat::read_columns(&read_bytes(path)?, path, &requests)?;
+    Ok(LogFile { columns })
 }
