@@ -20,6 +20,13 @@ pub enum StimulationError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(
+        "{path}: a programme file is a CSV (time_s, pulsewidth_us); a stimulator log in a .mat \
+         file becomes one with `fesknee import {path} --programme-time VAR:K \
+         --programme-pulsewidth VAR:K [--programme-current VAR:K] --out programme.csv` (a \
+         session reads the .mat itself, with programme_import)"
+    )]
+    MatLog { path: PathBuf },
     #[error("{path}:{line}: {reason}")]
     Invalid {
         path: PathBuf,
@@ -275,6 +282,11 @@ impl PulseTrain {
 
     /// The checked rows of the programme CSV at `path`.
     fn read(path: &Path) -> Result<Rows, StimulationError> {
+        if crate::formats::import::FileKind::of(path) == crate::formats::import::FileKind::Matlab {
+            return Err(StimulationError::MatLog {
+                path: path.to_path_buf(),
+            });
+        }
         let text = std::fs::read_to_string(path).map_err(|source| StimulationError::Io {
             path: path.to_path_buf(),
             source,

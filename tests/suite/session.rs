@@ -1895,4 +1895,15 @@ fn a_bad_stimulator_log_is_refused_naming_the_column_and_the_sample() {
         e.contains("trial[0].programme_import: there is no programme"),
         "{e}"
     );
+    // `--stimulation lab.mat` (a programme CSV is asked for) says how to convert the log.
+    let e = PulseTrain::load_csv(&dir.join("lab.mat"))
+        .unwrap_err()
+        .to_string();
+    for w in [
+        "lab.mat: a programme file is a CSV",
+        "fesknee import",
+        "--programme-time",
+    ] {
+        assert!(e.contains(w), "`{w}` not in: {e}");
+    }
 }
