@@ -173,6 +173,7 @@ fn _fesknee(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<trial::Trial>()?;
     m.add_class::<model::Model>()?;
     m.add_function(wrap_pyfunction!(trial::read_trial, m)?)?;
+    m.add_function(wrap_pyfunction!(trial::read_programme, m)?)?;
     m.add_function(wrap_pyfunction!(fit::fit_passive, m)?)?;
     m.add_function(wrap_pyfunction!(fit::fit_active, m)?)?;
     m.add_function(wrap_pyfunction!(fit::fit_session, m)?)?;

@@ -143,3 +143,39 @@ pub(super) fn read_trial(
         source: Some(path),
     })
 }
+
+/// The programme a stimulator's log in a `.mat` file delivered, as `(time_s, pulsewidth_us)`
+/// arrays on the log's clock (for `stimulation=` beside a trial from the same recording):
+/// `time`, `pulsewidth` and `current` name its columns as `read_trial` names a `.mat`
+/// column; a pulse counts where the current is above 0, a time logged twice keeps its later
+/// sample. The same as `fesknee import PATH --programme-time … --programme-pulsewidth …
+/// [--programme-current …]` and a session's `programme_import`.
+#[pyfunction]
+#[pyo3(signature = (path, *, time, pulsewidth, current=None))]
+pub(super) fn read_programme<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    time: String,
+    pulsewidth: String,
+    current: Option<String>,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    use crate::formats::import::{LogColumns, load_log};
+    let columns = LogColumns {
+        time,
+        pulsewidth,
+        current,
+    };
+    let file = load_log(&path, &columns, ["time", "pulsewidth", "current"]).map_err(to_py)?;
+    let (times, values) = file.log().delivered().map_err(|(column, reason)| {
+        PyValueError::new_err(format!(
+            "{}: {} `{}`: {reason}",
+            path.display(),
+            column.name(),
+            file.source(column)
+        ))
+    })?;
+    Ok((
+        PyArray1::from_slice(py, &times),
+        PyArray1::from_slice(py, &values),
+    ))
+}

@@ -7,6 +7,7 @@ import json
 import math
 import os
 import signal
+import struct
 import subprocess
 import threading
 import time
@@ -100,6 +101,70 @@ def test_read_trial_names_a_missing_file_and_a_bad_option(tmp_path):
         fesknee.read_trial(tmp_path / "missing.csv")
     with pytest.raises(ValueError, match="angle_from"):
         fesknee.read_trial(tmp_path / "missing.csv", angle_from="sideways")
+
+
+def mat_file(path, name, rows):
+    """A MATLAB level-5 file holding one double matrix `name` of `rows` (little-endian)."""
+
+    def element(kind, data):
+        return struct.pack("<II", kind, len(data)) + data + b"\0" * (-len(data) % 8)
+
+    values = [row[c] for c in range(len(rows[0])) for row in rows]  # column-major
+    matrix = (
+        element(6, struct.pack("<II", 6, 0))  # array flags: mxDOUBLE_CLASS
+        + element(5, struct.pack("<ii", len(rows), len(rows[0])))
+        + element(1, name.encode())
+        + element(9, struct.pack(f"<{len(values)}d", *values))
+    )
+    header = b"MATLAB 5.0 MAT-file, written by fesknee's pytest".ljust(116) + b"\0" * 8
+    path.write_bytes(header + b"\x00\x01IM" + element(14, matrix))
+
+
+# A stimulator's log (time s, current mA, pulsewidth µs): its first time logged twice, the
+# current off from 103 s with 250 µs still set.
+STIM_LOG = [
+    [100.0, 0.0, 300.0],
+    [100.0, 30.0, 0.0],
+    [101.0, 30.0, 200.0],
+    [103.0, 0.0, 250.0],
+    [105.0, 30.0, 150.0],
+    [106.0, 30.0, 0.0],
+    [110.0, 30.0, 0.0],
+]
+
+
+def test_read_programme_is_the_cli_import_of_a_stimulator_log(tmp_path):
+    mat_file(tmp_path / "log.mat", "stim", STIM_LOG)
+    time, pulsewidth = fesknee.read_programme(
+        tmp_path / "log.mat", time="stim:1", pulsewidth="stim:3", current="stim:2"
+    )
+    # By hand: the later of the two 100 s samples holds, nothing while the current is off.
+    assert time.tolist() == [100.0, 101.0, 103.0, 105.0, 106.0, 110.0]
+    assert pulsewidth.tolist() == [0.0, 200.0, 0.0, 150.0, 0.0, 0.0]
+    cli(
+        "import", tmp_path / "log.mat", "--programme-time", "stim:1",
+        "--programme-pulsewidth", "stim:3", "--programme-current", "stim:2",
+        "--out", tmp_path / "log.csv",
+    )
+    rows = [
+        line.split(",")
+        for line in (tmp_path / "log.csv").read_text().splitlines()[2:]
+    ]
+    assert [float(t) for t, _ in rows] == time.tolist()
+    assert [float(p) for _, p in rows] == pulsewidth.tolist()
+    _, without_current = fesknee.read_programme(
+        tmp_path / "log.mat", time="stim:1", pulsewidth="stim:3"
+    )
+    assert without_current.tolist() == [0.0, 200.0, 250.0, 150.0, 0.0, 0.0]
+    back = [row[:] for row in STIM_LOG]
+    back[3][0] = 100.5
+    mat_file(tmp_path / "back.mat", "stim", back)
+    with pytest.raises(ValueError, match=r"time `stim:1`: sample 4 \(time 100.5 s\) is before"):
+        fesknee.read_programme(tmp_path / "back.mat", time="stim:1", pulsewidth="stim:3")
+    with pytest.raises(ValueError, match="no numeric variable `amps`"):
+        fesknee.read_programme(tmp_path / "log.mat", time="stim:1", pulsewidth="amps")
+    with pytest.raises(OSError, match="missing.mat"):
+        fesknee.read_programme(tmp_path / "missing.mat", time="1", pulsewidth="2")
 
 
 def test_fit_passive_is_the_cli_fit(trials, tmp_path):

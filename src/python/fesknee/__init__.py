@@ -12,6 +12,22 @@ input raises ``ValueError`` naming the argument (``OSError`` for a file that can
 read); a fit stopped with Ctrl-C raises ``KeyboardInterrupt`` after saving its checkpoint.
 """
 
-from ._fesknee import Model, Trial, fit_active, fit_passive, fit_session, read_trial
+from ._fesknee import (
+    Model,
+    Trial,
+    fit_active,
+    fit_passive,
+    fit_session,
+    read_programme,
+    read_trial,
+)
 
-__all__ = ["Model", "Trial", "fit_active", "fit_passive", "fit_session", "read_trial"]
+__all__ = [
+    "Model",
+    "Trial",
+    "fit_active",
+    "fit_passive",
+    "fit_session",
+    "read_programme",
+    "read_trial",
+]

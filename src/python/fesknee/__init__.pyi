@@ -45,6 +45,13 @@ def read_trial(
     flexion_positive: bool = False,
     radians: bool = False,
 ) -> Trial: ...
+def read_programme(
+    path: Path,
+    *,
+    time: str,
+    pulsewidth: str,
+    current: Optional[str] = None,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def fit_passive(
     trial: Trial,
     *,
