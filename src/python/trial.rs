@@ -144,6 +144,9 @@ pub(super) fn read_trial(
     })
 }
 
+/// Two NumPy arrays.
+type Arrays<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 /// The programme a stimulator's log in a `.mat` file delivered, as `(time_s, pulsewidth_us)`
 /// arrays on the log's clock (for `stimulation=` beside a trial from the same recording):
 /// `time`, `pulsewidth` and `current` name its columns as `read_trial` names a `.mat`
@@ -158,7 +161,7 @@ pub(super) fn read_programme<'py>(
     time: String,
     pulsewidth: String,
     current: Option<String>,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+) -> PyResult<Arrays<'py>> {
     use crate::formats::import::{LogColumns, load_log};
     let columns = LogColumns {
         time,
