@@ -357,7 +357,11 @@ pub enum FitCommand {
 
 #[derive(clap::Args)]
 pub struct FitSessionArgs {
-    /// Session file (TOML).
+    /// Session file (TOML): one [[trial]] per trial in time order, each with kind (pendulum,
+    /// fes), role (fit, validate, history), file (any format `import` reads, with import = {
+    /// angle, time, … }), programme (a CSV, or the stimulator's log in a .mat file with
+    /// programme_import = { time, pulsewidth, current }) and start_s or start_clock (README:
+    /// Files, Sessions).
     pub session: PathBuf,
     #[command(flatten)]
     pub leg: LegFiles,
