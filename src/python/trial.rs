@@ -169,14 +169,7 @@ pub(super) fn read_programme<'py>(
         current,
     };
     let file = load_log(&path, &columns, ["time", "pulsewidth", "current"]).map_err(to_py)?;
-    let (times, values) = file.log().delivered().map_err(|(column, reason)| {
-        PyValueError::new_err(format!(
-            "{}: {} `{}`: {reason}",
-            path.display(),
-            column.name(),
-            file.source(column)
-        ))
-    })?;
+    let (times, values) = (file.log().delivered()).map_err(|e| to_py(file.refused(e)))?;
     Ok((
         PyArray1::from_slice(py, &times),
         PyArray1::from_slice(py, &values),

@@ -260,14 +260,7 @@ fn cmd_import_log(
             .as_ref()
             .map_or(String::new(), |c| format!(", current={c}"))
     );
-    let csv = read.log().to_csv(&source).map_err(|(column, reason)| {
-        anyhow::anyhow!(
-            "{}: {} `{}`: {reason}",
-            file.display(),
-            options[column as usize],
-            read.source(column)
-        )
-    })?;
+    let csv = read.log().to_csv(&source).map_err(|e| read.refused(e))?;
     std::fs::write(out, &csv).with_context(|| format!("cannot write {}", out.display()))?;
     eprintln!(
         "wrote the programme ({} rows) to {}",

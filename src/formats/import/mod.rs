@@ -330,6 +330,9 @@ pub struct LogColumns {
 /// (`VAR:K`), in [`LogColumn`] order.
 #[derive(Debug, Clone)]
 pub struct LogFile {
+    path: PathBuf,
+    /// What the caller calls each column, for errors.
+    options: [String; 3],
     columns: Vec<(String, Vec<f64>)>,
 }
 
@@ -348,6 +351,19 @@ impl LogFile {
         self.columns
             .get(column as usize)
             .map_or("", |(name, _)| name)
+    }
+
+    /// The log refused for `reason` about `column`, naming the file, the column as the caller
+    /// calls it and where it came from: `FILE: --programme-time `stim:5`: sample 4 …`.
+    pub fn refused(&self, (column, reason): (LogColumn, String)) -> ImportError {
+        ImportError::Content {
+            path: self.path.clone(),
+            reason: format!(
+                "{} `{}`: {reason}",
+                self.options[column as usize],
+                self.source(column)
+            ),
+        }
     }
 }
 
@@ -374,5 +390,9 @@ pub fn load_log(
         requests.push((options[2], current.as_str()));
     }
     let columns = mat::read_columns(&read_bytes(path)?, path, &requests)?;
-    Ok(LogFile { columns })
+    Ok(LogFile {
+        path: path.to_path_buf(),
+        options: options.map(String::from),
+        columns,
+    })
 }
