@@ -249,24 +249,9 @@ fn cmd_import_log(
         "--programme-pulsewidth",
         "--programme-current",
     ];
-    let read = fesknee::formats::import::load_log(file, columns, options)?;
-    let source = format!(
-        "{} (time={}, pulsewidth={}{})",
-        file.display(),
-        columns.time,
-        columns.pulsewidth,
-        columns
-            .current
-            .as_ref()
-            .map_or(String::new(), |c| format!(", current={c}"))
-    );
-    let csv = read.log().to_csv(&source).map_err(|e| read.refused(e))?;
+    let csv = fesknee::formats::import::load_log(file, columns, options)?.programme_csv()?;
     std::fs::write(out, &csv).with_context(|| format!("cannot write {}", out.display()))?;
-    eprintln!(
-        "wrote the programme ({} rows) to {}",
-        csv.lines().count() - 2,
-        out.display()
-    );
+    eprintln!("wrote the programme to {}", out.display());
     Ok(())
 }
 

@@ -353,6 +353,18 @@ impl LogFile {
             .map_or("", |(name, _)| name)
     }
 
+    /// The programme the log delivered as a CSV on its own clock ([`Log::to_csv`]), its
+    /// source the file and the columns it came from.
+    pub fn programme_csv(&self) -> Result<String, ImportError> {
+        let sources: Vec<String> = [LogColumn::Time, LogColumn::Pulsewidth, LogColumn::Current]
+            .into_iter()
+            .filter(|&c| !self.source(c).is_empty())
+            .map(|c| format!("{}={}", c.name(), self.source(c)))
+            .collect();
+        let source = format!("{} ({})", self.path.display(), sources.join(", "));
+        self.log().to_csv(&source).map_err(|e| self.refused(e))
+    }
+
     /// The log refused for `reason` about `column`, naming the file, the column as the caller
     /// calls it and where it came from: `FILE: --programme-time `stim:5`: sample 4 …`.
     pub fn refused(&self, (column, reason): (LogColumn, String)) -> ImportError {
