@@ -4,7 +4,8 @@
 //! `M_a = I_k r̈ − M_g(r) − M_p(r, ṙ)`,
 //! then the fuzzy active model inverted for its input at `(r, ṙ)`: the pulsewidth itself
 //! (static model), or the activation `a*`, whose lag `τ ȧ = r(PW(t − δ)) − a` is undone as
-//! `r(PW(t)) = a*(t + δ) + τ ȧ*(t + δ)` and the recruitment curve inverted (SPEC §3.6).
+//! `r(PW(t)) = a*(t + δ) + τ ȧ*(t + δ)` (`τ_d` for `τ` where `a*` falls) and the recruitment
+//! curve inverted (SPEC §3.6).
 //!
 //! A model that tires (a session fit's `fatigue`, SPEC §4.5) predicts its muscle's fitness `f̂`
 //! from the pulses delivered so far ([`FeedForward::delivered`]: the activation stage and the
@@ -171,7 +172,14 @@ impl FeedForward {
                     self.input(ahead - H, 1.0),
                     self.input(ahead + H, 1.0),
                 );
-                let recruitment = a + stage.time_constant_s * (after - before) / (2.0 * H);
+                // The lag's inverse, `r = a + τ ȧ` (τ_d while `a` falls).
+                let rate = (after - before) / (2.0 * H);
+                let tau = if rate < 0.0 {
+                    stage.deactivation()
+                } else {
+                    stage.time_constant_s
+                };
+                let recruitment = a + tau * rate;
                 inverse_recruitment(stage, recruitment)
             }
         }

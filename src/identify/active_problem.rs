@@ -274,6 +274,7 @@ impl ActiveProblem {
         let n = self.rule_base.gene_count();
         let activation = (self.activation == ActivationMode::Dynamic).then(|| Activation {
             time_constant_s: x[n],
+            deactivation_time_constant_s: None,
             delay_s: x[n + 1],
             threshold_us: x[n + 2],
             scale_us: x[n + 3],
@@ -433,6 +434,7 @@ impl ActiveProblem {
                     .iter()
                     .map(move |&(threshold, scale)| Activation {
                         time_constant_s: tau,
+                        deactivation_time_constant_s: None,
                         delay_s: delay,
                         threshold_us: threshold,
                         scale_us: scale,

@@ -118,6 +118,7 @@ pub(super) fn identified(
             "activation δ (s)",
             "recruitment threshold (µs)",
             "recruitment scale (µs)",
+            "deactivation τ_d (s)",
         ]
         .into_iter()
         .zip(stage)

@@ -30,7 +30,7 @@ pub struct FreeSwing {
 }
 
 /// The free swing of `trial` under `programme`: from the first turning point once
-/// `5 τ + δ` (the subject's nominal activation stage) have passed after the last pulse, to the
+/// `5 max(τ, τ_d) + δ` (the subject's nominal activation stage) have passed after the last pulse, to the
 /// trial's end; `None` if the leg does not swing by at least 3° there or the swing is shorter
 /// than [`MIN_SWING_S`].
 pub fn free_swing(
@@ -41,7 +41,11 @@ pub fn free_swing(
     let last_pulse = programme.pulsewidths_us.iter().rposition(|&p| p > 0.0)?;
     let stage = subject.activation_ranges();
     let quiet = (last_pulse + 1) as f64 / PULSE_RATE_HZ
-        + DECAY_TIME_CONSTANTS * stage.time_constant_s.value
+        + DECAY_TIME_CONSTANTS
+            * stage
+                .time_constant_s
+                .value
+                .max(stage.deactivation_time_constant_s.value)
         + stage.delay_s.value;
     let (t, a) = (&trial.time_s, &trial.angle_deg);
     let end = *t.last()?;

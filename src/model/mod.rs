@@ -304,12 +304,13 @@ pub const BODY: [Range; 6] = [
     range("body.r2", 0.001, 0.3, "m"),
     range("body.q2", 0.2, 0.7, "m"),
 ];
-/// See [`SEGMENTS`]: τ, δ, recruitment threshold and scale.
-pub const ACTIVATION: [Range; 4] = [
+/// See [`SEGMENTS`]: τ, δ, recruitment threshold and scale, τ_d.
+pub const ACTIVATION: [Range; 5] = [
     range("activation.time_constant_s", 0.001, 5.0, "s"),
     range("activation.delay_s", 0.0, 1.0, "s"),
     range("activation.threshold_us", 0.0, 500.0, "µs"),
     range("activation.scale_us", 0.1, 10_000.0, "µs"),
+    range("activation.deactivation_time_constant_s", 0.001, 5.0, "s"),
 ];
 
 /// Each value within its range.
@@ -382,7 +383,13 @@ fn validate_passive(p: &PassiveModel) -> Result<(), (String, String)> {
 fn validate_activation(a: &Activation) -> Result<(), (String, String)> {
     within(
         &ACTIVATION,
-        &[a.time_constant_s, a.delay_s, a.threshold_us, a.scale_us],
+        &[
+            a.time_constant_s,
+            a.delay_s,
+            a.threshold_us,
+            a.scale_us,
+            a.deactivation(),
+        ],
     )
 }
 

@@ -86,7 +86,8 @@ pub struct Subject {
 }
 
 /// The optional `[activation]` table (SPEC §5): the activation stage's `τ`, `δ` and, for the
-/// recruitment in front of the lag, threshold and scale.
+/// recruitment in front of the lag, threshold and scale; `τ_d`, the lag while the activation
+/// falls (project extension).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ActivationRanges {
@@ -98,6 +99,8 @@ pub struct ActivationRanges {
     pub threshold_us: Param,
     #[serde(default = "default_scale")]
     pub scale_us: Param,
+    #[serde(default = "default_deactivation")]
+    pub deactivation_time_constant_s: Param,
 }
 
 /// SPEC §5: `τ` 0.30 s in [0.05, 0.60] (Ding 2007, SPEC §4.2).
@@ -105,6 +108,16 @@ fn default_time_constant() -> Param {
     Param {
         value: 0.30,
         range: [0.05, 0.60],
+    }
+}
+
+/// `τ_d` 0.30 s (as `τ`) in [0.05, 2.0]: relaxation at least as fast as the fastest
+/// activation, and on a real recruitment curve three times `τ` fitted best (0.53 s against
+/// 0.18 s).
+fn default_deactivation() -> Param {
+    Param {
+        value: 0.30,
+        range: [0.05, 2.0],
     }
 }
 
@@ -139,6 +152,7 @@ impl Default for ActivationRanges {
             delay_s: default_delay(),
             threshold_us: default_threshold(),
             scale_us: default_scale(),
+            deactivation_time_constant_s: default_deactivation(),
         }
     }
 }
@@ -279,6 +293,10 @@ impl Subject {
                 ("activation.delay_s", non_negative(a.delay_s)),
                 ("activation.threshold_us", non_negative(a.threshold_us)),
                 ("activation.scale_us", positive(a.scale_us)),
+                (
+                    "activation.deactivation_time_constant_s",
+                    positive(a.deactivation_time_constant_s),
+                ),
             ] {
                 let [lo, hi] = p.range;
                 if !(lo_ok && hi.is_finite() && lo <= hi) {

@@ -62,6 +62,7 @@ pub fn complete_model() -> fesknee::model::ModelFile {
         )),
         activation: Some(Activation {
             time_constant_s: 0.3,
+            deactivation_time_constant_s: None,
             delay_s: 0.05,
             threshold_us: 130.0,
             scale_us: 200.0,

@@ -54,6 +54,11 @@ fn a_complete_model_loads_and_every_bad_field_is_named_with_its_range() {
              -0.3",
         ),
         (
+            Box::new(|v| v["activation"]["deactivation_time_constant_s"] = json!(0.0)),
+            "m.json: field `activation.deactivation_time_constant_s`: must be a number in \
+             [0.001, 5] s, got 0",
+        ),
+        (
             Box::new(|v| v["activation"]["threshold_us"] = json!(900)),
             "m.json: field `activation.threshold_us`: must be a number in [0, 500] µs, got 900",
         ),

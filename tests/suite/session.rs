@@ -74,6 +74,42 @@ fn fitness_falls_and_recovers_as_the_closed_form_of_its_ode() {
 }
 
 #[test]
+fn the_activation_rises_with_tau_and_falls_with_tau_d_as_the_closed_form_of_each_piece() {
+    // r(400 µs) from 1 s to 3 s, 50.5 ms of dead time (so the delayed input switches inside a
+    // 1 ms step), then nothing: τ 0.1 s while it rises, τ_d 0.5 s while it falls.
+    let stage = Activation {
+        time_constant_s: 0.1,
+        deactivation_time_constant_s: Some(0.5),
+        delay_s: 0.0505,
+        threshold_us: 100.0,
+        scale_us: 200.0,
+    };
+    let r = 1.0 - (-1.5f64).exp();
+    assert_eq!(stage.recruitment(400.0), r);
+    let on = |t: f64| r * (1.0 - (-(t - 1.0505) / 0.1f64).exp());
+    let closed = |t: f64| match t {
+        t if t <= 1.0505 => 0.0,
+        t if t <= 3.0505 => on(t),
+        t => on(3.0505) * (-(t - 3.0505) / 0.5f64).exp(),
+    };
+    let mut lag = stage.lag();
+    let dt = 0.001;
+    let mut worst = 0.0f64;
+    for i in 0..5000 {
+        let x = if (1000..3000).contains(&i) { r } else { 0.0 };
+        lag.advance(i as f64 * dt, x, dt);
+        worst = worst.max((lag.value() - closed((i + 1) as f64 * dt)).abs());
+    }
+    assert!(worst < 1e-9, "{worst}");
+    // Without τ_d, the lag falls with τ (the papers' and the reference plant's one lag).
+    let one = Activation {
+        deactivation_time_constant_s: None,
+        ..stage
+    };
+    assert_eq!(one.deactivation(), 0.1);
+}
+
+#[test]
 fn fatigue_outside_its_domain_names_the_field() {
     let bad = Fatigue {
         recovery_time_s: -1.0,
@@ -95,6 +131,7 @@ fn the_schedule_carries_the_fitness_through_stimulation_and_rest() {
     // lag (τ 10 ms, no delay) holds a ≈ r(400) = 1 − e^(−2) nearly from the start.
     let stage = Activation {
         time_constant_s: 0.01,
+        deactivation_time_constant_s: None,
         delay_s: 0.0,
         threshold_us: 0.0,
         scale_us: 200.0,
@@ -1126,8 +1163,10 @@ fn the_fatigue_prior_is_its_spreads_from_its_centre_in_log_and_logit_units() {
 fn a_session_that_cannot_pin_its_fatigue_draws_it_to_within_a_spread_of_the_prior() {
     use fesknee::identify::muscle::FatiguePrior;
     // A pendulum test and one short FES trial a minute later: the trial does not show the
-    // muscle tiring for long, so neither f_min nor T_fat is pinned, and the fit is repeated
-    // with the prior on both.
+    // muscle tiring for long, so neither f_min nor T_fat is pinned, nor T_rec (no stimulation
+    // before the trial, only its own pauses show any recovery; with one lag, before τ_d, the
+    // fit's five iterations ended where T_rec looked pinned), and the fit is repeated with the
+    // prior on all three.
     let (dir, s, settings) = small_fit("prior", 3);
     let (model, labels, _) = counted_fit(&s, &settings, None, usize::MAX);
     let model = model.unwrap();
@@ -1141,7 +1180,10 @@ fn a_session_that_cannot_pin_its_fatigue_draws_it_to_within_a_spread_of_the_prio
         ]
     );
     let record = model.session.as_ref().unwrap();
-    assert_eq!(record.fatigue_prior, ["fatigue f_min", "fatigue T_fat (s)"]);
+    assert_eq!(
+        record.fatigue_prior,
+        ["fatigue f_min", "fatigue T_fat (s)", "fatigue T_rec (s)"]
+    );
     // Where the data are flat, the posterior's mode is the prior's: within one spread.
     let z = FatiguePrior::departures(model.fatigue.as_ref().unwrap());
     for (name, z) in fesknee::model::FATIGUE_ESTIMATES.iter().zip(z) {

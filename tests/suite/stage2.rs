@@ -142,11 +142,13 @@ fn known_model(
     let placeholder =
         ActiveProblem::new(times(8.0), programme.clone(), subject, leg(), &stage1(), s).unwrap();
     let (form, mut x) = MuscleProblem::new(&placeholder, None, subject, s);
-    let k = x.len() - 4;
-    for f in &mut x[..k] {
+    let stage = form.stage_genes();
+    assert_eq!(stage.end, x.len());
+    for f in &mut x[..stage.start] {
         *f = 1.3 * *f + 0.5;
     }
-    x[k..].copy_from_slice(&[0.25, 0.04, 110.0, 250.0]);
+    // τ, δ, threshold, scale, τ_d: one lag.
+    x[stage].copy_from_slice(&[0.25, 0.04, 110.0, 250.0, 0.25]);
     let known = form.decode(&x);
     (placeholder, known)
 }

@@ -97,6 +97,14 @@ fn the_activation_table_is_optional_and_checked_field_by_field() {
         (0.30, [0.05, 0.60])
     );
     assert_eq!((r.delay_s.value, r.delay_s.range), (0.05, [0.0, 0.12]));
+    // τ_d (project extension): τ's value, up to 2 s.
+    assert_eq!(
+        (
+            r.deactivation_time_constant_s.value,
+            r.deactivation_time_constant_s.range
+        ),
+        (0.30, [0.05, 2.0])
+    );
     // Present in part: the given entries, defaults for the others.
     let t = format!(
         "{}\n[activation]\ndelay_s = {{ value = 0.02, range = [0.0, 0.05] }}\n",
@@ -114,6 +122,10 @@ fn the_activation_table_is_optional_and_checked_field_by_field() {
         (
             "threshold_us = { value = 400.0, range = [20.0, 300.0] }",
             "activation.threshold_us",
+        ),
+        (
+            "deactivation_time_constant_s = { value = 0.3, range = [0.0, 2.0] }",
+            "activation.deactivation_time_constant_s",
         ),
     ] {
         let t = format!("{}\n[activation]\n{entry}\n", text());

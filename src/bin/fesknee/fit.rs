@@ -249,7 +249,12 @@ pub fn cmd_fit_active(a: &FitActiveArgs) -> Result<()> {
             fit.mse, rules, settings.activation
         );
         if let Some(act) = &result.activation {
-            print!(": τ {:.3} s, δ {:.3} s", act.time_constant_s, act.delay_s);
+            print!(
+                ": τ {:.3} s, τ_d {:.3} s, δ {:.3} s",
+                act.time_constant_s,
+                act.deactivation(),
+                act.delay_s
+            );
         }
         println!(
             "); rest {:.2}°; {} evaluations ({} failed to simulate) in {seconds:.0} s",

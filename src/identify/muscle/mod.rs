@@ -321,9 +321,11 @@ impl<'a> MuscleProblem<'a> {
                 delay_s: g[1],
                 threshold_us: g[2],
                 scale_us: g[3],
+                deactivation_time_constant_s: Some(g[4]),
             },
             ActivationMode::Static => Activation {
                 time_constant_s: 0.0,
+                deactivation_time_constant_s: None,
                 delay_s: 0.0,
                 threshold_us: g[0],
                 scale_us: g[1],
@@ -331,11 +333,12 @@ impl<'a> MuscleProblem<'a> {
         }
     }
 
-    /// The genes of the activation stage: τ, δ, threshold, scale (static: threshold, scale).
+    /// The genes of the activation stage: τ, δ, threshold, scale, τ_d (static: threshold,
+    /// scale).
     pub fn stage_genes(&self) -> std::ops::Range<usize> {
         let k = self.nodes();
         match self.problem.activation {
-            ActivationMode::Dynamic => k..k + 4,
+            ActivationMode::Dynamic => k..k + 5,
             ActivationMode::Static => k..k + 2,
         }
     }

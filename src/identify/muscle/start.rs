@@ -84,7 +84,13 @@ impl<'a> MuscleProblem<'a> {
         let mut genes = vec![Gene::real(-f_max, f_max); nodes[0].1.len()];
         let r = subject.activation_ranges();
         let stage_params = if dynamic {
-            vec![r.time_constant_s, r.delay_s, r.threshold_us, r.scale_us]
+            vec![
+                r.time_constant_s,
+                r.delay_s,
+                r.threshold_us,
+                r.scale_us,
+                r.deactivation_time_constant_s,
+            ]
         } else {
             vec![r.threshold_us, r.scale_us]
         };
@@ -142,6 +148,10 @@ impl<'a> MuscleProblem<'a> {
                     x.extend([stage.time_constant_s, stage.delay_s]);
                 }
                 x.extend([stage.threshold_us, stage.scale_us]);
+                if dynamic {
+                    // One lag, as the equation error picked it.
+                    x.push(stage.deactivation());
+                }
                 x.extend(&tail);
                 x.iter()
                     .zip(&this.genes)

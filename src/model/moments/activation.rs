@@ -1,8 +1,11 @@
 //! Muscle activation dynamics (SPEC §3.6 for the fuzzy active model, §4.2 for the reference
 //! plant): recruitment `r(PW)` (Ding 2007), a dead time `δ` and a first-order lag,
-//! `τ ȧ = r(PW(t − δ)) − a`. The lag is integrated exactly over each step's piecewise-constant
-//! input, including a switch of the delayed input inside the step, so that the state is a
-//! smooth function of `δ` (an optimiser can take its gradient).
+//! `τ ȧ = r(PW(t − δ)) − a`, with its own time constant `τ_d` while `a` falls (project
+//! extension: a muscle relaxes more slowly than it activates, as the calcium it released is
+//! taken back up; Zajac 1989, Winters 1995). The lag is integrated exactly over each step's
+//! piecewise-constant input, including a switch of the delayed input inside the step (under
+//! one input `a` approaches it without crossing, so one time constant holds for the piece),
+//! so that the state is a smooth function of `δ` (an optimiser can take its gradient).
 
 use std::collections::VecDeque;
 
@@ -25,8 +28,12 @@ pub fn recruitment(pw_us: f64, threshold_us: f64, scale_us: f64) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Activation {
-    /// `τ` (s)
+    /// `τ` (s), while the activation rises.
     pub time_constant_s: f64,
+    /// `τ_d` (s), while it falls; absent, `τ` (SPEC §3.6's one lag, the papers' and the
+    /// reference plant's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deactivation_time_constant_s: Option<f64>,
     /// `δ` (s)
     pub delay_s: f64,
     /// Recruitment threshold `PW_thr` (µs).
@@ -38,7 +45,13 @@ pub struct Activation {
 impl Activation {
     /// The lag, starting at rest (`a = 0`).
     pub fn lag(&self) -> DelayedLag {
-        DelayedLag::new(self.time_constant_s, self.delay_s)
+        DelayedLag::new([self.time_constant_s, self.deactivation()], self.delay_s)
+    }
+
+    /// `τ_d` (s): the lag's time constant while the activation falls.
+    pub fn deactivation(&self) -> f64 {
+        self.deactivation_time_constant_s
+            .unwrap_or(self.time_constant_s)
     }
 
     /// `r(PW)` of this stage.
@@ -46,7 +59,7 @@ impl Activation {
         recruitment(pw_us, self.threshold_us, self.scale_us)
     }
 
-    /// `τ > 0`, `δ ≥ 0`, `PW_thr ≥ 0`, `PW_s > 0`, all finite.
+    /// `τ > 0`, `τ_d > 0`, `δ ≥ 0`, `PW_thr ≥ 0`, `PW_s > 0`, all finite.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.threshold_us.is_finite() && self.threshold_us >= 0.0) {
             return Err(format!(
@@ -63,6 +76,14 @@ impl Activation {
                 self.time_constant_s
             ));
         }
+        if let Some(d) = self
+            .deactivation_time_constant_s
+            .filter(|d| !(d.is_finite() && *d > 0.0))
+        {
+            return Err(format!(
+                "deactivation_time_constant_s must be positive, got {d}"
+            ));
+        }
         if !(self.delay_s.is_finite() && self.delay_s >= 0.0) {
             return Err(format!("delay_s must be >= 0, got {}", self.delay_s));
         }
@@ -73,26 +94,29 @@ impl Activation {
 /// Slack when comparing step boundaries with switch times (s).
 const EPS: f64 = 1e-12;
 
-/// `τ u̇ = x(t − δ) − u` with its input history: the pieces of `x` (start time, value) back to
-/// the delay. The input is 0 before the first piece.
+/// `τ u̇ = x(t − δ) − u` (`τ_d` for `τ` while `u` falls) with its input history: the pieces of
+/// `x` (start time, value) back to the delay. The input is 0 before the first piece.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DelayedLag {
-    tau: f64,
+    /// `[τ, τ_d]`.
+    tau: [f64; 2],
     delay: f64,
     state: f64,
     pieces: VecDeque<(f64, f64)>,
-    /// `(h, e^(−h/τ))` of the last whole-step decay, reused while the step does not change.
-    decay: (f64, f64),
+    /// `(h, [e^(−h/τ), e^(−h/τ_d)])` of the last whole-step decay, reused while the step does
+    /// not change.
+    decay: (f64, [f64; 2]),
 }
 
 impl DelayedLag {
-    pub fn new(tau: f64, delay: f64) -> Self {
+    /// The lag of time constants `[τ, τ_d]` (rising, falling) and dead time `delay`, at rest.
+    pub fn new(tau: [f64; 2], delay: f64) -> Self {
         Self {
             tau,
             delay,
             state: 0.0,
             pieces: VecDeque::with_capacity(8),
-            decay: (f64::NAN, f64::NAN),
+            decay: (f64::NAN, [f64::NAN; 2]),
         }
     }
 
@@ -101,11 +125,11 @@ impl DelayedLag {
         self.state
     }
 
-    fn decay(&mut self, h: f64) -> f64 {
+    fn decay(&mut self, h: f64, falling: bool) -> f64 {
         if h != self.decay.0 {
-            self.decay = (h, (-h / self.tau).exp());
+            self.decay = (h, self.tau.map(|tau| (-h / tau).exp()));
         }
-        self.decay.1
+        self.decay.1[usize::from(falling)]
     }
 
     /// Input `x` holds from `t` for `dt`: advances `u` over `[t, t + dt]`, its input delayed by δ.
@@ -132,10 +156,11 @@ impl DelayedLag {
             };
             let until = next.map_or(f64::INFINITY, |i| self.pieces[i].0 + self.delay);
             let end = until.min(to);
+            let falling = value < u;
             let e = if end >= to - EPS && from == t {
-                self.decay(dt)
+                self.decay(dt, falling)
             } else {
-                (-(end - from) / self.tau).exp()
+                (-(end - from) / self.tau[usize::from(falling)]).exp()
             };
             u = value + (u - value) * e;
             from = end;

@@ -221,7 +221,7 @@ impl ActiveReference {
     pub fn plant_with_fitness(&self, fitness: f64) -> ActiveReferenceMoment {
         ActiveReferenceMoment {
             params: *self,
-            lag: DelayedLag::new(self.activation_time_s, self.delay_s),
+            lag: DelayedLag::new([self.activation_time_s; 2], self.delay_s),
             fitness: if self.fatigue.is_some() { fitness } else { 1.0 },
         }
     }
