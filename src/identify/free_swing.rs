@@ -30,9 +30,9 @@ pub struct FreeSwing {
 }
 
 /// The free swing of `trial` under `programme`: from the first turning point once
-/// `5 max(τ, τ_d) + δ` (the subject's nominal activation stage) have passed after the last pulse, to the
-/// trial's end; `None` if the leg does not swing by at least 3° there or the swing is shorter
-/// than [`MIN_SWING_S`].
+/// `5 max(τ, τ_d) + δ` (the subject's nominal activation stage) have passed after the last
+/// pulse, to the trial's end; `None` if the leg does not swing by at least 3° there or the
+/// swing is shorter than [`MIN_SWING_S`].
 pub fn free_swing(
     trial: &TrialSeries,
     programme: &PulseTrain,

@@ -111,9 +111,9 @@ fn default_time_constant() -> Param {
     }
 }
 
-/// `τ_d` 0.30 s (as `τ`) in [0.05, 2.0]: relaxation at least as fast as the fastest
-/// activation, and on a real recruitment curve three times `τ` fitted best (0.53 s against
-/// 0.18 s).
+/// `τ_d` 0.30 s (as `τ`) in [0.05, 2.0]: from `τ`'s fastest to relaxations far slower than any
+/// activation (fitted on the real recruitment curves of README's sessions: 0.54 s against `τ`
+/// 0.22 s, and 0.19 s against 0.08 s).
 fn default_deactivation() -> Param {
     Param {
         value: 0.30,
